@@ -1,0 +1,35 @@
+//! `ramm-core`: the `#![no_std]`, allocation-free heart of ramm.
+//!
+//! Everything that must behave identically in the simulator, in training and on the robot lives
+//! here: the risk distortions ([`risk`]), the neural-network kernels ([`nn`]), the architecture
+//! description shared with the trainer ([`arch`]), the policies ([`policy`]), the observation and
+//! action layouts ([`obs`], [`action`]), the 30 Hz control step ([`control`]) and the weights-blob
+//! parser ([`weights`]).
+//!
+//! Contracts (see the workspace `README.md`):
+//! - no heap, no `std`, no panicking paths on the control step (`unwrap`, `expect`, `panic!` and
+//!   slice indexing are denied by lint);
+//! - the work of a step depends only on shapes, never on data;
+//! - the same weights and inputs give bit-identical outputs on the host and on a Cortex-M.
+#![no_std]
+#![deny(missing_docs)]
+#![allow(missing_docs)] // TEMP while modules are stubs
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    clippy::unreachable,
+    clippy::todo,
+    clippy::unimplemented
+)]
+
+pub mod action;
+pub mod arch;
+pub mod control;
+pub mod math;
+pub mod nn;
+pub mod obs;
+pub mod policy;
+pub mod risk;
+pub mod weights;

@@ -1,0 +1,286 @@
+//! Observation layouts: the one definition of what the policy sees, used by the simulator, the
+//! trainer and the robot.
+//!
+//! From the paper's observation table. Every policy observation is a flat `f32` vector laid out as
+//! `[proprio | image]`: the *proprio* part (robot state, task state, β and — for the teacher — the
+//! privileged extras) goes through the frozen observation normaliser and into the LSTM next to the
+//! encoder features; the *image* part (the teacher's 11×11 height scan or the student's 87×58
+//! depth image) goes, un-normalised, into the convolutional encoder.
+//!
+//! | group | navigation | pick |
+//! |---|---|---|
+//! | student proprio | 45 | 49 |
+//! | teacher proprio (student + privileged) | 47 | 50 |
+//! | teacher obs (+ scan 121) | 168 | 171 |
+//! | student obs (+ depth 5046) | 5091 | 5095 |
+//! | critic (no β, no noise, true positions, scan) | 167 | 170 |
+//!
+//! Navigation matches the paper's 168 / 5091 exactly. Pick is one wider than the paper's
+//! 170 / 5094: the paper's action has 9 components (twist 3, arm 5, gripper 1) and we feed all 9
+//! back as the previous action; the paper's count implies an 8-wide slot, which its text does not
+//! explain.
+//!
+//! Frames: positions and poses are in the robot base frame, poses are `[x, y, z, qw, qx, qy, qz]`;
+//! the base pose is the odometry pose of the base in the episode's start frame.
+
+/// A named, contiguous range of a flat observation vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    /// First index.
+    pub start: usize,
+    /// Number of elements.
+    pub len: usize,
+}
+
+impl Span {
+    /// A span of `len` elements starting at `start`.
+    pub const fn new(start: usize, len: usize) -> Self {
+        Self { start, len }
+    }
+    /// One past the last index.
+    pub const fn end(&self) -> usize {
+        self.start + self.len
+    }
+    /// The span as a range, for slicing with `get`.
+    pub const fn range(&self) -> core::ops::Range<usize> {
+        self.start..self.end()
+    }
+    /// The span that directly follows this one.
+    const fn then(&self, len: usize) -> Span {
+        Span::new(self.end(), len)
+    }
+}
+
+/// A named field of an observation layout (for documentation, plots and export manifests).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Field {
+    /// Field name, stable across versions.
+    pub name: &'static str,
+    /// Where the field sits in the flat vector.
+    pub span: Span,
+}
+
+/// Number of arm joints in the observation and action (lift, flex, roll, wrist flex, wrist roll).
+pub const ARM_JOINTS: usize = 5;
+/// Base twist action components `(vx, vy, wz)`.
+pub const BASE_ACTIONS: usize = 3;
+/// Navigation action width: base twist + 5 arm joint targets.
+pub const NAV_ACTIONS: usize = BASE_ACTIONS + ARM_JOINTS;
+/// Pick action width: navigation's plus the gripper open/close.
+pub const PICK_ACTIONS: usize = NAV_ACTIONS + 1;
+
+/// Depth image width in pixels.
+pub const DEPTH_W: usize = 87;
+/// Depth image height in pixels.
+pub const DEPTH_H: usize = 58;
+/// Pixels in one depth image, row-major (`row * DEPTH_W + col`).
+pub const DEPTH_LEN: usize = DEPTH_W * DEPTH_H;
+/// Nearest valid z-depth in metres; readings are clipped to `[DEPTH_MIN, DEPTH_MAX]`.
+pub const DEPTH_MIN: f32 = 0.1;
+/// Farthest valid z-depth in metres; a missing return (NaN) is read as this.
+pub const DEPTH_MAX: f32 = 10.0;
+
+/// Height-scan grid side (rays per side); the scan is `SCAN_SIDE × SCAN_SIDE`.
+pub const SCAN_SIDE: usize = 11;
+/// Height-scan rays.
+pub const SCAN_LEN: usize = SCAN_SIDE * SCAN_SIDE;
+/// Height-scan ray spacing in metres.
+pub const SCAN_SPACING: f32 = 0.16;
+/// Distance of the scan grid centre ahead of the base, in metres.
+pub const SCAN_AHEAD: f32 = 0.8;
+
+/// ε of the frozen observation normaliser `(x − mean) / (std + ε)` (rsl_rl's value).
+pub const NORM_EPS: f32 = 1e-2;
+
+/// Fields every actor observation starts with (the robot state `s_robot`).
+pub mod common {
+    use super::Span;
+    /// Base pose `[x, y, z, qw, qx, qy, qz]` from odometry.
+    pub const BASE_POSE: Span = Span::new(0, 7);
+    /// Base twist `[vx, vy, vz, wx, wy, wz]` in the base frame.
+    pub const BASE_VEL: Span = BASE_POSE.then(6);
+    /// Arm joint positions (noisy in actor observations).
+    pub const JOINT_POS: Span = BASE_VEL.then(super::ARM_JOINTS);
+    /// Arm joint velocities (noisy in actor observations).
+    pub const JOINT_VEL: Span = JOINT_POS.then(super::ARM_JOINTS);
+    /// End-effector pose in the base frame (noisy in actor observations).
+    pub const EE_POSE: Span = JOINT_VEL.then(7);
+    /// Length of the common robot-state block.
+    pub const LEN: usize = EE_POSE.end();
+}
+
+/// Navigation layouts.
+pub mod nav {
+    use super::{Field, Span, common};
+    /// The previous raw policy action (before scaling).
+    pub const PREV_ACTION: Span = Span::new(common::LEN, super::NAV_ACTIONS);
+    /// End-effector target position `g_ee` in the base frame.
+    pub const EE_TARGET: Span = PREV_ACTION.then(3);
+    /// `p_ee − g_ee` in the base frame.
+    pub const EE_GOAL: Span = EE_TARGET.then(3);
+    /// The risk parameter β (actor inputs only).
+    pub const BETA: Span = EE_GOAL.then(1);
+    /// Student proprio length.
+    pub const STUDENT_PROPRIO: usize = BETA.end();
+    /// Teacher-only: masked, noisy moving-cylinder position `[x, y]` (zero when masked).
+    pub const CYLINDER_MASKED: Span = Span::new(STUDENT_PROPRIO, 2);
+    /// Teacher proprio length.
+    pub const TEACHER_PROPRIO: usize = CYLINDER_MASKED.end();
+    /// Critic: true cylinder position `[x, y]`, after the common block and the task block (no β).
+    pub const CRITIC_CYLINDER: Span = Span::new(EE_GOAL.end(), 2);
+    /// Critic: height scan.
+    pub const CRITIC_SCAN: Span = CRITIC_CYLINDER.then(super::SCAN_LEN);
+    /// Critic observation length.
+    pub const CRITIC_LEN: usize = CRITIC_SCAN.end();
+    /// Teacher-actor fields, in order (the scan follows the proprio part).
+    pub const TEACHER_FIELDS: &[Field] = &[
+        Field { name: "base_pose", span: common::BASE_POSE },
+        Field { name: "base_vel", span: common::BASE_VEL },
+        Field { name: "joint_pos", span: common::JOINT_POS },
+        Field { name: "joint_vel", span: common::JOINT_VEL },
+        Field { name: "ee_pose", span: common::EE_POSE },
+        Field { name: "prev_action", span: PREV_ACTION },
+        Field { name: "ee_target", span: EE_TARGET },
+        Field { name: "ee_goal", span: EE_GOAL },
+        Field { name: "beta", span: BETA },
+        Field { name: "cylinder_masked", span: CYLINDER_MASKED },
+        Field { name: "height_scan", span: Span::new(TEACHER_PROPRIO, super::SCAN_LEN) },
+    ];
+}
+
+/// Pick layouts.
+pub mod pick {
+    use super::{Span, common};
+    /// The previous raw policy action (before scaling), gripper included.
+    pub const PREV_ACTION: Span = Span::new(common::LEN, super::PICK_ACTIONS);
+    /// Object goal position `g_obj` in the base frame.
+    pub const OBJ_TARGET: Span = PREV_ACTION.then(3);
+    /// Masked, noisy object position (zero when not visible).
+    pub const OBJ_MASKED: Span = OBJ_TARGET.then(3);
+    /// 1 when the object is in the camera's view, else 0.
+    pub const OBJ_VISIBLE: Span = OBJ_MASKED.then(1);
+    /// `‖p_ee − p_obj‖`.
+    pub const EE_OBJ_DIST: Span = OBJ_VISIBLE.then(1);
+    /// `‖p_obj − g_obj‖`.
+    pub const OBJ_GOAL_DIST: Span = EE_OBJ_DIST.then(1);
+    /// The risk parameter β (actor inputs only).
+    pub const BETA: Span = OBJ_GOAL_DIST.then(1);
+    /// Student proprio length.
+    pub const STUDENT_PROPRIO: usize = BETA.end();
+    /// Teacher-only: the grasp indicator.
+    pub const GRASP: Span = Span::new(STUDENT_PROPRIO, 1);
+    /// Teacher proprio length.
+    pub const TEACHER_PROPRIO: usize = GRASP.end();
+    /// Critic observation length: the common block, the object block with the *true* object
+    /// position (same spans as the actor, no noise, no mask), the grasp flag, the scan; no β.
+    pub const CRITIC_LEN: usize = OBJ_GOAL_DIST.end() + 1 + super::SCAN_LEN;
+}
+
+/// The task a policy solves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Task {
+    /// Reach a 3-D end-effector target while avoiding static obstacles and a moving cylinder.
+    Navigation,
+    /// Grasp a cube from a table and carry it to a goal.
+    Pick,
+}
+
+/// Which observations a policy sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// Privileged height scan (and cylinder / grasp extras); trained with DPPO in simulation.
+    Teacher,
+    /// Egocentric depth image; distilled from the teacher; the policy that runs on the robot.
+    Student,
+}
+
+/// Action width of a task.
+pub const fn action_len(task: Task) -> usize {
+    match task {
+        Task::Navigation => NAV_ACTIONS,
+        Task::Pick => PICK_ACTIONS,
+    }
+}
+
+/// The image a policy's encoder consumes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Image {
+    /// The 11×11 height scan (teacher).
+    HeightScan,
+    /// The 87×58 depth image (student).
+    Depth,
+}
+
+impl Image {
+    /// `(height, width)` of the image.
+    pub const fn dims(self) -> (usize, usize) {
+        match self {
+            Image::HeightScan => (SCAN_SIDE, SCAN_SIDE),
+            Image::Depth => (DEPTH_H, DEPTH_W),
+        }
+    }
+    /// Number of values.
+    pub const fn len(self) -> usize {
+        let (h, w) = self.dims();
+        h * w
+    }
+}
+
+/// Length of the proprio (normalised) part of an actor observation.
+pub const fn proprio_len(task: Task, role: Role) -> usize {
+    match (task, role) {
+        (Task::Navigation, Role::Student) => nav::STUDENT_PROPRIO,
+        (Task::Navigation, Role::Teacher) => nav::TEACHER_PROPRIO,
+        (Task::Pick, Role::Student) => pick::STUDENT_PROPRIO,
+        (Task::Pick, Role::Teacher) => pick::TEACHER_PROPRIO,
+    }
+}
+
+/// The image of a role.
+pub const fn image(role: Role) -> Image {
+    match role {
+        Role::Teacher => Image::HeightScan,
+        Role::Student => Image::Depth,
+    }
+}
+
+/// Index of β in an actor observation of `task` (same for teacher and student).
+pub const fn beta_index(task: Task) -> usize {
+    match task {
+        Task::Navigation => nav::BETA.start,
+        Task::Pick => pick::BETA.start,
+    }
+}
+
+/// Full actor observation length (proprio + image).
+pub const fn obs_len(task: Task, role: Role) -> usize {
+    proprio_len(task, role) + image(role).len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sizes the paper's dimensions imply (DESIGN.md): 45/168/5091 and 48/170/5094.
+    #[test]
+    fn layout_sizes_match_the_paper() {
+        assert_eq!(proprio_len(Task::Navigation, Role::Student), 45);
+        assert_eq!(obs_len(Task::Navigation, Role::Teacher), 168);
+        assert_eq!(obs_len(Task::Navigation, Role::Student), 5091);
+        assert_eq!(proprio_len(Task::Pick, Role::Student), 49);
+        assert_eq!(obs_len(Task::Pick, Role::Teacher), 171);
+        assert_eq!(obs_len(Task::Pick, Role::Student), 5095);
+        assert_eq!(nav::CRITIC_LEN, 167);
+        assert_eq!(pick::CRITIC_LEN, 170);
+    }
+
+    #[test]
+    fn teacher_fields_tile_the_observation() {
+        let mut next = 0;
+        for f in nav::TEACHER_FIELDS {
+            assert_eq!(f.span.start, next, "{} does not follow its predecessor", f.name);
+            next = f.span.end();
+        }
+        assert_eq!(next, obs_len(Task::Navigation, Role::Teacher));
+    }
+}
