@@ -18,6 +18,11 @@
 //! [f | p] ─LSTM(H)─▶ h ─ELU─fc─ELU─fc─ELU─fc─▶ action mean
 //! ```
 
+// The const fns below index fixed-size arrays with loop counters bounded by the array lengths.
+// Every shipped spec is a `const`, so they are evaluated by the compiler, where an out-of-range
+// index is a compile error, not a run-time panic.
+#![allow(clippy::indexing_slicing)]
+
 use crate::obs::{self, Image, Role, Task};
 
 /// Most convolution layers an encoder may have.
@@ -295,9 +300,13 @@ impl PolicySpec {
     pub const fn memory_len(&self) -> usize {
         2 * self.hidden + self.gates()
     }
-    /// Floats of scratch one step needs: two ping-pong activation buffers, one im2col patch,
-    /// the LSTM input and its gates.
+    /// Floats of scratch one step needs: two ping-pong activation buffers
+    /// ([`PolicySpec::activation_len`] each), one im2col patch, the LSTM input and its gates.
     pub const fn scratch_len(&self) -> usize {
+        2 * self.activation_len() + self.encoder.max_patch() + self.lstm_input() + self.gates()
+    }
+    /// Length of one ping-pong activation buffer: the largest activation of the network.
+    pub const fn activation_len(&self) -> usize {
         let mut act = self.encoder.max_activation();
         if self.hidden > act {
             act = self.hidden;
@@ -308,7 +317,7 @@ impl PolicySpec {
         if self.mlp[1] > act {
             act = self.mlp[1];
         }
-        2 * act + self.encoder.max_patch() + self.lstm_input() + self.gates()
+        act
     }
     /// Multiply-accumulates of one step (encoder, LSTM, MLP; activations not counted).
     pub const fn macs(&self) -> usize {

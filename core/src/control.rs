@@ -1,1 +1,318 @@
-//! (in progress)
+//! The 30 Hz control step: sensor frame + β in, bounded command out.
+//!
+//! [`ControlLoop::tick`] is pure in time — `now` is an input, nothing reads a clock — so the same
+//! code runs in an RTIC task on the robot, in the HAL's real-time runner and in simulated time.
+//! Each tick:
+//!
+//! 1. **Schedule.** Ticks are expected every [`ControlConfig::period_us`]; a tick that arrives a
+//!    whole period or more after its deadline counts the missed ticks as overruns, and the next
+//!    deadline advances by whole periods (`next += k·period`), so the schedule never drifts.
+//! 2. **Episode start.** `frame.episode_start` resets the LSTM state and the rate limiters.
+//! 3. **β.** NaN β keeps the last valid β (initially the neutral β of the manifest's distortion);
+//!    β outside the trained range is clamped to it; both are flagged in the command.
+//! 4. **Validity → safe command.** Any of these gives the safe command (zero twist, arm held at
+//!    the last commanded targets, gripper held) and is counted: proprioception older than
+//!    [`ControlConfig::max_proprio_age_us`] or stamped in the future; a non-finite
+//!    proprioceptive or task value; a depth frame older than [`ControlConfig::max_depth_age_us`]
+//!    or stamped in the future; a depth buffer of the wrong size. The LSTM is not stepped on a
+//!    safe tick.
+//! 5. **Depth.** Pixels are sanitised into the loop's own observation buffer: NaN (no return) →
+//!    [`DEPTH_MAX`], ±∞ and out-of-range values clamped to `[DEPTH_MIN, DEPTH_MAX]`, and counted.
+//!    Depth arrives at 10 Hz; between frames the caller passes the last frame again (its stamp
+//!    tells the age).
+//! 6. **Policy and post-processing.** The observation is assembled with
+//!    [`obs::write_student_proprio`] (the simulator uses the same function), the policy steps,
+//!    and [`Postprocessor`] bounds the result.
+
+use crate::action::{ActionLimits, Gripper, Postprocessor, Setpoint};
+use crate::obs::{self, DEPTH_LEN, DEPTH_MAX, DEPTH_MIN, PICK_ACTIONS, RobotState, TaskInput};
+use crate::policy::{Policy, PolicyError};
+
+/// Microseconds on the controller's monotonic clock.
+pub type Micros = u64;
+
+/// One control period at 30 Hz, in µs (33 333 µs; 30 ticks take 999 990 µs).
+pub const PERIOD_30HZ_US: Micros = 33_333;
+
+/// Tunables of the control loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlConfig {
+    /// Control period.
+    pub period_us: Micros,
+    /// Oldest acceptable proprioception.
+    pub max_proprio_age_us: Micros,
+    /// Oldest acceptable depth frame (depth runs at 10 Hz: 100 ms between frames).
+    pub max_depth_age_us: Micros,
+    /// Trained β range (from the weights manifest); β is clamped into it.
+    pub beta_range: (f32, f32),
+    /// β used until the first valid β arrives.
+    pub beta_default: f32,
+    /// Kinematic limits for post-processing.
+    pub limits: ActionLimits,
+}
+
+impl ControlConfig {
+    /// 30 Hz, proprioception ≤ 2 periods old, depth ≤ 150 ms old (1.5 depth periods), HSR limits.
+    pub const fn hsr(beta_range: (f32, f32), beta_default: f32) -> Self {
+        Self {
+            period_us: PERIOD_30HZ_US,
+            max_proprio_age_us: 2 * PERIOD_30HZ_US,
+            max_depth_age_us: 150_000,
+            beta_range,
+            beta_default,
+            limits: crate::action::HSR,
+        }
+    }
+}
+
+/// One tick's sensor input.
+#[derive(Clone, Copy, Debug)]
+pub struct SensorFrame<'a> {
+    /// When the proprioception was measured.
+    pub proprio_stamp: Micros,
+    /// The measured robot state.
+    pub robot: RobotState,
+    /// The task input.
+    pub task: TaskInput,
+    /// When the depth frame was captured.
+    pub depth_stamp: Micros,
+    /// The latest depth frame, row-major 87×58 z-depth in metres.
+    pub depth: &'a [f32],
+    /// True on the first tick of an episode.
+    pub episode_start: bool,
+}
+
+/// Why a tick produced the safe command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SafeReason {
+    /// Proprioception too old or stamped in the future.
+    StaleProprio,
+    /// A proprioceptive or task value was NaN or infinite.
+    NonFiniteProprio,
+    /// Depth too old or stamped in the future.
+    StaleDepth,
+    /// The depth buffer does not have 87×58 pixels.
+    BadDepthShape,
+    /// The task input does not match the policy's task.
+    WrongTask,
+    /// The policy returned an error (a shape inconsistency; not expected after loading).
+    PolicyFault,
+}
+
+/// What produced a command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The policy.
+    Policy,
+    /// The safe command, and why.
+    Safe(SafeReason),
+}
+
+/// The command of one tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// Bounded setpoint for base, arm and gripper.
+    pub setpoint: Setpoint,
+    /// The raw policy action (zero on safe ticks), `[..actions]` used.
+    pub raw_action: [f32; PICK_ACTIONS],
+    /// Policy or safe.
+    pub mode: Mode,
+    /// The β the policy saw.
+    pub beta: f32,
+    /// Whether the requested β was clamped or replaced (NaN).
+    pub beta_adjusted: bool,
+}
+
+/// Counters since construction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks that gave the safe command.
+    pub safe_ticks: u64,
+    /// Deadlines missed (ticks that should have happened but did not).
+    pub overruns: u64,
+    /// Ticks with stale or future proprioception.
+    pub stale_proprio: u64,
+    /// Ticks with non-finite proprioceptive or task input.
+    pub nonfinite_proprio: u64,
+    /// Ticks with stale or future depth.
+    pub stale_depth: u64,
+    /// Depth pixels sanitised (NaN, ±∞ or out of range).
+    pub depth_pixels_sanitised: u64,
+    /// Ticks whose β was clamped or replaced.
+    pub beta_adjusted: u64,
+    /// Episode resets.
+    pub resets: u64,
+}
+
+/// The student control loop.
+#[derive(Debug)]
+pub struct ControlLoop<'w, 'm> {
+    policy: Policy<'w, 'm>,
+    config: ControlConfig,
+    post: Postprocessor,
+    obs: &'m mut [f32],
+    prev_raw: [f32; PICK_ACTIONS],
+    beta: f32,
+    next_deadline: Option<Micros>,
+    last_tick: Option<Micros>,
+    stats: Stats,
+}
+
+fn fresh(now: Micros, stamp: Micros, max_age: Micros) -> bool {
+    stamp <= now && now - stamp <= max_age
+}
+
+impl<'w, 'm> ControlLoop<'w, 'm> {
+    /// A loop around `policy` (a student), with `obs` as its observation buffer.
+    ///
+    /// # Errors
+    /// [`PolicyError::BufferTooSmall`] if `obs` is shorter than the policy's observation.
+    pub fn new(
+        policy: Policy<'w, 'm>,
+        config: ControlConfig,
+        obs: &'m mut [f32],
+    ) -> Result<Self, PolicyError> {
+        let need = policy.spec().obs_len();
+        let have = obs.len();
+        let obs = obs.get_mut(..need).ok_or(PolicyError::BufferTooSmall { which: "obs", needed: need, have })?;
+        let (lo, hi) = config.beta_range;
+        let beta = config.beta_default.max(lo).min(hi);
+        Ok(Self {
+            policy,
+            config,
+            post: Postprocessor::new(config.limits),
+            obs,
+            prev_raw: [0.0; PICK_ACTIONS],
+            beta,
+            next_deadline: None,
+            last_tick: None,
+            stats: Stats::default(),
+        })
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControlConfig {
+        &self.config
+    }
+
+    /// The policy (e.g. to inspect its recurrent state).
+    pub fn policy(&self) -> &Policy<'w, 'm> {
+        &self.policy
+    }
+
+    fn schedule(&mut self, now: Micros) {
+        let p = self.config.period_us.max(1);
+        let next = match self.next_deadline {
+            None => now,
+            Some(d) if now >= d + p => {
+                let missed = (now - d) / p;
+                self.stats.overruns += missed;
+                d + missed * p
+            }
+            Some(d) => d,
+        };
+        self.next_deadline = Some(next + p);
+    }
+
+    fn resolve_beta(&mut self, beta: f32) -> bool {
+        let (lo, hi) = self.config.beta_range;
+        if beta.is_nan() {
+            return true;
+        }
+        let b = beta.max(lo).min(hi);
+        self.beta = b;
+        b.to_bits() != beta.to_bits()
+    }
+
+    fn safe(&mut self, reason: SafeReason, beta_adjusted: bool) -> Command {
+        self.stats.safe_ticks += 1;
+        let setpoint = self.post.safe(None);
+        self.prev_raw = [0.0; PICK_ACTIONS];
+        Command { setpoint, raw_action: [0.0; PICK_ACTIONS], mode: Mode::Safe(reason), beta: self.beta, beta_adjusted }
+    }
+
+    /// One control tick at time `now` (see the module docs for the rules).
+    pub fn tick(&mut self, now: Micros, frame: &SensorFrame<'_>, beta: f32) -> Command {
+        self.stats.ticks += 1;
+        self.schedule(now);
+        let dt = self.last_tick.map_or(self.config.period_us, |t| now.saturating_sub(t).max(1));
+        self.last_tick = Some(now);
+        let dt = (dt as f32) * 1e-6;
+
+        if frame.episode_start {
+            self.policy.reset();
+            self.post.reset();
+            self.prev_raw = [0.0; PICK_ACTIONS];
+            self.stats.resets += 1;
+        }
+        let beta_adjusted = self.resolve_beta(beta);
+        if beta_adjusted {
+            self.stats.beta_adjusted += 1;
+        }
+
+        let spec = self.policy.spec();
+        if frame.task.task() != spec.task {
+            return self.safe(SafeReason::WrongTask, beta_adjusted);
+        }
+        if !fresh(now, frame.proprio_stamp, self.config.max_proprio_age_us) {
+            self.stats.stale_proprio += 1;
+            return self.safe(SafeReason::StaleProprio, beta_adjusted);
+        }
+        if !frame.robot.is_finite() || !frame.task.is_finite() {
+            self.stats.nonfinite_proprio += 1;
+            return self.safe(SafeReason::NonFiniteProprio, beta_adjusted);
+        }
+        if !fresh(now, frame.depth_stamp, self.config.max_depth_age_us) {
+            self.stats.stale_depth += 1;
+            return self.safe(SafeReason::StaleDepth, beta_adjusted);
+        }
+        if frame.depth.len() != DEPTH_LEN {
+            return self.safe(SafeReason::BadDepthShape, beta_adjusted);
+        }
+
+        let (proprio, image) = match self.obs.split_at_mut_checked(spec.proprio) {
+            Some(parts) => parts,
+            None => return self.safe(SafeReason::PolicyFault, beta_adjusted),
+        };
+        let mut sanitised = 0u64;
+        for (dst, &d) in image.iter_mut().zip(frame.depth) {
+            let ok = (DEPTH_MIN..=DEPTH_MAX).contains(&d); // false for NaN
+            sanitised += u64::from(!ok);
+            let d = if d.is_nan() { DEPTH_MAX } else { d };
+            *dst = d.max(DEPTH_MIN).min(DEPTH_MAX);
+        }
+        self.stats.depth_pixels_sanitised += sanitised;
+        let prev = self.prev_raw;
+        if obs::write_student_proprio(&frame.robot, &prev, &frame.task, self.beta, proprio).is_err() {
+            return self.safe(SafeReason::PolicyFault, beta_adjusted);
+        }
+        let mut raw = [0.0f32; PICK_ACTIONS];
+        let Some(out) = raw.get_mut(..spec.actions) else {
+            return self.safe(SafeReason::PolicyFault, beta_adjusted);
+        };
+        if self.policy.step(self.obs, out).is_err() {
+            return self.safe(SafeReason::PolicyFault, beta_adjusted);
+        }
+        let setpoint = self.post.apply(out, &frame.robot.joint_pos, dt);
+        self.prev_raw = raw;
+        Command { setpoint, raw_action: raw, mode: Mode::Policy, beta: self.beta, beta_adjusted }
+    }
+}
+
+impl Command {
+    /// Whether the base is commanded to stand still.
+    pub fn base_stopped(&self) -> bool {
+        self.setpoint.base_twist.iter().all(|&v| v == 0.0)
+    }
+    /// Whether the gripper is held.
+    pub fn gripper_held(&self) -> bool {
+        self.setpoint.gripper == Gripper::Hold
+    }
+}

@@ -220,6 +220,7 @@ impl Image {
         }
     }
     /// Number of values.
+    #[allow(clippy::len_without_is_empty)] // an image is never empty
     pub const fn len(self) -> usize {
         let (h, w) = self.dims();
         h * w
@@ -283,4 +284,143 @@ mod tests {
         }
         assert_eq!(next, obs_len(Task::Navigation, Role::Teacher));
     }
+}
+
+/// The measured robot state `s_robot` (base frame; see the module docs for conventions).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RobotState {
+    /// Base pose `[x, y, z, qw, qx, qy, qz]` from odometry.
+    pub base_pose: [f32; 7],
+    /// Base twist `[vx, vy, vz, wx, wy, wz]`.
+    pub base_vel: [f32; 6],
+    /// Arm joint positions.
+    pub joint_pos: [f32; ARM_JOINTS],
+    /// Arm joint velocities.
+    pub joint_vel: [f32; ARM_JOINTS],
+    /// End-effector pose in the base frame.
+    pub ee_pose: [f32; 7],
+}
+
+impl RobotState {
+    /// Whether every value is finite.
+    pub fn is_finite(&self) -> bool {
+        self.base_pose
+            .iter()
+            .chain(&self.base_vel)
+            .chain(&self.joint_pos)
+            .chain(&self.joint_vel)
+            .chain(&self.ee_pose)
+            .all(|x| x.is_finite())
+    }
+
+    /// End-effector position.
+    pub fn ee_position(&self) -> [f32; 3] {
+        let [x, y, z, ..] = self.ee_pose;
+        [x, y, z]
+    }
+}
+
+/// The operator's / planner's task input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TaskInput {
+    /// Navigation: the 3-D end-effector target in the base frame.
+    Navigation {
+        /// `g_ee`.
+        ee_target: [f32; 3],
+    },
+    /// Pick: the object goal and the perceived object.
+    Pick {
+        /// `g_obj`.
+        obj_target: [f32; 3],
+        /// Perceived object position (ignored, and written as zero, when not visible).
+        obj_position: [f32; 3],
+        /// Whether the object is perceived.
+        obj_visible: bool,
+    },
+}
+
+impl TaskInput {
+    /// The task.
+    pub fn task(&self) -> Task {
+        match self {
+            TaskInput::Navigation { .. } => Task::Navigation,
+            TaskInput::Pick { .. } => Task::Pick,
+        }
+    }
+    /// Whether every value is finite.
+    pub fn is_finite(&self) -> bool {
+        match self {
+            TaskInput::Navigation { ee_target } => ee_target.iter().all(|x| x.is_finite()),
+            TaskInput::Pick { obj_target, obj_position, obj_visible } => {
+                obj_target.iter().all(|x| x.is_finite())
+                    && (!obj_visible || obj_position.iter().all(|x| x.is_finite()))
+            }
+        }
+    }
+}
+
+fn put(out: &mut [f32], span: Span, values: &[f32]) {
+    if let Some(dst) = out.get_mut(span.range()) {
+        dst.iter_mut().zip(values).for_each(|(d, &v)| *d = v);
+    }
+}
+
+fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
+    let [dx, dy, dz] = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    libm::sqrtf(dx * dx + dy * dy + dz * dz)
+}
+
+/// Writes the *student* proprio block of `task.task()` into `out[..proprio_len(task, Student)]`:
+/// robot state, previous raw action, task block, β. The teacher's privileged extras follow the
+/// student block and are written by the simulator ([`nav::CYLINDER_MASKED`], [`pick::GRASP`]).
+///
+/// `prev_action` holds the previous raw action (8 or 9 values; missing ones read as 0).
+///
+/// # Errors
+/// [`crate::nn::ShapeError`] if `out` is shorter than the student proprio block.
+pub fn write_student_proprio(
+    robot: &RobotState,
+    prev_action: &[f32],
+    task: &TaskInput,
+    beta: f32,
+    out: &mut [f32],
+) -> Result<(), crate::nn::ShapeError> {
+    let t = task.task();
+    let need = proprio_len(t, Role::Student);
+    if out.len() < need {
+        return Err(crate::nn::ShapeError { what: "proprio block", expected: need, found: out.len() });
+    }
+    put(out, common::BASE_POSE, &robot.base_pose);
+    put(out, common::BASE_VEL, &robot.base_vel);
+    put(out, common::JOINT_POS, &robot.joint_pos);
+    put(out, common::JOINT_VEL, &robot.joint_vel);
+    put(out, common::EE_POSE, &robot.ee_pose);
+    let prev_span = match t {
+        Task::Navigation => nav::PREV_ACTION,
+        Task::Pick => pick::PREV_ACTION,
+    };
+    if let Some(dst) = out.get_mut(prev_span.range()) {
+        for (i, d) in dst.iter_mut().enumerate() {
+            *d = prev_action.get(i).copied().unwrap_or(0.0);
+        }
+    }
+    let ee = robot.ee_position();
+    match *task {
+        TaskInput::Navigation { ee_target } => {
+            put(out, nav::EE_TARGET, &ee_target);
+            let g = [ee[0] - ee_target[0], ee[1] - ee_target[1], ee[2] - ee_target[2]];
+            put(out, nav::EE_GOAL, &g);
+            put(out, nav::BETA, &[beta]);
+        }
+        TaskInput::Pick { obj_target, obj_position, obj_visible } => {
+            let obj = if obj_visible { obj_position } else { [0.0; 3] };
+            put(out, pick::OBJ_TARGET, &obj_target);
+            put(out, pick::OBJ_MASKED, &obj);
+            put(out, pick::OBJ_VISIBLE, &[if obj_visible { 1.0 } else { 0.0 }]);
+            put(out, pick::EE_OBJ_DIST, &[if obj_visible { dist(ee, obj) } else { 0.0 }]);
+            put(out, pick::OBJ_GOAL_DIST, &[if obj_visible { dist(obj, obj_target) } else { 0.0 }]);
+            put(out, pick::BETA, &[beta]);
+        }
+    }
+    Ok(())
 }

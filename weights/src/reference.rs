@@ -1,0 +1,82 @@
+//! The reference input sequence of the golden traces: a deterministic stand-in for a recorded
+//! navigation episode (there is no recording before the simulator exists), with an episode reset
+//! in the middle.
+//!
+//! Proprioception moves smoothly within plausible HSR ranges; the depth image is a tilted floor
+//! plane with a moving box-shaped obstacle and a few invalid pixels, refreshed every third step
+//! (10 Hz depth under 30 Hz control) — so it exercises sanitisation and the held frame.
+
+use ramm_core::control::{ControlConfig, Micros, PERIOD_30HZ_US, SensorFrame};
+use ramm_core::obs::{self, DEPTH_H, DEPTH_LEN, DEPTH_W};
+
+/// Steps in the golden trace.
+pub const STEPS: usize = 12;
+/// Steps at which the episode (and the recurrent state) starts anew.
+pub const RESETS: [usize; 2] = [0, 7];
+/// β at each step (a live input; changes mid-episode).
+pub const BETA: [f32; STEPS] = [0.0, 0.0, 0.5, 0.5, 1.0, 1.0, -1.0, -0.5, -0.5, 0.25, 0.25, 0.25];
+
+/// Whether `step` starts an episode.
+pub fn is_reset(step: usize) -> bool {
+    RESETS.contains(&step)
+}
+
+/// The robot state, task and β at `step` as the control loop receives them.
+pub fn frame(step: usize) -> (obs::RobotState, obs::TaskInput) {
+    let t = step as f32;
+    let s = libm::sinf(0.3 * t);
+    let c = libm::cosf(0.3 * t);
+    let robot = obs::RobotState {
+        base_pose: [0.05 * t, 0.02 * t, 0.0, c, 0.0, 0.0, s],
+        base_vel: [0.2 * c, 0.1 * s, 0.0, 0.0, 0.0, 0.05],
+        joint_pos: [0.3 + 0.01 * s, -1.57 + 0.02 * c, 0.0, 0.1 * s, 0.0],
+        joint_vel: [0.01 * c, -0.02 * s, 0.0, 0.03 * c, 0.0],
+        ee_pose: [0.16 + 0.01 * t, 0.08, 0.83 - 0.005 * t, 1.0, 0.0, 0.0, 0.0],
+    };
+    let task = obs::TaskInput::Navigation { ee_target: [1.2, -0.4, 0.6] };
+    (robot, task)
+}
+
+/// The depth frame at `step` (it changes every third step).
+pub fn depth(step: usize, out: &mut [f32]) {
+    let k = (step / 3) as f32;
+    for (i, d) in out.iter_mut().take(DEPTH_LEN).enumerate() {
+        let (row, col) = ((i / DEPTH_W) as f32, (i % DEPTH_W) as f32);
+        // Floor seen 30° down: nearer towards the bottom rows.
+        let floor = 1.0 + 4.0 * (1.0 - row / DEPTH_H as f32);
+        let in_box = (col - 30.0 - 4.0 * k).abs() < 8.0 && row < 40.0;
+        *d = if in_box { 1.2 - 0.05 * k } else { floor };
+    }
+    // A few invalid pixels, as real depth sensors give.
+    for (j, bad) in [f32::NAN, f32::INFINITY, 0.0, 42.0].into_iter().enumerate() {
+        if let Some(d) = out.get_mut(17 + 613 * j + step) {
+            *d = bad;
+        }
+    }
+}
+
+/// Control-loop time of `step` (30 Hz).
+pub fn now(step: usize) -> Micros {
+    step as Micros * PERIOD_30HZ_US
+}
+
+/// Capture time of the depth frame in use at `step` (a new frame every third step).
+pub fn depth_stamp(step: usize) -> Micros {
+    now(step - step % 3)
+}
+
+/// The sensor frame of `step`; `depth` must hold the output of [`depth`] for `step`.
+pub fn sensor_frame(step: usize, depth: &[f32]) -> SensorFrame<'_> {
+    let (robot, task) = frame(step);
+    SensorFrame {
+        proprio_stamp: now(step),
+        robot,
+        task,
+        depth_stamp: depth_stamp(step),
+        depth,
+        episode_start: is_reset(step),
+    }
+}
+
+/// The control configuration the golden traces use (Wang, trained β ∈ [−1, 1]).
+pub const CONFIG: ControlConfig = ControlConfig::hsr((-1.0, 1.0), 0.0);
