@@ -80,3 +80,37 @@ pub fn sensor_frame(step: usize, depth: &[f32]) -> SensorFrame<'_> {
 
 /// The control configuration the golden traces use (Wang, trained β ∈ [−1, 1]).
 pub const CONFIG: ControlConfig = ControlConfig::hsr((-1.0, 1.0), 0.0);
+
+/// Writes the golden-trace line of one tick: the raw action, the bounded twist and arm targets as
+/// f32 bit patterns in hex, and the mode. Host tests and the firmware both print with this, so
+/// their outputs compare as text.
+///
+/// ```text
+/// step 3 action 3d0f5c29 … twist 00000000 … arm 3e99999a … mode policy
+/// ```
+///
+/// # Errors
+/// Whatever `out` returns.
+pub fn write_golden_line(
+    step: usize,
+    cmd: &ramm_core::control::Command,
+    actions: usize,
+    out: &mut impl core::fmt::Write,
+) -> core::fmt::Result {
+    write!(out, "step {step} action")?;
+    for a in cmd.raw_action.iter().take(actions) {
+        write!(out, " {:08x}", a.to_bits())?;
+    }
+    out.write_str(" twist")?;
+    for v in cmd.setpoint.base_twist {
+        write!(out, " {:08x}", v.to_bits())?;
+    }
+    out.write_str(" arm")?;
+    for v in cmd.setpoint.arm_targets {
+        write!(out, " {:08x}", v.to_bits())?;
+    }
+    match cmd.mode {
+        ramm_core::control::Mode::Policy => out.write_str(" mode policy"),
+        ramm_core::control::Mode::Safe(r) => write!(out, " mode safe:{r:?}"),
+    }
+}
