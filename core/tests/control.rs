@@ -1,9 +1,7 @@
 //! The control loop's rules on a manual clock: schedule and overruns, β handling, stale and
 //! non-finite inputs → safe command, depth sanitisation, episode resets.
 
-mod common;
-
-use common::random_blob;
+use ramm_tests::random_blob;
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::control::{ControlConfig, ControlLoop, Micros, Mode, PERIOD_30HZ_US, SafeReason, SensorFrame};
 use ramm_core::obs::{DEPTH_LEN, RobotState, TaskInput};

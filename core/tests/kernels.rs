@@ -2,9 +2,7 @@
 //! shapes and values, with named tolerances. Edge cases: lengths that are not multiples of the
 //! 8-lane accumulator (SIMD tails), H ≠ W, strides, padding, 1×1 kernels.
 
-mod common;
-
-use common::{Tol, values};
+use ramm_tests::{Tol, values};
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
 use ramm_core::nn::{self, Conv2d, Linear, Lstm, reference};
