@@ -1,0 +1,100 @@
+//! Instruction counting under QEMU with `-icount shift=0`.
+//!
+//! With `-icount shift=0` every guest instruction advances QEMU's virtual clock by exactly 1 ns,
+//! and SysTick on the core clock source counts the board's SYSCLK (25 MHz on mps2-an386/an500)
+//! in that virtual time: one SysTick count is 40 instructions. [`Counter::start`] measures the
+//! ratio with a loop of known length instead of assuming it, so a different board clock or QEMU
+//! version cannot silently scale the numbers. Resolution: one SysTick count.
+//!
+//! SysTick runs with reload `0xFF_FFFF`; its exception counts the wraps (every 2^24 counts), so
+//! spans of any length are measured. The binary's `SysTick` handler must call [`on_wrap`].
+//!
+//! These are instruction counts of the real Thumb-2 code, not cycles: QEMU models no pipeline,
+//! wait states or caches (DWT CYCCNT reads 0). On hardware, use DWT CYCCNT instead.
+
+use core::sync::atomic::{AtomicU32, Ordering};
+use cortex_m::peripheral::{SYST, syst::SystClkSource};
+
+static WRAPS: AtomicU32 = AtomicU32::new(0);
+
+/// SysTick reload: the full 24-bit range.
+const RELOAD: u32 = 0x00FF_FFFF;
+
+/// Call from the `SysTick` exception handler: one more wrap of the 24-bit counter.
+pub fn on_wrap() {
+    WRAPS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// A running SysTick counter, calibrated in instructions.
+pub struct Counter {
+    _syst: SYST,
+    per_tick: u64,
+}
+
+impl core::fmt::Debug for Counter {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Counter").field("per_tick", &self.per_tick).finish_non_exhaustive()
+    }
+}
+
+impl Counter {
+    /// Starts SysTick (core clock, reload `0xFF_FFFF`, wrap exception on) and calibrates.
+    pub fn start(mut syst: SYST) -> Self {
+        syst.disable_counter();
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(RELOAD);
+        syst.clear_current();
+        syst.enable_interrupt();
+        syst.enable_counter();
+        // After clear_current the counter reads 0 until its first reload, which raises no
+        // exception; wait for it so the first span is not off by one wrap.
+        while SYST::get_current() == 0 {}
+        let mut c = Self { _syst: syst, per_tick: 1 };
+        c.per_tick = c.calibrate();
+        c
+    }
+
+    /// SysTick counts since start (monotonic, 64-bit).
+    pub fn ticks(&self) -> u64 {
+        loop {
+            let w = WRAPS.load(Ordering::Acquire);
+            let v = SYST::get_current();
+            // A wrap between the two reads is serviced at once (interrupts are enabled), so
+            // WRAPS changes and the pair is read again.
+            if WRAPS.load(Ordering::Acquire) == w {
+                return (u64::from(w) << 24) + u64::from(RELOAD - v);
+            }
+        }
+    }
+
+    /// Instructions per SysTick count (40 on QEMU's MPS2 boards with `-icount shift=0`).
+    pub fn instructions_per_tick(&self) -> u64 {
+        self.per_tick
+    }
+
+    /// Runs `f` and returns its result and the instructions it took.
+    pub fn measure<R>(&self, f: impl FnOnce() -> R) -> (R, u64) {
+        let t0 = self.ticks();
+        let r = f();
+        let t1 = self.ticks();
+        (r, (t1 - t0) * self.per_tick)
+    }
+
+    fn calibrate(&self) -> u64 {
+        const ITERATIONS: u32 = 1 << 20; // 2 instructions each: 2 Mi instructions, 52 428 counts
+        let t0 = self.ticks();
+        spin(ITERATIONS);
+        let dt = (self.ticks() - t0).max(1);
+        let instructions = 2 * u64::from(ITERATIONS);
+        ((instructions + dt / 2) / dt).max(1)
+    }
+}
+
+/// A countdown loop of exactly `2 * n` instructions (`subs`, `bne`), `n >= 1`.
+#[allow(unsafe_code)]
+fn spin(n: u32) {
+    // SAFETY: registers only (one input register, the flags); no memory or stack is touched.
+    unsafe {
+        core::arch::asm!("2:", "subs {0}, #1", "bne 2b", inout(reg) n.max(1) => _, options(nomem, nostack));
+    }
+}

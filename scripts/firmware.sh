@@ -1,0 +1,117 @@
+#!/usr/bin/env bash
+# Builds the Cortex-M firmware (firmware/, release) and runs it under QEMU:
+#   - policy-step on mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7), the same ELF: exit code 0
+#     and its golden lines equal tests/golden/nav-student-cpu.actions (the host-side trace);
+#   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0 and every tick printed.
+# Prints instructions per step and flash/RAM use per machine, and fails when a build, a run, the
+# golden comparison or the budget (flash <= 2 MiB, RAM <= 512 KiB) fails.
+# Outputs: target/firmware/<machine>.out (and rtic-<machine>.out).
+#
+# Needs scripts/setup-embedded.sh to have run. Usage: scripts/firmware.sh
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# shellcheck source=scripts/embedded-env.sh
+source "$ROOT/scripts/embedded-env.sh"
+FW="$ROOT/firmware"
+OUT="$ROOT/target/firmware"
+GOLDEN="${RAMM_FIRMWARE_GOLDEN:-$ROOT/tests/golden/nav-student-cpu.actions}"  # override: testing the check
+ELF_DIR="$FW/target/$RAMM_THUMB_TARGET/release"
+JOBS="${CARGO_BUILD_JOBS:-1}"
+TIMEOUT="${RAMM_QEMU_TIMEOUT:-120}"   # seconds per QEMU run (a run takes well under 1 s)
+BUDGET_FLASH=$((2 * 1024 * 1024))
+BUDGET_RAM=$((512 * 1024))
+RTIC_TICKS=10
+MACHINES=("mps2-an386 cortex-m4" "mps2-an500 cortex-m7")
+START=$SECONDS
+
+fail() { printf 'firmware: FAIL: %s\n' "$*" >&2; exit 1; }
+mkdir -p "$OUT"
+
+# --- dependency versions: the firmware must build ramm-core against what the host tests use ----
+# firmware/ has its own Cargo.lock; a crate locked at another version than in the root lock
+# (libm above all) could make the firmware compute differently from the golden trace.
+lock_pairs() { awk '/^name = /{n=$3} /^version = /{print n, $3}' "$1" | tr -d '"' | sort -u; }
+mismatch="$(awk 'NR == FNR { have[$1 " " $2] = 1; name[$1] = 1; next }
+                 ($1 in name) && !(($1 " " $2) in have) { print "  " $1 " " $2 " (root locks another version)" }' \
+            <(lock_pairs "$ROOT/Cargo.lock") <(lock_pairs "$FW/Cargo.lock"))"
+[ -z "$mismatch" ] || fail "firmware/Cargo.lock locks crates shared with Cargo.lock at other versions:
+$mismatch
+  align them: cd firmware && cargo update -p <crate> --precise <root version>"
+
+# --- build --------------------------------------------------------------------------------------
+echo "firmware: building (release, $RAMM_THUMB_TARGET, $RAMM_BUILD_STD)"
+(cd "$FW" && cargo build -j"$JOBS" --release --bins) || fail "firmware build failed"
+POLICY_ELF="$ELF_DIR/policy-step"
+RTIC_ELF="$ELF_DIR/rtic-control"
+
+# --- sizes from the ELF (readelf, from binutils) ------------------------------------------------
+# Allocated sections: below 0x2000_0000 they are flash (text = vector table + code; rodata holds
+# the weights); at 0x2000_0000 and above RAM (.data, loaded from flash too; .bss + .uninit).
+# flash = text + rodata + data; RAM = data + bss + the measured stack high-water mark.
+sizes() {
+    readelf -S --wide "$1" | sed -n 's/^ *\[ *[0-9]*\] //p' | awk '
+        function hex(s,   i, n) {
+            n = 0; s = tolower(s)
+            for (i = 1; i <= length(s); i++) n = n * 16 + index("0123456789abcdef", substr(s, i, 1)) - 1
+            return n
+        }
+        $7 ~ /A/ {
+            addr = hex($3); size = hex($5)
+            if (addr >= hex("20000000")) { if ($2 == "NOBITS") bss += size; else data += size }
+            else if ($1 == ".rodata") rodata += size
+            else text += size   # .vector_table, .text, stubs
+        }
+        END { printf "%d %d %d %d\n", text, rodata, data, bss }'
+}
+pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
+
+qemu() { # machine cpu elf out
+    local rc=0
+    timeout "$TIMEOUT" qemu-system-arm -cpu "$2" -machine "$1" -nographic \
+        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$3" \
+        > "$4" 2> "${4%.out}.err" </dev/null || rc=$?
+    return "$rc"
+}
+
+# --- policy-step on both machines ---------------------------------------------------------------
+[ -f "$GOLDEN" ] || fail "golden file $GOLDEN missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
+read -r text rodata data bss < <(sizes "$POLICY_ELF")
+flash=$((text + rodata + data)); ram_static=$((data + bss))
+summary=()
+for m in "${MACHINES[@]}"; do
+    read -r machine cpu <<< "$m"
+    out="$OUT/$machine.out"
+    rc=0; qemu "$machine" "$cpu" "$POLICY_ELF" "$out" || rc=$?
+    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "policy-step on $machine exited with $rc"; }
+    if ! diff -u "$GOLDEN" <(grep -E '^step [0-9]+ action ' "$out") > "$OUT/$machine.diff"; then
+        cat "$OUT/$machine.diff" >&2
+        fail "policy-step on $machine differs from $GOLDEN (diff above, output in $out)"
+    fi
+    ips="$(sed -n 's/^instructions per step: //p' "$out")"
+    stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
+    [ -n "$ips" ] && [ -n "$stack" ] || fail "policy-step on $machine printed no instruction or stack count"
+    ram=$((ram_static + stack))
+    [ "$flash" -le "$BUDGET_FLASH" ] || fail "flash $flash B over the budget of $BUDGET_FLASH B"
+    [ "$ram" -le "$BUDGET_RAM" ] || fail "RAM $ram B over the budget of $BUDGET_RAM B"
+    summary+=("$(printf '%-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
+        "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
+        "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
+    echo "firmware: policy-step on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") golden lines match"
+done
+
+# --- RTIC app on the Cortex-M4F ------------------------------------------------------------------
+if [ -x "$RTIC_ELF" ]; then
+    out="$OUT/rtic-mps2-an386.out"
+    rc=0; qemu mps2-an386 cortex-m4 "$RTIC_ELF" "$out" || rc=$?
+    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "rtic-control exited with $rc"; }
+    ticks="$(grep -cE '^tick [0-9]+ ' "$out" || true)"
+    [ "$ticks" -ge "$RTIC_TICKS" ] || { cat "$out" >&2; fail "rtic-control printed $ticks ticks, wanted $RTIC_TICKS"; }
+    read -r rtext rrodata rdata rbss < <(sizes "$RTIC_ELF")
+    echo "firmware: rtic-control on mps2-an386: rc 0, $ticks ticks; $(grep -E '^rtic: ' "$out" | tail -n1)"
+    echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"
+fi
+
+echo "firmware: policy-step: machine, cpu, instructions/step (min .. max), flash = text+rodata+data, RAM = data+bss+stack"
+for s in "${summary[@]}"; do echo "firmware: $s"; done
+echo "firmware: PASS ($((SECONDS - START)) s)"
