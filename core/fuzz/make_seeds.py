@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""Writes fuzz seeds: small valid weights blobs (blob v1) and manifests.
+
+An independent implementation of the format documented in core/src/weights/mod.rs, using zlib's
+CRC-32. Usage (from core/): python3 fuzz/make_seeds.py
+"""
+import json
+import os
+import struct
+import zlib
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DTYPES = {"f32": (1, "f"), "i8": (2, "b"), "i16": (3, "h"), "i32": (4, "i")}
+
+
+def blob(arch_id, tensors):
+    """tensors: [(name, dtype, shape, values)] -> bytes."""
+    n = len(tensors)
+    data_offset = 32 + 64 * n
+    table, data = b"", b""
+    for name, dtype, shape, values in tensors:
+        code, fmt = DTYPES[dtype]
+        payload = struct.pack("<%d%s" % (len(values), fmt), *values)
+        offset = data_offset + len(data)
+        dims = list(shape) + [0] * (4 - len(shape))
+        table += struct.pack("<36sBBxx4III", name.encode(), code, len(shape), *dims, offset, len(payload))
+        data += payload + b"\0" * (-len(payload) % 16)
+    total = data_offset + len(data)
+    head = struct.pack("<4sHHIIIIII", b"RMMW", 1, 32, arch_id, n, 32, data_offset, total, 0)
+    body = head + table + data
+    crc = zlib.crc32(body[:28] + body[32:]) & 0xFFFFFFFF
+    return body[:28] + struct.pack("<I", crc) + body[32:]
+
+
+def manifest(arch, arch_id, b, distortion="wang", lo=-1.0, hi=1.0):
+    crc = struct.unpack_from("<I", b, 28)[0]
+    return json.dumps({
+        "format": 1, "arch": arch, "arch_id": arch_id,
+        "blob": {"len": len(b), "crc32": crc}, "dtype": "f32",
+        "risk": {"distortion": distortion, "beta_min": lo, "beta_max": hi},
+        "normaliser": {"eps": 0.01, "samples": 12345},
+        "provenance": {"trained": False, "source": "make_seeds.py", "run": "seed",
+                       "commit": "0000000", "config": "none"},
+    }, separators=(",", ":")).encode()
+
+
+def main():
+    blobs = {
+        "empty": blob(7, []),
+        "one": blob(0x1234, [("w", "f32", [2, 3], [0.0, 1.0, 2.0, 3.0, 4.0, 5.0])]),
+        "mixed": blob(0xABCD0123, [
+            ("encoder.fc.weight", "f32", [2, 2], [1.5, -2.0, 0.25, 8.0]),
+            ("encoder.fc.bias", "f32", [2], [0.5, -0.5]),
+            ("q", "i8", [3], [1, -1, -128]),
+            ("s", "i16", [1, 2], [-2, 300]),
+            ("l", "i32", [1, 1, 1, 1], [-70000]),
+        ]),
+    }
+    for target in ("blob", "manifest"):
+        os.makedirs(os.path.join(HERE, "corpus", target), exist_ok=True)
+    for name, b in blobs.items():
+        with open(os.path.join(HERE, "corpus", "blob", name + ".rmw"), "wb") as f:
+            f.write(b)
+    for name, m in {
+        "wang": manifest("nav-teacher-cpu", 1, blobs["mixed"]),
+        "cvar": manifest("pick-student-cpu", 4294967295, blobs["one"], "cvar", 0.1, 1.0),
+    }.items():
+        with open(os.path.join(HERE, "corpus", "manifest", name + ".json"), "wb") as f:
+            f.write(m)
+        with open(os.path.join(HERE, "corpus", "blob", "manifest-" + name + ".json"), "wb") as f:
+            f.write(m)
+    print("seeds written to", os.path.join(HERE, "corpus"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,451 @@
+//! The manifest: a small JSON document shipped next to a blob, saying what the blob is, how it
+//! was made and the risk and normaliser settings it was trained with.
+//!
+//! ```json
+//! {"format":1,"arch":"nav-student-cpu","arch_id":1234567890,
+//!  "blob":{"len":667264,"crc32":3735928559},"dtype":"f32",
+//!  "risk":{"distortion":"wang","beta_min":-1.0,"beta_max":1.0},
+//!  "normaliser":{"eps":0.01,"samples":2000000},
+//!  "provenance":{"trained":true,"source":"sim-host","run":"run-7","commit":"88a11ca",
+//!                "config":"configs/nav.json"}}
+//! ```
+//!
+//! Every object denies unknown fields and every field is required. Strings are borrowed from the
+//! document, so they must be plain: no JSON escapes (`\`) and no control characters
+//! ([`ManifestError::EscapedString`]).
+
+use serde::{Deserialize, Serialize};
+
+use super::blob::{Blob, DType};
+use super::error::{ManifestError, WeightsError};
+use crate::arch::PolicySpec;
+use crate::risk::Distortion;
+
+/// The manifest format version this module reads and writes.
+pub const MANIFEST_FORMAT: u32 = 1;
+
+/// A parsed manifest; strings borrow from the JSON document.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest<'a> {
+    /// Manifest format, [`MANIFEST_FORMAT`].
+    pub format: u32,
+    /// Architecture name, [`PolicySpec::name`].
+    pub arch: &'a str,
+    /// Architecture id, [`PolicySpec::fingerprint`].
+    pub arch_id: u32,
+    /// Length and checksum of the blob.
+    pub blob: BlobInfo,
+    /// Element type of every tensor of the blob.
+    pub dtype: DType,
+    /// The risk distortion and β range the policy was trained for.
+    pub risk: RiskInfo,
+    /// The frozen observation normaliser.
+    pub normaliser: NormaliserInfo,
+    /// Where the weights come from.
+    #[serde(borrow)]
+    pub provenance: Provenance<'a>,
+}
+
+/// The blob a manifest describes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlobInfo {
+    /// Blob length in bytes.
+    pub len: u32,
+    /// The blob's CRC-32 (its header's `crc32`).
+    pub crc32: u32,
+}
+
+/// Risk settings of training.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RiskInfo {
+    /// Distortion of the return distribution.
+    pub distortion: Distortion,
+    /// Smallest β trained on.
+    pub beta_min: f32,
+    /// Largest β trained on.
+    pub beta_max: f32,
+}
+
+/// The frozen observation normaliser.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormaliserInfo {
+    /// ε of `(x − mean) / (std + ε)`; must be [`NORM_EPS`](crate::obs::NORM_EPS).
+    pub eps: f32,
+    /// Observations the statistics were accumulated over.
+    pub samples: u64,
+}
+
+/// Where the weights come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance<'a> {
+    /// Whether the weights were trained (`false`: random or hand-made, for tests).
+    pub trained: bool,
+    /// What produced them (a tool or crate name).
+    pub source: &'a str,
+    /// Training run id.
+    pub run: &'a str,
+    /// Source commit.
+    pub commit: &'a str,
+    /// Path of the training config saved with the run.
+    pub config: &'a str,
+}
+
+impl<'a> Manifest<'a> {
+    /// The manifest of `blob`, written for `spec`: format, names, ids, length, checksum and
+    /// dtype (the first tensor's, f32 for an empty blob) come from them.
+    ///
+    /// # Errors
+    ///
+    /// [`ManifestError::BlobLen`] if the blob is longer than `u32::MAX` (impossible for a
+    /// parsed blob).
+    pub fn new(
+        spec: &PolicySpec,
+        blob: &Blob<'_>,
+        risk: RiskInfo,
+        normaliser: NormaliserInfo,
+        provenance: Provenance<'a>,
+    ) -> Result<Self, WeightsError> {
+        let len = u32::try_from(blob.total_len())
+            .map_err(|_| ManifestError::BlobLen { blob: blob.total_len(), manifest: u32::MAX })?;
+        Ok(Self {
+            format: MANIFEST_FORMAT,
+            arch: spec.name(),
+            arch_id: spec.fingerprint(),
+            blob: BlobInfo { len, crc32: blob.crc32() },
+            dtype: blob.iter().next().map_or(DType::F32, |t| t.dtype),
+            risk,
+            normaliser,
+            provenance,
+        })
+    }
+
+    /// Parses a manifest from `json`, borrowing its strings. Does not check it against a blob;
+    /// see [`Manifest::check`].
+    ///
+    /// # Errors
+    ///
+    /// [`ManifestError::Json`] for malformed JSON, unknown or missing fields, wrong types and
+    /// unknown enum names; [`ManifestError::EscapedString`] for strings with escapes.
+    pub fn parse(json: &'a [u8]) -> Result<Self, WeightsError> {
+        let (m, _) = serde_json_core::from_slice::<Manifest<'a>>(json).map_err(json_error)?;
+        m.check_strings()?;
+        Ok(m)
+    }
+
+    /// Writes the manifest as compact JSON into `buf`; returns the bytes written.
+    ///
+    /// # Errors
+    ///
+    /// [`ManifestError::EscapedString`], [`ManifestError::BetaRange`] or
+    /// [`ManifestError::NormEps`] for what [`Manifest::parse`] could not read back (escapes,
+    /// non-finite numbers); [`ManifestError::BufferFull`].
+    pub fn write(&self, buf: &mut [u8]) -> Result<usize, WeightsError> {
+        self.check_strings()?;
+        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
+        if !min.is_finite() || !max.is_finite() {
+            return Err(ManifestError::BetaRange { min, max }.into());
+        }
+        if !self.normaliser.eps.is_finite() {
+            return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        let have = buf.len();
+        serde_json_core::to_slice(self, buf)
+            .map_err(|_| WeightsError::Manifest(ManifestError::BufferFull { have }))
+    }
+
+    /// Checks the manifest against `blob` and `spec`: format 1, `arch` and `arch_id` of `spec`
+    /// (and the blob's `arch_id`), the blob's length and checksum, every tensor of `dtype`, a
+    /// finite, non-empty β range and ε equal to [`NORM_EPS`](crate::obs::NORM_EPS).
+    ///
+    /// # Errors
+    ///
+    /// The first mismatch: [`WeightsError::WrongArchitecture`] for ids, otherwise
+    /// [`WeightsError::Manifest`].
+    pub fn check(&self, blob: &Blob<'_>, spec: &PolicySpec) -> Result<(), WeightsError> {
+        if self.format != MANIFEST_FORMAT {
+            return Err(ManifestError::UnsupportedFormat(self.format).into());
+        }
+        if self.arch != spec.name() {
+            return Err(ManifestError::ArchName { expected: spec.name() }.into());
+        }
+        let expected = spec.fingerprint();
+        if self.arch_id != expected {
+            return Err(WeightsError::WrongArchitecture { expected, found: self.arch_id });
+        }
+        blob.check_arch(spec)?;
+        if usize::try_from(self.blob.len).ok() != Some(blob.total_len()) {
+            return Err(
+                ManifestError::BlobLen { blob: blob.total_len(), manifest: self.blob.len }.into()
+            );
+        }
+        if self.blob.crc32 != blob.crc32() {
+            return Err(
+                ManifestError::BlobCrc { blob: blob.crc32(), manifest: self.blob.crc32 }.into()
+            );
+        }
+        if let Some(t) = blob.iter().find(|t| t.dtype != self.dtype) {
+            return Err(ManifestError::DType { manifest: self.dtype, found: t.dtype }.into());
+        }
+        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
+        if !(min.is_finite() && max.is_finite() && min < max) {
+            return Err(ManifestError::BetaRange { min, max }.into());
+        }
+        // ε is part of the forward pass: bit-exact equality is the contract.
+        if self.normaliser.eps.to_bits() != crate::obs::NORM_EPS.to_bits() {
+            return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        Ok(())
+    }
+
+    fn check_strings(&self) -> Result<(), WeightsError> {
+        let p = &self.provenance;
+        let plain = |s: &str| !s.bytes().any(|b| b == b'\\' || b < 0x20 || b == b'"');
+        if [self.arch, p.source, p.run, p.commit, p.config].into_iter().all(plain) {
+            Ok(())
+        } else {
+            Err(ManifestError::EscapedString.into())
+        }
+    }
+}
+
+/// A short description of a serde-json-core error (its custom messages are discarded).
+fn json_error(e: serde_json_core::de::Error) -> WeightsError {
+    use serde_json_core::de::Error as E;
+    let what = match e {
+        E::EofWhileParsingList
+        | E::EofWhileParsingObject
+        | E::EofWhileParsingString
+        | E::EofWhileParsingNumber
+        | E::EofWhileParsingValue => "unexpected end of input",
+        E::ExpectedColon => "expected ':'",
+        E::ExpectedListCommaOrEnd => "expected ',' or ']'",
+        E::ExpectedObjectCommaOrEnd => "expected ',' or '}'",
+        E::ExpectedSomeIdent => "expected true, false or null",
+        E::ExpectedSomeValue => "expected a value",
+        E::InvalidNumber => "invalid or out-of-range number",
+        E::InvalidType => "wrong type for a field",
+        E::InvalidUnicodeCodePoint => "invalid unicode code point",
+        E::InvalidEscapeSequence => "invalid escape sequence",
+        E::KeyMustBeAString => "object key is not a string",
+        E::TrailingCharacters => "trailing characters after the document",
+        E::TrailingComma => "trailing comma",
+        E::CustomError => "unknown field, missing field or unknown enum name",
+        _ => "invalid JSON",
+    };
+    WeightsError::Manifest(ManifestError::Json(what))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+mod tests {
+    use super::super::{Aligned, BlobWriter};
+    use super::*;
+    use crate::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
+
+    const SPEC: PolicySpec = NAV_TEACHER_CPU;
+
+    /// A blob that claims to be `SPEC` (one tensor; `check` does not look at shapes).
+    fn blob_bytes() -> (Aligned<[u8; 128]>, usize) {
+        let mut buf = Aligned([0u8; 128]);
+        let mut w = BlobWriter::new(&mut buf.0, SPEC.fingerprint(), 1).unwrap();
+        w.add_f32("x", &[2], &[1.0, 2.0]).unwrap();
+        let len = w.finish().unwrap();
+        (buf, len)
+    }
+
+    fn manifest<'a>(blob: &Blob<'_>) -> Manifest<'a> {
+        Manifest::new(
+            &SPEC,
+            blob,
+            RiskInfo { distortion: Distortion::Wang, beta_min: -1.0, beta_max: 1.0 },
+            NormaliserInfo { eps: crate::obs::NORM_EPS, samples: 123_456_789_012 },
+            Provenance {
+                trained: false,
+                source: "ramm-core tests",
+                run: "run-1",
+                commit: "88a11ca",
+                config: "configs/nav.json",
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn round_trip_and_check() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let m = manifest(&blob);
+        let mut out = [0u8; 512];
+        let n = m.write(&mut out).unwrap();
+        let text = core::str::from_utf8(&out[..n]).unwrap();
+        assert!(text.starts_with(r#"{"format":1,"arch":"nav-teacher-cpu","arch_id":"#), "{text}");
+        assert!(text.contains(r#""dtype":"f32","risk":{"distortion":"wang","beta_min":-1.0"#));
+        assert!(text.contains(r#""normaliser":{"eps":0.01,"samples":123456789012}"#));
+        let back = Manifest::parse(&out[..n]).unwrap();
+        assert_eq!(back, m);
+        back.check(&blob, &SPEC).unwrap();
+    }
+
+    #[test]
+    fn parses_the_documented_example_with_whitespace() {
+        let json = br#"
+            {"format": 1, "arch": "nav-student-cpu", "arch_id": 1234567890,
+             "blob": {"len": 667264, "crc32": 3735928559}, "dtype": "f32",
+             "risk": {"distortion": "cvar", "beta_min": 0.1, "beta_max": 1.0},
+             "normaliser": {"eps": 0.01, "samples": 2000000},
+             "provenance": {"trained": true, "source": "sim-host", "run": "run-7",
+                            "commit": "88a11ca", "config": "configs/nav.json"}}
+        "#;
+        let m = Manifest::parse(json).unwrap();
+        assert_eq!(m.arch, "nav-student-cpu");
+        assert_eq!(m.blob.crc32, 0xDEAD_BEEF);
+        assert_eq!(m.risk.distortion, Distortion::Cvar);
+        assert!(m.provenance.trained);
+    }
+
+    fn write_then(edit: impl FnOnce(&str) -> heapless::String<1024>) -> Result<(), WeightsError> {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut out = [0u8; 1024];
+        let n = manifest(&blob).write(&mut out).unwrap();
+        let edited = edit(core::str::from_utf8(&out[..n]).unwrap());
+        Manifest::parse(edited.as_bytes())?.check(&blob, &SPEC)
+    }
+
+    fn replace(s: &str, from: &str, to: &str) -> heapless::String<1024> {
+        let (a, b) = s.split_once(from).expect("pattern present");
+        let mut r = heapless::String::new();
+        r.push_str(a).unwrap();
+        r.push_str(to).unwrap();
+        r.push_str(b).unwrap();
+        r
+    }
+
+    #[test]
+    fn schema_faults_are_json_errors() {
+        let json_err = |r: Result<(), WeightsError>| {
+            matches!(r, Err(WeightsError::Manifest(ManifestError::Json(_))))
+        };
+        // Unknown field, at top level and nested.
+        assert!(json_err(write_then(|s| replace(s, r#""format":1"#, r#""format":1,"extra":2"#))));
+        assert!(json_err(write_then(|s| replace(
+            s,
+            r#""trained":false"#,
+            r#""trained":false,"x":"y""#
+        ))));
+        // Missing field.
+        assert!(json_err(write_then(|s| replace(s, r#""dtype":"f32","#, ""))));
+        // Unknown enum names.
+        assert!(json_err(write_then(|s| replace(s, r#""wang""#, r#""gauss""#))));
+        assert!(json_err(write_then(|s| replace(s, r#""dtype":"f32""#, r#""dtype":"f64""#))));
+        // Wrong types, out-of-range numbers.
+        assert!(json_err(write_then(|s| replace(s, r#""format":1"#, r#""format":"1""#))));
+        assert!(json_err(write_then(|s| replace(s, r#""format":1"#, r#""format":-1"#))));
+        assert!(json_err(write_then(|s| replace(s, r#""format":1"#, r#""format":4294967296"#))));
+        // Trailing garbage.
+        assert!(json_err(write_then(|s| replace(s, "}}", "}}x"))));
+    }
+
+    #[test]
+    fn escaped_strings_are_refused() {
+        assert_eq!(
+            write_then(|s| replace(s, "run-1", r"run\u00201")),
+            Err(ManifestError::EscapedString.into())
+        );
+        assert_eq!(
+            write_then(|s| replace(s, "run-1", "run\t1")),
+            Err(ManifestError::EscapedString.into())
+        );
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut m = manifest(&blob);
+        m.provenance.run = "a\"b";
+        assert_eq!(m.write(&mut [0u8; 1024]), Err(ManifestError::EscapedString.into()));
+    }
+
+    #[test]
+    fn check_faults() {
+        let m = |r: Result<(), WeightsError>| match r {
+            Err(WeightsError::Manifest(e)) => e,
+            other => panic!("{other:?}"),
+        };
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let crc = blob.crc32();
+        assert_eq!(
+            m(write_then(|s| replace(s, r#""format":1"#, r#""format":2"#))),
+            ManifestError::UnsupportedFormat(2)
+        );
+        assert_eq!(
+            m(write_then(|s| replace(s, "nav-teacher-cpu", "nav-student-cpu"))),
+            ManifestError::ArchName { expected: "nav-teacher-cpu" }
+        );
+        let mut other_crc = heapless::String::<16>::new();
+        core::fmt::write(&mut other_crc, format_args!("{}", crc ^ 1)).unwrap();
+        let mut this_crc = heapless::String::<32>::new();
+        core::fmt::write(&mut this_crc, format_args!(r#""crc32":{crc}"#)).unwrap();
+        let mut to = heapless::String::<32>::new();
+        core::fmt::write(&mut to, format_args!(r#""crc32":{other_crc}"#)).unwrap();
+        assert_eq!(
+            m(write_then(|s| replace(s, &this_crc, &to))),
+            ManifestError::BlobCrc { blob: crc, manifest: crc ^ 1 }
+        );
+        assert!(matches!(
+            m(write_then(|s| replace(s, r#""len":112"#, r#""len":113"#))),
+            ManifestError::BlobLen { blob: 112, manifest: 113 }
+        ));
+        assert!(matches!(
+            m(write_then(|s| replace(s, r#""beta_max":1.0"#, r#""beta_max":-1.0"#))),
+            ManifestError::BetaRange { .. }
+        ));
+        assert!(matches!(
+            m(write_then(|s| replace(s, r#""beta_max":1.0"#, r#""beta_max":1e99"#))),
+            ManifestError::BetaRange { .. }
+        ));
+        assert!(matches!(
+            m(write_then(|s| replace(s, r#""eps":0.01"#, r#""eps":0.001"#))),
+            ManifestError::NormEps(_)
+        ));
+        assert!(matches!(
+            m(write_then(|s| replace(s, r#""dtype":"f32""#, r#""dtype":"i8""#))),
+            ManifestError::DType { manifest: DType::I8, found: DType::F32 }
+        ));
+    }
+
+    #[test]
+    fn arch_id_mismatch_is_wrong_architecture() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut m = manifest(&blob);
+        m.arch_id = NAV_STUDENT_CPU.fingerprint();
+        assert_eq!(
+            m.check(&blob, &SPEC),
+            Err(WeightsError::WrongArchitecture {
+                expected: SPEC.fingerprint(),
+                found: NAV_STUDENT_CPU.fingerprint()
+            })
+        );
+    }
+
+    #[test]
+    fn small_buffer_is_buffer_full() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        assert_eq!(
+            manifest(&blob).write(&mut [0u8; 40]),
+            Err(ManifestError::BufferFull { have: 40 }.into())
+        );
+    }
+
+    #[test]
+    fn garbage_is_an_error() {
+        for g in [&b""[..], b"{", b"null", b"[1,2]", b"{\"format\":", b"\xff\xfe", b"{}}"] {
+            assert!(Manifest::parse(g).is_err(), "{g:?}");
+        }
+    }
+}
