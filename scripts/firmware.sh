@@ -2,7 +2,9 @@
 # Builds the Cortex-M firmware (firmware/, release) and runs it under QEMU:
 #   - policy-step on mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7), the same ELF: exit code 0
 #     and its golden lines equal tests/golden/nav-student-cpu.actions (the host-side trace);
-#   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0 and every tick printed.
+#   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
+#     commands equal the same golden lines;
+#   - panic-check (negative control): a panic must make QEMU exit non-zero.
 # Prints instructions per step and flash/RAM use per machine, and fails when a build, a run, the
 # golden comparison or the budget (flash <= 2 MiB, RAM <= 512 KiB) fails.
 # Outputs: target/firmware/<machine>.out (and rtic-<machine>.out).
@@ -66,10 +68,10 @@ sizes() {
 }
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
 
-qemu() { # machine cpu elf out
+qemu() { # machine cpu elf out [icount options]
     local rc=0
     timeout "$TIMEOUT" qemu-system-arm -cpu "$2" -machine "$1" -nographic \
-        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$3" \
+        -semihosting-config enable=on,target=native -icount "${5:-shift=0}" -kernel "$3" \
         > "$4" 2> "${4%.out}.err" </dev/null || rc=$?
     return "$rc"
 }
@@ -78,6 +80,7 @@ qemu() { # machine cpu elf out
 [ -f "$GOLDEN" ] || fail "golden file $GOLDEN missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
 read -r text rodata data bss < <(sizes "$POLICY_ELF")
 flash=$((text + rodata + data)); ram_static=$((data + bss))
+[ -x "$ELF_DIR/panic-check" ] || fail "panic-check was not built"
 summary=()
 for m in "${MACHINES[@]}"; do
     read -r machine cpu <<< "$m"
@@ -101,16 +104,30 @@ for m in "${MACHINES[@]}"; do
 done
 
 # --- RTIC app on the Cortex-M4F ------------------------------------------------------------------
-if [ -x "$RTIC_ELF" ]; then
-    out="$OUT/rtic-mps2-an386.out"
-    rc=0; qemu mps2-an386 cortex-m4 "$RTIC_ELF" "$out" || rc=$?
-    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "rtic-control exited with $rc"; }
-    ticks="$(grep -cE '^tick [0-9]+ ' "$out" || true)"
-    [ "$ticks" -ge "$RTIC_TICKS" ] || { cat "$out" >&2; fail "rtic-control printed $ticks ticks, wanted $RTIC_TICKS"; }
-    read -r rtext rrodata rdata rbss < <(sizes "$RTIC_ELF")
-    echo "firmware: rtic-control on mps2-an386: rc 0, $ticks ticks; $(grep -E '^rtic: ' "$out" | tail -n1)"
-    echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"
+# sleep=off: while the core sleeps in WFI, virtual time jumps to the next timer event instead of
+# following the host clock, so the run (and every printed time) is deterministic.
+[ -x "$RTIC_ELF" ] || fail "rtic-control was not built"
+out="$OUT/rtic-mps2-an386.out"
+rc=0; qemu mps2-an386 cortex-m4 "$RTIC_ELF" "$out" "shift=0,sleep=off" || rc=$?
+[ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "rtic-control exited with $rc"; }
+ticks="$(grep -cE '^tick [0-9]+ ' "$out" || true)"
+[ "$ticks" -ge "$RTIC_TICKS" ] || { cat "$out" >&2; fail "rtic-control printed $ticks ticks, wanted >= $RTIC_TICKS"; }
+if ! diff -u "$GOLDEN" <(grep -E '^step [0-9]+ action ' "$out") > "$OUT/rtic-mps2-an386.diff"; then
+    cat "$OUT/rtic-mps2-an386.diff" >&2
+    fail "rtic-control commands differ from $GOLDEN (diff above, output in $out)"
 fi
+read -r rtext rrodata rdata rbss < <(sizes "$RTIC_ELF")
+echo "firmware: rtic-control on mps2-an386 (cortex-m4): rc 0, $ticks ticks at 30 Hz, commands match the golden lines"
+echo "firmware:   $(grep -E '^rtic: [0-9]+ ticks' "$out")"
+echo "firmware:   $(grep -E '^tick ' "$out" | tail -n1)"
+echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"
+
+# --- negative control: a panic must fail the run -------------------------------------------------
+out="$OUT/panic-check.out"
+rc=0; qemu mps2-an386 cortex-m4 "$ELF_DIR/panic-check" "$out" || rc=$?
+[ "$rc" -ne 0 ] || fail "panic-check exited 0: a panicking firmware would pass unnoticed"
+grep -q "deliberate panic" "$out" || { cat "$out" >&2; fail "panic-check exited $rc without its panic message"; }
+echo "firmware: panic-check (negative control): exits $rc on panic, as required"
 
 echo "firmware: policy-step: machine, cpu, instructions/step (min .. max), flash = text+rodata+data, RAM = data+bss+stack"
 for s in "${summary[@]}"; do echo "firmware: $s"; done

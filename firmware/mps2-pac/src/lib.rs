@@ -31,6 +31,10 @@
 /// Number of priority bits implemented by the NVIC of the AN386 (see the crate docs).
 pub const NVIC_PRIO_BITS: u8 = 3;
 
+/// The SYSCLK of the MPS2 FPGA images, which clocks the core and SysTick's core clock source:
+/// 25 MHz (QEMU `hw/arm/mps2.c`, `SYSCLK_FRQ`; the AN386 application note).
+pub const SYSCLK_HZ: u32 = 25_000_000;
+
 /// The external interrupts of the MPS2 AN386 image (NVIC line numbers).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[allow(non_camel_case_types)]
