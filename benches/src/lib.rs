@@ -1,1 +1,2 @@
-//! Benchmarks live in `benches/benches/`.
+//! criterion benchmarks of ramm live in `benches/benches/`; results and commands are recorded in
+//! `docs/BENCHMARKS.md`.

@@ -146,7 +146,11 @@ impl Postprocessor {
             (None, Some(p)) => p.arm_targets,
             (None, None) => [0.0; ARM_JOINTS],
         };
-        let s = Setpoint { base_twist: [0.0; BASE_ACTIONS], arm_targets: targets, gripper: Gripper::Hold };
+        let s = Setpoint {
+            base_twist: [0.0; BASE_ACTIONS],
+            arm_targets: targets,
+            gripper: Gripper::Hold,
+        };
         self.prev = Some(s);
         s
     }

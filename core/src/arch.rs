@@ -126,13 +126,14 @@ impl EncoderSpec {
         }
         if self.out > m { self.out } else { m }
     }
-    /// Longest im2col patch (`in_c · k_h · k_w`) of any convolution.
-    pub const fn max_patch(&self) -> usize {
+    /// Largest im2col column matrix (`in_c · k_h · k_w · h' · w'`) of any convolution.
+    pub const fn max_cols(&self) -> usize {
         let mut m = 0;
         let mut i = 0;
         while i < self.n_conv {
             let (c, _, _) = self.conv_in(i);
-            let p = c * self.convs[i].kernel_h * self.convs[i].kernel_w;
+            let (_, ho, wo) = self.conv_in(i + 1);
+            let p = c * self.convs[i].kernel_h * self.convs[i].kernel_w * ho * wo;
             if p > m {
                 m = p;
             }
@@ -223,7 +224,11 @@ impl PolicySpec {
                 // 1×11×11 → 8×9×9 → 16×4×4 = 256 → 64
                 EncoderSpec {
                     image,
-                    convs: [ConvSpec::new(8, 3, 1, 0), ConvSpec::new(16, 3, 2, 0), ConvSpec::UNUSED],
+                    convs: [
+                        ConvSpec::new(8, 3, 1, 0),
+                        ConvSpec::new(16, 3, 2, 0),
+                        ConvSpec::UNUSED,
+                    ],
                     n_conv: 2,
                     out: 64,
                 },
@@ -249,7 +254,11 @@ impl PolicySpec {
                 // 1×11×11 → 16×9×9 → 32×4×4 = 512 → 512
                 EncoderSpec {
                     image,
-                    convs: [ConvSpec::new(16, 3, 1, 0), ConvSpec::new(32, 3, 2, 0), ConvSpec::UNUSED],
+                    convs: [
+                        ConvSpec::new(16, 3, 1, 0),
+                        ConvSpec::new(32, 3, 2, 0),
+                        ConvSpec::UNUSED,
+                    ],
                     n_conv: 2,
                     out: 512,
                 },
@@ -301,9 +310,9 @@ impl PolicySpec {
         2 * self.hidden + self.gates()
     }
     /// Floats of scratch one step needs: two ping-pong activation buffers
-    /// ([`PolicySpec::activation_len`] each), one im2col patch, the LSTM input and its gates.
+    /// ([`PolicySpec::activation_len`] each), the largest im2col matrix, the LSTM input and its gates.
     pub const fn scratch_len(&self) -> usize {
-        2 * self.activation_len() + self.encoder.max_patch() + self.lstm_input() + self.gates()
+        2 * self.activation_len() + self.encoder.max_cols() + self.lstm_input() + self.gates()
     }
     /// Length of one ping-pong activation buffer: the largest activation of the network.
     pub const fn activation_len(&self) -> usize {
@@ -451,9 +460,11 @@ const fn fnv(mut h: u32, v: u32) -> u32 {
 }
 
 /// Navigation student, CPU profile: the policy the firmware runs.
-pub const NAV_STUDENT_CPU: PolicySpec = PolicySpec::new(Task::Navigation, Role::Student, Profile::Cpu);
+pub const NAV_STUDENT_CPU: PolicySpec =
+    PolicySpec::new(Task::Navigation, Role::Student, Profile::Cpu);
 /// Navigation teacher, CPU profile.
-pub const NAV_TEACHER_CPU: PolicySpec = PolicySpec::new(Task::Navigation, Role::Teacher, Profile::Cpu);
+pub const NAV_TEACHER_CPU: PolicySpec =
+    PolicySpec::new(Task::Navigation, Role::Teacher, Profile::Cpu);
 /// Navigation student, paper profile.
 pub const NAV_STUDENT_PAPER: PolicySpec =
     PolicySpec::new(Task::Navigation, Role::Student, Profile::Paper);

@@ -176,7 +176,11 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
     ) -> Result<Self, PolicyError> {
         let need = policy.spec().obs_len();
         let have = obs.len();
-        let obs = obs.get_mut(..need).ok_or(PolicyError::BufferTooSmall { which: "obs", needed: need, have })?;
+        let obs = obs.get_mut(..need).ok_or(PolicyError::BufferTooSmall {
+            which: "obs",
+            needed: need,
+            have,
+        })?;
         let (lo, hi) = config.beta_range;
         let beta = config.beta_default.max(lo).min(hi);
         Ok(Self {
@@ -235,7 +239,13 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         self.stats.safe_ticks += 1;
         let setpoint = self.post.safe(None);
         self.prev_raw = [0.0; PICK_ACTIONS];
-        Command { setpoint, raw_action: [0.0; PICK_ACTIONS], mode: Mode::Safe(reason), beta: self.beta, beta_adjusted }
+        Command {
+            setpoint,
+            raw_action: [0.0; PICK_ACTIONS],
+            mode: Mode::Safe(reason),
+            beta: self.beta,
+            beta_adjusted,
+        }
     }
 
     /// One control tick at time `now` (see the module docs for the rules).
@@ -290,7 +300,8 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         }
         self.stats.depth_pixels_sanitised += sanitised;
         let prev = self.prev_raw;
-        if obs::write_student_proprio(&frame.robot, &prev, &frame.task, self.beta, proprio).is_err() {
+        if obs::write_student_proprio(&frame.robot, &prev, &frame.task, self.beta, proprio).is_err()
+        {
             return self.safe(SafeReason::PolicyFault, beta_adjusted);
         }
         let mut raw = [0.0f32; PICK_ACTIONS];

@@ -388,7 +388,11 @@ pub fn write_student_proprio(
     let t = task.task();
     let need = proprio_len(t, Role::Student);
     if out.len() < need {
-        return Err(crate::nn::ShapeError { what: "proprio block", expected: need, found: out.len() });
+        return Err(crate::nn::ShapeError {
+            what: "proprio block",
+            expected: need,
+            found: out.len(),
+        });
     }
     put(out, common::BASE_POSE, &robot.base_pose);
     put(out, common::BASE_VEL, &robot.base_vel);

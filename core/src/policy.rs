@@ -113,11 +113,19 @@ pub struct Policy<'w, 'm> {
 }
 
 fn finite(tensor: &'static str, xs: &[f32]) -> Result<(), PolicyError> {
-    if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(PolicyError::NonFiniteWeight { tensor }) }
+    if xs.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(PolicyError::NonFiniteWeight { tensor })
+    }
 }
 
 fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32]), PolicyError> {
-    buf.split_at_mut_checked(at).ok_or(PolicyError::BufferTooSmall { which: "scratch", needed: at, have: 0 })
+    buf.split_at_mut_checked(at).ok_or(PolicyError::BufferTooSmall {
+        which: "scratch",
+        needed: at,
+        have: 0,
+    })
 }
 
 impl<'w, 'm> Policy<'w, 'm> {
@@ -216,7 +224,7 @@ impl<'w, 'm> Policy<'w, 'm> {
         let act = spec.activation_len();
         let (buf_a, rest) = split(self.scratch, act)?;
         let (buf_b, rest) = split(rest, act)?;
-        let (patch, rest) = split(rest, enc.max_patch())?;
+        let (cols, rest) = split(rest, enc.max_cols())?;
         let (lstm_in, gates) = split(rest, spec.lstm_input())?;
 
         // Encoder: conv stack, ping-ponging between buf_a and buf_b; the image is read in place.
@@ -233,7 +241,7 @@ impl<'w, 'm> Policy<'w, 'm> {
             } else {
                 (buf_b.get(..len).unwrap_or_default(), buf_a.get_mut(..out_len).unwrap_or_default())
             };
-            conv.forward(src, dst, patch)?;
+            conv.forward(src, dst, cols)?;
             Activation::Elu.apply_slice(dst);
             in_a = src_is_image || !in_a;
             src_is_image = false;
@@ -245,7 +253,9 @@ impl<'w, 'm> Policy<'w, 'm> {
         Activation::Elu.apply_slice(features);
 
         // Frozen observation normaliser.
-        for (((o, &x), &m), &s) in normed.iter_mut().zip(proprio).zip(self.norm_mean).zip(self.norm_std) {
+        for (((o, &x), &m), &s) in
+            normed.iter_mut().zip(proprio).zip(self.norm_mean).zip(self.norm_std)
+        {
             *o = (x - m) / (s + NORM_EPS);
         }
 

@@ -244,7 +244,8 @@ mod tests {
     /// increases in β towards the mean.
     #[test]
     fn risk_ordering_on_a_bimodal_distribution() {
-        let q: [f32; N] = core::array::from_fn(|i| if i % 3 == 0 { -10.0 } else { 5.0 + i as f32 * 0.01 });
+        let q: [f32; N] =
+            core::array::from_fn(|i| if i % 3 == 0 { -10.0 } else { 5.0 + i as f32 * 0.01 });
         let mut scratch = [0.0; N];
         let mut r = RiskWeights::<N>::new(Distortion::Wang);
         let mut last = f32::INFINITY;

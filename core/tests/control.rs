@@ -1,12 +1,14 @@
 //! The control loop's rules on a manual clock: schedule and overruns, β handling, stale and
 //! non-finite inputs → safe command, depth sanitisation, episode resets.
 
-use ramm_tests::random_blob;
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::{ControlConfig, ControlLoop, Micros, Mode, PERIOD_30HZ_US, SafeReason, SensorFrame};
+use ramm_core::control::{
+    ControlConfig, ControlLoop, Micros, Mode, PERIOD_30HZ_US, SafeReason, SensorFrame,
+};
 use ramm_core::obs::{DEPTH_LEN, RobotState, TaskInput};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
+use ramm_tests::random_blob;
 
 const P: Micros = PERIOD_30HZ_US;
 
@@ -112,7 +114,8 @@ fn stale_or_future_inputs_give_the_safe_command() {
         assert_eq!(ctl.tick(now + 4 * P, &f, 0.0).mode, Mode::Safe(SafeReason::BadDepthShape));
 
         let mut f = frame(now + 5 * P, &depth);
-        f.task = TaskInput::Pick { obj_target: [0.0; 3], obj_position: [0.0; 3], obj_visible: false };
+        f.task =
+            TaskInput::Pick { obj_target: [0.0; 3], obj_position: [0.0; 3], obj_visible: false };
         assert_eq!(ctl.tick(now + 5 * P, &f, 0.0).mode, Mode::Safe(SafeReason::WrongTask));
 
         let s = ctl.stats();
@@ -128,7 +131,7 @@ fn stale_or_future_inputs_give_the_safe_command() {
 fn non_finite_proprio_is_safe_and_nan_depth_is_sanitised() {
     let mut depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
-        for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] .into_iter().enumerate() {
+        for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY].into_iter().enumerate() {
             let mut f = frame(i as Micros * P, &depth);
             f.robot.joint_vel[2] = bad;
             let c = ctl.tick(i as Micros * P, &f, 0.0);

@@ -2,10 +2,10 @@
 //! shapes and values, with named tolerances. Edge cases: lengths that are not multiples of the
 //! 8-lane accumulator (SIMD tails), H ≠ W, strides, padding, 1×1 kernels.
 
-use ramm_tests::{Tol, values};
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
 use ramm_core::nn::{self, Conv2d, Linear, Lstm, reference};
+use ramm_tests::{Tol, values};
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
@@ -43,10 +43,11 @@ proptest! {
         let conv = Conv2d::new(&wt, &b, spec, (c, h, w)).unwrap();
         let (co, ho, wo) = conv.output();
         let (mut got, mut want) = (vec![0.0; co * ho * wo], vec![0.0; co * ho * wo]);
-        let mut patch = vec![0.0; conv.patch_len()];
-        conv.forward(&x, &mut got, &mut patch).unwrap();
+        let mut cols = vec![0.0; conv.cols_len()];
+        conv.forward(&x, &mut got, &mut cols).unwrap();
         reference::conv2d(&wt, &b, spec, (c, h, w), &x, &mut want);
-        Tol::reordered_sum(c * k * k, 1.0).check(&got, &want).map_err(TestCaseError::fail)?;
+        // Same accumulation order as the reference: equal up to the sign of zero.
+        Tol::Ulp(0).check(&got, &want).map_err(TestCaseError::fail)?;
     }
 
     #[test]
@@ -82,7 +83,7 @@ fn conv2d_rectangular_stride_example() {
     let conv = Conv2d::new(&w, &[0.5], spec, (1, 2, 3)).unwrap();
     assert_eq!(conv.output(), (1, 1, 2));
     let mut y = [0.0; 2];
-    conv.forward(&x, &mut y, &mut [0.0; 4]).unwrap();
+    conv.forward(&x, &mut y, &mut [0.0; 8]).unwrap();
     assert_eq!(y, [12.5, 16.5]);
 }
 

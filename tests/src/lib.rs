@@ -9,7 +9,6 @@ use ramm_core::nn::reference;
 use ramm_core::obs::NORM_EPS;
 use ramm_core::weights::{Blob, BlobWriter, f32_blob_len};
 
-
 /// How close two results must be. Never a bare `1e-3` in a test: pick the tier that states the
 /// contract.
 #[derive(Clone, Copy, Debug)]
@@ -72,7 +71,10 @@ impl AlignedBuf {
 }
 
 /// A blob for `spec` whose tensor `i` is produced by `fill(i, name, numel)`.
-pub fn blob_for(spec: &PolicySpec, mut fill: impl FnMut(usize, &str, usize) -> Vec<f32>) -> AlignedBuf {
+pub fn blob_for(
+    spec: &PolicySpec,
+    mut fill: impl FnMut(usize, &str, usize) -> Vec<f32>,
+) -> AlignedBuf {
     let (table, n) = spec.tensors();
     let mut buf = AlignedBuf::new(f32_blob_len(spec));
     let mut w = BlobWriter::new(buf.bytes_mut(), spec.fingerprint(), n).unwrap();
@@ -103,7 +105,9 @@ pub fn random_blob(spec: &PolicySpec, seed: u64) -> AlignedBuf {
     let (table, _) = spec.tensors();
     blob_for(spec, |i, name, n| match name {
         "obs_norm.mean" => values(seed + i as u64, n, 0.5),
-        "obs_norm.std" => values(seed + i as u64, n, 0.5).into_iter().map(|v| v.abs() + 0.5).collect(),
+        "obs_norm.std" => {
+            values(seed + i as u64, n, 0.5).into_iter().map(|v| v.abs() + 0.5).collect()
+        }
         _ => {
             let d = &table[i];
             let fan_in = if d.ndim == 1 { 64 } else { d.numel() / d.shape[0] };
@@ -149,7 +153,14 @@ impl<'a> NaivePolicy<'a> {
             let (c, h, w) = s.encoder.conv_in(i + 1);
             let mut y = vec![0.0; c * h * w];
             let names = [format!("encoder.conv{i}.weight"), format!("encoder.conv{i}.bias")];
-            reference::conv2d(self.t(&names[0]), self.t(&names[1]), s.encoder.convs[i], input, &x, &mut y);
+            reference::conv2d(
+                self.t(&names[0]),
+                self.t(&names[1]),
+                s.encoder.convs[i],
+                input,
+                &x,
+                &mut y,
+            );
             reference::elu(&mut y);
             x = y;
         }
@@ -165,7 +176,12 @@ impl<'a> NaivePolicy<'a> {
         reference::elu(&mut y);
         for (i, out) in [s.mlp[0], s.mlp[1], s.actions].into_iter().enumerate() {
             let mut z = vec![0.0; out];
-            reference::linear(self.t(&format!("mlp.{i}.weight")), self.t(&format!("mlp.{i}.bias")), &y, &mut z);
+            reference::linear(
+                self.t(&format!("mlp.{i}.weight")),
+                self.t(&format!("mlp.{i}.bias")),
+                &y,
+                &mut z,
+            );
             if i < 2 {
                 reference::elu(&mut z);
             }
@@ -174,7 +190,6 @@ impl<'a> NaivePolicy<'a> {
         y
     }
 }
-
 
 /// A deterministic observation for `spec` at step `t`: proprio in ±2, image values in
 /// [0.1, 2.9] (plausible depths / heights).

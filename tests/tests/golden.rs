@@ -35,7 +35,8 @@ fn trace() -> String {
 #[test]
 fn control_step_matches_the_golden_trace() {
     let got = trace();
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/nav-student-cpu.actions");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/nav-student-cpu.actions");
     if std::env::var_os("RAMM_BLESS").is_some() {
         std::fs::write(&path, &got).unwrap();
     }

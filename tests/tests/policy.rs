@@ -1,10 +1,10 @@
 //! The policy against the naive forward pass built from the reference kernels
 //! (`ramm_tests::NaivePolicy`), and its loading errors.
 
-use ramm_tests::{NaivePolicy, Tol, obs_at, random_blob, values};
 use ramm_core::arch::{self, NAV_STUDENT_CPU, NAV_TEACHER_CPU, PolicySpec};
 use ramm_core::policy::{Policy, PolicyError};
 use ramm_core::weights::{Blob, WeightsError};
+use ramm_tests::{NaivePolicy, Tol, obs_at, random_blob, values};
 
 fn parity(spec: &'static PolicySpec, steps: u64) {
     let buf = random_blob(spec, 7);
@@ -120,5 +120,8 @@ fn loading_errors_are_typed() {
         if name == "obs_norm.std" { v.iter().map(|x| -x.abs() - 0.1).collect() } else { v }
     });
     let blob = Blob::parse(neg.bytes()).unwrap();
-    assert_eq!(Policy::new(spec, &blob, &mut mem, &mut scr).unwrap_err(), PolicyError::BadNormaliser);
+    assert_eq!(
+        Policy::new(spec, &blob, &mut mem, &mut scr).unwrap_err(),
+        PolicyError::BadNormaliser
+    );
 }

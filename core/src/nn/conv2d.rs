@@ -1,13 +1,18 @@
 //! 2-D convolution (cross-correlation, PyTorch semantics) on CHW tensors.
 
-use super::{ShapeError, check, dot};
+use super::{ShapeError, check};
 use crate::arch::{Chw, ConvSpec};
+
+/// Output pixels accumulated together in registers.
+const PIXELS: usize = 16;
 
 /// A 2-D convolution with equal stride and zero padding on both axes, `H ≠ W` allowed.
 ///
-/// Implementation: for each output pixel the receptive field is gathered into a caller-owned
-/// patch (`in·kh·kw`, im2col order = PyTorch's weight order), then every filter is one [`dot`]
-/// with it. Padding is resolved from geometry only, never from data.
+/// Implementation: the input is unfolded once into a caller-owned column matrix
+/// `cols [in·kh·kw, h'·w']` (im2col, rows in PyTorch's weight order, zeros for padding taps), then
+/// each output channel is `b + Σ_k W[oc, k] · cols[k, :]`, vectorised across pixels in blocks of
+/// 16. Every output is accumulated in the reference order (bias, then taps in weight order), so
+/// the optimised and the naive convolution agree up to the sign of zero.
 #[derive(Clone, Copy, Debug)]
 pub struct Conv2d<'w> {
     weight: &'w [f32],
@@ -49,56 +54,83 @@ impl<'w> Conv2d<'w> {
     pub fn output(&self) -> Chw {
         self.output
     }
-    /// Length of the patch scratch [`Conv2d::forward`] needs.
-    pub fn patch_len(&self) -> usize {
-        self.input.0 * self.spec.kernel_h * self.spec.kernel_w
+    /// Length of the column scratch [`Conv2d::forward`] needs: `in·kh·kw · h'·w'`.
+    pub fn cols_len(&self) -> usize {
+        self.input.0 * self.spec.kernel_h * self.spec.kernel_w * self.output.1 * self.output.2
     }
 
     /// `y = conv(x) + b`.
     ///
     /// # Shapes
-    /// `x: [in, h, w]`, `y: [out, h', w']`, `patch: ≥ in·kh·kw`.
+    /// `x: [in, h, w]`, `y: [out, h', w']`, `cols: ≥ in·kh·kw·h'·w'` scratch.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[f32], y: &mut [f32], patch: &mut [f32]) -> Result<(), ShapeError> {
+    pub fn forward(&self, x: &[f32], y: &mut [f32], cols: &mut [f32]) -> Result<(), ShapeError> {
         let (c, h, w) = self.input;
         let (co, ho, wo) = self.output;
         check("conv input", c * h * w, x.len())?;
         check("conv output", co * ho * wo, y.len())?;
-        let k = self.patch_len();
-        let patch = patch.get_mut(..k).ok_or(ShapeError { what: "conv patch", expected: k, found: 0 })?;
-        let (kh, kw, s, p) = (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride, self.spec.padding);
+        let n = self.cols_len();
+        let have = cols.len();
+        let cols =
+            cols.get_mut(..n).ok_or(ShapeError { what: "conv cols", expected: n, found: have })?;
+        let (kh, kw, s, p) =
+            (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride, self.spec.padding);
         let plane = ho * wo;
-        for oy in 0..ho {
-            for ox in 0..wo {
-                // Gather the receptive field; out-of-image taps (padding) are zero.
-                let mut taps = patch.iter_mut();
-                for ic in 0..c {
-                    for ky in 0..kh {
+        if plane == 0 {
+            return Ok(());
+        }
+
+        // im2col: row k = (ic, ky, kx) holds that tap for every output pixel.
+        let mut rows = cols.chunks_exact_mut(plane);
+        for ic in 0..c {
+            for ky in 0..kh {
+                for kx in 0..kw {
+                    let Some(row) = rows.next() else { return Ok(()) };
+                    for (oy, out) in row.chunks_exact_mut(wo).enumerate() {
                         let iy = (oy * s + ky).wrapping_sub(p);
-                        for kx in 0..kw {
+                        let line = if iy < h {
+                            x.get((ic * h + iy) * w..(ic * h + iy + 1) * w)
+                        } else {
+                            None
+                        };
+                        for (ox, v) in out.iter_mut().enumerate() {
                             let ix = (ox * s + kx).wrapping_sub(p);
-                            let v = if iy < h && ix < w {
-                                x.get((ic * h + iy) * w + ix).copied().unwrap_or(0.0)
-                            } else {
-                                0.0
-                            };
-                            if let Some(t) = taps.next() {
-                                *t = v;
-                            }
+                            *v = line.and_then(|l| l.get(ix)).copied().unwrap_or(0.0);
                         }
                     }
                 }
-                let pixel = oy * wo + ox;
-                for ((filter, &b), out) in self
-                    .weight
-                    .chunks_exact(k)
-                    .zip(self.bias)
-                    .zip(y.iter_mut().skip(pixel).step_by(plane))
-                {
-                    *out = b + dot(filter, patch);
+            }
+        }
+
+        // y[oc, :] = b[oc] + Σ_k W[oc, k] · cols[k, :], 16 pixels at a time.
+        let k_len = c * kh * kw;
+        let cols: &[f32] = cols;
+        for ((yrow, filter), &b) in
+            y.chunks_exact_mut(plane).zip(self.weight.chunks_exact(k_len)).zip(self.bias)
+        {
+            let (blocks, tail) = yrow.as_chunks_mut::<PIXELS>();
+            for (bi, block) in blocks.iter_mut().enumerate() {
+                let p0 = bi * PIXELS;
+                let mut acc = [b; PIXELS];
+                for (k, &wk) in filter.iter().enumerate() {
+                    let Some(src) = cols.get(k * plane + p0..k * plane + p0 + PIXELS) else {
+                        continue;
+                    };
+                    for (a, &v) in acc.iter_mut().zip(src) {
+                        *a += wk * v;
+                    }
                 }
+                *block = acc;
+            }
+            let p0 = blocks.len() * PIXELS;
+            for (j, out) in tail.iter_mut().enumerate() {
+                let mut acc = b;
+                for (k, &wk) in filter.iter().enumerate() {
+                    acc += wk * cols.get(k * plane + p0 + j).copied().unwrap_or(0.0);
+                }
+                *out = acc;
             }
         }
         Ok(())

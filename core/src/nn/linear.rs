@@ -1,6 +1,6 @@
 //! Fully connected layer.
 
-use super::{ShapeError, check, dot};
+use super::{ShapeError, check, gemv_acc};
 
 /// `y = W x + b` with `W` in PyTorch layout `[out, in]`.
 #[derive(Clone, Copy, Debug)]
@@ -54,9 +54,8 @@ impl<'w> Linear<'w> {
     pub fn forward(&self, x: &[f32], y: &mut [f32]) -> Result<(), ShapeError> {
         check("linear input", self.inputs, x.len())?;
         check("linear output", self.outputs, y.len())?;
-        for ((yo, row), &b) in y.iter_mut().zip(self.weight.chunks_exact(self.inputs)).zip(self.bias) {
-            *yo = b + dot(row, x);
-        }
+        y.iter_mut().zip(self.bias).for_each(|(yo, &b)| *yo = b);
+        gemv_acc(self.weight, self.inputs, x, y);
         Ok(())
     }
 }

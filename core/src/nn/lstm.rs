@@ -1,6 +1,6 @@
 //! One LSTM cell step, PyTorch semantics.
 
-use super::{ShapeError, check, dot};
+use super::{ShapeError, check, gemv_acc};
 use crate::math::{sigmoid, tanh};
 
 /// A single-layer LSTM cell: gates `i, f, g, o` stacked in that order (PyTorch layout).
@@ -24,7 +24,12 @@ impl<'w> Lstm<'w> {
     ///
     /// # Errors
     /// [`ShapeError`] if `w_ih` is not `4H·inputs` or `w_hh` not `4H·H` long.
-    pub fn new(w_ih: &'w [f32], w_hh: &'w [f32], inputs: usize, hidden: usize) -> Result<Self, ShapeError> {
+    pub fn new(
+        w_ih: &'w [f32],
+        w_hh: &'w [f32],
+        inputs: usize,
+        hidden: usize,
+    ) -> Result<Self, ShapeError> {
         check("lstm weight_ih", 4 * hidden * inputs, w_ih.len())?;
         check("lstm weight_hh", 4 * hidden * hidden, w_hh.len())?;
         Ok(Self { w_ih, w_hh, inputs, hidden })
@@ -74,14 +79,10 @@ impl<'w> Lstm<'w> {
         check("lstm h", hn, h.len())?;
         check("lstm c", hn, c.len())?;
         check("lstm gates", 4 * hn, gates.len())?;
-        for (((z, &b), wi), wh) in gates
-            .iter_mut()
-            .zip(bias)
-            .zip(self.w_ih.chunks_exact(self.inputs))
-            .zip(self.w_hh.chunks_exact(hn))
-        {
-            *z = b + dot(wi, x) + dot(wh, h);
-        }
+        // z = (b + W_ih x) + W_hh h, per row in that order.
+        gates.iter_mut().zip(bias).for_each(|(z, &b)| *z = b);
+        gemv_acc(self.w_ih, self.inputs, x, gates);
+        gemv_acc(self.w_hh, hn, h, gates);
         let gates: &[f32] = gates;
         let (zi, rest) = gates.split_at_checked(hn).unwrap_or_default();
         let (zf, rest) = rest.split_at_checked(hn).unwrap_or_default();

@@ -17,12 +17,14 @@
 pub mod activation;
 mod conv2d;
 mod dot;
+mod gemv;
 mod linear;
 mod lstm;
 pub mod reference;
 
 pub use conv2d::Conv2d;
 pub use dot::dot;
+pub use gemv::gemv_acc;
 pub use linear::Linear;
 pub use lstm::Lstm;
 
@@ -46,7 +48,11 @@ impl core::fmt::Display for ShapeError {
 impl core::error::Error for ShapeError {}
 
 /// `Ok` when `found == expected`, else a [`ShapeError`] naming `what`.
-pub(crate) fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), ShapeError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    expected: usize,
+    found: usize,
+) -> Result<(), ShapeError> {
     check(what, expected, found)
 }
 

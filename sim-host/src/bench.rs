@@ -1,0 +1,137 @@
+//! `ramm bench`: the control step against this machine's single-core roofline, in one run.
+//!
+//! Measured in the same process, one thread, one after the other:
+//! - the `cpu`- and `paper`-profile student steps (median of many runs);
+//! - the machine's single-core f32 GEMM rate (`matrixmultiply::sgemm`, a tuned SIMD kernel) at a
+//!   size that runs from cache;
+//! - the streaming read bandwidth over a buffer the size of the step's weights (in-cache
+//!   bandwidth for the cpu profile) and over 256 MiB (DRAM bandwidth).
+//!
+//! The roofline time of a step is `max(FLOPs / GEMM rate, weight bytes / bandwidth)`: a step
+//! reads every weight once and does `2·MACs` FLOPs, so no implementation can beat it by much.
+
+use anyhow::Result;
+use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
+use ramm_core::policy::Policy;
+use ramm_core::weights::{Blob, f32_blob_len};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Arguments of `ramm bench`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Seconds to spend on each measurement.
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+}
+
+fn median_time(seconds: f64, mut f: impl FnMut()) -> Duration {
+    for _ in 0..3 {
+        f();
+    }
+    let mut samples = Vec::new();
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds || samples.len() < 11 {
+        let t = Instant::now();
+        f();
+        samples.push(t.elapsed());
+    }
+    samples.sort();
+    samples[samples.len() / 2]
+}
+
+fn step_time(spec: &'static PolicySpec, seconds: f64) -> Result<Duration> {
+    let mut values = vec![0.0f32; ramm_weights::untrained::largest_tensor(spec)];
+    let len = f32_blob_len(spec);
+    let mut store = vec![0u128; len.div_ceil(16)];
+    let bytes: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..len];
+    ramm_weights::untrained::write(spec, 1, &mut values, bytes)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let blob = Blob::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+    let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
+    let obs: Vec<f32> = (0..spec.obs_len()).map(|i| 1.0 + (i % 7) as f32 * 0.1).collect();
+    let mut a = vec![0.0; spec.actions];
+    Ok(median_time(seconds, || p.step(black_box(&obs), &mut a).unwrap_or(())))
+}
+
+fn sgemm_gflops(seconds: f64) -> f64 {
+    let n = 256;
+    let a = vec![1.0f32; n * n];
+    let b = vec![0.5f32; n * n];
+    let mut c = vec![0.0f32; n * n];
+    let t = median_time(seconds, || {
+        // SAFETY-free API: matrixmultiply's sgemm is `unsafe` because it takes raw pointers.
+        #[allow(unsafe_code)]
+        // SAFETY: the pointers cover n×n row-major matrices with the strides given.
+        unsafe {
+            matrixmultiply::sgemm(
+                n,
+                n,
+                n,
+                1.0,
+                a.as_ptr(),
+                n as isize,
+                1,
+                b.as_ptr(),
+                n as isize,
+                1,
+                0.0,
+                c.as_mut_ptr(),
+                n as isize,
+                1,
+            );
+        }
+        black_box(&c);
+    });
+    2.0 * (n * n * n) as f64 / t.as_secs_f64() / 1e9
+}
+
+fn read_bandwidth(bytes: usize, seconds: f64) -> f64 {
+    let v = vec![1.0f32; bytes / 4];
+    let t = median_time(seconds, || {
+        let (chunks, _) = v.as_chunks::<16>();
+        let mut acc = [0.0f32; 16];
+        for c in chunks {
+            for (a, x) in acc.iter_mut().zip(c) {
+                *a += x;
+            }
+        }
+        black_box(acc);
+    });
+    bytes as f64 / t.as_secs_f64() / 1e9
+}
+
+/// Runs `ramm bench`.
+pub fn main(args: &Args) -> Result<()> {
+    let s = args.seconds;
+    let gflops = sgemm_gflops(s);
+    let dram = read_bandwidth(256 << 20, s);
+    println!(
+        "machine, one core: sgemm {gflops:.1} GFLOP/s (matrixmultiply, 256³), DRAM read {dram:.1} GB/s"
+    );
+    println!();
+    println!(
+        "{:<18} {:>9} {:>10} {:>11} {:>11} {:>10} {:>11} {:>9}",
+        "step", "MMAC", "weights", "in-cache", "median", "GFLOP/s", "roofline", "× roof"
+    );
+    for spec in [&NAV_STUDENT_CPU, &NAV_STUDENT_PAPER] {
+        let t = step_time(spec, s)?;
+        let wbytes = f32_blob_len(spec);
+        let bw = read_bandwidth(wbytes, s);
+        let flops = 2.0 * spec.macs() as f64;
+        let roof = (flops / (gflops * 1e9)).max(wbytes as f64 / (bw * 1e9));
+        println!(
+            "{:<18} {:>9.3} {:>8} kB {:>6.1} GB/s {:>8.1} µs {:>10.2} {:>8.1} µs {:>9.2}",
+            spec.name(),
+            spec.macs() as f64 / 1e6,
+            wbytes / 1000,
+            bw,
+            t.as_secs_f64() * 1e6,
+            flops / t.as_secs_f64() / 1e9,
+            roof * 1e6,
+            t.as_secs_f64() / roof
+        );
+    }
+    Ok(())
+}
