@@ -6,7 +6,10 @@
 //! the seed, so the committed blob can be regenerated and compared byte for byte.
 
 use ramm_core::arch::PolicySpec;
-use ramm_core::weights::{BlobWriter, WeightsError};
+use ramm_core::risk::Distortion;
+use ramm_core::weights::{
+    Blob, BlobWriter, Manifest, NormaliserInfo, Provenance, RiskInfo, WeightsError,
+};
 
 /// Seed of the shipped untrained blobs.
 pub const SEED: u64 = 0x5EED_0001;
@@ -77,4 +80,28 @@ pub fn write(
 pub fn largest_tensor(spec: &PolicySpec) -> usize {
     let (table, n) = spec.tensors();
     table.iter().take(n).map(|t| t.numel()).max().unwrap_or(0)
+}
+
+/// The manifest of an untrained blob: Wang β ∈ [−1, 1] (the range the control loop clamps to),
+/// the identity normaliser, `provenance.trained = false` and `source` naming the generator.
+///
+/// # Errors
+/// [`WeightsError`] from [`Manifest::new`].
+pub fn manifest<'a>(
+    spec: &PolicySpec,
+    blob: &Blob<'_>,
+    source: &'a str,
+) -> Result<Manifest<'a>, WeightsError> {
+    Manifest::new(
+        spec,
+        blob,
+        RiskInfo { distortion: Distortion::Wang, beta_min: -1.0, beta_max: 1.0 },
+        NormaliserInfo { eps: ramm_core::obs::NORM_EPS, samples: 0 },
+        Provenance { trained: false, source, run: "none", commit: "none", config: "none" },
+    )
+}
+
+/// The `source` line of an untrained blob's manifest for `seed`.
+pub fn source_line(seed: u64, out: &mut impl core::fmt::Write) -> core::fmt::Result {
+    write!(out, "ramm-weights untrained generator (SplitMix64, seed {seed:#X})")
 }

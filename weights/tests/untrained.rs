@@ -3,10 +3,7 @@
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-weights` rewrites the committed files.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::risk::Distortion;
-use ramm_core::weights::{
-    Blob, Manifest, NormaliserInfo, Provenance, RiskInfo, f32_blob_len,
-};
+use ramm_core::weights::{Blob, Manifest, f32_blob_len};
 use ramm_weights::untrained;
 
 fn generate() -> (Vec<u8>, Vec<u8>) {
@@ -19,20 +16,9 @@ fn generate() -> (Vec<u8>, Vec<u8>) {
     let n = untrained::write(spec, untrained::SEED, &mut values, &mut buf[..len]).expect("write");
     assert_eq!(n, len);
     let blob = Blob::parse(&buf[..n]).expect("parse");
-    let manifest = Manifest::new(
-        spec,
-        &blob,
-        RiskInfo { distortion: Distortion::Wang, beta_min: -1.0, beta_max: 1.0 },
-        NormaliserInfo { eps: ramm_core::obs::NORM_EPS, samples: 0 },
-        Provenance {
-            trained: false,
-            source: "ramm-weights untrained generator (SplitMix64, seed 0x5EED0001)",
-            run: "none",
-            commit: "none",
-            config: "none",
-        },
-    )
-    .expect("manifest");
+    let mut source = String::new();
+    untrained::source_line(untrained::SEED, &mut source).unwrap();
+    let manifest = untrained::manifest(spec, &blob, &source).expect("manifest");
     let mut json = vec![0u8; 1024];
     let m = manifest.write(&mut json).expect("json");
     json.truncate(m);
