@@ -20,9 +20,28 @@ use std::time::{Duration, Instant};
 /// Arguments of `ramm bench`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Seconds to spend on each measurement.
-    #[arg(long, default_value_t = 2.0)]
-    seconds: f64,
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum What {
+    /// Median step time of both profiles against this machine's single-core roofline.
+    Roofline {
+        /// Seconds to spend on each measurement.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
+    /// Run `steps` policy steps on input variant `input` (for instruction counting under
+    /// `valgrind --tool=callgrind`; see `scripts/constant-time.sh`).
+    Ir {
+        /// Input variant: 0 = reference input, 1 = all zeros, 2 = extreme values, 3 = random.
+        #[arg(long, default_value_t = 0)]
+        input: u32,
+        /// Policy steps to run.
+        #[arg(long, default_value_t = 5)]
+        steps: usize,
+    },
 }
 
 fn median_time(seconds: f64, mut f: impl FnMut()) -> Duration {
@@ -104,7 +123,40 @@ fn read_bandwidth(bytes: usize, seconds: f64) -> f64 {
 
 /// Runs `ramm bench`.
 pub fn main(args: &Args) -> Result<()> {
-    let s = args.seconds;
+    match args.what {
+        What::Roofline { seconds } => roofline(seconds),
+        What::Ir { input, steps } => ir(input, steps),
+    }
+}
+
+fn ir(input: u32, steps: usize) -> Result<()> {
+    let spec = &NAV_STUDENT_CPU;
+    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+    let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let obs: Vec<f32> = (0..spec.obs_len())
+        .map(|i| match input {
+            0 => 1.0 + (i % 7) as f32 * 0.1,
+            1 => 0.0,
+            2 => if i % 2 == 0 { 1e30 } else { -1e30 },
+            _ => {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                (rng >> 40) as f32 / 65_536.0 - 128.0
+            }
+        })
+        .collect();
+    let mut a = vec![0.0; spec.actions];
+    for _ in 0..steps {
+        p.step(black_box(&obs), &mut a)?;
+    }
+    println!("input {input}: action {a:?}");
+    Ok(())
+}
+
+fn roofline(s: f64) -> Result<()> {
     let gflops = sgemm_gflops(s);
     let dram = read_bandwidth(256 << 20, s);
     println!(

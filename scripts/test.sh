@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# ramm's whole test suite — the README's test command and what CI runs (.ci/run).
+#
+# On a fresh Debian 12 machine (as root) it installs what it needs first: QEMU, Debian's rust-src
+# for the thumb `core` (scripts/setup-embedded.sh), valgrind, and cargo-fuzz on the nightly.
+#
+#   1. cargo fmt --check, clippy -D warnings (all targets), cargo doc without warnings
+#   2. host tests: unit, property, integration, golden traces, doctests (cargo test --workspace)
+#   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
+#   4. the firmware under QEMU (Cortex-M4F and M7), bit-exact against the host's golden trace,
+#      and the RTIC 2 30 Hz app
+#   5. constant-time evidence: identical callgrind instruction counts of the step across inputs
+#   6. a short fuzz run of the weights-blob and manifest parsers (RAMM_FUZZ_SECONDS, default 20)
+#
+# Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 6)
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+START=$SECONDS
+stage() { printf '\n=== %s (%ds) ===\n' "$*" $((SECONDS - START)); }
+
+stage "setup"
+scripts/setup-embedded.sh
+if ! command -v valgrind >/dev/null; then
+    apt-get update -qq && apt-get install -y -qq valgrind >/dev/null
+fi
+
+stage "format, lints, docs"
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --locked -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+stage "host tests"
+cargo test --workspace --locked
+
+stage "no-alloc thumb build"
+scripts/thumb-check.sh
+
+stage "firmware under QEMU"
+scripts/firmware.sh
+
+stage "constant-time step"
+scripts/constant-time.sh
+
+if [ "${RAMM_SKIP_FUZZ:-0}" != 1 ]; then
+    stage "fuzz smoke"
+    scripts/fuzz.sh "${RAMM_FUZZ_SECONDS:-20}"
+fi
+
+stage "all checks passed"
