@@ -11,9 +11,10 @@
 //!   slice indexing are denied by lint);
 //! - the work of a step depends only on shapes, never on data;
 //! - the same weights and inputs give bit-identical outputs on the host and on a Cortex-M.
+//!
+#![doc = include_str!("../README.md")]
 #![no_std]
 #![deny(missing_docs)]
-#![allow(missing_docs)] // TEMP while modules are stubs
 #![deny(
     clippy::unwrap_used,
     clippy::expect_used,

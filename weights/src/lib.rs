@@ -12,7 +12,7 @@
 //! Regenerate the committed files (the test fails when they differ from the generator's output):
 //! `RAMM_BLESS=1 cargo test -p ramm-weights`.
 //!
-//! [`reference`] is the deterministic input sequence the golden traces are recorded on.
+//! [`reference`](mod@reference) is the deterministic input sequence the golden traces are recorded on.
 #![no_std]
 #![deny(missing_docs)]
 

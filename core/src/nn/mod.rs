@@ -5,7 +5,7 @@
 //! large moves by value. Every loop bound comes from the shapes, so a forward pass executes the
 //! same instructions whatever the data.
 //!
-//! Beside every optimised kernel sits a naive one in [`reference`]; the property tests in
+//! Beside every optimised kernel sits a naive one in [`reference`](mod@reference); the property tests in
 //! `core/tests/kernels.rs` compare them over random shapes and values with named tolerances.
 //!
 //! | layer | weights | input → output |
