@@ -10,6 +10,8 @@ mod bench;
 mod export;
 mod run;
 
+// The library (simulator) is `ramm_sim_host`; the command modules live beside this file.
+
 use clap::{Parser, Subcommand};
 
 /// Risk-aware mobile manipulation: host tools.

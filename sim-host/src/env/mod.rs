@@ -1,0 +1,1 @@
+//! The tasks and the vectorised env API (being written).

@@ -1,0 +1,18 @@
+//! `ramm-sim-host`: the host side of ramm — a simulated Toyota HSR for the paper's navigation and
+//! pick tasks, vectorised for training, plus the `ramm` command-line program.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`geometry`] | poses, primitives, scenes; analytic ray casts and overlap tests |
+//! | [`robot`] | HSR forward kinematics from the URDF, link collision primitives, base and arm servo models |
+//! | [`sensors`] | the 87×58 head depth camera and the 11×11 height scan (one analytic caster) |
+//! | [`env`] | the navigation and pick tasks, rewards, curricula, the vectorised env API |
+//!
+//! Observations are assembled with `ramm-core`'s layout code ([`ramm_core::obs`]) and actions
+//! go through `ramm-core`'s post-processing ([`ramm_core::action`]): the simulator and the robot
+//! share one definition of both.
+
+pub mod env;
+pub mod geometry;
+pub mod robot;
+pub mod sensors;
