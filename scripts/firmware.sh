@@ -3,7 +3,7 @@
 #   - policy-step on mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7), the same ELF: exit code 0
 #     and its golden lines equal tests/golden/nav-student-cpu.actions (the host-side trace);
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
-#     commands equal the same golden lines;
+#     raw policy actions equal the same golden lines;
 #   - panic-check (negative control): a panic must make QEMU exit non-zero.
 # Prints instructions per step and flash/RAM use per machine, and fails when a build, a run, the
 # golden comparison or the budget (flash <= 2 MiB, RAM <= 512 KiB) fails.
@@ -112,12 +112,22 @@ rc=0; qemu mps2-an386 cortex-m4 "$RTIC_ELF" "$out" "shift=0,sleep=off" || rc=$?
 [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "rtic-control exited with $rc"; }
 ticks="$(grep -cE '^tick [0-9]+ ' "$out" || true)"
 [ "$ticks" -ge "$RTIC_TICKS" ] || { cat "$out" >&2; fail "rtic-control printed $ticks ticks, wanted >= $RTIC_TICKS"; }
-if ! diff -u "$GOLDEN" <(grep -E '^step [0-9]+ action ' "$out") > "$OUT/rtic-mps2-an386.diff"; then
+# The task ticks at its real wake-up time (up to a µs after the deadline), and the post-processing
+# rate limits use the measured dt, so only the raw policy actions must equal the golden ones bit
+# for bit (they depend on the inputs, not on dt).
+raw_actions() { sed -E 's/ twist .*//' "$@"; }
+if ! diff -u <(raw_actions "$GOLDEN") <(grep -E '^step [0-9]+ action ' "$out" | raw_actions) \
+        > "$OUT/rtic-mps2-an386.diff"; then
     cat "$OUT/rtic-mps2-an386.diff" >&2
-    fail "rtic-control commands differ from $GOLDEN (diff above, output in $out)"
+    fail "rtic-control raw actions differ from $GOLDEN (diff above, output in $out)"
+fi
+if diff -q "$GOLDEN" <(grep -E '^step [0-9]+ action ' "$out") > /dev/null; then
+    rtic_match="raw actions and commands match the golden lines"
+else
+    rtic_match="raw actions match the golden lines (setpoints differ where the real dt did)"
 fi
 read -r rtext rrodata rdata rbss < <(sizes "$RTIC_ELF")
-echo "firmware: rtic-control on mps2-an386 (cortex-m4): rc 0, $ticks ticks at 30 Hz, commands match the golden lines"
+echo "firmware: rtic-control on mps2-an386 (cortex-m4): rc 0, $ticks ticks at 30 Hz, $rtic_match"
 echo "firmware:   $(grep -E '^rtic: [0-9]+ ticks' "$out")"
 echo "firmware:   $(grep -E '^tick ' "$out" | tail -n1)"
 echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"

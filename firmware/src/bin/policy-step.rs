@@ -101,6 +101,11 @@ fn run(
         counter.instructions_per_tick()
     );
     let (lo, hi) = stack::region();
-    hprintln!("stack high-water: {} bytes (region {:#010x}..{:#010x})", stack::high_water(), lo, hi);
+    hprintln!(
+        "stack high-water: {} bytes (region {:#010x}..{:#010x})",
+        stack::high_water(),
+        lo,
+        hi
+    );
     Ok(())
 }

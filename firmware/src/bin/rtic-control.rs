@@ -12,8 +12,10 @@
 //! The monotonic is rtic-monotonics' SysTick at 1 MHz, so one tick is one µs of the core's
 //! `Micros` clock and the period is exactly `PERIOD_30HZ_US` (33 333 µs); 25 MHz SYSCLK / 1 MHz
 //! divides evenly. The sensor input is the reference sequence of the golden trace, stamped with
-//! the task's own clock, so the commands equal the host's golden lines (`scripts/firmware.sh`
-//! compares them). It runs `reference::STEPS` ticks, prints each and exits 0 via semihosting.
+//! the task's own clock, and `tick` gets the real wake-up time (at most a µs after the deadline
+//! under QEMU), so the raw policy actions equal the host's golden lines bit for bit
+//! (`scripts/firmware.sh` compares them); the post-processed setpoints use the measured `dt`.
+//! It runs `reference::STEPS` ticks, prints each and exits 0 via semihosting.
 #![no_std]
 #![no_main]
 
@@ -124,7 +126,14 @@ mod app {
             let mode = if cmd.mode == Mode::Policy { "policy" } else { "safe" };
             hprintln!(
                 "tick {} t {} us (lag {} us) beta {} twist {:.4} {:.4} {:.4} mode {}",
-                step, now, lag, cmd.beta, vx, vy, wz, mode
+                step,
+                now,
+                lag,
+                cmd.beta,
+                vx,
+                vy,
+                wz,
+                mode
             );
             line.clear();
             let _ = reference::write_golden_line(step, &cmd, NAV_STUDENT_CPU.actions, &mut line);
