@@ -16,7 +16,15 @@ TOOLCHAIN_DIR="$ROOT/.toolchain"
 # Debian's rust-src for the pinned toolchain (rust-toolchain.toml). Bump both together.
 RUST_SRC_DEB_VERSION="1.95.0+dfsg1-2~bpo13+1"
 RUST_SRC_SUITE="trixie-backports"
-RUST_SRC_MIRROR="http://deb.debian.org/debian"
+# The Debian mirror is the one this machine's apt is already configured with (the first `URIs:`
+# or `deb` line of the system sources that serves the main archive); RAMM_DEBIAN_MIRROR overrides.
+debian_mirror() {
+    local uri
+    uri="$(sed -n 's/^URIs: *\(\S*debian\)\/\?$/\1/p' /etc/apt/sources.list.d/*.sources 2>/dev/null | head -n1)"
+    [ -n "$uri" ] || uri="$(sed -n 's/^deb \(\[[^]]*\] \)\?\(\S*debian\)\/\? .*/\2/p' /etc/apt/sources.list 2>/dev/null | head -n1)"
+    printf '%s' "$uri"
+}
+RUST_SRC_MIRROR="${RAMM_DEBIAN_MIRROR:-$(debian_mirror)}"
 
 APT_PACKAGES=(qemu-system-arm qemu-system-x86 busybox-static)
 
@@ -73,6 +81,7 @@ if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$RUST_SRC_DEB_VERSION" ] && [ -f "$
 else
     APT_DIR="$TOOLCHAIN_DIR/apt"
     mkdir -p "$APT_DIR/lists/partial" "$APT_DIR/cache/archives/partial" "$APT_DIR/debs"
+    [ -n "$RUST_SRC_MIRROR" ] || die "no Debian mirror in /etc/apt/sources.list{,.d}; set RAMM_DEBIAN_MIRROR"
     echo "deb $RUST_SRC_MIRROR $RUST_SRC_SUITE main" > "$APT_DIR/sources.list"
     APT_OPTS=(
         -o "Dir::Etc::SourceList=$APT_DIR/sources.list"
