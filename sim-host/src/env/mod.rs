@@ -1,1 +1,6 @@
-//! The tasks and the vectorised env API (being written).
+//! The tasks and the vectorised env API.
+
+pub mod config;
+pub mod curriculum;
+pub mod reward;
+pub mod rng;

@@ -1,0 +1,345 @@
+//! Typed, defaulted task configuration, read from TOML.
+//!
+//! Every field has a default (the paper's value where it gives one, else a documented choice), and
+//! unknown fields are errors, so a typo in a config file fails loudly instead of silently taking
+//! a default. `NavConfig::from_toml` validates ranges after parsing.
+
+use serde::{Deserialize, Serialize};
+
+/// How the per-episode β is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BetaSampling {
+    /// Distortion the policy is trained for (decides the default range).
+    pub distortion: ramm_core::risk::Distortion,
+    /// Smallest β drawn.
+    pub min: f32,
+    /// Largest β drawn.
+    pub max: f32,
+}
+
+impl Default for BetaSampling {
+    fn default() -> Self {
+        let (min, max) = ramm_core::risk::Distortion::Wang.training_range();
+        Self { distortion: ramm_core::risk::Distortion::Wang, min, max }
+    }
+}
+
+/// Weights of the navigation reward terms (the paper's reward table, navigation column).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NavRewardWeights {
+    /// `15 · 1(‖x_ee − g‖ < 0.15)`.
+    pub ee_goal: f32,
+    /// `‖p_ee,t−1 − g‖ − ‖p_ee,t − g‖` (progress towards the goal; see the module docs of
+    /// [`crate::env::reward`] for the sign).
+    pub ee_shaped: f32,
+    /// `1(failure termination)`.
+    pub termination: f32,
+    /// `1(not terminal)`.
+    pub alive: f32,
+    /// `1(failure termination) · (T − t)`.
+    pub padded_alive: f32,
+    /// `‖a_t − a_{t−1}‖`.
+    pub action_rate: f32,
+    /// `‖q̇_arm‖`.
+    pub arm_vel: f32,
+    /// `‖q̈_arm‖`.
+    pub arm_acc: f32,
+    /// `‖v_base‖` (planar twist).
+    pub base_vel: f32,
+    /// `‖v̇_base‖`.
+    pub base_acc: f32,
+    /// `‖v̇_ee‖`.
+    pub ee_acc: f32,
+}
+
+impl Default for NavRewardWeights {
+    fn default() -> Self {
+        Self {
+            ee_goal: 10.0,
+            ee_shaped: 10.0,
+            termination: -5.0,
+            alive: -0.03,
+            padded_alive: -0.03,
+            action_rate: -5e-5,
+            arm_vel: -2.5e-4,
+            arm_acc: -2.5e-5,
+            base_vel: -5e-4,
+            base_acc: -1e-4,
+            ee_acc: -5e-4,
+        }
+    }
+}
+
+/// A reward-weight change at a training iteration (the paper's reward curriculum).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WeightChange {
+    /// Training iteration from which the new weight applies.
+    pub iteration: u32,
+    /// Which term.
+    pub term: NavTerm,
+    /// The new weight.
+    pub weight: f32,
+}
+
+/// Names of the navigation reward terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NavTerm {
+    /// See [`NavRewardWeights::ee_goal`].
+    EeGoal,
+    /// See [`NavRewardWeights::ee_shaped`].
+    EeShaped,
+    /// See [`NavRewardWeights::termination`].
+    Termination,
+    /// See [`NavRewardWeights::alive`].
+    Alive,
+    /// See [`NavRewardWeights::padded_alive`].
+    PaddedAlive,
+    /// See [`NavRewardWeights::action_rate`].
+    ActionRate,
+    /// See [`NavRewardWeights::arm_vel`].
+    ArmVel,
+    /// See [`NavRewardWeights::arm_acc`].
+    ArmAcc,
+    /// See [`NavRewardWeights::base_vel`].
+    BaseVel,
+    /// See [`NavRewardWeights::base_acc`].
+    BaseAcc,
+    /// See [`NavRewardWeights::ee_acc`].
+    EeAcc,
+}
+
+/// The paper's navigation reward schedule: action rate → −1e-4, arm vel → −2.5e-3 and base vel →
+/// −5e-3 at iteration 400; EE acceleration → −2.5e-3 at iteration 800.
+pub fn paper_nav_schedule() -> Vec<WeightChange> {
+    vec![
+        WeightChange { iteration: 400, term: NavTerm::ActionRate, weight: -1e-4 },
+        WeightChange { iteration: 400, term: NavTerm::ArmVel, weight: -2.5e-3 },
+        WeightChange { iteration: 400, term: NavTerm::BaseVel, weight: -5e-3 },
+        WeightChange { iteration: 800, term: NavTerm::EeAcc, weight: -2.5e-3 },
+    ]
+}
+
+/// Navigation task configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NavConfig {
+    /// Episode length in 30 Hz control steps before a time-out (truncation).
+    pub episode_steps: u32,
+    /// Reward weights at iteration 0.
+    pub reward: NavRewardWeights,
+    /// Reward-weight changes by training iteration.
+    pub schedule: Vec<WeightChange>,
+    /// Multiply rewards by the control period (1/30 s, IsaacLab's `step_dt`) if true, by the
+    /// paper's stated 1/120 s if false.
+    pub reward_dt_is_control_period: bool,
+    /// Curriculum levels (the paper: 10).
+    pub levels: u32,
+    /// Goal xy half-range at level 0 (m).
+    pub goal_range_min: f32,
+    /// Goal xy half-range at the top level (m).
+    pub goal_range_max: f32,
+    /// Goal height range (m, base frame).
+    pub goal_z: [f32; 2],
+    /// Success radius of the end effector around the goal (m).
+    pub success_radius: f32,
+    /// Room side length range (m).
+    pub room_size: [f32; 2],
+    /// Number of static obstacles range (inclusive).
+    pub obstacles: [u32; 2],
+    /// Moving cylinder radius (m; the authors' 0.15).
+    pub cylinder_radius: f32,
+    /// Moving cylinder top speed (m/s; the paper's 0.5).
+    pub cylinder_speed: f32,
+    /// Moving cylinder height (m) and centre height (m) (the authors' 0.4 and 0.5).
+    pub cylinder_height: f32,
+    /// Centre height of the moving cylinder (m).
+    pub cylinder_z: f32,
+    /// Half-width of the uniform noise on the teacher's masked cylinder position (m; paper 0.05).
+    pub cylinder_noise: f32,
+    /// Half-width of the uniform noise on joint positions, velocities and the EE pose (paper 0.01).
+    pub proprio_noise: f32,
+    /// Half-width of the uniform depth noise (m; paper 0.1).
+    pub depth_noise: f32,
+    /// β sampling.
+    pub beta: BetaSampling,
+}
+
+impl Default for NavConfig {
+    fn default() -> Self {
+        Self {
+            episode_steps: 450,
+            reward: NavRewardWeights::default(),
+            schedule: paper_nav_schedule(),
+            reward_dt_is_control_period: true,
+            levels: 10,
+            goal_range_min: 0.25,
+            goal_range_max: 2.0,
+            goal_z: [0.3, 1.1],
+            success_radius: 0.15,
+            room_size: [5.0, 8.0],
+            obstacles: [2, 6],
+            cylinder_radius: 0.15,
+            cylinder_speed: 0.5,
+            cylinder_height: 0.4,
+            cylinder_z: 0.5,
+            cylinder_noise: 0.05,
+            proprio_noise: 0.01,
+            depth_noise: 0.1,
+            beta: BetaSampling::default(),
+        }
+    }
+}
+
+/// A configuration that cannot be used, with the reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError(pub String);
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "invalid task config: {}", self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn ordered(name: &str, r: [f32; 2]) -> Result<(), ConfigError> {
+    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
+        Ok(())
+    } else {
+        Err(ConfigError(format!("{name} = {r:?} must be finite with min <= max")))
+    }
+}
+
+impl NavConfig {
+    /// Parses and validates a TOML document (missing fields take their defaults).
+    ///
+    /// # Errors
+    /// [`ConfigError`] with the parser's message (line, column, unknown field) or the first
+    /// validation failure.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let c: NavConfig = toml::from_str(text).map_err(|e| ConfigError(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks ranges and consistency.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the first offending field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.episode_steps == 0 {
+            return Err(ConfigError("episode_steps must be > 0".into()));
+        }
+        if self.levels == 0 {
+            return Err(ConfigError("levels must be > 0".into()));
+        }
+        ordered("goal range", [self.goal_range_min, self.goal_range_max])?;
+        ordered("goal_z", self.goal_z)?;
+        ordered("room_size", self.room_size)?;
+        if self.room_size[0] < 3.0 {
+            return Err(ConfigError(format!("room_size {:?}: rooms under 3 m cannot hold the robot and an obstacle", self.room_size)));
+        }
+        if self.obstacles[0] > self.obstacles[1] || self.obstacles[1] > 32 {
+            return Err(ConfigError(format!("obstacles {:?} must be ordered and at most 32", self.obstacles)));
+        }
+        for (name, v) in [
+            ("success_radius", self.success_radius),
+            ("cylinder_radius", self.cylinder_radius),
+            ("cylinder_height", self.cylinder_height),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError(format!("{name} = {v} must be > 0")));
+            }
+        }
+        for (name, v) in [
+            ("cylinder_speed", self.cylinder_speed),
+            ("cylinder_noise", self.cylinder_noise),
+            ("proprio_noise", self.proprio_noise),
+            ("depth_noise", self.depth_noise),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError(format!("{name} = {v} must be >= 0")));
+            }
+        }
+        ordered("beta range", [self.beta.min, self.beta.max])?;
+        if self.beta.distortion == ramm_core::risk::Distortion::Cvar && self.beta.min <= 0.0 {
+            return Err(ConfigError(format!("CVaR β must be > 0, got min {}", self.beta.min)));
+        }
+        Ok(())
+    }
+
+    /// The reward weights in force at training iteration `iteration`.
+    pub fn weights_at(&self, iteration: u32) -> NavRewardWeights {
+        let mut w = self.reward;
+        let mut changes: Vec<&WeightChange> = self.schedule.iter().filter(|c| c.iteration <= iteration).collect();
+        changes.sort_by_key(|c| c.iteration);
+        for c in changes {
+            let slot = match c.term {
+                NavTerm::EeGoal => &mut w.ee_goal,
+                NavTerm::EeShaped => &mut w.ee_shaped,
+                NavTerm::Termination => &mut w.termination,
+                NavTerm::Alive => &mut w.alive,
+                NavTerm::PaddedAlive => &mut w.padded_alive,
+                NavTerm::ActionRate => &mut w.action_rate,
+                NavTerm::ArmVel => &mut w.arm_vel,
+                NavTerm::ArmAcc => &mut w.arm_acc,
+                NavTerm::BaseVel => &mut w.base_vel,
+                NavTerm::BaseAcc => &mut w.base_acc,
+                NavTerm::EeAcc => &mut w.ee_acc,
+            };
+            *slot = c.weight;
+        }
+        w
+    }
+
+    /// Goal xy half-range at curriculum `level` (linear from min at 0 to max at the top level).
+    pub fn goal_range(&self, level: u32) -> f32 {
+        let top = self.levels.saturating_sub(1).max(1) as f32;
+        let f = (level.min(self.levels - 1) as f32 / top).clamp(0.0, 1.0);
+        self.goal_range_min + f * (self.goal_range_max - self.goal_range_min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_values_and_valid() {
+        let c = NavConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.levels, 10);
+        assert_eq!(c.goal_range(0), 0.25);
+        assert_eq!(c.goal_range(9), 2.0);
+        assert_eq!(c.reward.ee_shaped, 10.0);
+    }
+
+    #[test]
+    fn schedule_applies_by_iteration() {
+        let c = NavConfig::default();
+        assert_eq!(c.weights_at(399).action_rate, -5e-5);
+        let w = c.weights_at(400);
+        assert_eq!((w.action_rate, w.arm_vel, w.base_vel, w.ee_acc), (-1e-4, -2.5e-3, -5e-3, -5e-4));
+        assert_eq!(c.weights_at(800).ee_acc, -2.5e-3);
+    }
+
+    #[test]
+    fn malformed_configs_give_clear_errors() {
+        let e = NavConfig::from_toml("episode_stepz = 3").unwrap_err();
+        assert!(e.0.contains("episode_stepz"), "{e}");
+        let e = NavConfig::from_toml("levels = 0").unwrap_err();
+        assert!(e.0.contains("levels"), "{e}");
+        let e = NavConfig::from_toml("room_size = [8.0, 5.0]").unwrap_err();
+        assert!(e.0.contains("room_size"), "{e}");
+        let e = NavConfig::from_toml("[beta]\ndistortion = \"cvar\"\nmin = 0.0\nmax = 1.0").unwrap_err();
+        assert!(e.0.contains("CVaR"), "{e}");
+        let e = NavConfig::from_toml("cylinder_speed = \"fast\"").unwrap_err();
+        assert!(e.0.contains("cylinder_speed"), "{e}");
+        let c = NavConfig::from_toml("episode_steps = 300\n[reward]\nalive = -0.1").unwrap();
+        assert_eq!((c.episode_steps, c.reward.alive, c.reward.ee_goal), (300, -0.1, 10.0));
+    }
+}
