@@ -139,7 +139,13 @@ fn ir(input: u32, steps: usize) -> Result<()> {
         .map(|i| match input {
             0 => 1.0 + (i % 7) as f32 * 0.1,
             1 => 0.0,
-            2 => if i % 2 == 0 { 1e30 } else { -1e30 },
+            2 => {
+                if i % 2 == 0 {
+                    1e30
+                } else {
+                    -1e30
+                }
+            }
             _ => {
                 rng ^= rng << 13;
                 rng ^= rng >> 7;

@@ -241,10 +241,16 @@ impl NavConfig {
         ordered("goal_z", self.goal_z)?;
         ordered("room_size", self.room_size)?;
         if self.room_size[0] < 3.0 {
-            return Err(ConfigError(format!("room_size {:?}: rooms under 3 m cannot hold the robot and an obstacle", self.room_size)));
+            return Err(ConfigError(format!(
+                "room_size {:?}: rooms under 3 m cannot hold the robot and an obstacle",
+                self.room_size
+            )));
         }
         if self.obstacles[0] > self.obstacles[1] || self.obstacles[1] > 32 {
-            return Err(ConfigError(format!("obstacles {:?} must be ordered and at most 32", self.obstacles)));
+            return Err(ConfigError(format!(
+                "obstacles {:?} must be ordered and at most 32",
+                self.obstacles
+            )));
         }
         for (name, v) in [
             ("success_radius", self.success_radius),
@@ -275,7 +281,8 @@ impl NavConfig {
     /// The reward weights in force at training iteration `iteration`.
     pub fn weights_at(&self, iteration: u32) -> NavRewardWeights {
         let mut w = self.reward;
-        let mut changes: Vec<&WeightChange> = self.schedule.iter().filter(|c| c.iteration <= iteration).collect();
+        let mut changes: Vec<&WeightChange> =
+            self.schedule.iter().filter(|c| c.iteration <= iteration).collect();
         changes.sort_by_key(|c| c.iteration);
         for c in changes {
             let slot = match c.term {
@@ -323,7 +330,10 @@ mod tests {
         let c = NavConfig::default();
         assert_eq!(c.weights_at(399).action_rate, -5e-5);
         let w = c.weights_at(400);
-        assert_eq!((w.action_rate, w.arm_vel, w.base_vel, w.ee_acc), (-1e-4, -2.5e-3, -5e-3, -5e-4));
+        assert_eq!(
+            (w.action_rate, w.arm_vel, w.base_vel, w.ee_acc),
+            (-1e-4, -2.5e-3, -5e-3, -5e-4)
+        );
         assert_eq!(c.weights_at(800).ee_acc, -2.5e-3);
     }
 
@@ -335,7 +345,8 @@ mod tests {
         assert!(e.0.contains("levels"), "{e}");
         let e = NavConfig::from_toml("room_size = [8.0, 5.0]").unwrap_err();
         assert!(e.0.contains("room_size"), "{e}");
-        let e = NavConfig::from_toml("[beta]\ndistortion = \"cvar\"\nmin = 0.0\nmax = 1.0").unwrap_err();
+        let e = NavConfig::from_toml("[beta]\ndistortion = \"cvar\"\nmin = 0.0\nmax = 1.0")
+            .unwrap_err();
         assert!(e.0.contains("CVaR"), "{e}");
         let e = NavConfig::from_toml("cylinder_speed = \"fast\"").unwrap_err();
         assert!(e.0.contains("cylinder_speed"), "{e}");

@@ -114,7 +114,8 @@ mod tests {
     #[test]
     fn goal_bonus_inside_the_radius_only() {
         let w = NavRewardWeights::default();
-        let inside = NavStepFacts { ee_dist: 0.1, ee_dist_prev: 0.2, succeeded: true, ..Default::default() };
+        let inside =
+            NavStepFacts { ee_dist: 0.1, ee_dist_prev: 0.2, succeeded: true, ..Default::default() };
         assert!((term(&nav_terms(&w, &inside, 0.15, DT), "ee_goal") - DT * 150.0).abs() < 1e-5);
         let outside = NavStepFacts { ee_dist: 0.2, ee_dist_prev: 0.3, ..Default::default() };
         assert_eq!(term(&nav_terms(&w, &outside, 0.15, DT), "ee_goal"), 0.0);
@@ -123,12 +124,23 @@ mod tests {
     #[test]
     fn failure_pays_termination_and_the_padded_alive_penalty() {
         let w = NavRewardWeights::default();
-        let f = NavStepFacts { ee_dist: 1.0, ee_dist_prev: 1.0, failed: true, steps_left: 100, ..Default::default() };
+        let f = NavStepFacts {
+            ee_dist: 1.0,
+            ee_dist_prev: 1.0,
+            failed: true,
+            steps_left: 100,
+            ..Default::default()
+        };
         let t = nav_terms(&w, &f, 0.15, DT);
         assert!((term(&t, "termination") - DT * -5.0).abs() < 1e-7);
         assert!((term(&t, "padded_alive") - DT * -0.03 * 100.0).abs() < 1e-6);
         assert_eq!(term(&t, "alive"), 0.0);
-        let alive = nav_terms(&w, &NavStepFacts { ee_dist: 1.0, ee_dist_prev: 1.0, ..Default::default() }, 0.15, DT);
+        let alive = nav_terms(
+            &w,
+            &NavStepFacts { ee_dist: 1.0, ee_dist_prev: 1.0, ..Default::default() },
+            0.15,
+            DT,
+        );
         assert!((term(&alive, "alive") - DT * -0.03).abs() < 1e-8);
         assert_eq!(term(&alive, "padded_alive"), 0.0);
     }
@@ -137,13 +149,24 @@ mod tests {
     fn penalties_scale_with_their_magnitudes() {
         let w = NavRewardWeights::default();
         let f = NavStepFacts {
-            ee_dist: 1.0, ee_dist_prev: 1.0, action_rate: 2.0, arm_vel: 1.0, arm_acc: 10.0,
-            base_vel: 0.5, base_acc: 3.0, ee_acc: 4.0, ..Default::default()
+            ee_dist: 1.0,
+            ee_dist_prev: 1.0,
+            action_rate: 2.0,
+            arm_vel: 1.0,
+            arm_acc: 10.0,
+            base_vel: 0.5,
+            base_acc: 3.0,
+            ee_acc: 4.0,
+            ..Default::default()
         };
         let t = nav_terms(&w, &f, 0.15, DT);
         for (name, want) in [
-            ("action_rate", -5e-5 * 2.0), ("arm_vel", -2.5e-4), ("arm_acc", -2.5e-5 * 10.0),
-            ("base_vel", -5e-4 * 0.5), ("base_acc", -1e-4 * 3.0), ("ee_acc", -5e-4 * 4.0),
+            ("action_rate", -5e-5 * 2.0),
+            ("arm_vel", -2.5e-4),
+            ("arm_acc", -2.5e-5 * 10.0),
+            ("base_vel", -5e-4 * 0.5),
+            ("base_acc", -1e-4 * 3.0),
+            ("ee_acc", -5e-4 * 4.0),
         ] {
             assert!((term(&t, name) - DT * want).abs() < 1e-9, "{name}");
         }

@@ -70,14 +70,18 @@ mod tests {
 
     #[test]
     fn streams_are_reproducible_and_distinct() {
-        let a: Vec<u32> = (0..8).map({
-            let mut r = Rng::for_episode(1, 2, 3);
-            move |_| r.next_u32()
-        }).collect();
-        let b: Vec<u32> = (0..8).map({
-            let mut r = Rng::for_episode(1, 2, 3);
-            move |_| r.next_u32()
-        }).collect();
+        let a: Vec<u32> = (0..8)
+            .map({
+                let mut r = Rng::for_episode(1, 2, 3);
+                move |_| r.next_u32()
+            })
+            .collect();
+        let b: Vec<u32> = (0..8)
+            .map({
+                let mut r = Rng::for_episode(1, 2, 3);
+                move |_| r.next_u32()
+            })
+            .collect();
         assert_eq!(a, b);
         for (s, e, k) in [(1, 2, 4), (1, 3, 3), (2, 2, 3)] {
             let mut r = Rng::for_episode(s, e, k);
