@@ -2,5 +2,6 @@
 
 pub mod config;
 pub mod curriculum;
+pub mod nav_scene;
 pub mod reward;
 pub mod rng;
