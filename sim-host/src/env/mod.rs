@@ -5,3 +5,4 @@ pub mod curriculum;
 pub mod nav_scene;
 pub mod reward;
 pub mod rng;
+pub mod vec_env;
