@@ -455,14 +455,14 @@ mod tests {
         for _ in 0..5 {
             let before: Vec<f32> = v.critic_obs().to_vec();
             v.step(&[0.01, 0.01, 0.01, 0.01]);
-            for i in 0..4 {
+            for (i, prev) in before.iter().enumerate() {
                 assert!(!(v.terminated()[i] && v.truncated()[i]));
                 if v.truncated()[i] {
                     saw_trunc = true;
                     // The final obs is the pre-reset state: near the last obs plus one small step,
                     // while the fresh episode restarts near 0.
                     let fin = v.final_critic_obs()[i];
-                    assert!((fin - before[i]).abs() < 0.1, "final {fin} vs previous {}", before[i]);
+                    assert!((fin - prev).abs() < 0.1, "final {fin} vs previous {prev}");
                     assert!(v.critic_obs()[i].abs() <= 0.1, "post-reset obs is a new episode");
                 }
             }
