@@ -2,6 +2,7 @@
 
 pub mod config;
 pub mod curriculum;
+pub mod nav;
 pub mod nav_scene;
 pub mod reward;
 pub mod rng;
