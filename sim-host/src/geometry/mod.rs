@@ -1,10 +1,20 @@
 //! Geometry shared by the simulator's collision checks and sensors: rigid poses, the primitive
-//! shapes scenes are made of, and scenes.
+//! shapes scenes are made of, and scenes; analytic ray casts (`ray.rs`), overlap tests
+//! (`overlap.rs`), bounds for culling (`bounds.rs`) and tag filters (`tags.rs`).
 //!
 //! Conventions: metres, z up, right-handed; a pose maps local coordinates to world (or parent)
 //! coordinates: `p_world = rotation * p_local + translation`.
 
+pub mod bounds;
+pub mod overlap;
+pub mod ray;
+pub mod tags;
+
+pub use bounds::Aabb;
 pub use glam::{Quat, Vec3};
+pub use overlap::{distance, overlaps, overlaps_floor, overlaps_narrow};
+pub use ray::{Hit, cast_floor};
+pub use tags::TagSet;
 
 /// A rigid transform.
 #[derive(Clone, Copy, Debug, PartialEq)]
