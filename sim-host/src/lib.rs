@@ -6,6 +6,7 @@
 //! | [`geometry`] | poses, primitives, scenes; analytic ray casts and overlap tests |
 //! | [`robot`] | HSR forward kinematics from the URDF, link collision primitives, base and arm servo models |
 //! | [`sensors`] | the 87×58 head depth camera and the 11×11 height scan (one analytic caster) |
+//! | [`render`] | top-down episode pictures and depth images as PNG |
 //! | [`env`](mod@env) | the navigation and pick tasks, rewards, curricula, the vectorised env API |
 //!
 //! Observations are assembled with `ramm-core`'s layout code ([`ramm_core::obs`]) and actions
@@ -14,5 +15,6 @@
 
 pub mod env;
 pub mod geometry;
+pub mod render;
 pub mod robot;
 pub mod sensors;

@@ -1,13 +1,15 @@
 //! `ramm`: the command-line program of ramm's host side.
 //!
 //! ```text
-//! ramm run        run the shipped student through the 30 Hz control loop on the reference input
+//! ramm run        navigation episodes in the simulator (scripted controller or the shipped student)
+//! ramm replay     the shipped student through the 30 Hz control loop on the reference input
 //! ramm bench      time the control step and compare it with this machine's roofline
 //! ramm export     write a weights blob + manifest (today: the deterministic untrained blob)
 //! ```
 
 mod bench;
 mod export;
+mod replay;
 mod run;
 
 // The library (simulator) is `ramm_sim_host`; the command modules live beside this file.
@@ -24,9 +26,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the shipped navigation student through the control loop on the reference input
-    /// sequence at several β and print what it commands.
+    /// Run navigation episodes in the simulator at several β and print an outcome table.
     Run(run::Args),
+    /// Replay the reference input through the shipped student's 30 Hz control loop, with faults.
+    Replay(replay::Args),
     /// Benchmark the control step against this machine's single-core roofline.
     Bench(bench::Args),
     /// Write a weights blob and its manifest.
@@ -36,6 +39,7 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Run(a) => run::main(&a),
+        Command::Replay(a) => replay::main(&a),
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
     }

@@ -1,113 +1,170 @@
-//! `ramm run`: the shipped student on `ramm-core` f32, driven by the reference input.
-//!
-//! Until the simulator exists this is an open-loop replay: the input does not react to the
-//! commands, and the shipped weights are untrained (their manifest says so). What it shows is the
-//! deployment path end to end — blob → manifest check → policy → 30 Hz control loop with β as a
-//! live input — and the loop's safety rules on injected faults.
+//! `ramm run`: episodes of the navigation task in the simulator, with the scripted controller or
+//! the shipped student policy (`ramm-core` f32 on the simulator's student observations), at
+//! several β, and an outcome table.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::{ControlLoop, Mode};
-use ramm_core::obs::DEPTH_LEN;
+use ramm_core::obs::NAV_ACTIONS;
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, Manifest};
-use ramm_weights::reference;
+use ramm_sim_host::env::config::NavConfig;
+use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
+use ramm_sim_host::env::rng::Rng;
+use ramm_sim_host::env::vec_env::{Groups, Task};
+use ramm_sim_host::render::{EpisodeTrace, nav_picture};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Who drives the robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Controller {
+    /// The privileged, hand-written controller (shows the task is solvable).
+    Scripted,
+    /// The shipped navigation student on `ramm-core` (untrained until training lands).
+    Student,
+}
 
 /// Arguments of `ramm run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// β values to run at (Wang; clamped to the trained range by the control loop).
+    /// Who drives.
+    #[arg(long, value_enum, default_value_t = Controller::Scripted)]
+    controller: Controller,
+    /// Episodes per β.
+    #[arg(long, default_value_t = 20)]
+    episodes: u64,
+    /// β values (Wang); each episode runs at one fixed β.
     #[arg(long, value_delimiter = ',', default_values_t = [-1.0, 0.0, 1.0])]
     betas: Vec<f32>,
-    /// Ticks per β (the reference sequence repeats, with an episode reset each time round).
-    #[arg(long, default_value_t = 90)]
-    ticks: usize,
-    /// Inject a fault every this many ticks (NaN joint, stale depth, in turn); 0 = none.
-    #[arg(long, default_value_t = 30)]
-    fault_every: usize,
+    /// Curriculum level (0..9; 9 = the full goal range).
+    #[arg(long, default_value_t = 9)]
+    level: u32,
+    /// Seed of the episodes (the same seed gives the same rooms at every β).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Task config (TOML); defaults to the paper's settings.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Write a picture of the first episode of each β here (`<path>-beta<β>.png`).
+    #[arg(long)]
+    picture: Option<PathBuf>,
+}
+
+/// Loads a navigation config from a TOML file, or the defaults.
+pub fn load_config(path: Option<&PathBuf>) -> Result<NavConfig> {
+    match path {
+        None => Ok(NavConfig::default()),
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            NavConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))
+        }
+    }
+}
+
+#[derive(Default)]
+struct Tally {
+    n: u32,
+    outcomes: [u32; 4],
+    ret: f64,
+    steps_to_success: f64,
 }
 
 /// Runs `ramm run`.
 pub fn main(args: &Args) -> Result<()> {
-    let spec = &NAV_STUDENT_CPU;
+    let cfg = Arc::new(load_config(args.config.as_ref())?);
+    if args.level >= cfg.levels {
+        bail!("--level {} is beyond the {} curriculum levels", args.level, cfg.levels);
+    }
     let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).context("embedded blob")?;
     let manifest = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).context("manifest")?;
-    manifest.check(&blob, spec).context("manifest does not match the blob")?;
+    manifest.check(&blob, &NAV_STUDENT_CPU).context("manifest does not match the blob")?;
     println!(
-        "weights: {} ({} bytes, crc32 {:08x}), trained: {}, source: {}",
-        manifest.arch,
-        manifest.blob.len,
-        manifest.blob.crc32,
-        manifest.provenance.trained,
-        manifest.provenance.source
+        "navigation, level {}, {} episodes per β, controller: {:?}",
+        args.level, args.episodes, args.controller
     );
-    if !manifest.provenance.trained {
+    if args.controller == Controller::Student && !manifest.provenance.trained {
         println!(
-            "note: these weights are UNTRAINED; the actions below exercise the pipeline, not a skill"
+            "note: the shipped student is UNTRAINED ({}): expect time-outs and collisions",
+            manifest.provenance.source
         );
     }
-    let mut config = reference::CONFIG;
-    config.beta_range = (manifest.risk.beta_min, manifest.risk.beta_max);
-
     println!();
     println!(
-        "{:>6} {:>6} {:>7} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7}",
-        "β", "ticks", "policy", "safe", "|v| mean", "|ω| mean", "|Δq| mean", "overruns", "β adj"
+        "{:>6} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>12}",
+        "β", "eps", "success", "cylinder", "obstacle", "time-out", "return", "steps→goal"
     );
-    let mut depth = vec![0.0; DEPTH_LEN];
+    let spec = &NAV_STUDENT_CPU;
+    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+    let mut policy = Policy::new(spec, &blob, &mut mem, &mut scr)?;
+    let dims = NavTask::new(cfg.clone()).dims();
+    let mut obs = vec![0.0; dims.student];
     for &beta in &args.betas {
-        let (mut mem, mut scr, mut obs) = (
-            vec![0.0; spec.memory_len()],
-            vec![0.0; spec.scratch_len()],
-            vec![0.0; spec.obs_len()],
-        );
-        let policy = Policy::new(spec, &blob, &mut mem, &mut scr)?;
-        let mut ctl = ControlLoop::new(policy, config, &mut obs)?;
-        let (mut policy_ticks, mut v, mut w, mut dq) = (0usize, 0.0f64, 0.0f64, 0.0f64);
-        for t in 0..args.ticks {
-            let step = t % reference::STEPS;
-            reference::depth(step, &mut depth);
-            let mut frame = reference::sensor_frame(step, &depth);
-            let now = reference::now(t);
-            frame.proprio_stamp = now;
-            frame.depth_stamp = reference::now(t - t % 3);
-            frame.episode_start = step == 0;
-            if args.fault_every > 0 && t > 0 && t % args.fault_every == 0 {
-                if (t / args.fault_every) % 2 == 1 {
-                    frame.robot.joint_pos[1] = f32::NAN;
-                } else {
-                    frame.depth_stamp = now.saturating_sub(500_000);
+        let mut t = Tally::default();
+        for ep in 0..args.episodes {
+            let mut task = NavTask::new(cfg.clone());
+            task.set_level(args.level);
+            let mut rng = Rng::for_episode(args.seed, 0, ep);
+            task.reset(&mut rng);
+            task.set_beta(beta);
+            policy.reset();
+            let mut trace = EpisodeTrace::default();
+            let (mut ret, mut steps) = (0.0f64, 0u32);
+            loop {
+                trace.record(&task);
+                let action: [f32; NAV_ACTIONS] = match args.controller {
+                    Controller::Scripted => scripted_action(&task),
+                    Controller::Student => {
+                        task.observe(Groups::STUDENT, &mut rng, &mut [], &mut [], &mut obs);
+                        let mut a = [0.0; NAV_ACTIONS];
+                        policy.step(&obs, &mut a)?;
+                        a
+                    }
+                };
+                let r = task.step(&action, &mut rng);
+                ret += f64::from(r.reward);
+                steps += 1;
+                if r.terminated || r.truncated {
+                    break;
                 }
             }
-            let cmd = ctl.tick(now, &frame, beta);
-            if cmd.mode == Mode::Policy {
-                policy_ticks += 1;
-                let [vx, vy, wz] = cmd.setpoint.base_twist;
-                v += f64::from((vx * vx + vy * vy).sqrt());
-                w += f64::from(wz.abs());
-                dq += cmd
-                    .setpoint
-                    .arm_targets
-                    .iter()
-                    .zip(frame.robot.joint_pos)
-                    .map(|(a, b)| f64::from((a - b).abs()))
-                    .sum::<f64>()
-                    / 5.0;
+            trace.record(&task);
+            let k = match task.outcome() {
+                NavOutcome::Success => 0,
+                NavOutcome::HitCylinder => 1,
+                NavOutcome::HitEnvironment => 2,
+                NavOutcome::TimeOut | NavOutcome::Running => 3,
+            };
+            t.n += 1;
+            t.outcomes[k] += 1;
+            t.ret += ret;
+            if k == 0 {
+                t.steps_to_success += f64::from(steps);
+            }
+            if ep == 0
+                && let Some(p) = &args.picture
+            {
+                let path = PathBuf::from(format!("{}-beta{beta}.png", p.display()));
+                let pic = nav_picture(&task, &trace, task.depth(), 80.0);
+                pic.write_png(std::io::BufWriter::new(std::fs::File::create(&path)?))?;
             }
         }
-        let s = ctl.stats();
-        let n = policy_ticks.max(1) as f64;
+        let pct = |k: usize| 100.0 * f64::from(t.outcomes[k]) / f64::from(t.n.max(1));
+        let stg = if t.outcomes[0] > 0 {
+            format!("{:.0}", t.steps_to_success / f64::from(t.outcomes[0]))
+        } else {
+            "-".into()
+        };
         println!(
-            "{:>6.2} {:>6} {:>7} {:>6} {:>10.4} {:>10.4} {:>10.4} {:>10} {:>7}",
+            "{:>6.2} {:>5} {:>7.0}% {:>8.0}% {:>8.0}% {:>8.0}% {:>9.2} {:>12}",
             beta,
-            s.ticks,
-            policy_ticks,
-            s.safe_ticks,
-            v / n,
-            w / n,
-            dq / n,
-            s.overruns,
-            s.beta_adjusted
+            t.n,
+            pct(0),
+            pct(1),
+            pct(2),
+            pct(3),
+            t.ret / f64::from(t.n.max(1)),
+            stg
         );
     }
     Ok(())

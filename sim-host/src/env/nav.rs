@@ -168,6 +168,10 @@ impl NavTask {
     pub fn ee_world(&self) -> Vec3 {
         self.robot.base.world_pose().transform_point(self.links.ee_tcp().translation)
     }
+    /// Overrides the episode's β (evaluation at a fixed β; call after `reset`).
+    pub fn set_beta(&mut self, beta: f32) {
+        self.beta = beta;
+    }
     /// Forces the curriculum level (evaluation at a fixed level; distillation at the top).
     pub fn set_level(&mut self, level: u32) {
         self.curriculum = Curriculum::new(self.cfg.levels);
