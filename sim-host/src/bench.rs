@@ -32,6 +32,16 @@ enum What {
         #[arg(long, default_value_t = 2.0)]
         seconds: f64,
     },
+    /// Simulator throughput: env-steps/s of the navigation teacher and student groups at 1 and 2
+    /// threads, and memory per env.
+    Sim {
+        /// Envs in the vectorised env.
+        #[arg(long, default_value_t = 256)]
+        envs: usize,
+        /// Seconds per measurement.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+    },
     /// Run `steps` policy steps on input variant `input` (for instruction counting under
     /// `valgrind --tool=callgrind`; see `scripts/constant-time.sh`).
     Ir {
@@ -126,6 +136,7 @@ pub fn main(args: &Args) -> Result<()> {
     match args.what {
         What::Roofline { seconds } => roofline(seconds),
         What::Ir { input, steps } => ir(input, steps),
+        What::Sim { envs, seconds } => sim(envs, seconds),
     }
 }
 
@@ -191,5 +202,59 @@ fn roofline(s: f64) -> Result<()> {
             t.as_secs_f64() / roof
         );
     }
+    Ok(())
+}
+
+fn sim(envs: usize, seconds: f64) -> Result<()> {
+    use ramm_sim_host::env::config::NavConfig;
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::env::vec_env::{Groups, Task, VecEnv};
+    let cfg = NavConfig::default();
+    println!("navigation, {envs} envs, random actions in [-1, 1], auto-reset");
+    println!("{:<10} {:>8} {:>14} {:>12}", "group", "threads", "env-steps/s", "µs/env-step");
+    for (name, groups) in [("teacher", Groups::TEACHER), ("student", Groups::STUDENT)] {
+        let mut rates = Vec::new();
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+            let rate = pool.install(|| {
+                let mut v = VecEnv::new(NavTask::many(&cfg, envs), 1, groups);
+                let mut rng = 0x9E37_79B9u32;
+                let mut actions = vec![0.0f32; envs * v.dims().action];
+                let mut steps = 0u64;
+                let start = Instant::now();
+                while start.elapsed().as_secs_f64() < seconds {
+                    for a in actions.iter_mut() {
+                        rng ^= rng << 13;
+                        rng ^= rng >> 17;
+                        rng ^= rng << 5;
+                        *a = rng as f32 / u32::MAX as f32 * 2.0 - 1.0;
+                    }
+                    v.step(&actions);
+                    steps += envs as u64;
+                }
+                steps as f64 / start.elapsed().as_secs_f64()
+            });
+            println!(
+                "{:<10} {:>8} {:>14.0} {:>12.1}",
+                name,
+                threads,
+                rate,
+                1e6 * threads as f64 / rate
+            );
+            rates.push(rate);
+        }
+        println!("{:<10} 2-thread scaling {:.2}×", "", rates[1] / rates[0]);
+    }
+    // Memory per env: the task state plus its rows of the observation buffers.
+    let task = std::mem::size_of::<NavTask>();
+    let heap = 2 * ramm_core::obs::DEPTH_LEN * 4 + 5046 * 12; // depth frames + camera rays
+    let d = NavTask::new(std::sync::Arc::new(cfg)).dims();
+    println!(
+        "memory per env: task {} B inline + {} kB heap (depth frames, camera rays); rows: teacher {} B, student {} B",
+        task,
+        heap / 1000,
+        4 * (d.actor + d.critic),
+        4 * d.student
+    );
     Ok(())
 }

@@ -24,6 +24,42 @@ pub enum Controller {
     Student,
 }
 
+/// Arguments of `ramm render`: one episode, one picture.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Who drives.
+    #[arg(long, value_enum, default_value_t = Controller::Scripted)]
+    controller: Controller,
+    /// β of the episode.
+    #[arg(long, default_value_t = 0.0)]
+    beta: f32,
+    /// Curriculum level.
+    #[arg(long, default_value_t = 9)]
+    level: u32,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Task config (TOML).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output path prefix; writes `<out>-beta<β>.png`.
+    #[arg(long, default_value = "episode")]
+    out: PathBuf,
+}
+
+/// Runs `ramm render`.
+pub fn render(a: &RenderArgs) -> Result<()> {
+    main(&Args {
+        controller: a.controller,
+        episodes: 1,
+        betas: vec![a.beta],
+        level: a.level,
+        seed: a.seed,
+        config: a.config.clone(),
+        picture: Some(a.out.clone()),
+    })
+}
+
 /// Arguments of `ramm run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -145,6 +181,7 @@ pub fn main(args: &Args) -> Result<()> {
                 && let Some(p) = &args.picture
             {
                 let path = PathBuf::from(format!("{}-beta{beta}.png", p.display()));
+                task.render_depth_now();
                 let pic = nav_picture(&task, &trace, task.depth(), 80.0);
                 pic.write_png(std::io::BufWriter::new(std::fs::File::create(&path)?))?;
             }

@@ -85,6 +85,9 @@ pub struct NavTask {
     scanner: HeightScanner,
     depth: Box<[f32; DEPTH_LEN]>,
     depth_noisy: Box<[f32; DEPTH_LEN]>,
+    /// A new depth frame is due (every third step); it is rendered lazily, when the student
+    /// observation of that step is requested, from the state at that step.
+    depth_due: bool,
 }
 
 fn noisy<const N: usize>(v: [f32; N], a: f32, rng: &mut Rng) -> [f32; N] {
@@ -123,6 +126,7 @@ impl NavTask {
             scanner: HeightScanner::default(),
             depth: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_noisy: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
+            depth_due: true,
         }
     }
 
@@ -160,9 +164,13 @@ impl NavTask {
     pub fn terms(&self) -> &NavTerms {
         &self.terms
     }
-    /// The held (noise-free) depth frame.
+    /// The held (noise-free) depth frame, as of the last student observation.
     pub fn depth(&self) -> &[f32; DEPTH_LEN] {
         &self.depth
+    }
+    /// Renders the depth frame of the current state now (for pictures).
+    pub fn render_depth_now(&mut self) {
+        self.render_depth();
     }
     /// The end effector in the world.
     pub fn ee_world(&self) -> Vec3 {
@@ -305,7 +313,7 @@ impl Task for NavTask {
         self.prev_ee_world = self.ee_world();
         self.prev_ee_vel = Vec3::ZERO;
         self.prev_ee_dist = (self.prev_ee_world - self.goal).length();
-        self.render_depth();
+        self.depth_due = true;
     }
 
     fn step(&mut self, action: &[f32], rng: &mut Rng) -> StepResult {
@@ -364,7 +372,7 @@ impl Task for NavTask {
         self.prev_ee_world = ee;
         self.prev_ee_vel = ee_vel;
         if self.t.is_multiple_of(3) {
-            self.render_depth();
+            self.depth_due = true;
         }
         StepResult {
             reward: self.terms.total(),
@@ -405,7 +413,9 @@ impl Task for NavTask {
             }
             if g.student {
                 student[..sp].copy_from_slice(&proprio);
-                if self.t.is_multiple_of(3) {
+                if self.depth_due {
+                    self.depth_due = false;
+                    self.render_depth();
                     self.depth_noisy.copy_from_slice(&self.depth[..]);
                     let a = self.cfg.depth_noise;
                     add_depth_noise(&mut self.depth_noisy[..], &mut || rng.uniform());
