@@ -3,7 +3,7 @@
 use super::{ShapeError, check};
 use crate::arch::{Chw, ConvSpec};
 
-/// Output pixels accumulated together in registers.
+/// Output pixels accumulated together in registers (per filter; two filters at a time).
 const PIXELS: usize = 16;
 
 /// A 2-D convolution with equal stride and zero padding on both axes, `H ≠ W` allowed.
@@ -95,44 +95,89 @@ impl<'w> Conv2d<'w> {
                         } else {
                             None
                         };
-                        for (ox, v) in out.iter_mut().enumerate() {
-                            let ix = (ox * s + kx).wrapping_sub(p);
-                            *v = line.and_then(|l| l.get(ix)).copied().unwrap_or(0.0);
+                        match line {
+                            // No padding: every tap is inside the line, a strided copy.
+                            Some(l) if p == 0 => {
+                                let taps = l.get(kx..).unwrap_or_default().iter().step_by(s);
+                                out.iter_mut().zip(taps).for_each(|(v, &t)| *v = t);
+                            }
+                            Some(l) => {
+                                for (ox, v) in out.iter_mut().enumerate() {
+                                    let ix = (ox * s + kx).wrapping_sub(p);
+                                    *v = l.get(ix).copied().unwrap_or(0.0);
+                                }
+                            }
+                            None => out.iter_mut().for_each(|v| *v = 0.0),
                         }
                     }
                 }
             }
         }
 
-        // y[oc, :] = b[oc] + Σ_k W[oc, k] · cols[k, :], 16 pixels at a time.
+        // y[oc, :] = b[oc] + Σ_k W[oc, k] · cols[k, :], 16 pixels × 2 filters at a time (each
+        // loaded row of `cols` feeds two filters).
         let k_len = c * kh * kw;
         let cols: &[f32] = cols;
-        for ((yrow, filter), &b) in
-            y.chunks_exact_mut(plane).zip(self.weight.chunks_exact(k_len)).zip(self.bias)
+        let mut ys = y.chunks_exact_mut(2 * plane);
+        let mut ws = self.weight.chunks_exact(2 * k_len);
+        let mut bs = self.bias.chunks_exact(2);
+        for ((ypair, wpair), bpair) in ys.by_ref().zip(ws.by_ref()).zip(bs.by_ref()) {
+            let (y0, y1) = ypair.split_at_mut(plane);
+            let (f0, f1) = wpair.split_at(k_len);
+            let (b0, b1) =
+                (bpair.first().copied().unwrap_or(0.0), bpair.last().copied().unwrap_or(0.0));
+            filters_forward([y0, y1], [f0, f1], [b0, b1], cols, plane);
+        }
+        for ((yrow, filter), &b) in ys
+            .into_remainder()
+            .chunks_exact_mut(plane)
+            .zip(ws.remainder().chunks_exact(k_len))
+            .zip(bs.remainder())
         {
-            let (blocks, tail) = yrow.as_chunks_mut::<PIXELS>();
-            for (bi, block) in blocks.iter_mut().enumerate() {
-                let p0 = bi * PIXELS;
-                let mut acc = [b; PIXELS];
-                for (k, &wk) in filter.iter().enumerate() {
-                    let Some(src) = cols.get(k * plane + p0..k * plane + p0 + PIXELS) else {
-                        continue;
-                    };
-                    for (a, &v) in acc.iter_mut().zip(src) {
-                        *a += wk * v;
-                    }
-                }
-                *block = acc;
-            }
-            let p0 = blocks.len() * PIXELS;
-            for (j, out) in tail.iter_mut().enumerate() {
-                let mut acc = b;
-                for (k, &wk) in filter.iter().enumerate() {
-                    acc += wk * cols.get(k * plane + p0 + j).copied().unwrap_or(0.0);
-                }
-                *out = acc;
-            }
+            filters_forward([yrow], [filter], [b], cols, plane);
         }
         Ok(())
+    }
+}
+
+/// Output rows of `F` filters: `y_f[p] = b_f + Σ_k W_f[k] · cols[k·plane + p]`, accumulated in
+/// `k` order (the reference order), 16 pixels at a time in registers, the tail pixel by pixel.
+#[inline(always)]
+fn filters_forward<const F: usize>(
+    mut ys: [&mut [f32]; F],
+    filters: [&[f32]; F],
+    bias: [f32; F],
+    cols: &[f32],
+    plane: usize,
+) {
+    let blocks = plane / PIXELS;
+    for bi in 0..blocks {
+        let p0 = bi * PIXELS;
+        let mut acc = bias.map(|b| [b; PIXELS]);
+        // Row k of the block, as a fixed-size array so the multiply-adds vectorise; each row
+        // loaded feeds all F filters.
+        let rows = cols.get(p0..).unwrap_or_default().chunks(plane);
+        for (k, row) in rows.enumerate() {
+            let Some(src) = row.first_chunk::<PIXELS>() else { continue };
+            for (a, f) in acc.iter_mut().zip(filters) {
+                let wk = f.get(k).copied().unwrap_or(0.0);
+                for (x, &v) in a.iter_mut().zip(src) {
+                    *x += wk * v;
+                }
+            }
+        }
+        for (y, a) in ys.iter_mut().zip(acc) {
+            let dst = y.get_mut(p0..).unwrap_or_default();
+            dst.iter_mut().zip(a).for_each(|(d, v)| *d = v);
+        }
+    }
+    for (y, (f, b)) in ys.iter_mut().zip(filters.iter().zip(bias)) {
+        for (j, out) in y.iter_mut().enumerate().skip(blocks * PIXELS) {
+            let mut acc = b;
+            for (k, &wk) in f.iter().enumerate() {
+                acc += wk * cols.get(k * plane + j).copied().unwrap_or(0.0);
+            }
+            *out = acc;
+        }
     }
 }
