@@ -35,9 +35,9 @@ enum What {
     /// Simulator throughput: env-steps/s of the navigation teacher and student groups at 1 and 2
     /// threads, and memory per env.
     Sim {
-        /// Envs in the vectorised env.
-        #[arg(long, default_value_t = 256)]
-        envs: usize,
+        /// Envs in the vectorised env (several values: checks that cost is linear in N).
+        #[arg(long, value_delimiter = ',', default_values_t = [64, 256, 1024])]
+        envs: Vec<usize>,
         /// Seconds per measurement.
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
@@ -133,10 +133,10 @@ fn read_bandwidth(bytes: usize, seconds: f64) -> f64 {
 
 /// Runs `ramm bench`.
 pub fn main(args: &Args) -> Result<()> {
-    match args.what {
-        What::Roofline { seconds } => roofline(seconds),
-        What::Ir { input, steps } => ir(input, steps),
-        What::Sim { envs, seconds } => sim(envs, seconds),
+    match &args.what {
+        What::Roofline { seconds } => roofline(*seconds),
+        What::Ir { input, steps } => ir(*input, *steps),
+        What::Sim { envs, seconds } => envs.iter().try_for_each(|&n| sim(n, *seconds)),
     }
 }
 
