@@ -83,13 +83,13 @@ fn observation_groups_follow_the_core_layouts() {
     let d = v.dims();
     assert_eq!((d.actor, d.critic, d.student, d.action), (168, 167, 5091, 8));
     let betas = v.betas();
-    for i in 0..3 {
+    for (i, &beta) in betas.iter().enumerate() {
         let a = &v.actor_obs()[i * 168..(i + 1) * 168];
         let s = &v.student_obs()[i * 5091..(i + 1) * 5091];
         let c = &v.critic_obs()[i * 167..(i + 1) * 167];
-        assert_eq!(a[nav::BETA.start], betas[i]);
-        assert_eq!(s[nav::BETA.start], betas[i]);
-        assert!((cfg.beta.min..=cfg.beta.max).contains(&betas[i]));
+        assert_eq!(a[nav::BETA.start], beta);
+        assert_eq!(s[nav::BETA.start], beta);
+        assert!((cfg.beta.min..=cfg.beta.max).contains(&beta));
         // The EE target block is noise-free, so actor and critic agree on it exactly.
         assert_eq!(a[nav::EE_TARGET.range()], c[nav::EE_TARGET.range()]);
         let depth = &s[nav::STUDENT_PROPRIO..];
