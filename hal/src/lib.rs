@@ -1,9 +1,71 @@
-//! `ramm-hal`: how `ramm-core`'s commands reach the HSR.
+//! `ramm-hal`: how `ramm-core`'s bounded commands reach the Toyota HSR, and its measurements
+//! come back.
 //!
-//! This crate is a skeleton. The device traits, the CAN protocol codec and the SocketCAN,
-//! virtual-bus, sim and mock backends are still to be written; nothing here pretends otherwise.
+//! | module | owns | no_std |
+//! |---|---|---|
+//! | [`units`], [`types`] | unit-carrying scalars, time, twists, arm poses, joint states, odometry | ✓ |
+//! | [`error`] | [`ErrorType`](error::ErrorType), [`Error::kind`](error::Error::kind), the `#[non_exhaustive]` [`ErrorKind`](error::ErrorKind) | ✓ |
+//! | [`device`] | the device traits: base, arm, gripper, joint/odometry/depth sensors, e-stop, clock, poll | ✓ |
+//! | [`limits`] | the HSR envelope from `hsr_facts.yaml` | ✓ |
+//! | [`kinematics`] | arm forward kinematics to the end effector | ✓ |
+//! | [`protocol`] | the ramm CAN protocol: message specs, codec, sequence counters | ✓ |
+//! | [`can`] | frame type, [`CanLink`](can::CanLink), the controller-side driver [`HsrCan`](can::HsrCan), candump records | ✓ |
+//! | [`node`] | a simulated HSR drive/arm node (the robot side of the protocol) | ✓ |
+//! | [`vbus`] | an in-process virtual CAN bus with fault injection | ✓ |
+//! | [`safety`] | the safety layer every command passes through | ✓ |
+//! | [`schedule`] | the drift-free 30 Hz schedule and its overrun rule; a manual clock | ✓ |
+//! | [`cycle`] | one control tick through the device traits (sense → policy → safety → actuate) | ✓ |
+//! | [`sim`] | the sim backend over any [`SimWorld`](sim::SimWorld) | ✓ |
+//! | `mock` | a recording mock robot (feature `std`) | |
+//! | `runner`, `rt` | the real-time runner, `SCHED_FIFO`/`mlockall` (feature `std`) | |
+//! | `socketcan` | the Linux SocketCAN backend (feature `socketcan`) | |
+//!
+//! Backends of the device traits: [`HsrCan`](can::HsrCan) (over SocketCAN, the virtual bus or
+//! an MCU driver), [`SimBackend`](sim::SimBackend) and `MockRobot`. Every command goes
+//! through [`Cycle`](cycle::Cycle) and [`Safety`](safety::Safety).
+//!
+#![doc = include_str!("../README.md")]
 #![no_std]
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::unreachable,
+        clippy::todo,
+        clippy::unimplemented
+    )
+)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod can;
+pub mod cycle;
+pub mod device;
+pub mod error;
+pub mod kinematics;
+pub mod limits;
+pub mod node;
+pub mod protocol;
+pub mod safety;
+pub mod schedule;
+pub mod sim;
+pub mod types;
+pub mod units;
+pub mod vbus;
+
+#[cfg(feature = "std")]
+pub mod mock;
+#[cfg(feature = "std")]
+pub mod rt;
+#[cfg(feature = "std")]
+pub mod runner;
+#[cfg(feature = "socketcan")]
+pub mod socketcan;
 
 /// The core this HAL carries commands for.
 pub use ramm_core as core_crate;

@@ -1,0 +1,102 @@
+//! Real-time setup of the calling thread: `SCHED_FIFO` and memory locking, when permitted.
+//!
+//! Both are requests: without the privilege (`CAP_SYS_NICE`, `CAP_IPC_LOCK` or a large
+//! enough `RLIMIT_MEMLOCK`) the kernel refuses them and [`apply`] reports the refusal with
+//! its errno; the runner then goes on at normal priority. Nothing here is fatal.
+#![allow(unsafe_code)] // two libc calls; each block states why it is sound
+
+/// What to ask for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RtRequest {
+    /// `SCHED_FIFO` at this priority (1–99).
+    pub fifo_priority: Option<i32>,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no page faults on the control path.
+    pub lock_memory: bool,
+}
+
+/// What happened to one request.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Not asked for.
+    NotRequested,
+    /// In effect.
+    Applied,
+    /// Refused by the kernel with this errno (`EPERM` = 1 when not permitted).
+    Refused(i32),
+    /// Not available on this platform.
+    Unsupported,
+}
+
+/// What [`apply`] achieved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RtStatus {
+    /// `SCHED_FIFO`.
+    pub fifo: Outcome,
+    /// Memory locking.
+    pub memory_locked: Outcome,
+}
+
+impl core::fmt::Display for RtStatus {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let s = |f: &mut core::fmt::Formatter<'_>, o: Outcome| match o {
+            Outcome::NotRequested => f.write_str("not requested"),
+            Outcome::Applied => f.write_str("applied"),
+            Outcome::Refused(e) => {
+                write!(f, "refused ({})", std::io::Error::from_raw_os_error(e))
+            }
+            Outcome::Unsupported => f.write_str("unsupported"),
+        };
+        f.write_str("SCHED_FIFO ")?;
+        s(f, self.fifo)?;
+        f.write_str(", mlockall ")?;
+        s(f, self.memory_locked)
+    }
+}
+
+fn errno() -> i32 {
+    std::io::Error::last_os_error().raw_os_error().unwrap_or(0)
+}
+
+/// Applies `req` to the calling thread (and, for memory locking, the process).
+#[cfg(target_os = "linux")]
+pub fn apply(req: &RtRequest) -> RtStatus {
+    let fifo = match req.fifo_priority {
+        None => Outcome::NotRequested,
+        Some(p) => {
+            let param = libc::sched_param { sched_priority: p.clamp(1, 99) };
+            // SAFETY: `param` is a valid, initialised `sched_param` that outlives the call; pid 0
+            // names the calling thread; the call only changes scheduling attributes.
+            let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+            if rc == 0 { Outcome::Applied } else { Outcome::Refused(errno()) }
+        }
+    };
+    let memory_locked = if req.lock_memory {
+        // SAFETY: mlockall takes only flags and touches no memory of ours; it either pins the
+        // address space or fails with an errno.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if rc == 0 { Outcome::Applied } else { Outcome::Refused(errno()) }
+    } else {
+        Outcome::NotRequested
+    };
+    RtStatus { fifo, memory_locked }
+}
+
+/// Applies `req` to the calling thread: unsupported off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn apply(req: &RtRequest) -> RtStatus {
+    let u = |asked: bool| if asked { Outcome::Unsupported } else { Outcome::NotRequested };
+    RtStatus { fifo: u(req.fifo_priority.is_some()), memory_locked: u(req.lock_memory) }
+}
+
+/// Undoes the memory lock (for tests and benchmarks that run several configurations).
+#[cfg(target_os = "linux")]
+pub fn unlock_memory() {
+    // SAFETY: munlockall takes no arguments and only unpins pages.
+    unsafe {
+        libc::munlockall();
+    }
+}
+
+/// Undoes the memory lock: nothing to do off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn unlock_memory() {}
