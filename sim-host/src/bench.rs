@@ -205,37 +205,60 @@ fn roofline(s: f64) -> Result<()> {
     Ok(())
 }
 
+fn throughput<T: ramm_sim_host::env::vec_env::Task>(
+    tasks: Vec<T>,
+    groups: ramm_sim_host::env::vec_env::Groups,
+    threads: usize,
+    seconds: f64,
+) -> Result<f64> {
+    use ramm_sim_host::env::vec_env::VecEnv;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    Ok(pool.install(|| {
+        let mut v = VecEnv::new(tasks, 1, groups);
+        let n = v.len();
+        let mut rng = 0x9E37_79B9u32;
+        let mut actions = vec![0.0f32; n * v.dims().action];
+        let mut steps = 0u64;
+        let start = Instant::now();
+        while start.elapsed().as_secs_f64() < seconds {
+            for a in actions.iter_mut() {
+                rng ^= rng << 13;
+                rng ^= rng >> 17;
+                rng ^= rng << 5;
+                *a = rng as f32 / u32::MAX as f32 * 2.0 - 1.0;
+            }
+            v.step(&actions);
+            steps += n as u64;
+        }
+        steps as f64 / start.elapsed().as_secs_f64()
+    }))
+}
+
 fn sim(envs: usize, seconds: f64) -> Result<()> {
     use ramm_sim_host::env::config::NavConfig;
     use ramm_sim_host::env::nav::NavTask;
-    use ramm_sim_host::env::vec_env::{Groups, Task, VecEnv};
+    use ramm_sim_host::env::pick::config::PickConfig;
+    use ramm_sim_host::env::pick::task::PickTask;
+    use ramm_sim_host::env::vec_env::{Groups, Task};
     let cfg = NavConfig::default();
-    println!("navigation, {envs} envs, random actions in [-1, 1], auto-reset");
-    println!("{:<10} {:>8} {:>14} {:>12}", "group", "threads", "env-steps/s", "µs/env-step");
-    for (name, groups) in [("teacher", Groups::TEACHER), ("student", Groups::STUDENT)] {
+    let pick = PickConfig::default();
+    println!("{envs} envs, random actions in [-1, 1], auto-reset");
+    println!("{:<16} {:>8} {:>14} {:>12}", "task / group", "threads", "env-steps/s", "µs/env-step");
+    for (name, task, groups) in [
+        ("nav teacher", 0, Groups::TEACHER),
+        ("nav student", 0, Groups::STUDENT),
+        ("pick teacher", 1, Groups::TEACHER),
+        ("pick student", 1, Groups::STUDENT),
+    ] {
         let mut rates = Vec::new();
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-            let rate = pool.install(|| {
-                let mut v = VecEnv::new(NavTask::many(&cfg, envs), 1, groups);
-                let mut rng = 0x9E37_79B9u32;
-                let mut actions = vec![0.0f32; envs * v.dims().action];
-                let mut steps = 0u64;
-                let start = Instant::now();
-                while start.elapsed().as_secs_f64() < seconds {
-                    for a in actions.iter_mut() {
-                        rng ^= rng << 13;
-                        rng ^= rng >> 17;
-                        rng ^= rng << 5;
-                        *a = rng as f32 / u32::MAX as f32 * 2.0 - 1.0;
-                    }
-                    v.step(&actions);
-                    steps += envs as u64;
-                }
-                steps as f64 / start.elapsed().as_secs_f64()
-            });
+            let rate = if task == 0 {
+                throughput(NavTask::many(&cfg, envs), groups, threads, seconds)?
+            } else {
+                throughput(PickTask::many(&pick, envs), groups, threads, seconds)?
+            };
             println!(
-                "{:<10} {:>8} {:>14.0} {:>12.1}",
+                "{:<16} {:>8} {:>14.0} {:>12.1}",
                 name,
                 threads,
                 rate,
@@ -243,18 +266,33 @@ fn sim(envs: usize, seconds: f64) -> Result<()> {
             );
             rates.push(rate);
         }
-        println!("{:<10} 2-thread scaling {:.2}×", "", rates[1] / rates[0]);
+        println!("{:<16} 2-thread scaling {:.2}×", "", rates[1] / rates[0]);
     }
-    // Memory per env: the task state plus its rows of the observation buffers.
-    let task = std::mem::size_of::<NavTask>();
-    let heap = 2 * ramm_core::obs::DEPTH_LEN * 4 + 5046 * 12; // depth frames + camera rays
-    let d = NavTask::new(std::sync::Arc::new(cfg)).dims();
-    println!(
-        "memory per env: task {} B inline + {} kB heap (depth frames, camera rays); rows: teacher {} B, student {} B",
-        task,
-        heap / 1000,
-        4 * (d.actor + d.critic),
-        4 * d.student
-    );
+    // Memory per env, measured: heap bytes held by a VecEnv of N envs (counting allocator).
+    for (name, task, groups) in [
+        ("nav teacher", 0, Groups::TEACHER),
+        ("nav student", 0, Groups::STUDENT),
+        ("pick teacher", 1, Groups::TEACHER),
+        ("pick student", 1, Groups::STUDENT),
+    ] {
+        let before = crate::ALLOCATOR.allocated();
+        let bytes = if task == 0 {
+            let v = ramm_sim_host::env::vec_env::VecEnv::new(NavTask::many(&cfg, envs), 1, groups);
+            let b = crate::ALLOCATOR.allocated().saturating_sub(before);
+            drop(v);
+            b
+        } else {
+            let v =
+                ramm_sim_host::env::vec_env::VecEnv::new(PickTask::many(&pick, envs), 1, groups);
+            let b = crate::ALLOCATOR.allocated().saturating_sub(before);
+            drop(v);
+            b
+        };
+        println!(
+            "memory per env, {name}: {:.1} kB (heap bytes held by a VecEnv of {envs} envs)",
+            bytes as f64 / envs as f64 / 1000.0
+        );
+    }
+    let _ = NavTask::new(std::sync::Arc::new(cfg)).dims();
     Ok(())
 }

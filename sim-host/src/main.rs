@@ -17,6 +17,10 @@ mod run;
 
 use clap::{Parser, Subcommand};
 
+/// The system allocator, counted, so `ramm bench sim` can report the heap held per env.
+#[global_allocator]
+static ALLOCATOR: cap::Cap<std::alloc::System> = cap::Cap::new(std::alloc::System, usize::MAX);
+
 /// Risk-aware mobile manipulation: host tools.
 #[derive(Debug, Parser)]
 #[command(name = "ramm", version, about)]
