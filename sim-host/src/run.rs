@@ -15,6 +15,15 @@ use ramm_sim_host::render::{EpisodeTrace, nav_picture};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// Which task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TaskKind {
+    /// Reach a 3-D goal past static obstacles and a moving cylinder.
+    Nav,
+    /// Grasp a cube from a table and hold it at a goal.
+    Pick,
+}
+
 /// Who drives the robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Controller {
@@ -50,10 +59,11 @@ pub struct RenderArgs {
 /// Runs `ramm render`.
 pub fn render(a: &RenderArgs) -> Result<()> {
     main(&Args {
+        task: TaskKind::Nav,
         controller: a.controller,
         episodes: 1,
         betas: vec![a.beta],
-        level: a.level,
+        level: Some(a.level),
         seed: a.seed,
         config: a.config.clone(),
         picture: Some(a.out.clone()),
@@ -63,6 +73,9 @@ pub fn render(a: &RenderArgs) -> Result<()> {
 /// Arguments of `ramm run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Which task.
+    #[arg(long, value_enum, default_value_t = TaskKind::Nav)]
+    task: TaskKind,
     /// Who drives.
     #[arg(long, value_enum, default_value_t = Controller::Scripted)]
     controller: Controller,
@@ -72,9 +85,9 @@ pub struct Args {
     /// β values (Wang); each episode runs at one fixed β.
     #[arg(long, value_delimiter = ',', default_values_t = [-1.0, 0.0, 1.0])]
     betas: Vec<f32>,
-    /// Curriculum level (0..9; 9 = the full goal range).
-    #[arg(long, default_value_t = 9)]
-    level: u32,
+    /// Curriculum level (navigation 0..9, pick 0..19; default: the top level).
+    #[arg(long)]
+    level: Option<u32>,
     /// Seed of the episodes (the same seed gives the same rooms at every β).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -108,16 +121,20 @@ struct Tally {
 
 /// Runs `ramm run`.
 pub fn main(args: &Args) -> Result<()> {
+    if args.task == TaskKind::Pick {
+        return pick(args);
+    }
     let cfg = Arc::new(load_config(args.config.as_ref())?);
-    if args.level >= cfg.levels {
-        bail!("--level {} is beyond the {} curriculum levels", args.level, cfg.levels);
+    let level = args.level.unwrap_or(cfg.levels - 1);
+    if level >= cfg.levels {
+        bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
     let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).context("embedded blob")?;
     let manifest = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).context("manifest")?;
     manifest.check(&blob, &NAV_STUDENT_CPU).context("manifest does not match the blob")?;
     println!(
         "navigation, level {}, {} episodes per β, controller: {:?}",
-        args.level, args.episodes, args.controller
+        level, args.episodes, args.controller
     );
     if args.controller == Controller::Student && !manifest.provenance.trained {
         println!(
@@ -139,7 +156,7 @@ pub fn main(args: &Args) -> Result<()> {
         let mut t = Tally::default();
         for ep in 0..args.episodes {
             let mut task = NavTask::new(cfg.clone());
-            task.set_level(args.level);
+            task.set_level(level);
             let mut rng = Rng::for_episode(args.seed, 0, ep);
             task.reset(&mut rng);
             task.set_beta(beta);
@@ -201,6 +218,87 @@ pub fn main(args: &Args) -> Result<()> {
             pct(2),
             pct(3),
             t.ret / f64::from(t.n.max(1)),
+            stg
+        );
+    }
+    Ok(())
+}
+
+/// `ramm run --task pick`.
+fn pick(args: &Args) -> Result<()> {
+    use ramm_core::arch::{PolicySpec, Profile};
+    use ramm_core::obs::{PICK_ACTIONS, Role, Task as ObsTask};
+    use ramm_sim_host::env::pick::config::PickConfig;
+    use ramm_sim_host::env::pick::scripted::ScriptedPicker;
+    use ramm_sim_host::env::pick::task::{PickOutcome, PickTask};
+    let cfg = match &args.config {
+        None => PickConfig::default(),
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            PickConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
+        }
+    };
+    let cfg = Arc::new(cfg);
+    let level = args.level.unwrap_or(cfg.levels - 1);
+    if level >= cfg.levels {
+        bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
+    }
+    if args.controller == Controller::Student {
+        let spec = PolicySpec::new(ObsTask::Pick, Role::Student, Profile::Cpu);
+        bail!("no pick student ({}) is shipped yet; use --controller scripted", spec.name());
+    }
+    println!(
+        "pick, level {level}, {} episodes per β, controller: {:?}",
+        args.episodes, args.controller
+    );
+    println!();
+    println!(
+        "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12}",
+        "β", "eps", "grasped", "lifted", "at goal", "terminated", "return", "steps→goal"
+    );
+    for &beta in &args.betas {
+        let (mut n, mut grasped, mut lifted, mut at_goal, mut terminated) =
+            (0u32, 0u32, 0u32, 0u32, 0u32);
+        let (mut ret, mut to_goal) = (0.0f64, 0.0f64);
+        for ep in 0..args.episodes {
+            let mut task = PickTask::new(cfg.clone());
+            task.set_level(level);
+            let mut rng = Rng::for_episode(args.seed, 0, ep);
+            task.reset(&mut rng);
+            task.set_beta(beta);
+            let mut script = ScriptedPicker::new();
+            loop {
+                let a: [f32; PICK_ACTIONS] = script.action(&task);
+                let r = task.step(&a, &mut rng);
+                ret += f64::from(r.reward);
+                if r.terminated || r.truncated {
+                    break;
+                }
+            }
+            let e = task.episode();
+            n += 1;
+            grasped += u32::from(e.grasped_ever);
+            lifted += u32::from(e.lifted_ever);
+            if let Some(s) = e.first_success {
+                at_goal += 1;
+                to_goal += f64::from(s);
+            }
+            terminated +=
+                u32::from(!matches!(task.outcome(), PickOutcome::TimeOut | PickOutcome::Running));
+        }
+        let pct = |k: u32| 100.0 * f64::from(k) / f64::from(n.max(1));
+        let stg =
+            if at_goal > 0 { format!("{:.0}", to_goal / f64::from(at_goal)) } else { "-".into() };
+        println!(
+            "{:>6.2} {:>5} {:>7.0}% {:>7.0}% {:>8.0}% {:>10.0}% {:>9.2} {:>12}",
+            beta,
+            n,
+            pct(grasped),
+            pct(lifted),
+            pct(at_goal),
+            pct(terminated),
+            ret / f64::from(n.max(1)),
             stg
         );
     }

@@ -258,6 +258,11 @@ impl PickTask {
         self.robot.base.world_pose().mul(self.links.camera_optical())
     }
 
+    /// Overrides the episode's β (evaluation at a fixed β; call after `reset`).
+    pub fn set_beta(&mut self, beta: f32) {
+        self.beta = beta;
+    }
+
     /// Forces the curriculum level (evaluation at a fixed level; distillation at the top).
     pub fn set_level(&mut self, level: u32) {
         self.curriculum = Curriculum::new(self.cfg.levels);
