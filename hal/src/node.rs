@@ -474,10 +474,17 @@ impl<L: CanLink> HsrNode<L> {
             }
             self.next_state = Some(next);
         }
-        if due(self.next_status) || self.announce {
+        if due(self.next_status) {
             self.announce = false;
             self.publish_status();
-            self.next_status = Some(now + HEARTBEAT_PERIOD);
+            let mut next = self.next_status.unwrap_or(now) + HEARTBEAT_PERIOD;
+            if next <= now {
+                next = now + HEARTBEAT_PERIOD;
+            }
+            self.next_status = Some(next);
+        } else if self.announce {
+            self.announce = false;
+            self.publish_status();
         }
     }
 }

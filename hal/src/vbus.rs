@@ -12,7 +12,7 @@
 //! |---|---|
 //! | drop the next `n` frames, every `k`-th frame, every frame of one identifier, or frames at random (seeded) | [`Bus::drop_next`], [`Bus::drop_every`], [`Bus::drop_id`], [`Bus::drop_randomly`] |
 //! | delay every frame, or one identifier's | [`Bus::set_delay`], [`Bus::delay_id`] |
-//! | reorder: hold a frame back until the next one has gone | [`Bus::reorder_next`] |
+//! | reorder: hold a frame back until the next frame of its identifier has gone | [`Bus::reorder_next`] |
 //! | error frames | [`Bus::inject_error_frame`] |
 //! | bus-off of one port (transmit and receive fail until recovered) | [`Bus::set_bus_off`] |
 
@@ -222,7 +222,8 @@ impl Bus {
     pub fn delay_id(&self, id: u16, d: Duration) {
         self.state.borrow_mut().faults.delay_id = Some((id, d));
     }
-    /// Holds each of the next `n` frames back until the frame after it has been delivered.
+    /// Holds each of the next `n` frames back until the next frame with the same identifier has
+    /// been delivered (a frame overtaken by its successor: what sequence counters catch).
     pub fn reorder_next(&self, n: u32) {
         self.state.borrow_mut().faults.reorder_next = n;
     }
@@ -316,7 +317,7 @@ impl Bus {
             return Ok(());
         }
         Self::deliver(&mut s, from, frame);
-        if let Some((hf, held)) = s.held.take() {
+        if let Some((hf, held)) = s.held.take_if(|(_, h)| h.id() == frame.id()) {
             Self::deliver(&mut s, hf, held);
         }
         Ok(())
@@ -430,12 +431,14 @@ mod tests {
     }
 
     #[test]
-    fn reorder_swaps_consecutive_frames() {
+    fn reorder_lets_the_next_frame_of_the_identifier_overtake() {
         let bus = Bus::new();
         let (mut a, mut b) = (bus.attach().unwrap(), bus.attach().unwrap());
         bus.reorder_next(1);
         a.transmit(&frame(0x100, 1)).unwrap();
+        a.transmit(&frame(0x200, 9)).unwrap();
         a.transmit(&frame(0x100, 2)).unwrap();
+        assert_eq!(b.receive().unwrap().data(), &[9]);
         assert_eq!(b.receive().unwrap().data(), &[2]);
         assert_eq!(b.receive().unwrap().data(), &[1]);
         assert_eq!(bus.stats().reordered, 1);

@@ -427,7 +427,12 @@ impl<L: CanLink> Poll for HsrCan<L> {
             }
         }
         if self.next_heartbeat.is_none_or(|t| now >= t) {
-            self.next_heartbeat = Some(now + HEARTBEAT_PERIOD);
+            // On the grid `first + k·period`, so 30 Hz polls give exactly 10 Hz heartbeats.
+            let mut next = self.next_heartbeat.unwrap_or(now) + HEARTBEAT_PERIOD;
+            if next <= now {
+                next = now + HEARTBEAT_PERIOD;
+            }
+            self.next_heartbeat = Some(next);
             let seq = self.heartbeat_seq.advance();
             let state = self.ctrl_state;
             match self.send(seq, Message::CtrlHeartbeat { version: VERSION, state }) {

@@ -1,0 +1,96 @@
+//! A controller and a simulated HSR node on one virtual bus, ticked at 30 Hz in bus time.
+#![allow(dead_code)]
+
+use ramm_core::action::{Gripper, Setpoint};
+use ramm_hal::can::HsrCan;
+use ramm_hal::cycle::{Cycle, Sensed};
+use ramm_hal::node::HsrNode;
+use ramm_hal::safety::{SafetyConfig, Verdict};
+use ramm_hal::units::{Instant, PERIOD};
+use ramm_hal::vbus::{Bus, Port};
+
+/// The arm's start pose (the authors' init pose).
+pub const Q0: [f32; 5] = [0.3, -1.57, 0.0, 0.0, 0.0];
+
+/// Driving forward at 0.3 m/s with the arm held at [`Q0`].
+pub const FORWARD: Setpoint =
+    Setpoint { base_twist: [0.3, 0.0, 0.0], arm_targets: Q0, gripper: Gripper::Hold };
+
+pub struct Rig<'b> {
+    pub bus: &'b Bus,
+    pub ctrl: HsrCan<Port<'b>>,
+    pub node: HsrNode<Port<'b>>,
+    pub cycle: Cycle,
+    pub now: Instant,
+    /// What the controller asks for each tick (`None`: it produces no command).
+    pub command: Option<Setpoint>,
+    pub ticks: u64,
+}
+
+/// One tick's outcome.
+#[derive(Debug, Clone, Copy)]
+pub struct Step {
+    pub sensed: Sensed,
+    pub verdict: Verdict,
+}
+
+impl<'b> Rig<'b> {
+    pub fn new(bus: &'b Bus) -> Self {
+        Self {
+            bus,
+            ctrl: HsrCan::new(bus.attach().unwrap()),
+            node: HsrNode::new(bus.attach().unwrap(), Q0),
+            cycle: Cycle::new(SafetyConfig::HSR),
+            now: Instant::ZERO,
+            command: Some(FORWARD),
+            ticks: 0,
+        }
+    }
+
+    /// One 30 Hz tick: the node runs, the controller senses, gates and sends.
+    pub fn tick(&mut self) -> Step {
+        self.bus.set_time(self.now);
+        self.node.step(self.now);
+        let sensed = self.cycle.sense(self.now, &mut self.ctrl);
+        let verdict = self.cycle.actuate(
+            self.now,
+            &mut self.ctrl,
+            self.command.as_ref(),
+            sensed.joints.as_ref(),
+        );
+        self.now += PERIOD;
+        self.ticks += 1;
+        Step { sensed, verdict }
+    }
+
+    pub fn run(&mut self, n: usize) -> Vec<Step> {
+        (0..n).map(|_| self.tick()).collect()
+    }
+
+    /// Runs until `f` holds (at most `max` ticks); returns the number of ticks taken.
+    pub fn until(&mut self, max: usize, mut f: impl FnMut(&Self, &Step) -> bool) -> Option<usize> {
+        for i in 1..=max {
+            let s = self.tick();
+            if f(self, &s) {
+                return Some(i);
+            }
+        }
+        None
+    }
+
+    /// Brings the robot to full speed: 30 ticks of [`FORWARD`].
+    pub fn cruise(&mut self) {
+        self.command = Some(FORWARD);
+        self.run(30);
+        assert!(
+            (self.node.twist().vx.get() - 0.3).abs() < 1e-3,
+            "at cruise speed: {:?}",
+            self.node.twist()
+        );
+    }
+}
+
+/// Ticks a base at `v` needs to stop under the HSR's 1.6 m/s² (plus one for the last partial).
+pub fn braking_ticks(v: f32) -> usize {
+    (v / 1.6 / PERIOD.as_secs_f32()).ceil() as usize + 1
+}

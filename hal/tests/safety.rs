@@ -1,0 +1,185 @@
+//! The safety layer on its own: each rule, and properties over arbitrary command streams.
+
+use proptest::prelude::*;
+use ramm_core::action::{Gripper, Setpoint};
+use ramm_hal::error::ErrorKind;
+use ramm_hal::limits::HSR;
+use ramm_hal::safety::{Safety, SafetyConfig, StopReason};
+use ramm_hal::types::{ArmPose, JointState, Stamped};
+use ramm_hal::units::{Duration, Instant, PERIOD};
+
+const Q0: [f32; 5] = [0.3, -1.57, 0.0, 0.0, 0.0];
+
+fn state(at: Instant, q: [f32; 5]) -> Stamped<JointState> {
+    Stamped::new(at, JointState { position: ArmPose::from_array(q), ..Default::default() })
+}
+
+fn sp(twist: [f32; 3], arm: [f32; 5]) -> Setpoint {
+    Setpoint { base_twist: twist, arm_targets: arm, gripper: Gripper::Hold }
+}
+
+fn t(k: u64) -> Instant {
+    Instant::ZERO + PERIOD.saturating_mul(k)
+}
+
+#[test]
+fn a_valid_command_passes_unchanged() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let v = s.gate(t(0), Some(&sp([0.05, 0.0, -0.05], Q0)), Some(&state(t(0), Q0)));
+    assert_eq!(v.stop, None);
+    assert!(!v.limited);
+    assert_eq!(v.twist.to_array(), [0.05, 0.0, -0.05]);
+    assert_eq!(v.arm.unwrap().to_array(), Q0);
+}
+
+#[test]
+fn speed_acceleration_position_lead_and_rate_limits() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let m = state(t(0), Q0);
+    // From rest, 2 m/s asked: clamped to 0.5, then to 1.6 m/s² · 33 ms.
+    let v = s.gate(t(0), Some(&sp([2.0, 0.0, 0.0], Q0)), Some(&m));
+    assert!(v.limited);
+    assert!((v.twist.vx.get() - 1.6 * PERIOD.as_secs_f32() * 1.05).abs() < 1e-4, "{v:?}");
+    // Slowing down is never limited.
+    let v = s.gate(t(1), Some(&sp([0.0, 0.0, 0.0], Q0)), Some(&state(t(1), Q0)));
+    assert_eq!(v.twist.vx.get(), 0.0);
+    // Beyond the joint limit, far from the measured position, faster than the servo.
+    let far = [0.9, -1.57, 0.0, 0.0, 0.0];
+    let v = s.gate(t(2), Some(&sp([0.0; 3], far)), Some(&state(t(2), Q0)));
+    let lift = v.arm.unwrap().lift.get();
+    assert!((lift - (0.3 + 0.2 * PERIOD.as_secs_f32() * 1.05)).abs() < 1e-4, "{lift}");
+    let st = s.stats();
+    assert!(st.speed_clamps >= 1 && st.accel_clamps >= 1);
+    assert!(st.position_clamps >= 1 && st.lead_clamps >= 1 && st.rate_clamps >= 1);
+}
+
+#[test]
+fn command_timeout_holds_then_stops() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    s.gate(t(0), Some(&sp([0.05, 0.0, 0.0], Q0)), Some(&state(t(0), Q0)));
+    // Missing commands within 100 ms repeat the last output...
+    for k in 1..=3 {
+        let v = s.gate(t(k), None, Some(&state(t(k), Q0)));
+        assert_eq!((v.stop, v.twist.vx.get()), (None, 0.05), "tick {k}");
+    }
+    // ...the 4th (133 ms) is a safe stop.
+    let v = s.gate(t(4), None, Some(&state(t(4), Q0)));
+    assert_eq!(v.stop, Some(StopReason::CommandTimeout));
+    assert!(v.base_stopped());
+    assert_eq!(v.arm.unwrap().to_array(), Q0, "arm held where it is");
+    // A new command resumes, ramping from rest.
+    let v = s.gate(t(5), Some(&sp([0.5, 0.0, 0.0], Q0)), Some(&state(t(5), Q0)));
+    assert_eq!(v.stop, None);
+    assert!(v.twist.vx.get() < 0.06);
+}
+
+#[test]
+fn stale_missing_and_future_states_stop() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let c = sp([0.05, 0.0, 0.0], Q0);
+    assert_eq!(s.gate(t(0), Some(&c), None).stop, Some(StopReason::NoState));
+    assert_eq!(s.gate(t(4), Some(&c), Some(&state(t(0), Q0))).stop, Some(StopReason::StaleState));
+    assert_eq!(s.gate(t(4), Some(&c), Some(&state(t(5), Q0))).stop, Some(StopReason::StaleState));
+    assert_eq!(s.gate(t(4), Some(&c), Some(&state(t(1), Q0))).stop, None, "99.999 ms is fresh");
+}
+
+#[test]
+fn invalid_commands_stop_for_that_tick_only() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let m = state(t(0), Q0);
+    let v = s.gate(t(0), Some(&sp([f32::NAN, 0.0, 0.0], Q0)), Some(&m));
+    assert_eq!(v.stop, Some(StopReason::InvalidCommand));
+    let mut q = Q0;
+    q[2] = f32::INFINITY;
+    assert_eq!(
+        s.gate(t(1), Some(&sp([0.0; 3], q)), Some(&m)).stop,
+        Some(StopReason::InvalidCommand)
+    );
+    assert_eq!(s.gate(t(1), Some(&sp([0.0; 3], Q0)), Some(&state(t(1), Q0))).stop, None);
+    assert_eq!(s.stats().invalid_commands, 2);
+}
+
+#[test]
+fn estop_and_faults_latch_until_reset() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let c = sp([0.05, 0.0, 0.0], Q0);
+    s.report(ErrorKind::Timeout);
+    s.report(ErrorKind::Protocol);
+    assert_eq!(s.gate(t(0), Some(&c), Some(&state(t(0), Q0))).stop, None, "counted only");
+    s.report(ErrorKind::BusOff);
+    for k in 1..10 {
+        let v = s.gate(t(k), Some(&c), Some(&state(t(k), Q0)));
+        assert_eq!(v.stop, Some(StopReason::Fault(ErrorKind::BusOff)));
+    }
+    s.engage_estop();
+    assert!(s.reset(true), "the e-stop input is still engaged: nothing clears");
+    assert!(!s.reset(false));
+    assert_eq!(s.gate(t(10), Some(&c), Some(&state(t(10), Q0))).stop, None);
+    assert_eq!((s.stats().faults, s.stats().estops, s.stats().reports), (1, 1, 3));
+}
+
+#[test]
+fn the_hold_position_is_frozen_while_stopped() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    s.gate(t(0), Some(&sp([0.0; 3], Q0)), Some(&state(t(0), Q0)));
+    s.engage_estop();
+    let v = s.gate(t(1), None, Some(&state(t(1), Q0)));
+    let drifted = [0.35, -1.5, 0.1, 0.0, 0.0];
+    let w = s.gate(t(2), None, Some(&state(t(2), drifted)));
+    assert_eq!(v.arm, w.arm, "the arm is held where the stop began, not chased");
+}
+
+fn finite_or_not() -> impl Strategy<Value = f32> {
+    prop_oneof![8 => -5.0f32..5.0, 1 => Just(f32::NAN), 1 => Just(f32::INFINITY)]
+}
+
+proptest! {
+    /// Whatever the controller asks, every output is within the envelope: speeds, joint
+    /// limits, target rates (a stop may go straight to the measured position); and after a
+    /// latching fault every output stands still.
+    #[test]
+    fn outputs_stay_in_the_envelope(
+        cmds in proptest::collection::vec((proptest::array::uniform3(finite_or_not()), proptest::array::uniform5(finite_or_not()), any::<bool>()), 1..60),
+        fault_at in 0usize..80,
+        gaps in proptest::collection::vec(0u64..3, 60),
+    ) {
+        let mut s = Safety::new(SafetyConfig::HSR);
+        let mut now = Instant::from_micros(1_000_000);
+        let mut prev: Option<(Instant, [f32; 3], [f32; 5])> = None;
+        let lo = HSR.joint_lower.to_array();
+        let hi = HSR.joint_upper.to_array();
+        let vel = HSR.joint_velocity.to_array();
+        let speed = HSR.base_speed.to_array();
+        for (i, (twist, arm, present)) in cmds.iter().enumerate() {
+            if i == fault_at {
+                s.report(ErrorKind::Fault);
+            }
+            let c = sp(*twist, *arm);
+            let v = s.gate(now, present.then_some(&c), Some(&state(now, Q0)));
+            let tw = v.twist.to_array();
+            for k in 0..3 {
+                prop_assert!(tw[k].is_finite() && tw[k].abs() <= speed[k] + 1e-6);
+            }
+            if let Some(a) = v.arm {
+                let a = a.to_array();
+                for j in 0..5 {
+                    prop_assert!(a[j] >= lo[j] - 1e-6 && a[j] <= hi[j] + 1e-6, "{a:?}");
+                    if v.stop.is_some() {
+                        // A stop holds where the arm is (measured) or where it was sent.
+                        let held = a[j] == Q0[j] || prev.is_some_and(|(_, _, pa)| pa[j] == a[j]);
+                        prop_assert!(held, "joint {j} held at {}", a[j]);
+                    } else if let Some((pt, _, pa)) = prev {
+                        let dt = now.saturating_since(pt).min(PERIOD.saturating_mul(2)).as_secs_f32();
+                        prop_assert!((a[j] - pa[j]).abs() <= vel[j] * dt * 1.05 + 1e-5, "joint {j}");
+                    }
+                }
+                prev = Some((now, tw, a));
+            }
+            if i >= fault_at {
+                prop_assert!(v.base_stopped(), "moving after a fault");
+                prop_assert_eq!(v.stop, Some(StopReason::Fault(ErrorKind::Fault)));
+            }
+            now += PERIOD + Duration::from_micros(gaps[i] * 10_000);
+        }
+    }
+}

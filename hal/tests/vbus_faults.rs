@@ -1,0 +1,286 @@
+//! The controller (`Cycle` + `HsrCan`) and the simulated HSR node over the virtual bus, under
+//! each injected fault: how fast the robot is brought to a safe stop, and the counters.
+//!
+//! Stated bounds (30 Hz ticks, P = 33.3 ms):
+//! - a fault the controller observes (bus-off, robot fault, e-stop) → safe stop commanded in
+//!   **the same tick**;
+//! - lost robot states → safe stop within **4 ticks** (state timeout 100 ms);
+//! - lost commands → the robot stops by itself **4 ticks after the last command it received**
+//!   (command timeout 100 ms) and is at rest after its braking time (0.3 m/s / 1.6 m/s² ≈ 6
+//!   ticks).
+
+mod common;
+
+use common::{FORWARD, Q0, Rig, braking_ticks};
+use ramm_hal::error::ErrorKind;
+use ramm_hal::protocol::{self, FaultCode, NodeMode};
+use ramm_hal::safety::StopReason;
+use ramm_hal::units::Duration;
+use ramm_hal::vbus::Bus;
+
+#[test]
+fn commands_go_out_and_states_come_back() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    let steps = rig.run(60);
+    // The node publishes its first sample at once, so every tick passes the command.
+    assert!(steps.iter().all(|s| s.verdict.stop.is_none()), "{:?}", steps[0].verdict);
+    assert_eq!(rig.node.mode(), NodeMode::Active);
+    assert!((rig.node.twist().vx.get() - 0.3).abs() < 1e-3);
+    let odom = steps.last().unwrap().sensed.odom.unwrap().value;
+    assert!(odom.x.get() > 0.3, "odometry moved: {odom:?}");
+    // The arm is where it was commanded, as measured over CAN.
+    let q = steps.last().unwrap().sensed.joints.unwrap().value.position.to_array();
+    for (a, b) in q.iter().zip(Q0) {
+        assert!((a - b).abs() < 1e-3, "{q:?}");
+    }
+    // Counters: one sample per tick, four command frames per tick, 10 Hz heartbeats.
+    let s = *rig.ctrl.stats();
+    assert_eq!(s.joint_samples, 60);
+    assert_eq!(s.odom_samples, 60);
+    assert_eq!(rig.node.stats().samples, 60);
+    assert_eq!(s.heartbeats, 20);
+    assert_eq!(s.tx_frames, 60 * 4 + 20);
+    assert_eq!(s.rx_rejected + rig.ctrl.receiver_stats().lost + s.incomplete_samples, 0);
+    assert_eq!(rig.node.stats().rejected, 0);
+    assert_eq!(bus.stats().dropped, 0);
+}
+
+#[test]
+fn dropped_commands_make_the_robot_stop_by_itself() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    bus.drop_id(Some(protocol::TWIST_CMD.id));
+    // The command sent in the last tick before the drop still arrives in the first tick; the
+    // robot times out 4 ticks (> 100 ms) after it.
+    let stopped = rig.until(10, |r, _| r.node.mode() == NodeMode::TimedOut).unwrap();
+    assert_eq!(stopped, 1 + 4);
+    let rest = rig.until(20, |r, _| r.node.twist().vx.get() == 0.0).unwrap();
+    assert!(rest <= braking_ticks(0.3), "at rest {rest} ticks later");
+    assert_eq!(rig.node.stats().timeouts, 1);
+    // The controller learns why: one CommandTimeout fault (not latching).
+    rig.run(2);
+    assert_eq!(rig.ctrl.last_fault().map(|f| f.value), Some(FaultCode::CommandTimeout));
+    assert_eq!(rig.cycle.safety().latched(), None);
+    // Commands flow again: the robot resumes.
+    bus.drop_id(None);
+    rig.run(20);
+    assert_eq!(rig.node.mode(), NodeMode::Active);
+    assert!(rig.node.twist().vx.get() > 0.29);
+    assert!(bus.stats().dropped >= 4);
+}
+
+#[test]
+fn lost_states_give_a_safe_stop_within_four_ticks() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    bus.drop_id(Some(protocol::JOINT_POS_B.id));
+    let n = rig.until(10, |_, s| s.verdict.stop == Some(StopReason::StaleState)).unwrap();
+    assert!(n <= 4, "{n}");
+    let steps = rig.run(3);
+    assert!(steps.iter().all(|s| s.verdict.base_stopped()));
+    // Zero twists still reach the robot, which brakes.
+    let rest = rig.until(20, |r, _| r.node.twist().vx.get() == 0.0).unwrap();
+    assert!(rest <= braking_ticks(0.3));
+    assert_eq!(rig.node.mode(), NodeMode::Active, "the robot was stopped, not timed out");
+    let s = rig.ctrl.stats();
+    assert!(s.incomplete_samples >= 5, "{s:?}");
+    assert_eq!(rig.ctrl.receiver_stats().lost, 0, "the other parts arrive in sequence");
+    // States come back: the loop resumes without a reset.
+    bus.drop_id(None);
+    let n = rig.until(5, |_, s| s.verdict.stop.is_none()).unwrap();
+    assert!(n <= 2);
+}
+
+#[test]
+fn random_drops_are_counted_by_the_sequence_counters() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.run(2);
+    bus.drop_randomly(50, 42);
+    rig.run(300);
+    bus.drop_randomly(0, 0);
+    rig.run(6); // every identifier (10 Hz ones too) sends again, so trailing losses show
+    let dropped = bus.stats().dropped;
+    let lost = rig.ctrl.receiver_stats().lost + rig.node.receiver_stats().lost;
+    assert!(dropped > 100, "{dropped}");
+    assert_eq!(lost, dropped, "every dropped frame is seen as a gap");
+    // 5 % loss costs samples but never lets a wrong one through.
+    let s = rig.ctrl.stats();
+    assert!(s.incomplete_samples > 0 && s.joint_samples < 304);
+    assert_eq!(rig.ctrl.receiver_stats().stale, 0);
+}
+
+#[test]
+fn delays_are_tolerated_until_the_state_is_too_old() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    bus.set_delay(Duration::from_millis(20));
+    let steps = rig.run(30);
+    assert!(steps.iter().all(|s| s.verdict.stop.is_none()), "20 ms latency is fine");
+    assert!(bus.stats().delayed > 0);
+    assert_eq!(rig.node.mode(), NodeMode::Active);
+    // The latency jumps to 150 ms: no sample arrives for 150 ms. The one in flight at the change
+    // still lands in the next tick; 4 ticks after it the state is stale.
+    bus.set_delay(Duration::from_millis(150));
+    let n = rig.until(10, |_, s| s.verdict.stop == Some(StopReason::StaleState));
+    assert_eq!(n, Some(1 + 4));
+}
+
+#[test]
+fn reordered_frames_are_rejected_as_stale() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    for _ in 0..20 {
+        bus.reorder_next(1);
+        rig.tick();
+    }
+    bus.reorder_next(0);
+    rig.run(3);
+    let stale = rig.ctrl.receiver_stats().stale + rig.node.receiver_stats().stale;
+    let reordered = bus.stats().reordered;
+    assert!(reordered >= 10, "{reordered}");
+    assert_eq!(
+        stale, reordered,
+        "each frame overtaken by its successor of the same identifier is stale"
+    );
+    assert_eq!(rig.node.mode(), NodeMode::Active);
+}
+
+#[test]
+fn error_frames_are_counted_and_do_not_stop_by_themselves() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    for _ in 0..5 {
+        bus.inject_error_frame(embedded_can::ErrorKind::Crc);
+        let s = rig.tick();
+        assert!(s.verdict.stop.is_none());
+    }
+    assert_eq!(rig.ctrl.stats().error_frames, 5);
+    assert_eq!(rig.node.stats().rx_errors, 5);
+    assert_eq!(rig.cycle.stats().last_error, Some(ErrorKind::Bus));
+    assert_eq!(rig.cycle.safety().latched(), None);
+}
+
+#[test]
+fn bus_off_stops_in_the_same_tick_and_the_robot_stops_by_itself() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    bus.set_bus_off(rig.ctrl.link().index(), true);
+    let s = rig.tick();
+    assert_eq!(s.verdict.stop, Some(StopReason::Fault(ErrorKind::BusOff)), "the same tick");
+    assert!(s.verdict.base_stopped());
+    assert_eq!(rig.ctrl.stats().bus_off_events, 1);
+    // Nothing reaches the robot: its own command timeout stops it.
+    let n = rig.until(10, |r, _| r.node.mode() == NodeMode::TimedOut).unwrap();
+    assert!(n <= 4, "{n}");
+    let rest = rig.until(20, |r, _| r.node.at_rest()).unwrap();
+    assert!(rest <= braking_ticks(0.3));
+    // Recovery of the bus does not restart motion: the fault is latched until a reset.
+    bus.clear_faults();
+    let steps = rig.run(10);
+    assert!(steps.iter().all(|s| s.verdict.base_stopped()));
+    assert_eq!(rig.node.twist().vx.get(), 0.0);
+    assert!(!rig.cycle.safety_mut().reset(false));
+    rig.run(30);
+    assert!(rig.node.twist().vx.get() > 0.29, "resumed after the operator reset");
+}
+
+#[test]
+fn robot_estop_latches_on_both_sides() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    rig.node.set_button(true);
+    let n = rig.until(5, |_, s| s.verdict.stop == Some(StopReason::EStop)).unwrap();
+    assert_eq!(n, 1, "the robot announces at once; the controller stops in that tick");
+    assert_eq!(rig.node.mode(), NodeMode::EStop);
+    let rest = rig.until(20, |r, _| r.node.at_rest()).unwrap();
+    assert!(rest <= braking_ticks(0.3));
+    // Releasing the button is not enough on either side.
+    rig.node.set_button(false);
+    rig.run(5);
+    assert_eq!(rig.node.mode(), NodeMode::EStop);
+    assert!(rig.cycle.safety().latched().is_some());
+    // The operator resets the robot, then the controller.
+    rig.ctrl.reset_robot(rig.now).unwrap();
+    rig.run(2);
+    assert_ne!(rig.ctrl.status().map(|s| s.value.mode), Some(NodeMode::EStop));
+    assert!(!rig.cycle.safety_mut().reset(false));
+    rig.run(30);
+    assert_eq!(rig.node.mode(), NodeMode::Active);
+    assert!(rig.node.twist().vx.get() > 0.29);
+}
+
+#[test]
+fn controller_estop_request_stops_the_robot() {
+    use ramm_hal::device::EStop;
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    rig.ctrl.engage(rig.now).unwrap();
+    rig.tick();
+    assert_eq!(rig.node.mode(), NodeMode::EStop);
+    assert_eq!(rig.node.estop_sources(), protocol::estop_source::CONTROLLER);
+    let s = rig.tick();
+    assert_eq!(s.verdict.stop, Some(StopReason::EStop), "reported back and latched");
+}
+
+#[test]
+fn a_drive_fault_stops_within_one_tick_of_its_frame() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    rig.node.inject_drive_fault();
+    let s = rig.tick();
+    assert_eq!(s.verdict.stop, Some(StopReason::Fault(ErrorKind::Fault)));
+    assert_eq!(rig.node.mode(), NodeMode::Fault);
+    assert_eq!(rig.ctrl.last_fault().map(|f| f.value), Some(FaultCode::DriveFault));
+    let rest = rig.until(20, |r, _| r.node.at_rest()).unwrap();
+    assert!(rest <= braking_ticks(0.3));
+}
+
+#[test]
+fn malformed_and_replayed_frames_are_rejected() {
+    use embedded_can::blocking::Can;
+    use embedded_can::{Frame, StandardId};
+    use ramm_hal::can::CanFrame;
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    let mut rogue = bus.attach().unwrap();
+    rig.cruise();
+    let rejected = rig.node.stats().rejected;
+    // A twist command with a wrong DLC, one too fast, and an unknown identifier.
+    let id = |i| StandardId::new(i).unwrap();
+    rogue.transmit(&CanFrame::new(id(0x100), &[0, 0, 0]).unwrap()).unwrap();
+    rogue.transmit(&CanFrame::new(id(0x100), &[200, 0xE8, 0x03, 0, 0, 0, 0]).unwrap()).unwrap();
+    rogue.transmit(&CanFrame::new(id(0x7FF), &[1, 2, 3]).unwrap()).unwrap();
+    rig.run(2);
+    assert_eq!(rig.node.stats().rejected, rejected + 2);
+    assert_eq!(rig.node.receiver_stats().unknown, 1);
+    assert_eq!(rig.ctrl.last_fault().map(|f| f.value), Some(FaultCode::MalformedCommand));
+    assert_eq!(rig.node.mode(), NodeMode::Active, "rejected frames do not stop the robot");
+    assert!((rig.node.twist().vx.get() - 0.3).abs() < 1e-3);
+    // A replayed (old) state frame reaches the controller: stale.
+    let old = protocol::encode::<CanFrame>(&protocol::Packet {
+        seq: rig.ctrl.stats().joint_samples as u8 - 5,
+        message: protocol::Message::JointPosA {
+            lift: ramm_hal::units::Metres(0.5),
+            flex: ramm_hal::units::Radians(-1.0),
+            roll: ramm_hal::units::Radians(0.0),
+        },
+    })
+    .unwrap();
+    let stale = rig.ctrl.receiver_stats().stale;
+    rogue.transmit(&old).unwrap();
+    let s = rig.tick();
+    assert_eq!(rig.ctrl.receiver_stats().stale, stale + 1);
+    assert!((s.sensed.joints.unwrap().value.position.lift.get() - 0.3).abs() < 1e-3);
+    let _ = FORWARD;
+}
