@@ -3,8 +3,14 @@
 use super::{ShapeError, check};
 use crate::arch::{Chw, ConvSpec};
 
-/// Output pixels accumulated together in registers (per filter; two filters at a time).
+/// Output pixels accumulated together in registers, per filter (two filters at a time): 2 × 16
+/// floats fill 8 of x86-64's 16 SSE registers; on a Cortex-M's 32 single-precision registers
+/// 2 × 8 leaves room for the operands. The result does not depend on it (every output is summed
+/// in tap order either way).
+#[cfg(target_arch = "x86_64")]
 const PIXELS: usize = 16;
+#[cfg(not(target_arch = "x86_64"))]
+const PIXELS: usize = 8;
 
 /// A 2-D convolution with equal stride and zero padding on both axes, `H ≠ W` allowed.
 ///
