@@ -206,11 +206,30 @@ impl std::fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
-fn ordered(name: &str, r: [f32; 2]) -> Result<(), ConfigError> {
+/// `Ok` when `r` is a finite `[min, max]` with `min <= max`.
+pub(crate) fn ordered(name: &str, r: [f32; 2]) -> Result<(), ConfigError> {
     if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
         Ok(())
     } else {
         Err(ConfigError(format!("{name} = {r:?} must be finite with min <= max")))
+    }
+}
+
+/// `Ok` when `v` is finite and `> 0`.
+pub(crate) fn positive(name: &str, v: f32) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError(format!("{name} = {v} must be > 0")))
+    }
+}
+
+/// `Ok` when `v` is finite and `>= 0`.
+pub(crate) fn non_negative(name: &str, v: f32) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError(format!("{name} = {v} must be >= 0")))
     }
 }
 
@@ -252,25 +271,13 @@ impl NavConfig {
                 self.obstacles
             )));
         }
-        for (name, v) in [
-            ("success_radius", self.success_radius),
-            ("cylinder_radius", self.cylinder_radius),
-            ("cylinder_height", self.cylinder_height),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError(format!("{name} = {v} must be > 0")));
-            }
-        }
-        for (name, v) in [
-            ("cylinder_speed", self.cylinder_speed),
-            ("cylinder_noise", self.cylinder_noise),
-            ("proprio_noise", self.proprio_noise),
-            ("depth_noise", self.depth_noise),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError(format!("{name} = {v} must be >= 0")));
-            }
-        }
+        positive("success_radius", self.success_radius)?;
+        positive("cylinder_radius", self.cylinder_radius)?;
+        positive("cylinder_height", self.cylinder_height)?;
+        non_negative("cylinder_speed", self.cylinder_speed)?;
+        non_negative("cylinder_noise", self.cylinder_noise)?;
+        non_negative("proprio_noise", self.proprio_noise)?;
+        non_negative("depth_noise", self.depth_noise)?;
         ordered("beta range", [self.beta.min, self.beta.max])?;
         if self.beta.distortion == ramm_core::risk::Distortion::Cvar && self.beta.min <= 0.0 {
             return Err(ConfigError(format!("CVaR β must be > 0, got min {}", self.beta.min)));

@@ -11,6 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 pub use crate::env::config::{BetaSampling, ConfigError};
+use crate::env::config::{non_negative, ordered, positive};
 
 /// Weights of the pick reward terms (the paper's reward table, pick column).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -284,30 +285,6 @@ impl Default for PickConfig {
             beta: BetaSampling::default(),
             physics: PickPhysics::default(),
         }
-    }
-}
-
-fn ordered(name: &str, r: [f32; 2]) -> Result<(), ConfigError> {
-    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
-        Ok(())
-    } else {
-        Err(ConfigError(format!("{name} = {r:?} must be finite with min <= max")))
-    }
-}
-
-fn positive(name: &str, v: f32) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError(format!("{name} = {v} must be > 0")))
-    }
-}
-
-fn non_negative(name: &str, v: f32) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError(format!("{name} = {v} must be >= 0")))
     }
 }
 
