@@ -16,7 +16,7 @@ use crate::safety::{Safety, SafetyConfig, Verdict};
 use crate::types::{JointState, Odometry, Stamped, robot_state};
 use crate::units::Instant;
 use ramm_core::action::Setpoint;
-use ramm_core::control::{Command, SensorFrame};
+use ramm_core::control::{Command, Mode, SensorFrame};
 use ramm_core::obs::{RobotState, TaskInput};
 
 /// What [`Cycle::sense`] found.
@@ -181,6 +181,35 @@ impl Cycle {
         R: BaseDrive + ArmDrive + GripperDrive,
     {
         let verdict = self.safety.gate(now, command, measured);
+        self.send(now, robot, verdict)
+    }
+
+    /// Like [`Cycle::actuate`] for a `ramm-core` [`Command`]: a policy command is gated, the
+    /// core's safe command ([`Mode::Safe`]) becomes the HAL's own safe stop
+    /// ([`Safety::hold`](crate::safety::Safety::hold)).
+    pub fn actuate_command<R>(
+        &mut self,
+        now: Instant,
+        robot: &mut R,
+        command: Option<&Command>,
+        measured: Option<&Stamped<JointState>>,
+    ) -> Verdict
+    where
+        R: BaseDrive + ArmDrive + GripperDrive,
+    {
+        match command {
+            Some(c) if matches!(c.mode, Mode::Safe(_)) => {
+                let verdict = self.safety.hold(now, measured);
+                self.send(now, robot, verdict)
+            }
+            c => self.actuate(now, robot, c.map(|c| &c.setpoint), measured),
+        }
+    }
+
+    fn send<R>(&mut self, now: Instant, robot: &mut R, verdict: Verdict) -> Verdict
+    where
+        R: BaseDrive + ArmDrive + GripperDrive,
+    {
         let mut failed = None;
         if let Err(e) = robot.set_twist(now, &verdict.twist) {
             failed = Some(e.kind());
@@ -199,7 +228,7 @@ impl Cycle {
     }
 
     /// One whole tick: [`Cycle::sense`], then `policy` on the sensor frame (skipped when no
-    /// robot state is known), then [`Cycle::actuate`].
+    /// robot state is known), then [`Cycle::actuate_command`].
     pub fn tick<R, P>(
         &mut self,
         now: Instant,
@@ -229,8 +258,7 @@ impl Cycle {
         if command.is_none() {
             self.stats.no_state += 1;
         }
-        let verdict =
-            self.actuate(now, robot, command.as_ref().map(|c| &c.setpoint), sensed.joints.as_ref());
+        let verdict = self.actuate_command(now, robot, command.as_ref(), sensed.joints.as_ref());
         TickReport { sensed, command, verdict }
     }
 }

@@ -10,11 +10,15 @@
 //! Time comes from a [`Clock`] + [`Sleeper`]: [`StdTime`] on the machine, the
 //! [`ManualClock`](crate::schedule::ManualClock)-based [`ManualTime`] in tests.
 
-use crate::device::Clock;
+use crate::cycle::{Cycle, Sensed};
+use crate::device::{
+    ArmDrive, BaseDrive, Clock, EStop, GripperDrive, JointSensor, OdometrySensor, Poll,
+};
 use crate::rt::{self, RtRequest, RtStatus};
 use crate::schedule::{ManualClock, Schedule};
 use crate::units::{Duration, Instant, PERIOD};
 use core::ops::ControlFlow;
+use ramm_core::action::Setpoint;
 use std::format;
 use std::string::String;
 use std::sync::Arc;
@@ -293,5 +297,57 @@ impl<T: Clock + Sleeper> Runner<T> {
             rt::unlock_memory();
         }
         RunReport { ticks: schedule.ticks(), skipped: schedule.skipped(), lateness, rt, stopped_by }
+    }
+}
+
+/// The control loop as a [`Periodic`] task: each tick senses through [`Cycle::sense`], asks
+/// `controller` for a setpoint, and sends it through [`Cycle::actuate`]; the shutdown latches
+/// [`Safety::shut_down`](crate::safety::Safety::shut_down) and sends one last safe stop, so the
+/// robot is left standing still with its arm held.
+#[derive(Debug)]
+pub struct ControlTask<R, F> {
+    /// The robot.
+    pub robot: R,
+    /// Sense → safety → actuate.
+    pub cycle: Cycle,
+    /// Decides the setpoint of a tick (`None`: none this tick).
+    pub controller: F,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks whose output was a safe stop.
+    pub stopped_ticks: u64,
+}
+
+impl<R, F> ControlTask<R, F>
+where
+    R: Poll + JointSensor + OdometrySensor + EStop + BaseDrive + ArmDrive + GripperDrive,
+    F: FnMut(&TickInfo, &Sensed) -> ControlFlow<(), Option<Setpoint>>,
+{
+    /// A task driving `robot` through `cycle` with `controller`; the controller returns
+    /// `Break` to end the loop.
+    pub fn new(robot: R, cycle: Cycle, controller: F) -> Self {
+        Self { robot, cycle, controller, ticks: 0, stopped_ticks: 0 }
+    }
+}
+
+impl<R, F> Periodic for ControlTask<R, F>
+where
+    R: Poll + JointSensor + OdometrySensor + EStop + BaseDrive + ArmDrive + GripperDrive,
+    F: FnMut(&TickInfo, &Sensed) -> ControlFlow<(), Option<Setpoint>>,
+{
+    fn tick(&mut self, info: &TickInfo) -> ControlFlow<()> {
+        self.ticks += 1;
+        let sensed = self.cycle.sense(info.now, &mut self.robot);
+        let command = (self.controller)(info, &sensed)?;
+        let v =
+            self.cycle.actuate(info.now, &mut self.robot, command.as_ref(), sensed.joints.as_ref());
+        self.stopped_ticks += u64::from(v.stop.is_some());
+        ControlFlow::Continue(())
+    }
+
+    fn shutdown(&mut self, now: Instant) {
+        self.cycle.safety_mut().shut_down();
+        let sensed = self.cycle.sense(now, &mut self.robot);
+        self.cycle.actuate(now, &mut self.robot, None, sensed.joints.as_ref());
     }
 }

@@ -7,10 +7,12 @@
 //! |---|---|---|
 //! | e-stop (robot reports it, [`Safety::engage_estop`], an [`ErrorKind::EStop`] report) | safe stop, **latched** | [`Safety::reset`] with the e-stop released |
 //! | a reported error whose kind [latches](ErrorKind::latches) (bus-off, robot fault, unknown) | safe stop, **latched** | [`Safety::reset`] |
+//! | [`Safety::shut_down`] (the control loop ends) | safe stop, **latched** | [`Safety::reset`] |
 //! | no joint state yet, or one older than `state_timeout` (or stamped in the future) | safe stop | a fresh state |
 //! | no setpoint for longer than `command_timeout` | safe stop | the next setpoint |
 //! | a setpoint with NaN/∞ | safe stop this tick | the next valid setpoint |
 //! | a missing setpoint within `command_timeout` | the previous output again | — |
+//! | the controller's own safe command ([`Safety::hold`]) | safe stop | the next setpoint |
 //! | otherwise | the setpoint, limited (below) | — |
 //!
 //! A report takes effect at the next `gate`, which [`Cycle`](crate::cycle::Cycle) calls in the
@@ -74,6 +76,11 @@ pub enum StopReason {
     CommandTimeout,
     /// The setpoint had a NaN or infinite value.
     InvalidCommand,
+    /// The control loop is shutting down (latched).
+    Shutdown,
+    /// The controller asked for its safe command (`ramm-core`'s `Mode::Safe`: stale or
+    /// invalid sensor data); the HAL holds where the robot is.
+    Controller,
 }
 
 /// What to send this tick.
@@ -137,6 +144,7 @@ pub struct Safety {
     cfg: SafetyConfig,
     estop: bool,
     fault: Option<ErrorKind>,
+    shutdown: bool,
     last_command: Option<Instant>,
     prev: Option<(Instant, Twist, Option<ArmPose>, Gripper)>,
     hold: Option<ArmPose>,
@@ -155,6 +163,7 @@ impl Safety {
             cfg,
             estop: false,
             fault: None,
+            shutdown: false,
             last_command: None,
             prev: None,
             hold: None,
@@ -188,7 +197,13 @@ impl Safety {
     }
     /// What is latched, if anything.
     pub fn latched(&self) -> Option<StopReason> {
-        if self.estop { Some(StopReason::EStop) } else { self.fault.map(StopReason::Fault) }
+        if self.estop {
+            Some(StopReason::EStop)
+        } else if self.shutdown {
+            Some(StopReason::Shutdown)
+        } else {
+            self.fault.map(StopReason::Fault)
+        }
     }
 
     /// Latches the e-stop.
@@ -197,6 +212,11 @@ impl Safety {
             self.stats.estops += 1;
         }
         self.estop = true;
+    }
+
+    /// Latches a safe stop for the end of the control loop (cleared by [`Safety::reset`]).
+    pub fn shut_down(&mut self) {
+        self.shutdown = true;
     }
 
     /// Reports a device error; e-stops and [latching](ErrorKind::latches) kinds latch a safe
@@ -217,6 +237,7 @@ impl Safety {
         if !estop_input_engaged {
             self.estop = false;
             self.fault = None;
+            self.shutdown = false;
         }
         self.latched().is_some()
     }
@@ -246,6 +267,18 @@ impl Safety {
             stop: Some(reason),
             limited: false,
         }
+    }
+
+    /// A safe stop the controller asked for: zero twist, the arm held where it is measured
+    /// (not wherever the controller's own safe command put the targets), gripper held. The
+    /// controller is alive, so this also counts as a command for the command timeout.
+    pub fn hold(&mut self, now: Instant, measured: Option<&Stamped<JointState>>) -> Verdict {
+        self.stats.gated += 1;
+        self.last_command = Some(now);
+        let fresh = measured
+            .filter(|m| m.stamp <= now && now.saturating_since(m.stamp) <= self.cfg.state_timeout);
+        let reason = self.latched().unwrap_or(StopReason::Controller);
+        self.stop(now, reason, fresh)
     }
 
     /// What to send at `now` for the setpoint `command` (`None`: the controller produced

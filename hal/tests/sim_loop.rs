@@ -1,0 +1,260 @@
+//! The shipped student on `ramm-core`'s `ControlLoop`, through `Cycle` and the safety layer, on
+//! the sim backend (a small kinematic world) and over the virtual CAN bus; and the mock backend.
+
+mod common;
+
+use ramm_core::action::{Gripper, Setpoint};
+use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::control::{ControlLoop, Mode};
+use ramm_core::obs::{DEPTH_LEN, TaskInput};
+use ramm_core::policy::Policy;
+use ramm_core::weights::Blob;
+use ramm_hal::cycle::{Cycle, TickInput};
+use ramm_hal::device::{DepthCamera, Poll};
+use ramm_hal::error::ErrorKind;
+use ramm_hal::limits::HSR;
+use ramm_hal::mock::{MockError, MockRobot};
+use ramm_hal::safety::{SafetyConfig, StopReason};
+use ramm_hal::sim::{SimBackend, SimWorld};
+use ramm_hal::types::{ArmPose, ArmRates, JointState, Odometry, Stamped, Twist};
+use ramm_hal::units::{Instant, Metres, PERIOD, Radians};
+use ramm_weights::reference;
+
+/// A kinematic HSR: the base follows the commanded twist under its acceleration limits, the arm
+/// reaches its targets at the joint velocity limits, the camera sees a flat floor; depth at
+/// 10 Hz.
+struct Floor {
+    odom: Odometry,
+    q: [f32; 5],
+    qd: [f32; 5],
+    depth: Vec<f32>,
+    steps: u64,
+}
+
+impl Floor {
+    fn new() -> Self {
+        Self {
+            odom: Odometry::default(),
+            q: common::Q0,
+            qd: [0.0; 5],
+            depth: vec![3.0; DEPTH_LEN],
+            steps: 0,
+        }
+    }
+}
+
+impl SimWorld for Floor {
+    fn advance(&mut self, sp: &Setpoint) {
+        let dt = PERIOD.as_secs_f32();
+        let mut tw = self.odom.twist.to_array();
+        for ((v, want), a) in tw.iter_mut().zip(sp.base_twist).zip(HSR.base_accel) {
+            *v = want.max(*v - a * dt).min(*v + a * dt);
+        }
+        self.odom.twist = Twist::from_array(tw);
+        let (s, c) = self.odom.yaw.get().sin_cos();
+        self.odom.x = Metres(self.odom.x.get() + (c * tw[0] - s * tw[1]) * dt);
+        self.odom.y = Metres(self.odom.y.get() + (s * tw[0] + c * tw[1]) * dt);
+        self.odom.yaw = Radians(self.odom.yaw.get() + tw[2] * dt);
+        for (((q, qd), t), v) in self
+            .q
+            .iter_mut()
+            .zip(&mut self.qd)
+            .zip(sp.arm_targets)
+            .zip(HSR.joint_velocity.to_array())
+        {
+            let step = (t - *q).clamp(-v * dt, v * dt);
+            *q += step;
+            *qd = step / dt;
+        }
+        self.steps += 1;
+    }
+    fn joint_state(&mut self) -> JointState {
+        JointState {
+            position: ArmPose::from_array(self.q),
+            velocity: ArmRates::from_array(self.qd),
+            ..Default::default()
+        }
+    }
+    fn odometry(&mut self) -> Odometry {
+        self.odom
+    }
+    fn depth(&mut self) -> Option<(&[f32], bool)> {
+        Some((&self.depth, self.steps.is_multiple_of(3)))
+    }
+}
+
+const TASK: TaskInput = TaskInput::Navigation { ee_target: [1.5, 0.5, 0.7] };
+
+#[test]
+fn the_student_drives_the_simulated_robot_through_the_hal() {
+    let spec = &NAV_STUDENT_CPU;
+    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
+    let (mut memory, mut scratch, mut obs) =
+        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
+    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
+    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut robot = SimBackend::new(Floor::new());
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut depth = vec![0.0; DEPTH_LEN];
+    let mut depth_stamp = Instant::ZERO;
+    let mut now = Instant::from_micros(10_000_000);
+    robot.poll(now).unwrap(); // the first depth frame
+    let mut policy_ticks = 0;
+    for k in 0..150u64 {
+        if let Some(t) = robot.depth_frame(&mut depth).unwrap() {
+            depth_stamp = t;
+        }
+        let input = TickInput { task: TASK, depth: &depth, depth_stamp, episode_start: k == 0 };
+        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, 0.5));
+        let cmd = r.command.expect("the sim always has a state");
+        policy_ticks += usize::from(cmd.mode == Mode::Policy);
+        assert_eq!(r.verdict.stop, None, "tick {k}: {:?}", r.verdict);
+        // The HAL's independent limits agree with the core's post-processing: nothing clamped.
+        assert!(!r.verdict.limited, "tick {k}: {:?} vs {:?}", cmd.setpoint, r.verdict);
+        now += PERIOD;
+    }
+    // Depth arrives at 10 Hz and stays fresh enough: the student ran every tick.
+    assert_eq!(policy_ticks, 150);
+    assert_eq!(robot.steps(), 149);
+    assert_eq!(ctl.stats().stale_depth, 0);
+    // The world moved the way the HAL said (the untrained student does something, not nothing).
+    let o = robot.world().odom;
+    assert!(o.x.get().abs() + o.y.get().abs() + o.yaw.get().abs() > 1e-3, "{o:?}");
+}
+
+/// Regression: when `ramm-core`'s loop falls back to its safe command before any policy
+/// command (here: no depth frame yet), its post-processor holds the arm at the all-zero pose
+/// and the next policy commands ramp from there. The HAL turns the core's safe command into
+/// holding where the arm is, and its lead limit keeps the following targets within 0.2 of the
+/// measured joints.
+#[test]
+fn the_hal_holds_the_arm_where_it_is_when_the_core_falls_back_to_its_safe_command() {
+    let spec = &NAV_STUDENT_CPU;
+    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
+    let (mut memory, mut scratch, mut obs) =
+        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
+    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
+    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut robot = SimBackend::new(Floor::new());
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut depth = vec![0.0; DEPTH_LEN];
+    let mut depth_stamp = Instant::ZERO;
+    let mut now = Instant::from_micros(10_000_000);
+    for k in 0..10u64 {
+        if let Some(t) = robot.depth_frame(&mut depth).unwrap() {
+            depth_stamp = t;
+        }
+        let input = TickInput { task: TASK, depth: &depth, depth_stamp, episode_start: k == 0 };
+        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, 0.5));
+        let core = r.command.unwrap();
+        let q = r.sensed.joints.unwrap().value.position.to_array();
+        let sent = r.verdict.arm.unwrap().to_array();
+        if k == 0 {
+            assert!(matches!(core.mode, Mode::Safe(_)));
+            assert_eq!(core.setpoint.arm_targets, [0.0; 5], "the core's safe command");
+            assert_eq!(r.verdict.stop, Some(StopReason::Controller));
+            assert_eq!(sent, q, "the HAL holds where the arm is");
+        }
+        for j in 0..5 {
+            assert!((sent[j] - q[j]).abs() <= 0.2 + 1e-5, "tick {k} joint {j}: {sent:?} vs {q:?}");
+        }
+        now += PERIOD;
+    }
+    let flex = robot.world().q[1];
+    assert!(flex < -1.2, "the arm did not swing toward flex 0: {flex}");
+}
+
+#[test]
+fn an_estop_in_the_simulator_stops_the_loop() {
+    use ramm_hal::device::EStop;
+    let mut robot = SimBackend::new(Floor::new());
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut now = Instant::ZERO;
+    let forward = common::FORWARD;
+    for _ in 0..30 {
+        let s = cycle.sense(now, &mut robot);
+        cycle.actuate(now, &mut robot, Some(&forward), s.joints.as_ref());
+        now += PERIOD;
+    }
+    assert!(robot.world().odom.twist.vx.get() > 0.29);
+    robot.engage(now).unwrap();
+    let s = cycle.sense(now, &mut robot);
+    let v = cycle.actuate(now, &mut robot, Some(&forward), s.joints.as_ref());
+    assert_eq!(v.stop, Some(StopReason::EStop), "in the same tick");
+    for _ in 0..10 {
+        now += PERIOD;
+        let s = cycle.sense(now, &mut robot);
+        cycle.actuate(now, &mut robot, Some(&forward), s.joints.as_ref());
+    }
+    assert_eq!(robot.world().odom.twist.vx.get(), 0.0);
+}
+
+#[test]
+fn the_mock_records_every_command_and_a_failure_latches() {
+    let mut robot = MockRobot::new();
+    let q = common::Q0;
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let sp = Setpoint { base_twist: [0.05, 0.0, 0.0], arm_targets: q, gripper: Gripper::Open };
+    for k in 0..5u64 {
+        let now = Instant::ZERO + PERIOD.saturating_mul(k);
+        robot.joints = Some(Stamped::new(
+            now,
+            JointState { position: ArmPose::from_array(q), ..Default::default() },
+        ));
+        robot.odom = Some(Stamped::new(now, Odometry::default()));
+        if k == 3 {
+            robot.fail = Some((1, ErrorKind::BusOff)); // the poll fails
+        }
+        let s = cycle.sense(now, &mut robot);
+        let v = cycle.actuate(now, &mut robot, Some(&sp), s.joints.as_ref());
+        assert_eq!(v.stop.is_some(), k >= 3, "tick {k}");
+    }
+    assert_eq!(robot.twists().len(), 5);
+    assert_eq!(robot.twists()[2].vx.get(), 0.05);
+    assert_eq!(robot.twists()[3], Twist::ZERO);
+    assert_eq!(robot.arm_targets()[4].to_array(), q);
+    assert_eq!(cycle.safety().latched(), Some(StopReason::Fault(ErrorKind::BusOff)));
+    assert_eq!(cycle.stats().poll_errors, 1);
+    let mut short = [0.0; 3];
+    robot.depth = Some((vec![1.0; DEPTH_LEN], Instant::ZERO));
+    assert_eq!(robot.depth_frame(&mut short), Err(MockError(ErrorKind::Unsupported)));
+}
+
+#[test]
+fn the_student_drives_the_virtual_robot_over_can() {
+    use ramm_hal::can::HsrCan;
+    use ramm_hal::node::HsrNode;
+    use ramm_hal::vbus::Bus;
+    let spec = &NAV_STUDENT_CPU;
+    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
+    let (mut memory, mut scratch, mut obs) =
+        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
+    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
+    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let bus = Bus::new();
+    let mut robot = HsrCan::new(bus.attach().unwrap());
+    let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let depth = vec![3.0; DEPTH_LEN];
+    let mut now = Instant::from_micros(1_000_000);
+    let mut moved = 0.0f32;
+    for k in 0..90u64 {
+        bus.set_time(now);
+        node.step(now);
+        // The camera is not on the CAN bus: a fresh frame every third tick.
+        let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
+        let input = TickInput {
+            task: TASK,
+            depth: &depth,
+            depth_stamp: Instant::from_micros(depth_stamp),
+            episode_start: k == 0,
+        };
+        let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now.as_micros(), f, -0.5));
+        assert_eq!(r.verdict.stop, None, "tick {k}: {:?}", r.verdict);
+        moved = moved.max(node.twist().to_array().iter().map(|v| v.abs()).sum());
+        now += PERIOD;
+    }
+    assert!(moved > 0.0, "the robot followed the student's twists");
+    assert_eq!(robot.receiver_stats().lost + robot.stats().rx_rejected, 0);
+    assert_eq!(node.stats().rejected, 0, "every command the HAL sent was valid on the wire");
+}
