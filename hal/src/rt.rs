@@ -34,6 +34,8 @@ pub struct RtStatus {
     pub fifo: Outcome,
     /// Memory locking.
     pub memory_locked: Outcome,
+    /// The thread's scheduling policy and priority before, for [`restore`].
+    previous: Option<(i32, i32)>,
 }
 
 impl core::fmt::Display for RtStatus {
@@ -60,9 +62,17 @@ fn errno() -> i32 {
 /// Applies `req` to the calling thread (and, for memory locking, the process).
 #[cfg(target_os = "linux")]
 pub fn apply(req: &RtRequest) -> RtStatus {
+    let mut previous = None;
     let fifo = match req.fifo_priority {
         None => Outcome::NotRequested,
         Some(p) => {
+            let mut old = libc::sched_param { sched_priority: 0 };
+            // SAFETY: pid 0 is the calling thread; `old` is a valid `sched_param` for the kernel
+            // to fill; neither call touches other memory.
+            let policy = unsafe { libc::sched_getscheduler(0) };
+            if policy >= 0 && unsafe { libc::sched_getparam(0, &mut old) } == 0 {
+                previous = Some((policy, old.sched_priority));
+            }
             let param = libc::sched_param { sched_priority: p.clamp(1, 99) };
             // SAFETY: `param` is a valid, initialised `sched_param` that outlives the call; pid 0
             // names the calling thread; the call only changes scheduling attributes.
@@ -78,14 +88,35 @@ pub fn apply(req: &RtRequest) -> RtStatus {
     } else {
         Outcome::NotRequested
     };
-    RtStatus { fifo, memory_locked }
+    RtStatus { fifo, memory_locked, previous }
 }
+
+/// Puts the calling thread back to the scheduling it had before [`apply`] (threads spawned by
+/// a `SCHED_FIFO` thread inherit its policy, so a runner gives it back when it ends).
+#[cfg(target_os = "linux")]
+pub fn restore(status: &RtStatus) {
+    if let (Outcome::Applied, Some((policy, prio))) = (status.fifo, status.previous) {
+        let param = libc::sched_param { sched_priority: prio };
+        // SAFETY: as in `apply`: a valid `sched_param`, pid 0 = the calling thread.
+        unsafe {
+            libc::sched_setscheduler(0, policy, &param);
+        }
+    }
+}
+
+/// Nothing to restore off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn restore(_status: &RtStatus) {}
 
 /// Applies `req` to the calling thread: unsupported off Linux.
 #[cfg(not(target_os = "linux"))]
 pub fn apply(req: &RtRequest) -> RtStatus {
     let u = |asked: bool| if asked { Outcome::Unsupported } else { Outcome::NotRequested };
-    RtStatus { fifo: u(req.fifo_priority.is_some()), memory_locked: u(req.lock_memory) }
+    RtStatus {
+        fifo: u(req.fifo_priority.is_some()),
+        memory_locked: u(req.lock_memory),
+        previous: None,
+    }
 }
 
 /// Undoes the memory lock (for tests and benchmarks that run several configurations).

@@ -3,7 +3,9 @@
 //! [`Runner::run`] sleeps until each deadline of a [`Schedule`] (the grid `start + k·period`),
 //! runs the [`Periodic`] task, and applies the schedule's overrun rule (skip the missed ticks
 //! and count them). It asks for `SCHED_FIFO` and memory locking first ([`crate::rt`]) and
-//! reports what it got. It stops when the task returns [`ControlFlow::Break`], after
+//! reports what it got, and gives the thread its old scheduling back when it ends (threads a
+//! `SCHED_FIFO` thread spawns inherit `SCHED_FIFO`: spawn helpers before `run`, or from
+//! another thread). It stops when the task returns [`ControlFlow::Break`], after
 //! `max_ticks`, or when the [`StopHandle`] is triggered (e.g. from a signal handler or another
 //! thread) — then it calls [`Periodic::shutdown`] once, where the task sends its safe stop.
 //!
@@ -296,6 +298,7 @@ impl<T: Clock + Sleeper> Runner<T> {
         if self.cfg.realtime.lock_memory {
             rt::unlock_memory();
         }
+        rt::restore(&rt);
         RunReport { ticks: schedule.ticks(), skipped: schedule.skipped(), lateness, rt, stopped_by }
     }
 }
