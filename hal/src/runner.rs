@@ -10,7 +10,7 @@
 //! thread) — then it calls [`Periodic::shutdown`] once, where the task sends its safe stop.
 //!
 //! Time comes from a [`Clock`] + [`Sleeper`]: [`StdTime`] on the machine, the
-//! [`ManualClock`](crate::schedule::ManualClock)-based [`ManualTime`] in tests.
+//! [`ManualClock`]-based [`ManualTime`] in tests.
 
 use crate::cycle::{Cycle, Sensed};
 use crate::device::{

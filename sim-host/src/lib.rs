@@ -15,6 +15,7 @@
 
 pub mod env;
 pub mod geometry;
+pub mod hal_sim;
 pub mod render;
 pub mod robot;
 pub mod sensors;

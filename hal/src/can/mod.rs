@@ -2,7 +2,7 @@
 //! controller-side driver [`HsrCan`] and candump text records.
 //!
 //! The transport boundary is [`embedded_can::blocking::Can`]: SocketCAN
-//! ([`crate::socketcan`]), the in-process [virtual bus](crate::vbus) and an MCU CAN driver
+//! (module `socketcan`, feature `socketcan`), the in-process [virtual bus](crate::vbus) and an MCU CAN driver
 //! are interchangeable under [`HsrCan`] and the simulated robot node ([`crate::node`]).
 
 pub mod candump;

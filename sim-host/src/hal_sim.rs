@@ -1,0 +1,259 @@
+//! The navigation task as a [`SimWorld`] for `ramm-hal`'s sim backend, so the HAL's
+//! [`SimBackend`](ramm_hal::sim::SimBackend), [`Cycle`](ramm_hal::cycle::Cycle) and safety
+//! layer drive the simulated HSR exactly as they drive the robot over CAN.
+//!
+//! - **Commands.** The HAL hands over a bounded [`Setpoint`]; [`NavTask`] steps on raw policy
+//!   actions, which it post-processes with `ramm-core`'s [`Postprocessor`](ramm_core::action::Postprocessor)
+//!   (the same code the control loop ran). [`raw_action_for`] inverts that post-processing:
+//!   `raw = twist / base_scale`, `raw_j = (target_j − q_j) / arm_scale` against the simulator's
+//!   true joint positions, clamped to `[−1, 1]`. For a setpoint that already respects the
+//!   limits — anything that came out of the core and the HAL's safety layer — the simulator's
+//!   post-processing then reproduces it (up to f32 rounding); an arm target more than
+//!   `arm_scale` (0.1) from the joint is reached over several steps.
+//! - **Measurements.** Joint positions and velocities, odometry and the depth image come from the
+//!   task's *student* observation (the noisy proprioception and the 10 Hz depth image with its
+//!   noise, as the student was trained on); the hand angle from the robot model.
+//! - **Time.** One [`SimWorld::advance`] is one 30 Hz control step (4 substeps at 120 Hz). A
+//!   depth frame is new after every third step, as [`NavTask`] renders it.
+
+use crate::env::config::NavConfig;
+use crate::env::nav::{NavOutcome, NavTask};
+use crate::env::rng::Rng;
+use crate::env::vec_env::{Groups, StepResult, Task};
+use ramm_core::action::{HSR, Setpoint};
+use ramm_core::obs::{ARM_JOINTS, BASE_ACTIONS, NAV_ACTIONS, TaskInput, common, nav};
+use ramm_hal::sim::SimWorld;
+use ramm_hal::types::{ArmPose, ArmRates, JointState, Odometry, Twist};
+use ramm_hal::units::{Metres, Radians, RadiansPerSecond};
+use std::sync::Arc;
+
+/// The raw navigation action whose post-processing (from the same previous command, at the
+/// measured joints `q`) gives `sp`.
+pub fn raw_action_for(sp: &Setpoint, q: &[f32; ARM_JOINTS]) -> [f32; NAV_ACTIONS] {
+    let mut raw = [0.0f32; NAV_ACTIONS];
+    let (base, arm) = raw.split_at_mut(BASE_ACTIONS);
+    for ((r, v), s) in base.iter_mut().zip(sp.base_twist).zip(HSR.base_scale) {
+        *r = (v / s).clamp(-1.0, 1.0);
+    }
+    for ((r, t), q) in arm.iter_mut().zip(sp.arm_targets).zip(q) {
+        *r = ((t - q) / HSR.arm_scale).clamp(-1.0, 1.0);
+    }
+    raw
+}
+
+/// One navigation env behind the [`SimWorld`] interface.
+#[derive(Debug)]
+pub struct NavWorld {
+    task: NavTask,
+    rng: Rng,
+    seed: u64,
+    episode: u64,
+    student: Vec<f32>,
+    steps: u32,
+    last: Option<StepResult>,
+}
+
+impl NavWorld {
+    /// An env with `cfg`, at curriculum `level`, reset into episode 0 of `seed`.
+    pub fn new(cfg: NavConfig, level: u32, seed: u64) -> Self {
+        let mut task = NavTask::new(Arc::new(cfg));
+        task.set_level(level);
+        let dims = task.dims();
+        let mut w = Self {
+            task,
+            rng: Rng::for_episode(seed, 0, 0),
+            seed,
+            episode: 0,
+            student: vec![0.0; dims.student],
+            steps: 0,
+            last: None,
+        };
+        w.reset(0);
+        w
+    }
+
+    /// Starts `episode` of this world's seed (the same rooms as `ramm run` with that seed).
+    pub fn reset(&mut self, episode: u64) {
+        self.episode = episode;
+        self.rng = Rng::for_episode(self.seed, 0, episode);
+        self.task.reset(&mut self.rng);
+        self.steps = 0;
+        self.last = None;
+        self.observe();
+    }
+
+    /// Overrides the episode's β (evaluation at a fixed β).
+    pub fn set_beta(&mut self, beta: f32) {
+        self.task.set_beta(beta);
+    }
+
+    /// The task.
+    pub fn task(&self) -> &NavTask {
+        &self.task
+    }
+
+    /// The operator's input for the policy: the end-effector target in the base frame, as the
+    /// student observation carries it.
+    pub fn task_input(&self) -> TaskInput {
+        let mut g = [0.0f32; 3];
+        if let Some(src) = self.student.get(nav::EE_TARGET.range()) {
+            g.copy_from_slice(src);
+        }
+        TaskInput::Navigation { ee_target: g }
+    }
+
+    /// How the episode stands.
+    pub fn outcome(&self) -> NavOutcome {
+        self.task.outcome()
+    }
+
+    /// The last step's result.
+    pub fn last_step(&self) -> Option<StepResult> {
+        self.last
+    }
+
+    /// Whether the episode has ended (terminated or truncated).
+    pub fn done(&self) -> bool {
+        self.last.is_some_and(|r| r.terminated || r.truncated)
+    }
+
+    /// Control steps since the reset.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    fn observe(&mut self) {
+        let (mut actor, mut critic) = ([0.0f32; 0], [0.0f32; 0]);
+        self.task.observe(
+            Groups::STUDENT,
+            &mut self.rng,
+            &mut actor,
+            &mut critic,
+            &mut self.student,
+        );
+    }
+
+    fn span<const N: usize>(&self, span: ramm_core::obs::Span) -> [f32; N] {
+        let mut out = [0.0f32; N];
+        if let Some(src) = self.student.get(span.range()) {
+            out.iter_mut().zip(src).for_each(|(o, &s)| *o = s);
+        }
+        out
+    }
+}
+
+impl SimWorld for NavWorld {
+    fn advance(&mut self, setpoint: &Setpoint) {
+        let raw = raw_action_for(setpoint, self.task.robot().arm.positions());
+        self.last = Some(self.task.step(&raw, &mut self.rng));
+        self.steps += 1;
+        self.observe();
+    }
+
+    fn joint_state(&mut self) -> JointState {
+        let hand = &self.task.robot().hand;
+        JointState {
+            position: ArmPose::from_array(self.span(common::JOINT_POS)),
+            velocity: ArmRates::from_array(self.span(common::JOINT_VEL)),
+            hand: Radians(hand.angle()),
+            hand_velocity: RadiansPerSecond(hand.velocity()),
+        }
+    }
+
+    fn odometry(&mut self) -> Odometry {
+        let [x, y, _, qw, _, _, qz]: [f32; 7] = self.span(common::BASE_POSE);
+        let [vx, vy, _, _, _, wz]: [f32; 6] = self.span(common::BASE_VEL);
+        Odometry {
+            x: Metres(x),
+            y: Metres(y),
+            yaw: Radians(2.0 * qz.atan2(qw)),
+            twist: Twist::from_array([vx, vy, wz]),
+        }
+    }
+
+    fn depth(&mut self) -> Option<(&[f32], bool)> {
+        let fresh = self.steps.is_multiple_of(3);
+        self.student.get(nav::STUDENT_PROPRIO..).map(|d| (d, fresh))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::nav::scripted_action;
+    use crate::robot::{ArmJoints, LinkPoses, pose_to_array};
+    use ramm_core::action::Postprocessor;
+    use ramm_hal::cycle::Cycle;
+    use ramm_hal::device::{DepthCamera, Poll};
+    use ramm_hal::safety::SafetyConfig;
+    use ramm_hal::sim::SimBackend;
+    use ramm_hal::units::{Instant, PERIOD};
+
+    /// `ramm-hal` computes the end-effector pose on the robot from the joints; it must be the
+    /// simulator's forward kinematics.
+    #[test]
+    fn hal_kinematics_match_the_simulator() {
+        let mut rng = Rng::for_episode(3, 0, 0);
+        for _ in 0..500 {
+            let q: [f32; 5] =
+                std::array::from_fn(|j| rng.range(HSR.joint_lower[j], HSR.joint_upper[j]));
+            let sim = pose_to_array(LinkPoses::at(&ArmJoints::new(q, 0.5)).ee_tcp());
+            let hal = ramm_hal::kinematics::ee_pose(&q);
+            for (a, b) in sim.iter().zip(hal) {
+                assert!((a - b).abs() < 2e-5, "{q:?}: sim {sim:?} hal {hal:?}");
+            }
+        }
+    }
+
+    /// The inverse post-processing reproduces a bounded setpoint.
+    #[test]
+    fn raw_action_for_inverts_the_post_processing() {
+        let dt = 1.0 / 30.0;
+        let q = [0.3, -1.57, 0.2, -0.1, 0.5];
+        let mut rng = Rng::for_episode(5, 0, 0);
+        for _ in 0..200 {
+            let mut core = Postprocessor::new(HSR);
+            let mut sim = Postprocessor::new(HSR);
+            let raw: [f32; 8] = std::array::from_fn(|_| rng.range(-1.0, 1.0));
+            let sp = core.apply(&raw, &q, dt);
+            let back = sim.apply(&raw_action_for(&sp, &q), &q, dt);
+            for (a, b) in sp
+                .base_twist
+                .iter()
+                .chain(&sp.arm_targets)
+                .zip(back.base_twist.iter().chain(&back.arm_targets))
+            {
+                assert!((a - b).abs() < 1e-5, "{sp:?} vs {back:?}");
+            }
+        }
+    }
+
+    /// The scripted controller drives the simulated HSR through the HAL (sim backend, `Cycle`,
+    /// safety layer) and reaches easy goals, as it does stepping the task directly.
+    #[test]
+    fn scripted_episodes_through_the_hal() {
+        let mut world = NavWorld::new(NavConfig::default(), 0, 11);
+        let mut successes = 0;
+        for episode in 0..3 {
+            world.reset(episode);
+            let mut robot = SimBackend::new(&mut world);
+            let mut cycle = Cycle::new(SafetyConfig::HSR);
+            let mut post = Postprocessor::new(HSR);
+            let mut now = Instant::from_micros(1_000_000);
+            robot.poll(now).unwrap();
+            let mut depth = vec![0.0; ramm_core::obs::DEPTH_LEN];
+            assert!(robot.depth_frame(&mut depth).unwrap().is_some());
+            while !robot.world().done() {
+                let sensed = cycle.sense(now, &mut robot);
+                let q = sensed.joints.unwrap().value.position.to_array();
+                let sp = post.apply(&scripted_action(robot.world().task()), &q, 1.0 / 30.0);
+                let v = cycle.actuate(now, &mut robot, Some(&sp), sensed.joints.as_ref());
+                assert_eq!(v.stop, None);
+                now += PERIOD;
+            }
+            successes += u32::from(robot.world().outcome() == NavOutcome::Success);
+            assert!(cycle.safety().stats().safe_ticks == 0);
+        }
+        assert!(successes >= 2, "{successes}/3 at level 0");
+    }
+}
