@@ -131,3 +131,36 @@ pub fn unlock_memory() {
 /// Undoes the memory lock: nothing to do off Linux.
 #[cfg(not(target_os = "linux"))]
 pub fn unlock_memory() {}
+
+static SIGNALLED: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+
+#[cfg(target_os = "linux")]
+extern "C" fn on_signal(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    SIGNALLED.store(true, core::sync::atomic::Ordering::Release);
+}
+
+/// Makes SIGINT and SIGTERM stop every [`Runner`](crate::runner::Runner) after its current
+/// tick (so its task's shutdown sends the safe stop), instead of killing the process. Returns
+/// whether both handlers were installed.
+#[cfg(target_os = "linux")]
+pub fn stop_on_signals() -> bool {
+    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: the handler only performs an atomic store, which is async-signal-safe; `signal`
+    // itself only replaces the disposition of the two signals.
+    unsafe {
+        libc::signal(libc::SIGINT, handler) != libc::SIG_ERR
+            && libc::signal(libc::SIGTERM, handler) != libc::SIG_ERR
+    }
+}
+
+/// Signals are not handled off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn stop_on_signals() -> bool {
+    false
+}
+
+/// Whether a signal installed by [`stop_on_signals`] has arrived.
+pub fn signalled() -> bool {
+    SIGNALLED.load(core::sync::atomic::Ordering::Acquire)
+}

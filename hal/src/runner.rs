@@ -150,7 +150,8 @@ impl Default for RunnerConfig {
     }
 }
 
-/// Why the loop ended.
+/// Why the loop ended ([`StopCause::Requested`] also covers SIGINT/SIGTERM after
+/// [`rt::stop_on_signals`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StopCause {
     /// The task returned `Break`.
@@ -270,7 +271,7 @@ impl<T: Clock + Sleeper> Runner<T> {
         schedule.start(self.time.now());
         let mut lateness = Lateness::default();
         let stopped_by = loop {
-            if self.stop.is_stopped() {
+            if self.stop.is_stopped() || rt::signalled() {
                 break StopCause::Requested;
             }
             if self.cfg.max_ticks.is_some_and(|m| schedule.ticks() >= m) {
