@@ -10,9 +10,10 @@
 #   4. the firmware under QEMU (Cortex-M4F and M7), bit-exact against the host's golden trace,
 #      and the RTIC 2 30 Hz app
 #   5. constant-time evidence: identical callgrind instruction counts of the step across inputs
-#   6. a short fuzz run of the weights-blob and manifest parsers (RAMM_FUZZ_SECONDS, default 20)
+#   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
+#   7. a short fuzz run of the weights-blob and manifest parsers (RAMM_FUZZ_SECONDS, default 20)
 #
-# Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 6)
+# Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 7)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -28,10 +29,13 @@ fi
 stage "format, lints, docs"
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy -p ramm-hal --features socketcan --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features socketcan --no-deps --locked
 
 stage "host tests"
 cargo test --workspace --locked
+cargo test -p ramm-hal --features socketcan --locked
 
 stage "no-alloc thumb build"
 scripts/thumb-check.sh
@@ -41,6 +45,9 @@ scripts/firmware.sh
 
 stage "constant-time step"
 scripts/constant-time.sh
+
+stage "SocketCAN in a VM"
+scripts/vm-can-test.sh
 
 if [ "${RAMM_SKIP_FUZZ:-0}" != 1 ]; then
     stage "fuzz smoke"

@@ -23,16 +23,16 @@ fail() { printf 'thumb-check: FAIL: %s\n' "$*" >&2; exit 1; }
 
 # --- (a) the real crates --------------------------------------------------------------------------
 echo "thumb-check: building ramm-core + ramm-weights for $RAMM_THUMB_TARGET with $RAMM_BUILD_STD"
-(cd "$ROOT" && cargo build -j"$JOBS" -p ramm-core -p ramm-weights \
+(cd "$ROOT" && cargo build -j"$JOBS" -p ramm-core -p ramm-weights -p ramm-hal --no-default-features \
     --target "$RAMM_THUMB_TARGET" $RAMM_BUILD_STD --target-dir "$TARGET_DIR") \
-    || fail "ramm-core/ramm-weights do not build for $RAMM_THUMB_TARGET without alloc"
+    || fail "ramm-core/ramm-weights/ramm-hal do not build for $RAMM_THUMB_TARGET without alloc"
 
 DEPS="$TARGET_DIR/$RAMM_THUMB_TARGET/debug/deps"
 ls "$DEPS"/libcore-*.rlib >/dev/null 2>&1 || fail "no libcore built in $DEPS (build-std not in effect?)"
 if ls "$DEPS"/liballoc-*.rlib "$DEPS"/libstd-*.rlib >/dev/null 2>&1; then
     fail "alloc or std was built into the sysroot in $DEPS: the proof is void"
 fi
-for krate in ramm_core ramm_weights; do
+for krate in ramm_core ramm_weights ramm_hal; do
     ls "$DEPS"/lib"$krate"-*.rlib >/dev/null 2>&1 || fail "lib$krate rlib missing in $DEPS"
 done
 
@@ -74,5 +74,5 @@ if ! grep -q "error\[E0463\]: can't find crate for \`alloc\`" "$NEG/build.log"; 
 fi
 
 # --- (c) summary ----------------------------------------------------------------------------------
-echo "thumb-check: PASS: ramm-core + ramm-weights build for $RAMM_THUMB_TARGET against a core-only sysroot" \
+echo "thumb-check: PASS: ramm-core + ramm-weights + ramm-hal (no_std part) build for $RAMM_THUMB_TARGET against a core-only sysroot" \
     "(no alloc/std); negative control fails with E0463 as required ($((SECONDS - START)) s)"

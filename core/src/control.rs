@@ -11,7 +11,7 @@
 //! 3. **β.** NaN β keeps the last valid β (initially the neutral β of the manifest's distortion);
 //!    β outside the trained range is clamped to it; both are flagged in the command.
 //! 4. **Validity → safe command.** Any of these gives the safe command (zero twist, arm held at
-//!    the last commanded targets, gripper held) and is counted: proprioception older than
+//!    the last finite measured joint positions, gripper held) and is counted: proprioception older than
 //!    [`ControlConfig::max_proprio_age_us`] or stamped in the future; a non-finite
 //!    proprioceptive or task value; a depth frame older than [`ControlConfig::max_depth_age_us`]
 //!    or stamped in the future; a depth buffer of the wrong size. The LSTM is not stepped on a
@@ -157,6 +157,8 @@ pub struct ControlLoop<'w, 'm> {
     beta: f32,
     next_deadline: Option<Micros>,
     last_tick: Option<Micros>,
+    /// The last finite measured joint positions (where a safe stop holds the arm).
+    last_joints: Option<[f32; obs::ARM_JOINTS]>,
     stats: Stats,
 }
 
@@ -192,6 +194,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             beta,
             next_deadline: None,
             last_tick: None,
+            last_joints: None,
             stats: Stats::default(),
         })
     }
@@ -237,7 +240,9 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
 
     fn safe(&mut self, reason: SafeReason, beta_adjusted: bool) -> Command {
         self.stats.safe_ticks += 1;
-        let setpoint = self.post.safe(None);
+        // Hold the arm where it was last measured; without any finite measurement yet, at the
+        // last commanded targets (or, before any command, at the post-processor's default).
+        let setpoint = self.post.safe(self.last_joints.as_ref());
         self.prev_raw = [0.0; PICK_ACTIONS];
         Command {
             setpoint,
@@ -261,6 +266,9 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             self.post.reset();
             self.prev_raw = [0.0; PICK_ACTIONS];
             self.stats.resets += 1;
+        }
+        if frame.robot.joint_pos.iter().all(|q| q.is_finite()) {
+            self.last_joints = Some(frame.robot.joint_pos);
         }
         let beta_adjusted = self.resolve_beta(beta);
         if beta_adjusted {

@@ -94,13 +94,13 @@ fn stale_or_future_inputs_give_the_safe_command() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
         let now = 10 * P;
-        let moving = ctl.tick(now, &frame(now, &depth), 0.0);
+        ctl.tick(now, &frame(now, &depth), 0.0);
         let mut f = frame(now + P, &depth);
         f.proprio_stamp = now + P - 3 * P;
         let c = ctl.tick(now + P, &f, 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::StaleProprio));
         assert!(c.base_stopped() && c.gripper_held());
-        assert_eq!(c.setpoint.arm_targets, moving.setpoint.arm_targets, "arm held");
+        assert_eq!(c.setpoint.arm_targets, robot().joint_pos, "arm held where it is measured");
 
         let mut f = frame(now + 2 * P, &depth);
         f.depth_stamp = now + 2 * P - 200_000;
@@ -185,5 +185,31 @@ fn episode_start_resets_the_recurrent_state() {
         let again = ctl.tick(4 * P, &f, 0.0);
         assert_eq!(again.raw_action, first.raw_action, "same input after a reset, same action");
         assert_eq!(ctl.stats().resets, 2);
+    });
+}
+
+/// Regression: a safe command before any policy command used to hold the arm at all-zero
+/// targets (flex 0 = arm straight up), so the next policy commands ramped from there.
+#[test]
+fn safe_command_before_any_policy_command_holds_the_measured_arm() {
+    let depth = vec![2.0; DEPTH_LEN];
+    with_loop(|ctl| {
+        let mut f = frame(10 * P, &depth);
+        f.depth_stamp = 0; // stale from the start: no policy command yet
+        let c = ctl.tick(10 * P, &f, 0.0);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::StaleDepth));
+        assert_eq!(c.setpoint.arm_targets, robot().joint_pos);
+        // A NaN joint then: hold at the last finite measurement.
+        let mut g = frame(11 * P, &depth);
+        g.robot.joint_pos[1] = f32::NAN;
+        let c = ctl.tick(11 * P, &g, 0.0);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::NonFiniteProprio));
+        assert_eq!(c.setpoint.arm_targets, robot().joint_pos);
+        // The first policy command ramps from the held pose, not from zeros.
+        let c = ctl.tick(12 * P, &frame(12 * P, &depth), 0.0);
+        assert_eq!(c.mode, Mode::Policy);
+        for (t, q) in c.setpoint.arm_targets.iter().zip(robot().joint_pos) {
+            assert!((t - q).abs() <= 0.1 + 1e-6, "target {t} vs measured {q}");
+        }
     });
 }

@@ -123,10 +123,10 @@ fn the_student_drives_the_simulated_robot_through_the_hal() {
 }
 
 /// Regression: when `ramm-core`'s loop falls back to its safe command before any policy
-/// command (here: no depth frame yet), its post-processor holds the arm at the all-zero pose
-/// and the next policy commands ramp from there. The HAL turns the core's safe command into
-/// holding where the arm is, and its lead limit keeps the following targets within 0.2 of the
-/// measured joints.
+/// command (here: no depth frame yet), its post-processor used to hold the arm at the all-zero
+/// pose, and the next policy commands ramped from there. The core now holds the arm where it is
+/// measured; the HAL independently turns any safe command into holding where the arm is, and its
+/// lead limit keeps the following targets within 0.2 of the measured joints.
 #[test]
 fn the_hal_holds_the_arm_where_it_is_when_the_core_falls_back_to_its_safe_command() {
     let spec = &NAV_STUDENT_CPU;
@@ -151,7 +151,7 @@ fn the_hal_holds_the_arm_where_it_is_when_the_core_falls_back_to_its_safe_comman
         let sent = r.verdict.arm.unwrap().to_array();
         if k == 0 {
             assert!(matches!(core.mode, Mode::Safe(_)));
-            assert_eq!(core.setpoint.arm_targets, [0.0; 5], "the core's safe command");
+            assert_eq!(core.setpoint.arm_targets, q, "the core holds the measured arm");
             assert_eq!(r.verdict.stop, Some(StopReason::Controller));
             assert_eq!(sent, q, "the HAL holds where the arm is");
         }
