@@ -82,6 +82,11 @@ impl NavWorld {
         self.observe();
     }
 
+    /// The task, consumed (for pictures after an episode).
+    pub fn into_task(self) -> NavTask {
+        self.task
+    }
+
     /// Overrides the episode's β (evaluation at a fixed β).
     pub fn set_beta(&mut self, beta: f32) {
         self.task.set_beta(beta);

@@ -4,13 +4,12 @@
 
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::obs::NAV_ACTIONS;
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, Manifest};
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Groups, Task};
+use ramm_sim_host::env::vec_env::Task;
 use ramm_sim_host::render::{EpisodeTrace, nav_picture};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -147,42 +146,17 @@ pub fn main(args: &Args) -> Result<()> {
         "{:>6} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>12}",
         "β", "eps", "success", "cylinder", "obstacle", "time-out", "return", "steps→goal"
     );
-    let spec = &NAV_STUDENT_CPU;
-    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut policy = Policy::new(spec, &blob, &mut mem, &mut scr)?;
-    let dims = NavTask::new(cfg.clone()).dims();
-    let mut obs = vec![0.0; dims.student];
+    let mut policy_buffers = PolicyBuffers::new();
     for &beta in &args.betas {
         let mut t = Tally::default();
         for ep in 0..args.episodes {
-            let mut task = NavTask::new(cfg.clone());
-            task.set_level(level);
-            let mut rng = Rng::for_episode(args.seed, 0, ep);
-            task.reset(&mut rng);
-            task.set_beta(beta);
-            policy.reset();
-            let mut trace = EpisodeTrace::default();
-            let (mut ret, mut steps) = (0.0f64, 0u32);
-            loop {
-                trace.record(&task);
-                let action: [f32; NAV_ACTIONS] = match args.controller {
-                    Controller::Scripted => scripted_action(&task),
-                    Controller::Student => {
-                        task.observe(Groups::STUDENT, &mut rng, &mut [], &mut [], &mut obs);
-                        let mut a = [0.0; NAV_ACTIONS];
-                        policy.step(&obs, &mut a)?;
-                        a
-                    }
-                };
-                let r = task.step(&action, &mut rng);
-                ret += f64::from(r.reward);
-                steps += 1;
-                if r.terminated || r.truncated {
-                    break;
+            let (outcome, ret, steps, trace, task) = match args.controller {
+                Controller::Scripted => scripted_episode(&cfg, level, args.seed, ep, beta),
+                Controller::Student => {
+                    hal_episode(&cfg, level, args.seed, ep, beta, &mut policy_buffers, &blob)?
                 }
-            }
-            trace.record(&task);
-            let k = match task.outcome() {
+            };
+            let k = match outcome {
                 NavOutcome::Success => 0,
                 NavOutcome::HitCylinder => 1,
                 NavOutcome::HitEnvironment => 2,
@@ -197,6 +171,7 @@ pub fn main(args: &Args) -> Result<()> {
             if ep == 0
                 && let Some(p) = &args.picture
             {
+                let mut task = task;
                 let path = PathBuf::from(format!("{}-beta{beta}.png", p.display()));
                 task.render_depth_now();
                 let pic = nav_picture(&task, &trace, task.depth(), 80.0);
@@ -303,4 +278,108 @@ fn pick(args: &Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Buffers of the student's control loop, reused across episodes.
+struct PolicyBuffers {
+    memory: Vec<f32>,
+    scratch: Vec<f32>,
+    obs: Vec<f32>,
+    depth: Vec<f32>,
+}
+
+impl PolicyBuffers {
+    fn new() -> Self {
+        let spec = &NAV_STUDENT_CPU;
+        Self {
+            memory: vec![0.0; spec.memory_len()],
+            scratch: vec![0.0; spec.scratch_len()],
+            obs: vec![0.0; spec.obs_len()],
+            depth: vec![0.0; ramm_core::obs::DEPTH_LEN],
+        }
+    }
+}
+
+type Episode = (NavOutcome, f64, u32, EpisodeTrace, NavTask);
+
+/// One episode of the scripted controller, stepping the task directly.
+fn scripted_episode(cfg: &Arc<NavConfig>, level: u32, seed: u64, ep: u64, beta: f32) -> Episode {
+    let mut task = NavTask::new(cfg.clone());
+    task.set_level(level);
+    let mut rng = Rng::for_episode(seed, 0, ep);
+    task.reset(&mut rng);
+    task.set_beta(beta);
+    let mut trace = EpisodeTrace::default();
+    let (mut ret, mut steps) = (0.0f64, 0u32);
+    loop {
+        trace.record(&task);
+        let r = task.step(&scripted_action(&task), &mut rng);
+        ret += f64::from(r.reward);
+        steps += 1;
+        if r.terminated || r.truncated {
+            break;
+        }
+    }
+    trace.record(&task);
+    (task.outcome(), ret, steps, trace, task)
+}
+
+/// One episode of the shipped student on the deployment path: `ramm-core`'s 30 Hz
+/// `ControlLoop` (observation assembly, policy, post-processing, safety rules) → `ramm-hal`'s
+/// `Cycle` and safety layer → the HAL's sim backend → the simulated HSR.
+fn hal_episode(
+    cfg: &Arc<NavConfig>,
+    level: u32,
+    seed: u64,
+    ep: u64,
+    beta: f32,
+    b: &mut PolicyBuffers,
+    blob: &Blob<'_>,
+) -> Result<Episode> {
+    use ramm_core::control::{ControlConfig, ControlLoop};
+    use ramm_hal::cycle::{Cycle, TickInput};
+    use ramm_hal::device::{DepthCamera, Poll};
+    use ramm_hal::safety::SafetyConfig;
+    use ramm_hal::sim::SimBackend;
+    use ramm_hal::units::{Instant, PERIOD};
+    use ramm_sim_host::hal_sim::NavWorld;
+    let spec = &NAV_STUDENT_CPU;
+    let mut world = NavWorld::new((**cfg).clone(), level, seed);
+    world.reset(ep);
+    world.set_beta(beta);
+    let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)?;
+    let (lo, hi) = ramm_core::risk::Distortion::Wang.training_range();
+    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr((lo, hi), 0.0), &mut b.obs)?;
+    let mut robot = SimBackend::new(&mut world);
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut trace = EpisodeTrace::default();
+    let mut now = Instant::from_micros(1_000_000);
+    let mut depth_stamp = now;
+    let mut ret = 0.0f64;
+    robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
+    let mut first = true;
+    while !robot.world().done() {
+        trace.record(robot.world().task());
+        if let Some(t) =
+            robot.depth_frame(&mut b.depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?
+        {
+            depth_stamp = t;
+        }
+        let input = TickInput {
+            task: robot.world().task_input(),
+            depth: &b.depth,
+            depth_stamp,
+            episode_start: first,
+        };
+        first = false;
+        cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
+        if let Some(r) = robot.world().last_step() {
+            ret += f64::from(r.reward);
+        }
+        now += PERIOD;
+    }
+    trace.record(robot.world().task());
+    let steps = robot.world().steps();
+    let outcome = robot.world().outcome();
+    Ok((outcome, ret, steps, trace, world.into_task()))
 }
