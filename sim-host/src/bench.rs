@@ -239,7 +239,7 @@ fn sim(envs: usize, seconds: f64) -> Result<()> {
     use ramm_sim_host::env::nav::NavTask;
     use ramm_sim_host::env::pick::config::PickConfig;
     use ramm_sim_host::env::pick::task::PickTask;
-    use ramm_sim_host::env::vec_env::{Groups, Task};
+    use ramm_sim_host::env::vec_env::Groups;
     let cfg = NavConfig::default();
     let pick = PickConfig::default();
     println!("{envs} envs, random actions in [-1, 1], auto-reset");
@@ -293,6 +293,5 @@ fn sim(envs: usize, seconds: f64) -> Result<()> {
             bytes as f64 / envs as f64 / 1000.0
         );
     }
-    let _ = NavTask::new(std::sync::Arc::new(cfg)).dims();
     Ok(())
 }
