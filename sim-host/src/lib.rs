@@ -3,6 +3,7 @@
 //!
 //! | module | owns |
 //! |---|---|
+//! | [`algo`] | GAE, SR(λ) quantile targets, the quantile-L1 loss (fast and naive), the Gaussian KL |
 //! | [`geometry`] | poses, primitives, scenes; analytic ray casts and overlap tests |
 //! | [`robot`] | HSR forward kinematics from the URDF, link collision primitives, base and arm servo models |
 //! | [`sensors`] | the 87×58 head depth camera and the 11×11 height scan (one analytic caster) |
@@ -13,6 +14,7 @@
 //! go through `ramm-core`'s post-processing ([`ramm_core::action`]): the simulator and the robot
 //! share one definition of both.
 
+pub mod algo;
 pub mod env;
 pub mod geometry;
 pub mod hal_sim;
