@@ -118,6 +118,17 @@ struct Slot<T> {
     ret: f32,
 }
 
+impl<T: Task> Slot<T> {
+    /// Starts episode `self.episode` of env `env`: its own random stream, a task reset, zeroed
+    /// counters.
+    fn start_episode(&mut self, seed: u64, env: usize) {
+        self.rng = Rng::for_episode(seed, env as u64, self.episode);
+        self.task.reset(&mut self.rng);
+        self.steps = 0;
+        self.ret = 0.0;
+    }
+}
+
 /// N envs of task `T`.
 pub struct VecEnv<T: Task> {
     slots: Vec<Slot<T>>,
@@ -209,14 +220,20 @@ impl<T: Task> VecEnv<T> {
         self.groups
     }
 
-    /// Resets every env to a fresh episode (episode counters continue).
-    pub fn reset_all(&mut self) {
+    /// Row lengths of the actor, critic and student buffers (0 for an un-requested group).
+    fn row_lens(&self) -> (usize, usize, usize) {
         let (g, d) = (self.groups, self.dims);
-        let (la, lc, ls) = (
+        (
             group_len(g.actor, d.actor),
             group_len(g.critic, d.critic),
             group_len(g.student, d.student),
-        );
+        )
+    }
+
+    /// Resets every env to a fresh episode (episode counters continue).
+    pub fn reset_all(&mut self) {
+        let g = self.groups;
+        let (la, lc, ls) = self.row_lens();
         let seed = self.seed;
         self.slots
             .par_iter_mut()
@@ -225,10 +242,7 @@ impl<T: Task> VecEnv<T> {
             .zip(chunks(&mut self.critic, lc))
             .zip(chunks(&mut self.student, ls))
             .for_each(|((((i, s), a), c), st)| {
-                s.rng = Rng::for_episode(seed, i as u64, s.episode);
-                s.task.reset(&mut s.rng);
-                s.steps = 0;
-                s.ret = 0.0;
+                s.start_episode(seed, i);
                 s.task.observe(g, &mut s.rng, a, c, st);
             });
     }
@@ -240,11 +254,7 @@ impl<T: Task> VecEnv<T> {
     pub fn step(&mut self, actions: &[f32]) {
         let (g, d) = (self.groups, self.dims);
         assert_eq!(actions.len(), self.slots.len() * d.action, "actions must be N × {}", d.action);
-        let (la, lc, ls) = (
-            group_len(g.actor, d.actor),
-            group_len(g.critic, d.critic),
-            group_len(g.student, d.student),
-        );
+        let (la, lc, ls) = self.row_lens();
         let seed = self.seed;
         self.slots
             .par_iter_mut()
@@ -289,10 +299,7 @@ impl<T: Task> VecEnv<T> {
                     });
                     s.task.end_episode(out.success, &mut s.rng);
                     s.episode += 1;
-                    s.rng = Rng::for_episode(seed, i as u64, s.episode);
-                    s.task.reset(&mut s.rng);
-                    s.steps = 0;
-                    s.ret = 0.0;
+                    s.start_episode(seed, i);
                 }
                 s.task.observe(g, &mut s.rng, a, c, st);
             });
