@@ -314,15 +314,15 @@ fn optical_pose_axes() {
 #[test]
 fn noise_is_uniform_in_range_and_uses_the_callers_stream() {
     let mut img = [1.0f32; DEPTH_LEN];
-    add_depth_noise(&mut img, &mut || 0.0);
+    add_depth_noise(&mut img, DEPTH_NOISE, &mut || 0.0);
     assert!(img.iter().all(|&v| (v - (1.0 - DEPTH_NOISE)).abs() < 1e-6));
     let mut img = [1.0f32; DEPTH_LEN];
-    add_depth_noise(&mut img, &mut || 0.5);
+    add_depth_noise(&mut img, DEPTH_NOISE, &mut || 0.5);
     assert!(img.iter().all(|&v| v == 1.0));
     let mut rng = Rng::new(4);
     let mut calls = 0;
     let mut img = [5.0f32; DEPTH_LEN];
-    add_depth_noise(&mut img, &mut || {
+    add_depth_noise(&mut img, DEPTH_NOISE, &mut || {
         calls += 1;
         rng.unit()
     });

@@ -28,7 +28,7 @@ use super::nav_scene::NavScene;
 use super::reward::{NavStepFacts, NavTerms, nav_terms};
 use super::rng::Rng;
 use super::vec_env::{Dims, Groups, StepResult, Task};
-use crate::geometry::{Pose, Primitive, Scene, Tag, TagSet, Vec3, overlaps_floor};
+use crate::geometry::{Primitive, Scene, Tag, TagSet, Vec3, overlaps_floor};
 use crate::robot::{self, LinkPoses, Planar, Robot, RobotBody, SUBSTEP_DT, SUBSTEPS};
 use crate::sensors::{DepthCamera, HeightScanner, add_depth_noise};
 use glam::Vec2;
@@ -417,14 +417,9 @@ impl Task for NavTask {
                     self.depth_due = false;
                     self.render_depth();
                     self.depth_noisy.copy_from_slice(&self.depth[..]);
-                    let a = self.cfg.depth_noise;
-                    add_depth_noise(&mut self.depth_noisy[..], &mut || rng.uniform());
-                    if a != crate::sensors::DEPTH_NOISE {
-                        // add_depth_noise uses the paper's ±0.1 m; rescale for other configs.
-                        for (n, d) in self.depth_noisy.iter_mut().zip(self.depth.iter()) {
-                            *n = d + (*n - d) * (a / crate::sensors::DEPTH_NOISE);
-                        }
-                    }
+                    add_depth_noise(&mut self.depth_noisy[..], self.cfg.depth_noise, &mut || {
+                        rng.uniform()
+                    });
                 }
                 student[sp..].copy_from_slice(&self.depth_noisy[..]);
             }
@@ -465,6 +460,15 @@ impl Task for NavTask {
     }
 }
 
+/// The scripted controller's arm posture (lift set per goal): flex −π/2, wrist flex −π/2.
+const SCRIPTED_POSTURE: [f32; 5] =
+    [0.0, -std::f32::consts::FRAC_PI_2, 0.0, -std::f32::consts::FRAC_PI_2, 0.0];
+
+/// The end effector in the base frame at [`SCRIPTED_POSTURE`] with the lift at 0 (FK, once).
+static SCRIPTED_EE_OFFSET: std::sync::LazyLock<Vec3> = std::sync::LazyLock::new(|| {
+    LinkPoses::at(&robot::ArmJoints::new(SCRIPTED_POSTURE, 0.0)).ee_tcp().translation
+});
+
 /// The scripted navigation controller: privileged, hand-written, no learning. It reaches the goal
 /// with the arm held horizontal (flex −π/2) and the lift set for the goal height, drives the base
 /// so the end effector lands on the goal, and steers the base away from obstacles and the
@@ -474,18 +478,10 @@ pub fn scripted_action(task: &NavTask) -> [f32; NAV_ACTIONS] {
     let base = task.robot.base.world_pose();
     let inv = base.inverse();
     let goal_b = inv.transform_point(task.goal);
-    // EE offset in the base frame with flex −π/2 and lift 0: computed from FK once per call.
-    let mut reach = LinkPoses::new();
-    robot::forward(
-        &robot::ArmJoints::new(
-            [0.0, -std::f32::consts::FRAC_PI_2, 0.0, -std::f32::consts::FRAC_PI_2, 0.0],
-            0.0,
-        ),
-        &mut reach,
-    );
-    let ee0 = reach.ee_tcp().translation;
-    let lift = (goal_b.z - ee0.z).clamp(0.0, 0.69);
-    let q_des = [lift, -std::f32::consts::FRAC_PI_2, 0.0, -std::f32::consts::FRAC_PI_2, 0.0];
+    let ee0 = *SCRIPTED_EE_OFFSET;
+    let lift = (goal_b.z - ee0.z).clamp(HSR.joint_lower[0], HSR.joint_upper[0]);
+    let mut q_des = SCRIPTED_POSTURE;
+    q_des[0] = lift;
     let q = task.robot.arm.positions();
     // Base: move so the goal sits at the EE's offset, face the goal.
     let err = Vec2::new(goal_b.x - ee0.x, goal_b.y - ee0.y);
@@ -521,9 +517,4 @@ pub fn scripted_action(task: &NavTask) -> [f32; NAV_ACTIONS] {
         a[3 + j] = ((q_des[j] - q[j]) / HSR.arm_scale).clamp(-1.0, 1.0);
     }
     a
-}
-
-/// The start pose as a pose (for rendering).
-pub fn planar_pose(p: &Planar) -> Pose {
-    p.pose()
 }

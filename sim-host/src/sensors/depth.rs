@@ -72,12 +72,13 @@ pub fn optical_pose(position: Vec3, forward: Vec3, up: Vec3) -> Pose {
     Pose::new(position, Quat::from_mat3(&Mat3::from_cols(x, y, z)).normalize())
 }
 
-/// Adds `U(−DEPTH_NOISE, DEPTH_NOISE)` to every pixel. `uniform01` must return samples of
-/// `U[0, 1)` (the env's per-env stream); one call per pixel, in index order. The result is not
-/// re-clipped (IsaacLab adds observation noise after the sensor's clipping).
-pub fn add_depth_noise(out: &mut [f32], uniform01: &mut impl FnMut() -> f32) {
+/// Adds `U(−amplitude, amplitude)` to every pixel (the paper's amplitude is [`DEPTH_NOISE`]).
+/// `uniform01` must return samples of `U[0, 1)` (the env's per-env stream); one call per pixel,
+/// in index order. The result is not re-clipped (IsaacLab adds observation noise after the
+/// sensor's clipping).
+pub fn add_depth_noise(out: &mut [f32], amplitude: f32, uniform01: &mut impl FnMut() -> f32) {
     for v in out {
-        *v += DEPTH_NOISE * (2.0 * uniform01() - 1.0);
+        *v += amplitude * (2.0 * uniform01() - 1.0);
     }
 }
 

@@ -74,7 +74,7 @@ use crate::geometry::{Pose, Primitive, Quat, Scene, Shape, Tag, Vec3};
 use crate::robot::{
     self, LinkPoses, Planar, Robot, RobotBody, SUBSTEP_DT, SUBSTEPS, hsr, opening_width,
 };
-use crate::sensors::{DEPTH_NOISE, DepthCamera, HeightScanner, add_depth_noise};
+use crate::sensors::{DepthCamera, HeightScanner, add_depth_noise};
 
 /// Control period (s).
 pub const CONTROL_DT: f32 = 1.0 / 30.0;
@@ -565,15 +565,9 @@ impl Task for PickTask {
                     self.depth_due = false;
                     self.render_depth();
                     self.depth_noisy.copy_from_slice(&self.depth[..]);
-                    let a = self.cfg.depth_noise;
-                    if a == DEPTH_NOISE {
-                        add_depth_noise(&mut self.depth_noisy[..], &mut || rng.uniform());
-                    } else {
-                        // The same law at another amplitude.
-                        for v in self.depth_noisy.iter_mut() {
-                            *v += a * (2.0 * rng.uniform() - 1.0);
-                        }
-                    }
+                    add_depth_noise(&mut self.depth_noisy[..], self.cfg.depth_noise, &mut || {
+                        rng.uniform()
+                    });
                 }
                 student[sp..].copy_from_slice(&self.depth_noisy[..]);
             }
