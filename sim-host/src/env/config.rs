@@ -18,6 +18,28 @@ pub struct BetaSampling {
     pub max: f32,
 }
 
+impl BetaSampling {
+    /// Checks the range: finite, ordered, and above 0 for CVaR.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the problem.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ordered("beta range", [self.min, self.max])?;
+        if self.distortion == ramm_core::risk::Distortion::Cvar && self.min <= 0.0 {
+            return Err(ConfigError(format!("CVaR β must be > 0, got min {}", self.min)));
+        }
+        Ok(())
+    }
+}
+
+/// The entries of a reward-weight `schedule` due by training `iteration`, in the order they
+/// apply (by iteration; entries of one iteration in file order). `at` reads an entry's iteration.
+pub(crate) fn due<C>(schedule: &[C], iteration: u32, at: impl Fn(&C) -> u32) -> Vec<&C> {
+    let mut changes: Vec<&C> = schedule.iter().filter(|c| at(c) <= iteration).collect();
+    changes.sort_by_key(|c| at(c));
+    changes
+}
+
 impl Default for BetaSampling {
     fn default() -> Self {
         let (min, max) = ramm_core::risk::Distortion::Wang.training_range();
@@ -278,20 +300,13 @@ impl NavConfig {
         non_negative("cylinder_noise", self.cylinder_noise)?;
         non_negative("proprio_noise", self.proprio_noise)?;
         non_negative("depth_noise", self.depth_noise)?;
-        ordered("beta range", [self.beta.min, self.beta.max])?;
-        if self.beta.distortion == ramm_core::risk::Distortion::Cvar && self.beta.min <= 0.0 {
-            return Err(ConfigError(format!("CVaR β must be > 0, got min {}", self.beta.min)));
-        }
-        Ok(())
+        self.beta.validate()
     }
 
     /// The reward weights in force at training iteration `iteration`.
     pub fn weights_at(&self, iteration: u32) -> NavRewardWeights {
         let mut w = self.reward;
-        let mut changes: Vec<&WeightChange> =
-            self.schedule.iter().filter(|c| c.iteration <= iteration).collect();
-        changes.sort_by_key(|c| c.iteration);
-        for c in changes {
+        for c in due(&self.schedule, iteration, |c| c.iteration) {
             let slot = match c.term {
                 NavTerm::EeGoal => &mut w.ee_goal,
                 NavTerm::EeShaped => &mut w.ee_shaped,

@@ -11,7 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 pub use crate::env::config::{BetaSampling, ConfigError};
-use crate::env::config::{non_negative, ordered, positive};
+use crate::env::config::{due, non_negative, ordered, positive};
 
 /// Weights of the pick reward terms (the paper's reward table, pick column).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -380,7 +380,6 @@ impl PickConfig {
                 self.goal_elevation_deg
             )));
         }
-        ordered("beta range", [self.beta.min, self.beta.max])?;
         if self.table_top[0] < TABLE_TOP_LIMITS[0] || self.table_top[1] > TABLE_TOP_LIMITS[1] {
             return Err(ConfigError(format!(
                 "table_top = {:?} must lie within {TABLE_TOP_LIMITS:?} m (the HSR's side-grasp reach)",
@@ -406,19 +405,13 @@ impl PickConfig {
                 self.physics.cube_size
             )));
         }
-        if self.beta.distortion == ramm_core::risk::Distortion::Cvar && self.beta.min <= 0.0 {
-            return Err(ConfigError(format!("CVaR β must be > 0, got min {}", self.beta.min)));
-        }
-        Ok(())
+        self.beta.validate()
     }
 
     /// The reward weights in force at training iteration `iteration`.
     pub fn weights_at(&self, iteration: u32) -> PickRewardWeights {
         let mut w = self.reward;
-        let mut changes: Vec<&PickWeightChange> =
-            self.schedule.iter().filter(|c| c.iteration <= iteration).collect();
-        changes.sort_by_key(|c| c.iteration);
-        for c in changes {
+        for c in due(&self.schedule, iteration, |c| c.iteration) {
             let slot = match c.term {
                 PickTerm::EeObject => &mut w.ee_object,
                 PickTerm::Grasp => &mut w.grasp,
