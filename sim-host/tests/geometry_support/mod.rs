@@ -16,19 +16,15 @@ pub mod tol {
     pub const MM: f32 = 1e-3;
 }
 
-/// SplitMix64: small, seeded, deterministic.
-pub struct Rng(u64);
+/// Test-scene sampling on the shipped weights' SplitMix64 stream: small, seeded, deterministic.
+pub struct Rng(ramm_weights::untrained::SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
+        Rng(ramm_weights::untrained::SplitMix64::new(seed))
     }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// U[0, 1).
     pub fn unit(&mut self) -> f32 {
