@@ -3,11 +3,10 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
-use ramm_core::control::ControlLoop;
 use ramm_core::obs::DEPTH_LEN;
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
-use ramm_tests::{NaivePolicy, obs_at, random_blob};
+use ramm_tests::{NaivePolicy, ShippedStudent, obs_at, random_blob};
 use ramm_weights::reference;
 use std::hint::black_box;
 
@@ -35,11 +34,8 @@ fn student_step(c: &mut Criterion) {
 
 fn control_tick(c: &mut Criterion) {
     let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
-    let (mut mem, mut scr, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let policy = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap();
-    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
     let mut depth = vec![0.0; DEPTH_LEN];
     reference::depth(1, &mut depth);
     let mut g = c.benchmark_group("control_tick");

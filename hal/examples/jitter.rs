@@ -8,11 +8,8 @@
 //!
 //! `cargo run --release -p ramm-hal --example jitter -- [seconds per run, default 10]`
 
-use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::control::ControlLoop;
 use ramm_core::obs::{DEPTH_LEN, TaskInput};
-use ramm_core::policy::Policy;
-use ramm_core::weights::Blob;
 use ramm_hal::can::HsrCan;
 use ramm_hal::cycle::{Cycle, TickInput};
 use ramm_hal::node::HsrNode;
@@ -21,6 +18,7 @@ use ramm_hal::runner::{Periodic, RunReport, Runner, RunnerConfig, StdTime, TickI
 use ramm_hal::safety::SafetyConfig;
 use ramm_hal::units::{Instant, PERIOD};
 use ramm_hal::vbus::{Bus, Port};
+use ramm_tests::ShippedStudent;
 use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -56,13 +54,8 @@ impl Periodic for Tick<'_, '_, '_> {
 }
 
 fn run(seconds: u64, load: usize, realtime: RtRequest) -> (RunReport, Vec<u64>) {
-    let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("shipped blob");
-    let mut memory = vec![0.0; spec.memory_len()];
-    let mut scratch = vec![0.0; spec.scratch_len()];
-    let mut obs = vec![0.0; spec.obs_len()];
-    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).expect("policy");
-    let ctl = ControlLoop::new(policy, ramm_weights::reference::CONFIG, &mut obs).expect("loop");
+    let mut student = ShippedStudent::default();
+    let ctl = student.control_loop(ramm_weights::reference::CONFIG);
     let bus = Bus::new();
     let mut task = Tick {
         bus: &bus,

@@ -4,11 +4,8 @@
 mod common;
 
 use ramm_core::action::{Gripper, Setpoint};
-use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::{ControlLoop, Mode};
+use ramm_core::control::Mode;
 use ramm_core::obs::{DEPTH_LEN, TaskInput};
-use ramm_core::policy::Policy;
-use ramm_core::weights::Blob;
 use ramm_hal::cycle::{Cycle, TickInput};
 use ramm_hal::device::{DepthCamera, Poll};
 use ramm_hal::error::ErrorKind;
@@ -18,6 +15,7 @@ use ramm_hal::safety::{SafetyConfig, StopReason};
 use ramm_hal::sim::{SimBackend, SimWorld};
 use ramm_hal::types::{ArmPose, ArmRates, JointState, Odometry, Stamped, Twist};
 use ramm_hal::units::{Instant, Metres, PERIOD, Radians};
+use ramm_tests::ShippedStudent;
 use ramm_weights::reference;
 
 /// A kinematic HSR: the base follows the commanded twist under its acceleration limits, the arm
@@ -87,12 +85,8 @@ const TASK: TaskInput = TaskInput::Navigation { ee_target: [1.5, 0.5, 0.7] };
 
 #[test]
 fn the_student_drives_the_simulated_robot_through_the_hal() {
-    let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
-    let (mut memory, mut scratch, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
-    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
     let mut robot = SimBackend::new(Floor::new());
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut depth = vec![0.0; DEPTH_LEN];
@@ -129,12 +123,8 @@ fn the_student_drives_the_simulated_robot_through_the_hal() {
 /// lead limit keeps the following targets within 0.2 of the measured joints.
 #[test]
 fn the_hal_holds_the_arm_where_it_is_when_the_core_falls_back_to_its_safe_command() {
-    let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
-    let (mut memory, mut scratch, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
-    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
     let mut robot = SimBackend::new(Floor::new());
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut depth = vec![0.0; DEPTH_LEN];
@@ -225,12 +215,8 @@ fn the_student_drives_the_virtual_robot_over_can() {
     use ramm_hal::can::HsrCan;
     use ramm_hal::node::HsrNode;
     use ramm_hal::vbus::Bus;
-    let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();
-    let (mut memory, mut scratch, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).unwrap();
-    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).unwrap();
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
     let mut robot = HsrCan::new(bus.attach().unwrap());
     let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);

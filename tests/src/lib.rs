@@ -4,9 +4,11 @@
 //! The workspace integration tests themselves live in `tests/tests/`.
 #![allow(clippy::missing_panics_doc)]
 
-use ramm_core::arch::PolicySpec;
+use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
+use ramm_core::control::{ControlConfig, ControlLoop};
 use ramm_core::nn::reference;
 use ramm_core::obs::NORM_EPS;
+use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, BlobWriter, f32_blob_len};
 
 /// How close two results must be. Never a bare `1e-3` in a test: pick the tier that states the
@@ -197,4 +199,34 @@ pub fn obs_at(spec: &PolicySpec, t: u64) -> Vec<f32> {
     let mut o = values(1000 + t, spec.proprio, 2.0);
     o.extend(values(2000 + t, spec.encoder.image.len(), 1.0).into_iter().map(|v| 1.5 + 1.4 * v));
     o
+}
+
+/// Heap buffers for the shipped navigation student (`ramm_weights::NAV_STUDENT_CPU`), and its
+/// 30 Hz control loop built on them.
+#[derive(Debug)]
+pub struct ShippedStudent {
+    memory: Vec<f32>,
+    scratch: Vec<f32>,
+    obs: Vec<f32>,
+}
+
+impl Default for ShippedStudent {
+    fn default() -> Self {
+        let spec = &NAV_STUDENT_CPU;
+        Self {
+            memory: vec![0.0; spec.memory_len()],
+            scratch: vec![0.0; spec.scratch_len()],
+            obs: vec![0.0; spec.obs_len()],
+        }
+    }
+}
+
+impl ShippedStudent {
+    /// The shipped student's control loop with `config`, on these buffers.
+    pub fn control_loop(&mut self, config: ControlConfig) -> ControlLoop<'static, '_> {
+        let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("the embedded blob parses");
+        let policy = Policy::new(&NAV_STUDENT_CPU, &blob, &mut self.memory, &mut self.scratch)
+            .expect("the embedded blob is the navigation student");
+        ControlLoop::new(policy, config, &mut self.obs).expect("the buffers fit the student")
+    }
 }

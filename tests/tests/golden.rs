@@ -6,20 +6,14 @@
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-tests --test golden`.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::ControlLoop;
 use ramm_core::obs::DEPTH_LEN;
-use ramm_core::policy::Policy;
-use ramm_core::weights::Blob;
+use ramm_tests::ShippedStudent;
 use ramm_weights::reference;
 
 fn trace() -> String {
     let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("embedded blob");
-    let mut memory = vec![0.0; spec.memory_len()];
-    let mut scratch = vec![0.0; spec.scratch_len()];
-    let mut obs = vec![0.0; spec.obs_len()];
-    let policy = Policy::new(spec, &blob, &mut memory, &mut scratch).expect("policy");
-    let mut ctl = ControlLoop::new(policy, reference::CONFIG, &mut obs).expect("loop");
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
     let mut depth = vec![0.0; DEPTH_LEN];
     let mut out = String::new();
     for step in 0..reference::STEPS {
