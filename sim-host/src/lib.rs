@@ -21,3 +21,4 @@ pub mod hal_sim;
 pub mod render;
 pub mod robot;
 pub mod sensors;
+pub mod train;

@@ -6,12 +6,14 @@
 //! ramm replay     the shipped student through the 30 Hz control loop on the reference input
 //! ramm bench      time the control step and compare it with this machine's roofline
 //! ramm export     write a weights blob + manifest (today: the deterministic untrained blob)
+//! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
 //! ```
 
 mod bench;
 mod export;
 mod replay;
 mod run;
+mod train_cmd;
 
 // The library (simulator) is `ramm_sim_host`; the command modules live beside this file.
 
@@ -41,6 +43,8 @@ enum Command {
     Bench(bench::Args),
     /// Write a weights blob and its manifest.
     Export(export::Args),
+    /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
+    Train(train_cmd::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -50,5 +54,6 @@ fn main() -> anyhow::Result<()> {
         Command::Render(a) => run::render(&a),
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
+        Command::Train(a) => train_cmd::main(&a),
     }
 }

@@ -455,6 +455,10 @@ impl Task for NavTask {
         self.curriculum.level()
     }
 
+    fn set_level(&mut self, level: u32) {
+        NavTask::set_level(self, level);
+    }
+
     fn set_iteration(&mut self, iteration: u32) {
         self.weights = self.cfg.weights_at(iteration);
     }

@@ -108,6 +108,9 @@ pub trait Task: Send {
     fn level(&self) -> u32;
     /// Sets the training iteration (reward schedules).
     fn set_iteration(&mut self, _iteration: u32) {}
+    /// Forces the curriculum level from the next episode on (a resumed run restores its
+    /// levels).
+    fn set_level(&mut self, _level: u32) {}
 }
 
 struct Slot<T> {
@@ -349,6 +352,14 @@ impl<T: Task> VecEnv<T> {
     /// Sets the training iteration on every env (reward schedules).
     pub fn set_iteration(&mut self, iteration: u32) {
         self.slots.iter_mut().for_each(|s| s.task.set_iteration(iteration));
+    }
+    /// Forces every env's curriculum level from its next episode on, then resets all envs so
+    /// that the levels take effect now.
+    pub fn restore_levels(&mut self, levels: &[u32]) {
+        for (s, &l) in self.slots.iter_mut().zip(levels) {
+            s.task.set_level(l);
+        }
+        self.reset_all();
     }
     /// The envs (read-only; for rendering and tests).
     pub fn task(&self, i: usize) -> Option<&T> {

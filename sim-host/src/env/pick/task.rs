@@ -601,6 +601,10 @@ impl Task for PickTask {
         self.curriculum.level()
     }
 
+    fn set_level(&mut self, level: u32) {
+        PickTask::set_level(self, level);
+    }
+
     fn set_iteration(&mut self, iteration: u32) {
         self.weights = self.cfg.weights_at(iteration);
     }

@@ -1,0 +1,95 @@
+//! Export of a trained actor to the core's blob and manifest.
+
+use super::model::blob_tensors;
+use anyhow::{Context, Result};
+use ramm_core::arch::PolicySpec;
+use ramm_core::weights::{
+    Blob, BlobWriter, Manifest, NormaliserInfo, Provenance, RiskInfo, f32_blob_len,
+};
+use std::path::{Path, PathBuf};
+use tch::Tensor;
+
+/// Where the weights come from, for the manifest.
+#[derive(Clone, Debug)]
+pub struct Origin {
+    /// Run id.
+    pub run: String,
+    /// Source commit.
+    pub commit: String,
+    /// Path of the saved config.
+    pub config: String,
+    /// Observations the normaliser saw.
+    pub samples: u64,
+    /// The risk settings trained for.
+    pub risk: RiskInfo,
+}
+
+/// The blob bytes of the actor under `prefix` of `vars`.
+///
+/// # Errors
+/// A variable missing or misshapen, or a writer error.
+pub fn blob_bytes(
+    vars: &std::collections::HashMap<String, Tensor>,
+    prefix: &str,
+    spec: &PolicySpec,
+) -> Result<Vec<u8>> {
+    let tensors = blob_tensors(vars, prefix, spec)?;
+    let (table, _) = spec.tensors();
+    let len = f32_blob_len(spec);
+    let mut buf = vec![0u8; len];
+    let mut w = BlobWriter::new(&mut buf, spec.fingerprint(), tensors.len())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    for ((_, t), desc) in tensors.iter().zip(table.iter()) {
+        let data = Vec::<f32>::try_from(t.view([-1])).context("tensor to f32")?;
+        w.add_tensor(desc, &data).map_err(|e| anyhow::anyhow!("{}: {e}", desc.name))?;
+    }
+    let n = w.finish().map_err(|e| anyhow::anyhow!("{e}"))?;
+    buf.truncate(n);
+    Ok(buf)
+}
+
+/// Writes `<dir>/<arch>.rmw` and `<dir>/<arch>.json` for the actor under `prefix`; returns the
+/// blob's path.
+///
+/// # Errors
+/// Export or I/O failures.
+pub fn write(
+    vars: &std::collections::HashMap<String, Tensor>,
+    prefix: &str,
+    spec: &PolicySpec,
+    origin: &Origin,
+    dir: &Path,
+) -> Result<PathBuf> {
+    let bytes = blob_bytes(vars, prefix, spec)?;
+    // Parse from 16-byte-aligned storage, as the core requires.
+    let mut store = vec![0u128; bytes.len().div_ceil(16)];
+    let aligned: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..bytes.len()];
+    aligned.copy_from_slice(&bytes);
+    let blob =
+        Blob::parse(aligned).map_err(|e| anyhow::anyhow!("exported blob does not parse: {e}"))?;
+    blob.check_spec(spec).map_err(|e| anyhow::anyhow!("exported blob: {e}"))?;
+    let manifest = Manifest::new(
+        spec,
+        &blob,
+        origin.risk,
+        NormaliserInfo { eps: ramm_core::obs::NORM_EPS, samples: origin.samples },
+        Provenance {
+            trained: true,
+            source: "ramm train",
+            run: &origin.run,
+            commit: &origin.commit,
+            config: &origin.config,
+        },
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut json = vec![0u8; 4096];
+    let m = manifest.write(&mut json).map_err(|e| anyhow::anyhow!("{e}"))?;
+    json.truncate(m);
+    json.push(b'\n');
+    std::fs::create_dir_all(dir)?;
+    let bp = dir.join(format!("{}.rmw", spec.name()));
+    let jp = dir.join(format!("{}.json", spec.name()));
+    std::fs::write(&bp, &bytes).with_context(|| bp.display().to_string())?;
+    std::fs::write(&jp, &json).with_context(|| jp.display().to_string())?;
+    Ok(bp)
+}

@@ -1,0 +1,79 @@
+//! The losses and distribution maths of PPO and DPPO in libtorch, each the tensor form of a
+//! reference in [`crate::algo`] (tested against it).
+
+use tch::{Kind, Tensor};
+
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// τ̂ midpoints `(2i + 1) / 2N` as a `[N]` tensor.
+pub fn tau_hat(n: i64) -> Tensor {
+    (Tensor::arange(n, (Kind::Float, tch::Device::Cpu)) * 2.0 + 1.0) / (2 * n) as f64
+}
+
+/// Quantile-L1 loss (rl-spec §1.3) in O(B·N log N): the mean over all `B·N·N` pairs of
+/// `ρ_τ̂ᵢ(target_j − pred_i)`. Per sample, with the targets sorted, `k` of them below θᵢ and
+/// prefix sums `S_<`, `S_≥`: `Σⱼ ρ = τ̂ (S_≥ − (N − k) θ) + (1 − τ̂)(k θ − S_<)`. `k` and the sums
+/// are constants of the targets, so the gradient is exact (`(1 − τ̂) k − τ̂ (N − k)`, over
+/// `B·N·N`). `pred` `[B, N]` carries the gradient; `target` `[B, N]` does not.
+pub fn quantile_l1(pred: &Tensor, target: &Tensor) -> Tensor {
+    let (b, n) = pred.size2().unwrap_or((0, 0));
+    let (sorted, _) = target.detach().sort(-1, false);
+    let zeros = Tensor::zeros([b, 1], (Kind::Float, pred.device()));
+    let prefix = Tensor::cat(&[zeros, sorted.cumsum(-1, Kind::Float)], 1);
+    let k = pred.detach().contiguous().searchsorted(&sorted, false, false, "left", None::<Tensor>);
+    let below = prefix.gather(1, &k, false);
+    let total = prefix.narrow(1, n, 1);
+    let kf = k.to_kind(Kind::Float);
+    let tau = tau_hat(n).to_device(pred.device());
+    let above_count = -&kf + n as f64;
+    let l = &tau * (&total - &below - &above_count * pred) + (-&tau + 1.0) * (&kf * pred - &below);
+    l.sum(Kind::Float) / (b * n * n) as f64
+}
+
+/// The naive O(B·N²) quantile-L1 loss (the reference's all-pairs form).
+pub fn quantile_l1_naive(pred: &Tensor, target: &Tensor) -> Tensor {
+    let n = pred.size()[1];
+    let delta = target.detach().unsqueeze(1) - pred.unsqueeze(2); // [B, i, j]
+    let tau = tau_hat(n).view([1, n, 1]);
+    let ind = delta.lt(0.0).to_kind(Kind::Float);
+    ((tau - ind) * delta).abs().mean(Kind::Float)
+}
+
+/// Log-density of `actions` under the diagonal Gaussian `(mu, exp(log_std))`, summed over the
+/// last dim.
+pub fn log_prob(actions: &Tensor, mu: &Tensor, log_std: &Tensor) -> Tensor {
+    let z = (actions - mu) / log_std.exp();
+    (z.square() * -0.5 - log_std - 0.5 * LN_2PI).sum_dim_intlist(-1, false, Kind::Float)
+}
+
+/// Entropy of the diagonal Gaussian with `log_std`, summed over dims.
+pub fn entropy(log_std: &Tensor) -> Tensor {
+    (log_std + 0.5 + 0.5 * LN_2PI).sum(Kind::Float)
+}
+
+/// `KL(π_old ‖ π_new)` per sample, rsl_rl's formula ([`crate::algo::kl::gaussian_kl`]).
+pub fn gaussian_kl(
+    mu_old: &Tensor,
+    sigma_old: &Tensor,
+    mu_new: &Tensor,
+    sigma_new: &Tensor,
+) -> Tensor {
+    let t = (sigma_new / sigma_old + 1e-5).log()
+        + (sigma_old.square() + (mu_old - mu_new).square()) / (sigma_new.square() * 2.0)
+        - 0.5;
+    t.sum_dim_intlist(-1, false, Kind::Float)
+}
+
+/// PPO's clipped surrogate `mean(max(−Â r, −Â clip(r, 1 ± ε)))`.
+pub fn surrogate(log_prob: &Tensor, old_log_prob: &Tensor, adv: &Tensor, clip: f64) -> Tensor {
+    let ratio = (log_prob - old_log_prob).exp();
+    let a = -adv * &ratio;
+    let b = -adv * ratio.clamp(1.0 - clip, 1.0 + clip);
+    a.max_other(&b).mean(Kind::Float)
+}
+
+/// PPO's clipped value loss `mean(max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²))`.
+pub fn clipped_value_loss(v: &Tensor, v_old: &Tensor, ret: &Tensor, clip: f64) -> Tensor {
+    let v_clip = v_old + (v - v_old).clamp(-clip, clip);
+    (v - ret).square().max_other(&(v_clip - ret).square()).mean(Kind::Float)
+}

@@ -1,0 +1,306 @@
+//! The trainer's networks in libtorch, built from the core's [`PolicySpec`] so that the
+//! exported blob and the core's forward pass are the same network (tested by the export
+//! parity test).
+//!
+//! - [`Actor`]: `[proprio | image]` → image encoder (conv…ELU, flatten, fc, ELU) and normalised
+//!   proprio `(x − μ)/(σ + ε)` → LSTM(H) → ELU → fc ELU fc ELU fc → action mean; a
+//!   state-independent log-std, clamped.
+//! - [`Critic`]: the privileged, noise-free critic observation without β (`[state | scan]`) →
+//!   scan encoder + normalised state → MLP → `outputs` (200 quantiles for DPPO, 1 value for
+//!   PPO). It is feed-forward: it sees the full state, and a time-out's true final observation
+//!   can be valued without a recurrent state.
+//!
+//! Initialisation: PyTorch's defaults (`U(±1/√fan_in)`) for convolutions, the encoder's fc and
+//! the LSTM; the MLPs xavier-normal with gain 0.5 and the actor's output layer gain 0.005
+//! (rsl_rl's DPPO `init_fade`), so the first actions are near zero.
+
+use super::normaliser::Normaliser;
+use ramm_core::arch::{EncoderSpec, PolicySpec};
+use ramm_core::obs::NORM_EPS;
+use tch::nn::{self, RNN};
+use tch::{Kind, Tensor};
+
+fn default_bound(fan_in: i64) -> nn::Init {
+    let b = 1.0 / (fan_in.max(1) as f64).sqrt();
+    nn::Init::Uniform { lo: -b, up: b }
+}
+
+fn linear_default(p: nn::Path, i: i64, o: i64) -> nn::Linear {
+    let init = default_bound(i);
+    nn::linear(p, i, o, nn::LinearConfig { ws_init: init, bs_init: Some(init), bias: true })
+}
+
+fn linear_xavier(p: nn::Path, i: i64, o: i64, gain: f64) -> nn::Linear {
+    let std = gain * (2.0 / (i + o) as f64).sqrt();
+    nn::linear(
+        p,
+        i,
+        o,
+        nn::LinearConfig {
+            ws_init: nn::Init::Randn { mean: 0.0, stdev: std },
+            bs_init: Some(default_bound(i)),
+            bias: true,
+        },
+    )
+}
+
+/// The image encoder of a spec: conv…ELU, flatten (channel-major), fc, ELU.
+#[derive(Debug)]
+pub struct Encoder {
+    convs: Vec<nn::Conv2D>,
+    fc: nn::Linear,
+    dims: (i64, i64),
+}
+
+impl Encoder {
+    /// Variables under `p` (`conv0`, `conv1`, …, `fc`).
+    pub fn new(p: &nn::Path, spec: &EncoderSpec) -> Self {
+        let convs = (0..spec.n_conv)
+            .map(|i| {
+                let c = &spec.convs[i];
+                let (ci, _, _) = spec.conv_in(i);
+                let fan = (ci * c.kernel_h * c.kernel_w) as i64;
+                let cfg = nn::ConvConfig {
+                    stride: c.stride as i64,
+                    padding: c.padding as i64,
+                    ws_init: default_bound(fan),
+                    bs_init: default_bound(fan),
+                    ..Default::default()
+                };
+                nn::conv2d(
+                    p / format!("conv{i}"),
+                    ci as i64,
+                    c.out_channels as i64,
+                    c.kernel_h as i64,
+                    cfg,
+                )
+            })
+            .collect();
+        let fc = linear_default(p / "fc", spec.flat_len() as i64, spec.out as i64);
+        let (h, w) = spec.image.dims();
+        Self { convs, fc, dims: (h as i64, w as i64) }
+    }
+
+    /// `[N, h·w]` images → `[N, out]` features.
+    pub fn forward(&self, image: &Tensor) -> Tensor {
+        let mut x = image.view([-1, 1, self.dims.0, self.dims.1]);
+        for c in &self.convs {
+            x = x.apply(c).elu();
+        }
+        x.flatten(1, -1).apply(&self.fc).elu()
+    }
+}
+
+/// Mean and standard deviation of a normaliser, as constant tensors.
+#[derive(Debug)]
+pub struct NormTensors {
+    mean: Tensor,
+    std: Tensor,
+}
+
+impl NormTensors {
+    fn new(p: &nn::Path, dim: i64) -> Self {
+        Self { mean: p.zeros_no_train("mean", &[dim]), std: p.ones_no_train("std", &[dim]) }
+    }
+    /// Copies the statistics in.
+    pub fn set(&mut self, n: &Normaliser) {
+        tch::no_grad(|| {
+            self.mean.copy_(&Tensor::from_slice(&n.mean_f32()));
+            self.std.copy_(&Tensor::from_slice(&n.std_f32()));
+        });
+    }
+    fn apply(&self, x: &Tensor) -> Tensor {
+        (x - &self.mean) / (&self.std + f64::from(NORM_EPS))
+    }
+}
+
+/// The β-conditioned recurrent actor of a [`PolicySpec`].
+#[derive(Debug)]
+pub struct Actor {
+    /// The architecture it mirrors.
+    pub spec: PolicySpec,
+    encoder: Encoder,
+    lstm: nn::LSTM,
+    mlp: [nn::Linear; 3],
+    /// State-independent log standard deviation, `[actions]`.
+    pub log_std: Tensor,
+    /// The proprio normaliser (exported as `obs_norm`).
+    pub norm: NormTensors,
+    log_std_bounds: [f64; 2],
+}
+
+/// The LSTM state `(h, c)`, each `[1, batch, H]`.
+pub type Hidden = nn::LSTMState;
+
+impl Actor {
+    /// Variables under `p`: `encoder/…`, `lstm/…`, `mlp/{0,1,2}`, `log_std`, `obs_norm/…`.
+    pub fn new(
+        p: &nn::Path,
+        spec: PolicySpec,
+        init_noise_std: f64,
+        log_std_bounds: [f64; 2],
+    ) -> Self {
+        let h = spec.hidden as i64;
+        let init = default_bound(h);
+        let lstm = nn::lstm(
+            p / "lstm",
+            spec.lstm_input() as i64,
+            h,
+            nn::RNNConfig {
+                batch_first: false,
+                w_ih_init: init,
+                w_hh_init: init,
+                b_ih_init: Some(init),
+                b_hh_init: Some(init),
+                ..Default::default()
+            },
+        );
+        let m = &spec.mlp;
+        let mlp = [
+            linear_xavier(p / "mlp" / "0", h, m[0] as i64, 0.5),
+            linear_xavier(p / "mlp" / "1", m[0] as i64, m[1] as i64, 0.5),
+            linear_xavier(p / "mlp" / "2", m[1] as i64, spec.actions as i64, 0.005),
+        ];
+        Self {
+            encoder: Encoder::new(&(p / "encoder"), &spec.encoder),
+            lstm,
+            mlp,
+            log_std: p.var("log_std", &[spec.actions as i64], nn::Init::Const(init_noise_std.ln())),
+            norm: NormTensors::new(&(p / "obs_norm"), spec.proprio as i64),
+            log_std_bounds,
+            spec,
+        }
+    }
+
+    /// `[N, obs_len]` observations → `[N, lstm_input]` LSTM inputs `[features | normalised proprio]`.
+    fn lstm_input(&self, obs: &Tensor) -> Tensor {
+        let p = self.spec.proprio as i64;
+        let proprio = obs.narrow(1, 0, p);
+        let image = obs.narrow(1, p, self.spec.encoder.image.len() as i64);
+        Tensor::cat(&[self.encoder.forward(&image), self.norm.apply(&proprio)], 1)
+    }
+
+    fn head(&self, h: &Tensor) -> Tensor {
+        let x = h.elu().apply(&self.mlp[0]).elu().apply(&self.mlp[1]).elu();
+        x.apply(&self.mlp[2])
+    }
+
+    /// Zero state for `batch` sequences.
+    pub fn zero_state(&self, batch: i64) -> Hidden {
+        self.lstm.zero_state(batch)
+    }
+
+    /// One step of `E` envs: `[E, obs_len]` → action means `[E, A]` and the next state.
+    pub fn step(&self, obs: &Tensor, state: &Hidden) -> (Tensor, Hidden) {
+        let x = self.lstm_input(obs).unsqueeze(0);
+        let (h, next) = self.lstm.seq_init(&x, state);
+        (self.head(&h.squeeze_dim(0)), next)
+    }
+
+    /// Padded sequences `[L, n, obs_len]` from `state` → action means `[L, n, A]`.
+    pub fn sequence(&self, obs: &Tensor, state: &Hidden) -> Tensor {
+        let s = obs.size();
+        let x = self.lstm_input(&obs.view([-1, s[2]])).view([s[0], s[1], -1]);
+        let (h, _) = self.lstm.seq_init(&x, state);
+        self.head(&h)
+    }
+
+    /// The clamped log standard deviation.
+    pub fn log_std(&self) -> Tensor {
+        self.log_std.clamp(self.log_std_bounds[0], self.log_std_bounds[1])
+    }
+}
+
+/// The name of the variable under `prefix` that holds the core's blob tensor `name`
+/// (`lstm.weight_ih` is libtorch's `lstm.weight_ih_l0`; every other name is the same path).
+pub fn var_name(prefix: &str, name: &str) -> String {
+    match name.strip_prefix("lstm.") {
+        Some(rest) => format!("{prefix}.lstm.{rest}_l0"),
+        None => format!("{prefix}.{name}"),
+    }
+}
+
+/// The actor's tensors under `prefix` in the core's blob order and names
+/// ([`PolicySpec::tensors`]), as contiguous f32 CPU tensors.
+///
+/// # Errors
+/// A tensor of the spec that the variables do not hold, or whose shape differs.
+pub fn blob_tensors(
+    vars: &std::collections::HashMap<String, Tensor>,
+    prefix: &str,
+    spec: &PolicySpec,
+) -> anyhow::Result<Vec<(&'static str, Tensor)>> {
+    let (table, n) = spec.tensors();
+    table
+        .iter()
+        .take(n)
+        .map(|d| {
+            let key = var_name(prefix, d.name);
+            let t = vars.get(&key).ok_or_else(|| anyhow::anyhow!("no variable {key}"))?;
+            let want: Vec<i64> = d.shape[..d.ndim].iter().map(|&x| x as i64).collect();
+            anyhow::ensure!(
+                t.size() == want,
+                "{key}: shape {:?}, the spec says {want:?}",
+                t.size()
+            );
+            Ok((d.name, t.detach().to_kind(Kind::Float).contiguous()))
+        })
+        .collect()
+}
+
+/// The privileged critic: `[state | scan]` → `outputs` values.
+#[derive(Debug)]
+pub struct Critic {
+    encoder: Encoder,
+    mlp: Vec<nn::Linear>,
+    out: nn::Linear,
+    state_len: i64,
+    scan_len: i64,
+    /// The state normaliser.
+    pub norm: NormTensors,
+}
+
+impl Critic {
+    /// Variables under `p`; the scan is the last `encoder.image.len()` values of an observation
+    /// of `obs_len`.
+    pub fn new(
+        p: &nn::Path,
+        obs_len: usize,
+        encoder: &EncoderSpec,
+        hidden: [usize; 3],
+        outputs: usize,
+    ) -> Self {
+        let scan_len = encoder.image.len();
+        let state_len = obs_len - scan_len;
+        let mut width = (encoder.out + state_len) as i64;
+        let mut mlp = Vec::new();
+        for (i, &h) in hidden.iter().enumerate() {
+            mlp.push(linear_xavier(p / "mlp" / i.to_string(), width, h as i64, 0.5));
+            width = h as i64;
+        }
+        Self {
+            encoder: Encoder::new(&(p / "encoder"), encoder),
+            out: linear_xavier(p / "out", width, outputs as i64, 0.5),
+            mlp,
+            state_len: state_len as i64,
+            scan_len: scan_len as i64,
+            norm: NormTensors::new(&(p / "obs_norm"), state_len as i64),
+        }
+    }
+
+    /// Length of the normalised state part.
+    pub fn state_len(&self) -> usize {
+        self.state_len as usize
+    }
+
+    /// `[N, obs_len]` → `[N, outputs]`.
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        let state = self.norm.apply(&obs.narrow(1, 0, self.state_len));
+        let scan = obs.narrow(1, self.state_len, self.scan_len);
+        let mut x = Tensor::cat(&[self.encoder.forward(&scan), state], 1);
+        for l in &self.mlp {
+            x = x.apply(l).elu();
+        }
+        x.apply(&self.out)
+    }
+}

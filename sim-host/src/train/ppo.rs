@@ -1,0 +1,463 @@
+//! One learner: rollout collection and the PPO / DPPO update (rl-spec §1–2).
+//!
+//! Per iteration:
+//! 1. **Collect** `T` steps of `E` envs. Before each step the actor's hidden state is stored;
+//!    the action is sampled from the Gaussian; the critic's outputs `φ(s_t)` and the value
+//!    `V(s_t)` are stored (DPPO: `V_β` with the episode's β through the core's distortion;
+//!    PPO: the scalar). Envs that time out are valued on their true final observation. Hidden
+//!    states of finished envs are zeroed.
+//! 2. **Targets.** GAE on those values (time-outs bootstrapped from the final state's value);
+//!    DPPO: SR(λ) quantile targets (risk neutral; time-outs atom-wise from the final state's
+//!    quantiles); advantages normalised once over the rollout. The maths is `crate::algo`'s.
+//! 3. **Update**: `epochs` passes of `minibatches` groups of whole env trajectories
+//!    ([`super::recurrent::Plan`]), the LSTM re-run from the stored states; adaptive-KL learning
+//!    rate set before each step; `L = L_surr + c_v L_V − c_e H`; one global gradient-norm clip
+//!    over actor and critic; one Adam step.
+
+use super::adam::Adam;
+use super::config::{Algorithm, LrSchedule, TrainConfig};
+use super::loss;
+use super::model::{Actor, Critic, Hidden};
+use super::normaliser::Normaliser;
+use super::recurrent::{Plan, env_groups};
+use crate::algo::{dppo, gae, kl};
+use crate::env::rng::Rng;
+use crate::env::vec_env::{EpisodeInfo, Task, VecEnv};
+use ramm_core::arch::PolicySpec;
+use ramm_core::risk::{self, Distortion};
+use tch::nn::{self, LSTMState};
+use tch::{Kind, Tensor};
+
+/// Distortion weights `w_k = g(k/N) − g((k−1)/N)` of `n` quantiles at `beta`, with the core's
+/// edge-case rules ([`risk::effective_beta`]).
+pub fn risk_weights(d: Distortion, beta: f32, n: usize) -> Vec<f32> {
+    let b = risk::effective_beta(d, f64::from(beta), n);
+    (1..=n)
+        .map(|k| {
+            let hi = risk::distort(d, b, k as f64 / n as f64);
+            let lo = risk::distort(d, b, (k - 1) as f64 / n as f64);
+            (hi - lo) as f32
+        })
+        .collect()
+}
+
+/// Per-env cache of the distortion weights (β changes only between episodes).
+#[derive(Debug)]
+struct WeightCache {
+    d: Distortion,
+    n: usize,
+    rows: Vec<(f32, Vec<f32>)>,
+}
+
+impl WeightCache {
+    fn new(d: Distortion, n: usize, envs: usize) -> Self {
+        Self { d, n, rows: (0..envs).map(|_| (f32::NAN, vec![0.0; n])).collect() }
+    }
+    /// `[E, N]` weights for the envs' β.
+    fn weights(&mut self, betas: &[f32]) -> Tensor {
+        let mut flat = Vec::with_capacity(betas.len() * self.n);
+        for (row, &b) in self.rows.iter_mut().zip(betas) {
+            if row.0.to_bits() != b.to_bits() {
+                *row = (b, risk_weights(self.d, b, self.n));
+            }
+            flat.extend_from_slice(&row.1);
+        }
+        Tensor::from_slice(&flat).view([betas.len() as i64, self.n as i64])
+    }
+}
+
+/// `V_β` of `[E, N]` quantiles: the weights times the ascending-sorted quantiles
+/// (neutral: the plain mean).
+fn distorted(q: &Tensor, w: &Tensor, d: Distortion) -> Tensor {
+    if d == Distortion::Neutral {
+        return q.mean_dim(-1, false, Kind::Float);
+    }
+    let (sorted, _) = q.sort(-1, false);
+    (sorted * w).sum_dim_intlist(-1, false, Kind::Float)
+}
+
+fn to_vec(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.detach().to_kind(Kind::Float).contiguous().view([-1]))
+        .unwrap_or_default()
+}
+
+fn rows(v: &[f32], cols: usize) -> Tensor {
+    Tensor::from_slice(v).view([(v.len() / cols.max(1)) as i64, cols as i64])
+}
+
+/// What one rollout stored, time-major `[T·E, …]`.
+#[derive(Debug, Default)]
+struct Rollout {
+    actor_obs: Vec<f32>,
+    critic_obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    mus: Vec<f32>,
+    h: Vec<f32>,
+    c: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<bool>,
+    timeouts: Vec<bool>,
+    values: Vec<f32>,
+    outputs: Vec<f32>,
+    final_outputs: Vec<f32>,
+    final_values: Vec<f32>,
+}
+
+/// Metrics of one iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct IterStats {
+    /// Mean surrogate loss.
+    pub surrogate: f64,
+    /// Mean value loss (quantile L1 or clipped MSE).
+    pub value_loss: f64,
+    /// Mean policy entropy.
+    pub entropy: f64,
+    /// Mean KL of the last pass.
+    pub kl: f64,
+    /// Learning rate after the update.
+    pub lr: f64,
+    /// Mean global gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Mean action standard deviation.
+    pub action_std: f64,
+    /// Seconds spent stepping the simulator.
+    pub sim_s: f64,
+    /// Seconds spent in rollout inference and bookkeeping.
+    pub infer_s: f64,
+    /// Seconds spent computing targets and updating.
+    pub update_s: f64,
+}
+
+/// The networks, optimiser and normalisers of a run, and its env.
+pub struct Learner<T: Task> {
+    /// The resolved config.
+    pub cfg: TrainConfig,
+    /// Every variable (actor under `actor`, critic under `critic`).
+    pub vs: nn::VarStore,
+    /// The actor.
+    pub actor: Actor,
+    /// The critic.
+    pub critic: Critic,
+    /// The optimiser.
+    pub adam: Adam,
+    /// Actor proprio normaliser.
+    pub actor_norm: Normaliser,
+    /// Critic state normaliser.
+    pub critic_norm: Normaliser,
+    /// The envs.
+    pub env: VecEnv<T>,
+    /// Carried actor state between iterations.
+    hidden: Hidden,
+    weights: WeightCache,
+    /// Completed learning iterations.
+    pub iteration: u32,
+    /// Episodes finished during the last rollout.
+    pub episodes: Vec<EpisodeInfo>,
+}
+
+impl<T: Task> std::fmt::Debug for Learner<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Learner")
+            .field("run", &self.cfg.run_name())
+            .field("iteration", &self.iteration)
+            .finish()
+    }
+}
+
+impl<T: Task> Learner<T> {
+    /// A fresh learner for `spec` (the actor's architecture) over `env`.
+    pub fn new(cfg: TrainConfig, spec: PolicySpec, env: VecEnv<T>) -> Self {
+        tch::manual_seed(cfg.seed as i64);
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let actor =
+            Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
+        let outputs = match cfg.algorithm {
+            Algorithm::Ppo => 1,
+            Algorithm::Dppo => cfg.quantiles,
+        };
+        let dims = env.dims();
+        let critic = Critic::new(
+            &(vs.root() / "critic"),
+            dims.critic,
+            &teacher_encoder(&spec),
+            cfg.critic_hidden,
+            outputs,
+        );
+        let mut params: Vec<(String, Tensor)> =
+            vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
+        params.sort_by(|a, b| a.0.cmp(&b.0));
+        let adam = Adam::new(params, cfg.learning_rate);
+        let actor_norm = Normaliser::new(spec.proprio, cfg.normaliser_until);
+        let critic_norm = Normaliser::new(critic.state_len(), cfg.normaliser_until);
+        let hidden = actor.zero_state(env.len() as i64);
+        let weights = WeightCache::new(cfg.distortion, outputs, env.len());
+        Self {
+            cfg,
+            vs,
+            actor,
+            critic,
+            adam,
+            actor_norm,
+            critic_norm,
+            env,
+            hidden,
+            weights,
+            iteration: 0,
+            episodes: Vec::new(),
+        }
+    }
+
+    fn outputs(&self) -> usize {
+        match self.cfg.algorithm {
+            Algorithm::Ppo => 1,
+            Algorithm::Dppo => self.cfg.quantiles,
+        }
+    }
+
+    fn values_of(&mut self, out: &Tensor, betas: &[f32]) -> Tensor {
+        match self.cfg.algorithm {
+            Algorithm::Ppo => out.squeeze_dim(-1),
+            Algorithm::Dppo => {
+                let w = self.weights.weights(betas);
+                distorted(out, &w, self.cfg.distortion)
+            }
+        }
+    }
+
+    /// Runs one iteration: collect, targets, update. Returns its metrics.
+    pub fn iterate(&mut self) -> IterStats {
+        let mut stats = IterStats::default();
+        self.env.set_iteration(self.iteration);
+        let ro = self.collect(&mut stats);
+        let t0 = std::time::Instant::now();
+        self.update(&ro, &mut stats);
+        stats.update_s = t0.elapsed().as_secs_f64();
+        self.iteration += 1;
+        stats
+    }
+
+    fn collect(&mut self, stats: &mut IterStats) -> Rollout {
+        let _guard = tch::no_grad_guard();
+        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let dims = self.env.dims();
+        let mut ro = Rollout::default();
+        let std = self.actor.log_std().exp();
+        let mut sim = 0.0;
+        let start = std::time::Instant::now();
+        self.episodes.clear();
+        for _ in 0..t_len {
+            self.actor_norm.update(self.env.actor_obs(), dims.actor, 0);
+            self.critic_norm.update(self.env.critic_obs(), dims.critic, 0);
+            self.actor.norm.set(&self.actor_norm);
+            self.critic.norm.set(&self.critic_norm);
+            let obs = rows(self.env.actor_obs(), dims.actor);
+            let cobs = rows(self.env.critic_obs(), dims.critic);
+            let LSTMState((h, c)) = &self.hidden;
+            ro.h.extend(to_vec(h));
+            ro.c.extend(to_vec(c));
+            let (mu, next) = self.actor.step(&obs, &self.hidden);
+            let action = &mu + Tensor::randn_like(&mu) * &std;
+            let logp = loss::log_prob(&action, &mu, &self.actor.log_std());
+            let out = self.critic.forward(&cobs);
+            let betas = self.env.betas();
+            let values = self.values_of(&out, &betas);
+            ro.actor_obs.extend_from_slice(self.env.actor_obs());
+            ro.critic_obs.extend_from_slice(self.env.critic_obs());
+            let actions = to_vec(&action);
+            ro.actions.extend_from_slice(&actions);
+            ro.log_probs.extend(to_vec(&logp));
+            ro.mus.extend(to_vec(&mu));
+            ro.values.extend(to_vec(&values));
+            ro.outputs.extend(to_vec(&out));
+            let s0 = std::time::Instant::now();
+            self.env.step(&actions);
+            sim += s0.elapsed().as_secs_f64();
+            ro.rewards.extend_from_slice(self.env.rewards());
+            let dones: Vec<bool> = self
+                .env
+                .terminated()
+                .iter()
+                .zip(self.env.truncated())
+                .map(|(a, b)| *a || *b)
+                .collect();
+            ro.timeouts.extend_from_slice(self.env.truncated());
+            // Value every env on the final critic observation (rows of non-truncated envs are
+            // stale and unused).
+            let fout = self.critic.forward(&rows(self.env.final_critic_obs(), dims.critic));
+            let fval = self.values_of(&fout, &betas);
+            ro.final_outputs.extend(to_vec(&fout));
+            ro.final_values.extend(to_vec(&fval));
+            let keep = Tensor::from_slice(
+                &dones.iter().map(|&d| if d { 0.0f32 } else { 1.0 }).collect::<Vec<_>>(),
+            )
+            .view([1, e as i64, 1]);
+            let LSTMState((h, c)) = next;
+            self.hidden = LSTMState((h * &keep, c * &keep));
+            ro.dones.extend_from_slice(&dones);
+            self.episodes.extend(self.env.finished().copied());
+        }
+        stats.sim_s = sim;
+        stats.infer_s = start.elapsed().as_secs_f64() - sim;
+        ro
+    }
+
+    /// The last-state bootstrap: critic outputs and values of the observation after the last step.
+    fn bootstrap(&mut self) -> (Vec<f32>, Vec<f32>) {
+        let _guard = tch::no_grad_guard();
+        let out = self.critic.forward(&rows(self.env.critic_obs(), self.env.dims().critic));
+        let betas = self.env.betas();
+        let v = self.values_of(&out, &betas);
+        (to_vec(&out), to_vec(&v))
+    }
+
+    fn update(&mut self, ro: &Rollout, stats: &mut IterStats) {
+        let cfg = self.cfg.clone();
+        let (t_len, e) = (cfg.steps_per_env, self.env.len());
+        let n = self.outputs();
+        let dims = self.env.dims();
+        let (last_out, last_v) = self.bootstrap();
+        let (mut adv, returns) = gae::gae(
+            &ro.rewards,
+            &ro.values,
+            &ro.dones,
+            &ro.timeouts,
+            &ro.final_values,
+            &last_v,
+            e,
+            cfg.gamma,
+            cfg.gae_lambda,
+        );
+        gae::normalise(&mut adv);
+        let targets = match cfg.algorithm {
+            Algorithm::Dppo => {
+                let mut rng =
+                    Rng::for_episode(cfg.seed ^ 0x5352_4c41, u64::from(self.iteration), 0);
+                dppo::sr_lambda_targets(
+                    &ro.rewards,
+                    &ro.dones,
+                    &ro.timeouts,
+                    &ro.outputs,
+                    &ro.final_outputs,
+                    &last_out,
+                    e,
+                    n,
+                    cfg.gamma,
+                    cfg.sr_lambda,
+                    || rng.uniform(),
+                )
+            }
+            Algorithm::Ppo => returns,
+        };
+        let a_len = self.actor.spec.actions;
+        let hid = self.actor.spec.hidden as i64;
+        let obs = rows(&ro.actor_obs, dims.actor);
+        let cobs = rows(&ro.critic_obs, dims.critic);
+        let actions = rows(&ro.actions, a_len);
+        let old_mu = rows(&ro.mus, a_len);
+        let old_logp = Tensor::from_slice(&ro.log_probs);
+        let old_v = Tensor::from_slice(&ro.values);
+        let adv_t = Tensor::from_slice(&adv);
+        let tgt = rows(&targets, n);
+        let h_all = rows(&ro.h, hid as usize);
+        let c_all = rows(&ro.c, hid as usize);
+        let old_sigma = self.actor.log_std().exp().detach();
+        let mut rng = Rng::for_episode(cfg.seed ^ 0x4d42_4154, u64::from(self.iteration), 0);
+        let (mut sum_s, mut sum_v, mut sum_e, mut sum_g, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
+        let mut kl_last = 0.0;
+        for _ in 0..cfg.epochs {
+            let mut order: Vec<usize> = (0..e).collect();
+            if cfg.shuffle_minibatches {
+                for i in (1..e).rev() {
+                    order.swap(i, rng.below(i as u32 + 1) as usize);
+                }
+            }
+            let (mut kl_sum, mut kl_n) = (0.0, 0usize);
+            for group in env_groups(e, cfg.minibatches, order) {
+                let plan = Plan::new(&ro.dones, t_len, e, &group);
+                let idx = |v: &[i64]| Tensor::from_slice(v);
+                let (pad, valid, src, start) = (
+                    idx(&plan.padded_src),
+                    idx(&plan.valid),
+                    idx(&plan.valid_src),
+                    idx(&plan.start_src),
+                );
+                let l = plan.max_len as i64;
+                let m = plan.len() as i64;
+                let x = obs.index_select(0, &pad).view([l, m, dims.actor as i64]);
+                let h0 = h_all.index_select(0, &start).unsqueeze(0);
+                let c0 = c_all.index_select(0, &start).unsqueeze(0);
+                let mu = self
+                    .actor
+                    .sequence(&x, &LSTMState((h0, c0)))
+                    .view([l * m, a_len as i64])
+                    .index_select(0, &valid);
+                let log_std = self.actor.log_std();
+                let sigma = log_std.exp();
+                let kl_mb = tch::no_grad(|| {
+                    loss::gaussian_kl(&old_mu.index_select(0, &src), &old_sigma, &mu, &sigma)
+                        .mean(Kind::Float)
+                        .double_value(&[])
+                });
+                kl_sum += kl_mb;
+                kl_n += 1;
+                if cfg.schedule == LrSchedule::Adaptive {
+                    self.adam.lr = f64::from(kl::adapt_lr(
+                        self.adam.lr as f32,
+                        kl_mb as f32,
+                        cfg.desired_kl as f32,
+                    ));
+                }
+                let logp = loss::log_prob(&actions.index_select(0, &src), &mu, &log_std);
+                let surr = loss::surrogate(
+                    &logp,
+                    &old_logp.index_select(0, &src),
+                    &adv_t.index_select(0, &src),
+                    cfg.clip,
+                );
+                let out = self.critic.forward(&cobs.index_select(0, &src));
+                let vloss = match cfg.algorithm {
+                    Algorithm::Dppo => loss::quantile_l1(&out, &tgt.index_select(0, &src)),
+                    Algorithm::Ppo => loss::clipped_value_loss(
+                        &out.squeeze_dim(-1),
+                        &old_v.index_select(0, &src),
+                        &tgt.index_select(0, &src).squeeze_dim(-1),
+                        cfg.clip,
+                    ),
+                };
+                let ent = loss::entropy(&log_std);
+                let total = &surr + &vloss * cfg.value_loss_coef - &ent * cfg.entropy_coef;
+                self.adam.zero_grad();
+                total.backward();
+                sum_g += self.adam.clip_grad_norm(cfg.max_grad_norm);
+                self.adam.step();
+                sum_s += surr.double_value(&[]);
+                sum_v += vloss.double_value(&[]);
+                sum_e += ent.double_value(&[]);
+                count += 1;
+            }
+            kl_last = kl_sum / kl_n.max(1) as f64;
+        }
+        let c = count.max(1) as f64;
+        stats.surrogate = sum_s / c;
+        stats.value_loss = sum_v / c;
+        stats.entropy = sum_e / c;
+        stats.grad_norm = sum_g / c;
+        stats.kl = kl_last;
+        stats.lr = self.adam.lr;
+        stats.action_std =
+            tch::no_grad(|| self.actor.log_std().exp().mean(Kind::Float).double_value(&[]));
+    }
+
+    /// Deterministic action means for the current observations (evaluation), carrying `state`.
+    pub fn act_deterministic(&self, obs: &[f32], state: &Hidden) -> (Vec<f32>, Hidden) {
+        let _guard = tch::no_grad_guard();
+        let (mu, next) = self.actor.step(&rows(obs, self.env.dims().actor), state);
+        (to_vec(&mu), next)
+    }
+}
+
+/// The height-scan encoder spec of the teacher of `spec`'s task and profile (the critic's).
+pub fn teacher_encoder(spec: &PolicySpec) -> ramm_core::arch::EncoderSpec {
+    PolicySpec::new(spec.task, ramm_core::obs::Role::Teacher, spec.profile).encoder
+}

@@ -1,0 +1,379 @@
+//! `ramm train`: the training loop of one run, its log, checkpoints and resume.
+//!
+//! A run lives in one directory:
+//! - `config.toml` — the resolved config (a resumed run reads it back);
+//! - `log.csv` — one row per iteration (see [`super::log::Row`]), `curves.png` — the curves;
+//! - `checkpoint.ckpt` — written every `checkpoint_every` iterations and at the end, atomically
+//!   (temp file + rename), so a run killed at any moment resumes from its last checkpoint;
+//! - `<arch>.rmw` + `<arch>.json` — the exported teacher at the end.
+//!
+//! Checkpoint format: `RAMMCKPT`, u32 version, u32 CRC-32 and u64 length of the payload, then
+//! the payload: libtorch's named-tensor archive of every variable, the Adam moments and the
+//! run state (`state.toml` as a byte tensor: iteration, learning rate, normalisers, curriculum
+//! levels, wall time). A truncated or altered file is refused with the reason.
+//!
+//! On resume the envs start fresh episodes (their mid-episode state is not saved) at the
+//! restored curriculum levels; their seed is derived from the resumed iteration.
+
+use super::config::{TaskKind, TrainConfig, distortion_name};
+use super::export::{self, Origin};
+use super::log::{self, Row};
+use super::normaliser::Normaliser;
+use super::ppo::Learner;
+use crate::env::nav::NavTask;
+use crate::env::pick::task::PickTask;
+use crate::env::vec_env::{Groups, Task, VecEnv};
+use anyhow::{Context, Result, bail, ensure};
+use ramm_core::arch::PolicySpec;
+use ramm_core::obs::{Role, Task as CoreTask};
+use ramm_core::weights::RiskInfo;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use tch::{Kind, Tensor};
+
+const MAGIC: &[u8; 8] = b"RAMMCKPT";
+const VERSION: u32 = 1;
+/// File names inside a run directory.
+pub const CONFIG: &str = "config.toml";
+/// The checkpoint's file name.
+pub const CHECKPOINT: &str = "checkpoint.ckpt";
+/// The log's file name.
+pub const LOG: &str = "log.csv";
+
+/// How to run.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Continue the run in `dir` from its checkpoint.
+    pub resume: bool,
+    /// Stop after this much wall time (checkpoint and export happen at the stop).
+    pub time_limit: Option<Duration>,
+    /// Print nothing but errors.
+    pub quiet: bool,
+}
+
+/// The scalar state of a run, saved in every checkpoint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct RunState {
+    iteration: u32,
+    lr: f64,
+    adam_steps: i64,
+    wall_s: f64,
+    samples: u64,
+    actor_norm: Normaliser,
+    critic_norm: Normaliser,
+    levels: Vec<u32>,
+}
+
+/// The teacher spec of a config.
+pub fn teacher_spec(cfg: &TrainConfig) -> PolicySpec {
+    let task = match cfg.task {
+        TaskKind::Nav => CoreTask::Navigation,
+        TaskKind::Pick => CoreTask::Pick,
+    };
+    PolicySpec::new(task, Role::Teacher, cfg.profile.arch())
+}
+
+/// What a finished (or stopped) run reports.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    /// Iterations completed.
+    pub iterations: u32,
+    /// The last row of the log.
+    pub last: Option<Row>,
+    /// The exported blob.
+    pub blob: PathBuf,
+}
+
+/// Trains `cfg` (ignored on resume, where the run's saved config is used) per `opts`.
+///
+/// # Errors
+/// Configuration, I/O and checkpoint errors.
+pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
+    let cfg = if opts.resume {
+        let p = opts.dir.join(CONFIG);
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("resume: {}", p.display()))?;
+        TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?
+    } else {
+        cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
+        cfg
+    };
+    if cfg.threads > 0 {
+        tch::set_num_threads(cfg.threads as i32);
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+    }
+    match cfg.task {
+        TaskKind::Nav => {
+            let tasks = NavTask::many(&cfg.nav, cfg.envs);
+            run(cfg, tasks, opts)
+        }
+        TaskKind::Pick => {
+            let tasks = PickTask::many(&cfg.pick, cfg.envs);
+            run(cfg, tasks, opts)
+        }
+    }
+}
+
+fn env_seed(cfg: &TrainConfig, iteration: u32) -> u64 {
+    cfg.seed.wrapping_add(u64::from(iteration).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summary> {
+    std::fs::create_dir_all(&opts.dir).with_context(|| opts.dir.display().to_string())?;
+    let spec = teacher_spec(&cfg);
+    let start_iter = if opts.resume { peek_iteration(&opts.dir.join(CHECKPOINT))? } else { 0 };
+    let env = VecEnv::new(tasks, env_seed(&cfg, start_iter), Groups::TEACHER);
+    let mut learner = Learner::new(cfg.clone(), spec, env);
+    let (mut wall0, mut samples) = (0.0, 0u64);
+    if opts.resume {
+        let st = load(&mut learner, &opts.dir.join(CHECKPOINT))?;
+        wall0 = st.wall_s;
+        samples = st.samples;
+        log::truncate(&opts.dir.join(LOG), st.iteration)?;
+    } else {
+        ensure!(
+            !opts.dir.join(CHECKPOINT).exists(),
+            "{} already holds a run; pass --resume to continue it or choose another --out",
+            opts.dir.display()
+        );
+        std::fs::write(opts.dir.join(CONFIG), cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?)?;
+        log::create(&opts.dir.join(LOG))?;
+    }
+    let commit = git_commit();
+    let t0 = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let per_iter = (cfg.envs * cfg.steps_per_env) as u64;
+    let mut last = None;
+    while learner.iteration < cfg.iterations {
+        if opts.time_limit.is_some_and(|l| t0.elapsed() >= l) {
+            break;
+        }
+        let it0 = Instant::now();
+        let s = learner.iterate();
+        samples += per_iter;
+        let dt = it0.elapsed().as_secs_f64();
+        let row = Row::new(
+            learner.iteration,
+            wall0 + t0.elapsed().as_secs_f64(),
+            samples,
+            dt,
+            per_iter,
+            &s,
+            &learner.episodes,
+            &learner.env.levels(),
+            level_top(&cfg),
+        );
+        log::append(&opts.dir.join(LOG), &row)?;
+        if !opts.quiet {
+            progress(
+                &row,
+                cfg.iterations,
+                t0.elapsed().as_secs_f64() / f64::from(learner.iteration - start_iter),
+                tty,
+            );
+        }
+        last = Some(row);
+        if learner.iteration.is_multiple_of(cfg.checkpoint_every) {
+            save(
+                &learner,
+                &opts.dir.join(CHECKPOINT),
+                wall0 + t0.elapsed().as_secs_f64(),
+                samples,
+            )?;
+        }
+    }
+    save(&learner, &opts.dir.join(CHECKPOINT), wall0 + t0.elapsed().as_secs_f64(), samples)?;
+    if tty && !opts.quiet {
+        eprintln!();
+    }
+    log::plot(&opts.dir.join(LOG), &opts.dir.join("curves.png"))?;
+    let (lo, hi) = cfg.distortion.training_range();
+    let origin = Origin {
+        run: format!("{}-seed{}", cfg.run_name(), cfg.seed),
+        commit,
+        config: CONFIG.into(),
+        samples: learner.actor_norm.count,
+        risk: RiskInfo { distortion: cfg.distortion, beta_min: lo, beta_max: hi },
+    };
+    let blob = export::write(&learner.vs.variables(), "actor", &spec, &origin, &opts.dir)?;
+    Ok(Summary { iterations: learner.iteration, last, blob })
+}
+
+fn level_top(cfg: &TrainConfig) -> u32 {
+    match cfg.task {
+        TaskKind::Nav => cfg.nav.levels - 1,
+        TaskKind::Pick => cfg.pick.levels - 1,
+    }
+}
+
+fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
+    let left = f64::from(total.saturating_sub(r.iteration)) * secs_per_iter;
+    let width = 24usize;
+    let done = (width as f64 * f64::from(r.iteration) / f64::from(total.max(1))).round() as usize;
+    let bar: String = (0..width).map(|i| if i < done { '#' } else { '-' }).collect();
+    let line = format!(
+        "[{bar}] {}/{total} ETA {:>4.0}s  ret {:>7.3}  succ {:>5.1}%  top-lvl succ {:>5.1}%  lvl {:>4.2}  kl {:.4}  lr {:.1e}  {:.0} samples/s",
+        r.iteration,
+        left,
+        r.mean_return,
+        100.0 * r.success_rate,
+        100.0 * r.top_success_rate,
+        r.mean_level,
+        r.kl,
+        r.lr,
+        r.samples_per_s
+    );
+    let mut e = std::io::stderr();
+    let _ = if tty { write!(e, "\r{line}") } else { writeln!(e, "{line}") };
+    let _ = e.flush();
+}
+
+fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {
+    let st = RunState {
+        iteration: l.iteration,
+        lr: l.adam.lr,
+        adam_steps: l.adam.steps,
+        wall_s,
+        samples,
+        actor_norm: l.actor_norm.clone(),
+        critic_norm: l.critic_norm.clone(),
+        levels: l.env.levels(),
+    };
+    let state = toml::to_string(&st)?;
+    let mut named: Vec<(String, Tensor)> = l.vs.variables().into_iter().collect();
+    named.extend(l.adam.state());
+    named.push(("state.toml".into(), Tensor::from_slice(state.as_bytes())));
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut payload = Vec::new();
+    Tensor::save_multi_to_stream(&named, &mut payload)?;
+    let mut bytes = Vec::with_capacity(payload.len() + 24);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&VERSION.to_le_bytes());
+    bytes.extend_from_slice(&ramm_core::weights::crc32::crc32(&payload).to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    let tmp = path.with_extension("ckpt.tmp");
+    {
+        let mut f = std::fs::File::create(&tmp).with_context(|| tmp.display().to_string())?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// Reads and verifies a checkpoint file: the named tensors and the run state.
+fn read(path: &Path) -> Result<(HashMap<String, Tensor>, RunState)> {
+    let bytes = std::fs::read(path).with_context(|| format!("checkpoint {}", path.display()))?;
+    let bad = |why: String| anyhow::anyhow!("checkpoint {} is corrupt: {why}", path.display());
+    if bytes.len() < 24 || &bytes[..8] != MAGIC {
+        return Err(bad("not a ramm checkpoint (bad magic or too short)".into()));
+    }
+    let u32_at =
+        |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+    let version = u32_at(8);
+    if version != VERSION {
+        bail!("checkpoint {} has format {version}; this build reads {VERSION}", path.display());
+    }
+    let crc = u32_at(12);
+    let mut len8 = [0u8; 8];
+    len8.copy_from_slice(&bytes[16..24]);
+    let len = u64::from_le_bytes(len8) as usize;
+    let payload = &bytes[24..];
+    if payload.len() != len {
+        return Err(bad(format!(
+            "payload is {} bytes, the header says {len} (truncated?)",
+            payload.len()
+        )));
+    }
+    let got = ramm_core::weights::crc32::crc32(payload);
+    if got != crc {
+        return Err(bad(format!("CRC-32 {got:08x}, the header says {crc:08x}")));
+    }
+    let named = Tensor::load_multi_from_stream(std::io::Cursor::new(payload))
+        .map_err(|e| bad(e.to_string()))?;
+    let map: HashMap<String, Tensor> = named.into_iter().collect();
+    let st = map.get("state.toml").ok_or_else(|| bad("no run state".into()))?;
+    let text = String::from_utf8(Vec::<u8>::try_from(st.to_kind(Kind::Uint8))?)
+        .map_err(|e| bad(e.to_string()))?;
+    let state: RunState = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    Ok((map, state))
+}
+
+fn peek_iteration(path: &Path) -> Result<u32> {
+    Ok(read(path)?.1.iteration)
+}
+
+fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
+    let (map, st) = read(path)?;
+    let vars = l.vs.variables();
+    for (name, var) in &vars {
+        let t = map
+            .get(name)
+            .ok_or_else(|| anyhow::anyhow!("checkpoint {} lacks {name}", path.display()))?;
+        ensure!(
+            t.size() == var.size(),
+            "checkpoint {name}: shape {:?}, the run has {:?}",
+            t.size(),
+            var.size()
+        );
+        let mut v = var.shallow_clone();
+        tch::no_grad(|| v.copy_(t));
+    }
+    l.adam.load_state(&map, st.adam_steps)?;
+    l.adam.lr = st.lr;
+    l.iteration = st.iteration;
+    l.actor_norm = st.actor_norm.clone();
+    l.critic_norm = st.critic_norm.clone();
+    l.actor.norm.set(&l.actor_norm);
+    l.critic.norm.set(&l.critic_norm);
+    ensure!(
+        st.levels.len() == l.env.len(),
+        "checkpoint has {} envs, the config {}",
+        st.levels.len(),
+        l.env.len()
+    );
+    l.env.restore_levels(&st.levels);
+    Ok(st)
+}
+
+/// `nav-dppo-wang`-style names of the runs the CLI knows, with their algorithm and distortion.
+pub fn parse_algo(s: &str) -> Result<(super::config::Algorithm, ramm_core::risk::Distortion)> {
+    use super::config::Algorithm;
+    use ramm_core::risk::Distortion;
+    Ok(match s {
+        "ppo" => (Algorithm::Ppo, Distortion::Neutral),
+        "dppo" | "dppo-neutral" => (Algorithm::Dppo, Distortion::Neutral),
+        "dppo-wang" => (Algorithm::Dppo, Distortion::Wang),
+        "dppo-cvar" => (Algorithm::Dppo, Distortion::Cvar),
+        other => bail!("unknown algorithm {other:?}: ppo, dppo-neutral, dppo-wang or dppo-cvar"),
+    })
+}
+
+/// The distortion's name (for messages).
+pub fn describe(cfg: &TrainConfig) -> String {
+    format!(
+        "{} ({}, {} envs × {} steps, {:?} profile)",
+        cfg.run_name(),
+        distortion_name(cfg.distortion),
+        cfg.envs,
+        cfg.steps_per_env,
+        cfg.profile
+    )
+}
