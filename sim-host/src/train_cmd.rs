@@ -78,6 +78,9 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         quiet: a.quiet,
     };
     let s = runner::train(cfg, &opts)?;
+    if let Some(k) = s.resumed_from {
+        println!("resumed from the checkpoint of iteration {k}");
+    }
     if let Some(r) = s.last {
         println!(
             "iterations {}  wall {:.0} s  return {:.3}  success {:.1}%  top-level success {:.1}% ({} episodes)  level {:.2}",

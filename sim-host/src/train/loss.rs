@@ -16,11 +16,25 @@ pub fn tau_hat(n: i64) -> Tensor {
 /// are constants of the targets, so the gradient is exact (`(1 − τ̂) k − τ̂ (N − k)`, over
 /// `B·N·N`). `pred` `[B, N]` carries the gradient; `target` `[B, N]` does not.
 pub fn quantile_l1(pred: &Tensor, target: &Tensor) -> Tensor {
-    let (b, n) = pred.size2().unwrap_or((0, 0));
+    let (sorted, prefix) = sort_targets(target);
+    quantile_l1_sorted(pred, &sorted, &prefix)
+}
+
+/// Targets `[B, N]` sorted per row, and their prefix sums `[B, N + 1]` (leading 0): what
+/// [`quantile_l1_sorted`] needs. The targets are fixed for a whole update, so the trainer sorts
+/// them once per iteration.
+pub fn sort_targets(target: &Tensor) -> (Tensor, Tensor) {
+    let b = target.size()[0];
     let (sorted, _) = target.detach().sort(-1, false);
-    let zeros = Tensor::zeros([b, 1], (Kind::Float, pred.device()));
+    let zeros = Tensor::zeros([b, 1], (Kind::Float, target.device()));
     let prefix = Tensor::cat(&[zeros, sorted.cumsum(-1, Kind::Float)], 1);
-    let k = pred.detach().contiguous().searchsorted(&sorted, false, false, "left", None::<Tensor>);
+    (sorted, prefix)
+}
+
+/// [`quantile_l1`] over pre-sorted targets ([`sort_targets`]).
+pub fn quantile_l1_sorted(pred: &Tensor, sorted: &Tensor, prefix: &Tensor) -> Tensor {
+    let (b, n) = pred.size2().unwrap_or((0, 0));
+    let k = pred.detach().contiguous().searchsorted(sorted, false, false, "left", None::<Tensor>);
     let below = prefix.gather(1, &k, false);
     let total = prefix.narrow(1, n, 1);
     let kf = k.to_kind(Kind::Float);

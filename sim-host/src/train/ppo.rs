@@ -359,6 +359,7 @@ impl<T: Task> Learner<T> {
         let old_v = Tensor::from_slice(&ro.values);
         let adv_t = Tensor::from_slice(&adv);
         let tgt = rows(&targets, n);
+        let (tgt_sorted, tgt_prefix) = loss::sort_targets(&tgt);
         let h_all = rows(&ro.h, hid as usize);
         let c_all = rows(&ro.c, hid as usize);
         let old_sigma = self.actor.log_std().exp().detach();
@@ -417,7 +418,11 @@ impl<T: Task> Learner<T> {
                 );
                 let out = self.critic.forward(&cobs.index_select(0, &src));
                 let vloss = match cfg.algorithm {
-                    Algorithm::Dppo => loss::quantile_l1(&out, &tgt.index_select(0, &src)),
+                    Algorithm::Dppo => loss::quantile_l1_sorted(
+                        &out,
+                        &tgt_sorted.index_select(0, &src),
+                        &tgt_prefix.index_select(0, &src),
+                    ),
                     Algorithm::Ppo => loss::clipped_value_loss(
                         &out.squeeze_dim(-1),
                         &old_v.index_select(0, &src),

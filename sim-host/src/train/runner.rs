@@ -87,6 +87,8 @@ pub struct Summary {
     pub last: Option<Row>,
     /// The exported blob.
     pub blob: PathBuf,
+    /// The checkpoint's iteration a resumed run continued from.
+    pub resumed_from: Option<u32>,
 }
 
 /// Trains `cfg` (ignored on resume, where the run's saved config is used) per `opts`.
@@ -201,7 +203,12 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
         risk: RiskInfo { distortion: cfg.distortion, beta_min: lo, beta_max: hi },
     };
     let blob = export::write(&learner.vs.variables(), "actor", &spec, &origin, &opts.dir)?;
-    Ok(Summary { iterations: learner.iteration, last, blob })
+    Ok(Summary {
+        iterations: learner.iteration,
+        last,
+        blob,
+        resumed_from: opts.resume.then_some(start_iter),
+    })
 }
 
 fn level_top(cfg: &TrainConfig) -> u32 {

@@ -1,0 +1,268 @@
+//! The libtorch trainer against its references: losses, Adam, the distortion, export parity
+//! with the core, learning on a trivial task. Built with the `train` feature only.
+#![cfg(feature = "train")]
+
+use ramm_core::arch::NAV_TEACHER_CPU;
+use ramm_core::policy::Policy;
+use ramm_core::risk::{Distortion, RiskWeights};
+use ramm_core::weights::Blob;
+use ramm_sim_host::algo::{dppo, kl};
+use ramm_sim_host::env::rng::Rng;
+use ramm_sim_host::env::vec_env::{Dims, Groups, StepResult, Task, VecEnv};
+use ramm_sim_host::train::config::{Algorithm, SizeProfile, TaskKind, TrainConfig};
+use ramm_sim_host::train::normaliser::Normaliser;
+use ramm_sim_host::train::{adam::Adam, export, loss, model::Actor, ppo};
+use tch::{Kind, Tensor, nn};
+
+fn lcg(seed: &mut u64) -> f32 {
+    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (*seed >> 40) as f32 / 16_777_216.0
+}
+
+fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
+    (0..n).map(|_| (lcg(seed) * 2.0 - 1.0) * scale).collect()
+}
+
+fn vec(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()
+}
+
+#[test]
+fn quantile_l1_fast_equals_naive_and_the_reference_with_gradients() {
+    tch::set_num_threads(1);
+    let mut s = 11;
+    for (b, n) in [(1, 1), (3, 7), (5, 200)] {
+        let p = random(&mut s, b * n, 2.0);
+        let mut t = random(&mut s, b * n, 2.0);
+        t[0] = p[0]; // a tie
+        let pred = Tensor::from_slice(&p).view([b as i64, n as i64]).set_requires_grad(true);
+        let target = Tensor::from_slice(&t).view([b as i64, n as i64]);
+        let fast = loss::quantile_l1(&pred, &target);
+        fast.backward();
+        let g_fast = vec(&pred.grad());
+        let _ = pred.grad().zero_();
+        let naive = loss::quantile_l1_naive(&pred, &target);
+        naive.backward();
+        let g_naive = vec(&pred.grad());
+        let reference = dppo::quantile_l1_naive(&p, &t, n);
+        let mut g_ref = vec![0.0; b * n];
+        let _ = dppo::quantile_l1_fast(&p, &t, n, &mut g_ref);
+        let (f, nv) = (fast.double_value(&[]), naive.double_value(&[]));
+        assert!(
+            (f - reference).abs() < 1e-5 * reference.max(1.0),
+            "B {b} N {n}: fast {f} ref {reference}"
+        );
+        assert!((nv - reference).abs() < 1e-5 * reference.max(1.0), "naive {nv} ref {reference}");
+        // Away from the tie (a kink with only a subgradient) the gradients agree.
+        for k in 1..b * n {
+            assert!((g_fast[k] - g_ref[k]).abs() < 1e-7, "grad {k}: {} vs {}", g_fast[k], g_ref[k]);
+            assert!((g_naive[k] - g_ref[k]).abs() < 1e-7, "naive grad {k}");
+        }
+    }
+}
+
+#[test]
+fn log_prob_entropy_and_kl_match_closed_forms() {
+    let mut s = 3;
+    let (mo, so, mn, sn) = (
+        random(&mut s, 8, 1.0),
+        random(&mut s, 8, 0.4),
+        random(&mut s, 8, 1.0),
+        random(&mut s, 8, 0.4),
+    );
+    let so: Vec<f32> = so.iter().map(|x| x.abs() + 0.2).collect();
+    let sn: Vec<f32> = sn.iter().map(|x| x.abs() + 0.2).collect();
+    let t = |v: &[f32]| Tensor::from_slice(v).view([1, 8]);
+    let k = loss::gaussian_kl(&t(&mo), &t(&so), &t(&mn), &t(&sn)).double_value(&[0]);
+    let want = f64::from(kl::gaussian_kl(&mo, &so, &mn, &sn));
+    assert!((k - want).abs() < 1e-5, "{k} vs {want}");
+    let a = random(&mut s, 8, 1.0);
+    let log_std: Vec<f32> = sn.iter().map(|x| x.ln()).collect();
+    let lp = loss::log_prob(&t(&a), &t(&mn), &Tensor::from_slice(&log_std)).double_value(&[0]);
+    let want: f64 = (0..8)
+        .map(|i| {
+            let z = f64::from((a[i] - mn[i]) / sn[i]);
+            -0.5 * z * z - f64::from(sn[i]).ln() - 0.5 * (2.0 * std::f64::consts::PI).ln()
+        })
+        .sum();
+    assert!((lp - want).abs() < 1e-4, "{lp} vs {want}");
+    let h = loss::entropy(&Tensor::from_slice(&log_std)).double_value(&[]);
+    let want: f64 =
+        sn.iter().map(|&x| 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln() + f64::from(x).ln()).sum();
+    assert!((h - want).abs() < 1e-4);
+}
+
+#[test]
+fn the_trainers_distortion_weights_are_the_cores() {
+    for d in [Distortion::Wang, Distortion::Cvar] {
+        let mut w = RiskWeights::<200>::new(d);
+        for beta in [-1.0, -0.3, 0.0, 0.01, 0.05, 0.5, 1.0, 2.0] {
+            w.set_beta(beta);
+            let mine = ppo::risk_weights(d, beta, 200);
+            for (a, b) in mine.iter().zip(w.weights()) {
+                assert!((a - b).abs() < 1e-6, "{d:?} β {beta}: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn adam_equals_torchs_adam_and_the_clip_is_global() {
+    tch::manual_seed(0);
+    let vs_a = nn::VarStore::new(tch::Device::Cpu);
+    let wa = vs_a.root().var("w", &[4, 3], nn::Init::Randn { mean: 0.0, stdev: 1.0 });
+    let mut vs_b = nn::VarStore::new(tch::Device::Cpu);
+    let wb = vs_b.root().var("w", &[4, 3], nn::Init::Const(0.0));
+    vs_b.copy(&vs_a).unwrap();
+    let x = Tensor::from_slice(&[0.5f32, -1.0, 2.0]).view([3, 1]);
+    let mut mine = Adam::new(vec![("w".into(), wa.shallow_clone())], 1e-2);
+    let mut theirs = nn::OptimizerConfig::build(nn::Adam::default(), &vs_b, 1e-2).unwrap();
+    for _ in 0..6 {
+        mine.zero_grad();
+        let la = wa.matmul(&x).square().sum(Kind::Float);
+        la.backward();
+        mine.step();
+        let lb = wb.matmul(&x).square().sum(Kind::Float);
+        theirs.backward_step(&lb);
+    }
+    let d = (&wa - &wb).abs().max().double_value(&[]);
+    assert!(d < 1e-6, "max |Δ| {d}");
+    // Global clip: the norm over all parameters is scaled to the bound.
+    mine.zero_grad();
+    (wa.sum(Kind::Float) * 10.0).backward();
+    let before = mine.clip_grad_norm(1.0);
+    assert!((before - 10.0 * 12f64.sqrt()).abs() < 1e-3, "{before}");
+    let after = wa.grad().square().sum(Kind::Float).sqrt().double_value(&[]);
+    assert!((after - 1.0).abs() < 1e-4, "{after}");
+}
+
+/// The exported teacher run by the core equals the libtorch actor over 60 steps with resets.
+#[test]
+fn export_parity_with_the_core_over_60_steps_with_resets() {
+    tch::set_num_threads(1);
+    tch::manual_seed(5);
+    let spec = NAV_TEACHER_CPU;
+    let vs = nn::VarStore::new(tch::Device::Cpu);
+    let mut actor = Actor::new(&(vs.root() / "actor"), spec, 1.0, [-20.0, 4.0]);
+    // Make the output layer large enough to matter and the normaliser non-trivial.
+    tch::no_grad(|| {
+        for (name, mut t) in vs.variables() {
+            if name.starts_with("actor.mlp.2") {
+                let _ = t.copy_(&(Tensor::randn_like(&t) * 0.3));
+            }
+        }
+    });
+    let mut norm = Normaliser::new(spec.proprio, u64::MAX);
+    let mut s = 9;
+    let warm = random(&mut s, 64 * spec.obs_len(), 2.0);
+    norm.update(&warm, spec.obs_len(), 0);
+    actor.norm.set(&norm);
+    let bytes = export::blob_bytes(&vs.variables(), "actor", &spec).unwrap();
+    let mut store = vec![0u128; bytes.len().div_ceil(16)];
+    let aligned: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..bytes.len()];
+    aligned.copy_from_slice(&bytes);
+    let blob = Blob::parse(aligned).unwrap();
+    let mut memory = vec![0.0f32; spec.memory_len()];
+    let mut scratch = vec![0.0f32; spec.scratch_len()];
+    let mut policy = Policy::new(&NAV_TEACHER_CPU, &blob, &mut memory, &mut scratch).unwrap();
+    let mut state = actor.zero_state(1);
+    let mut worst = 0.0f32;
+    let mut out = vec![0.0f32; spec.actions];
+    for step in 0..60 {
+        if step == 20 || step == 41 {
+            policy.reset();
+            state = actor.zero_state(1);
+        }
+        let mut obs = random(&mut s, spec.obs_len(), 1.5);
+        // Scan heights in a plausible range.
+        obs[spec.proprio..].iter_mut().for_each(|v| *v = v.abs() * 0.5);
+        policy.step(&obs, &mut out).unwrap();
+        let (mu, next) =
+            tch::no_grad(|| actor.step(&Tensor::from_slice(&obs).view([1, -1]), &state));
+        state = next;
+        for (a, b) in vec(&mu).iter().zip(&out) {
+            worst = worst.max((a - b).abs());
+        }
+        assert!(out.iter().any(|a| a.abs() > 1e-3), "actions must not be trivially small");
+    }
+    eprintln!("export parity: max abs action difference {worst:e}");
+    assert!(worst <= 1e-5, "max |libtorch − core| = {worst}");
+}
+
+/// A trivial task with the navigation teacher's shapes: each step pays `−(a₀ − g)²` for a goal
+/// `g` shown in the first proprio slot (and the critic's); episodes last 8 steps.
+struct Bandit {
+    goal: f32,
+    t: u32,
+}
+
+impl Task for Bandit {
+    fn dims(&self) -> Dims {
+        Dims { actor: NAV_TEACHER_CPU.obs_len(), critic: 167, student: 0, action: 8 }
+    }
+    fn reset(&mut self, rng: &mut Rng) {
+        self.goal = rng.symmetric(1.0);
+        self.t = 0;
+    }
+    fn step(&mut self, a: &[f32], _: &mut Rng) -> StepResult {
+        self.t += 1;
+        let r = -(a[0] - self.goal).powi(2);
+        StepResult { reward: r, terminated: false, truncated: self.t >= 8, success: r > -0.01 }
+    }
+    fn observe(&mut self, g: Groups, _: &mut Rng, a: &mut [f32], c: &mut [f32], _: &mut [f32]) {
+        if g.actor {
+            a.fill(0.0);
+            a[0] = self.goal;
+        }
+        if g.critic {
+            c.fill(0.0);
+            c[0] = self.goal;
+            c[1] = self.t as f32 / 8.0;
+        }
+    }
+    fn end_episode(&mut self, _: bool, _: &mut Rng) {}
+    fn beta(&self) -> f32 {
+        0.0
+    }
+    fn level(&self) -> u32 {
+        0
+    }
+}
+
+fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
+    tch::set_num_threads(1);
+    let mut cfg = TrainConfig::preset(TaskKind::Nav, algorithm, distortion, SizeProfile::Cpu);
+    cfg.envs = 16;
+    cfg.steps_per_env = 16;
+    cfg.minibatches = 2;
+    cfg.epochs = 3;
+    cfg.quantiles = 32;
+    cfg.critic_hidden = [32, 32, 32];
+    cfg.entropy_coef = 0.0;
+    cfg.init_noise_std = 0.5;
+    let tasks = (0..cfg.envs).map(|_| Bandit { goal: 0.0, t: 0 }).collect();
+    let env = VecEnv::new(tasks, 7, Groups::TEACHER);
+    let mut l = ppo::Learner::new(cfg, NAV_TEACHER_CPU, env);
+    let mean = |l: &ppo::Learner<Bandit>| {
+        l.episodes.iter().map(|e| f64::from(e.ret)).sum::<f64>() / l.episodes.len().max(1) as f64
+    };
+    l.iterate();
+    let first = mean(&l);
+    for _ in 0..24 {
+        l.iterate();
+    }
+    eprintln!("{algorithm:?} {distortion:?}: mean return {first:.3} → {:.3}", mean(&l));
+    (first, mean(&l))
+}
+
+#[test]
+fn ppo_learns_a_trivial_task() {
+    let (first, last) = bandit_return(Algorithm::Ppo, Distortion::Neutral);
+    assert!(last > first + 0.5 && last > -1.2, "return {first:.3} → {last:.3}");
+}
+
+#[test]
+fn dppo_wang_learns_a_trivial_task() {
+    let (first, last) = bandit_return(Algorithm::Dppo, Distortion::Wang);
+    assert!(last > first + 0.5 && last > -1.2, "return {first:.3} → {last:.3}");
+}
