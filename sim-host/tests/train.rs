@@ -148,7 +148,7 @@ fn export_parity_with_the_core_over_60_steps_with_resets() {
     tch::no_grad(|| {
         for (name, mut t) in vs.variables() {
             if name.starts_with("actor.mlp.2") {
-                let _ = t.copy_(&(Tensor::randn_like(&t) * 0.3));
+                t.copy_(&(Tensor::randn_like(&t) * 0.3));
             }
         }
     });
