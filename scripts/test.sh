@@ -2,10 +2,13 @@
 # ramm's whole test suite — the README's test command and what CI runs (.ci/run).
 #
 # On a fresh Debian 12 machine (as root) it installs what it needs first: QEMU, Debian's rust-src
-# for the thumb `core` (scripts/setup-embedded.sh), valgrind, and cargo-fuzz on the nightly.
+# for the thumb `core` (scripts/setup-embedded.sh), libtorch from PyPI for the trainer
+# (scripts/setup-torch.sh), valgrind, and cargo-fuzz on the nightly.
 #
-#   1. cargo fmt --check, clippy -D warnings (all targets), cargo doc without warnings
-#   2. host tests: unit, property, integration, golden traces, doctests (cargo test --workspace)
+#   1. cargo fmt --check, clippy -D warnings (all targets), cargo doc without warnings, also with
+#      the HAL's `socketcan` feature and the trainer's `train` feature
+#   2. host tests: unit, property, integration, golden traces, doctests (cargo test --workspace),
+#      and the trainer's tests (references, export parity, learning, SIGKILL resume)
 #   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
 #   4. the firmware under QEMU (Cortex-M4F and M7), bit-exact against the host's golden trace,
 #      and the RTIC 2 30 Hz app
@@ -22,6 +25,7 @@ stage() { printf '\n=== %s (%ds) ===\n' "$*" $((SECONDS - START)); }
 
 stage "setup"
 scripts/setup-embedded.sh
+. scripts/torch-env.sh
 if ! command -v valgrind >/dev/null; then
     apt-get update -qq && apt-get install -y -qq valgrind >/dev/null
 fi
@@ -32,10 +36,13 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo clippy -p ramm-hal --features socketcan --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features socketcan --no-deps --locked
+cargo clippy -p ramm-sim-host --features train --all-targets --locked -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-sim-host --features train --no-deps --locked
 
 stage "host tests"
 cargo test --workspace --locked
 cargo test -p ramm-hal --features socketcan --locked
+cargo test -p ramm-sim-host --features train --locked --test train --test train_resume
 
 stage "no-alloc thumb build"
 scripts/thumb-check.sh

@@ -52,6 +52,26 @@ enum What {
         #[arg(long, default_value_t = 5)]
         steps: usize,
     },
+    /// Seconds of one PPO/DPPO update of the navigation teacher on a synthetic rollout (the
+    /// `cpu` preset's sizes unless overridden), for comparison with the same update in
+    /// PyTorch (scripts/pytorch-anchor). Needs the `train` feature.
+    Update {
+        /// Algorithm: ppo or dppo-wang.
+        #[arg(long, default_value = "dppo-wang")]
+        algo: String,
+        /// Envs (sequences) in the rollout.
+        #[arg(long, default_value_t = 256)]
+        envs: usize,
+        /// Steps per env.
+        #[arg(long, default_value_t = 96)]
+        steps: usize,
+        /// Updates to time (the first is a warm-up and is not counted).
+        #[arg(long, default_value_t = 4)]
+        repeats: usize,
+        /// libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
+    },
 }
 
 fn median_time(seconds: f64, mut f: impl FnMut()) -> Duration {
@@ -137,7 +157,51 @@ pub fn main(args: &Args) -> Result<()> {
         What::Roofline { seconds } => roofline(*seconds),
         What::Ir { input, steps } => ir(*input, *steps),
         What::Sim { envs, seconds } => envs.iter().try_for_each(|&n| sim(n, *seconds)),
+        What::Update { algo, envs, steps, repeats, threads } => {
+            update(algo, *envs, *steps, *repeats, *threads)
+        }
     }
+}
+
+#[cfg(feature = "train")]
+fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -> Result<()> {
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
+    use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
+    use ramm_sim_host::train::{ppo::Learner, runner};
+    tch::set_num_threads(threads);
+    let (a, d) = runner::parse_algo(algo)?;
+    let mut cfg = TrainConfig::preset(TaskKind::Nav, a, d, SizeProfile::Cpu);
+    cfg.envs = envs;
+    cfg.steps_per_env = steps;
+    cfg.schedule = ramm_sim_host::train::config::LrSchedule::Fixed;
+    let spec = runner::teacher_spec(&cfg);
+    let env = VecEnv::new(NavTask::many(&cfg.nav, envs), 1, Groups::TEACHER);
+    let (epochs, mbs) = (cfg.epochs, cfg.minibatches);
+    let mut l = Learner::new(cfg, spec, env);
+    let mut times = Vec::new();
+    for k in 0..=repeats {
+        let s = l.synthetic_update(k as u64);
+        if k > 0 {
+            times.push(s.update_s);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let med = times[times.len() / 2];
+    let samples = (envs * steps * epochs) as f64;
+    println!(
+        "ramm (tch) {algo}: {envs} envs × {steps} steps, {epochs} epochs × {mbs} minibatches, {threads} threads: \
+         median {med:.3} s per update ({:.0} sample-passes/s), runs {times:.3?}",
+        samples / med
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "train"))]
+fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
+    anyhow::bail!(
+        "`ramm bench update` needs the `train` feature (libtorch): . scripts/torch-env.sh first"
+    )
 }
 
 fn ir(input: u32, steps: usize) -> Result<()> {

@@ -454,6 +454,39 @@ impl<T: Task> Learner<T> {
             tch::no_grad(|| self.actor.log_std().exp().mean(Kind::Float).double_value(&[]));
     }
 
+    /// One update on a synthetic rollout of the configured size (random observations, no
+    /// dones, so every env is one trajectory of `T` steps): the update's cost alone, for the
+    /// side-by-side comparison with the same update in PyTorch (`ramm bench update`).
+    pub fn synthetic_update(&mut self, seed: u64) -> IterStats {
+        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let (dims, a, n) = (self.env.dims(), self.actor.spec.actions, self.outputs());
+        let h = self.actor.spec.hidden;
+        let mut rng = Rng::for_episode(seed, 0, 0);
+        let mut r = |len: usize, s: f32| (0..len).map(|_| rng.symmetric(s)).collect::<Vec<f32>>();
+        let te = t_len * e;
+        let ro = Rollout {
+            actor_obs: r(te * dims.actor, 1.0),
+            critic_obs: r(te * dims.critic, 1.0),
+            actions: r(te * a, 1.0),
+            log_probs: r(te, 1.0).iter().map(|x| x - 8.0).collect(),
+            mus: r(te * a, 0.1),
+            h: vec![0.0; te * h],
+            c: vec![0.0; te * h],
+            rewards: r(te, 1.0),
+            dones: vec![false; te],
+            timeouts: vec![false; te],
+            values: r(te, 1.0),
+            outputs: r(te * n, 1.0),
+            final_outputs: vec![0.0; te * n],
+            final_values: vec![0.0; te],
+        };
+        let mut stats = IterStats::default();
+        let t0 = std::time::Instant::now();
+        self.update(&ro, &mut stats);
+        stats.update_s = t0.elapsed().as_secs_f64();
+        stats
+    }
+
     /// Deterministic action means for the current observations (evaluation), carrying `state`.
     pub fn act_deterministic(&self, obs: &[f32], state: &Hidden) -> (Vec<f32>, Hidden) {
         let _guard = tch::no_grad_guard();
