@@ -7,6 +7,7 @@
 //! ramm bench      time the control step and compare it with this machine's roofline
 //! ramm export     write a weights blob + manifest (today: the deterministic untrained blob)
 //! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
+//! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
 //! ```
 
 mod bench;
@@ -45,6 +46,8 @@ enum Command {
     Export(export::Args),
     /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
     Train(train_cmd::Args),
+    /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
+    Distill(train_cmd::DistillArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -55,5 +58,6 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
         Command::Train(a) => train_cmd::main(&a),
+        Command::Distill(a) => train_cmd::distill(&a),
     }
 }

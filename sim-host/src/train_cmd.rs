@@ -104,3 +104,75 @@ pub fn main(_: &Args) -> anyhow::Result<()> {
          `. scripts/torch-env.sh && cargo run --release -p ramm-sim-host --features train -- train …`"
     )
 }
+
+/// Arguments of `ramm distill`.
+#[derive(Debug, clap::Args)]
+pub struct DistillArgs {
+    /// The teacher's blob (`<run>/nav-teacher-cpu.rmw`; its manifest `.json` beside it).
+    #[arg(long)]
+    teacher: PathBuf,
+    /// Task: nav or pick (must match the teacher).
+    #[arg(long, default_value = "nav")]
+    task: String,
+    /// A TOML file whose fields replace the defaults (`ramm_sim_host::train::distill::DistillConfig`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override the number of iterations.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Stop after this many minutes of wall time.
+    #[arg(long)]
+    minutes: Option<f64>,
+    /// Run directory (default runs/distill-<task>-seed<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in --out from its checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Only print errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[cfg(feature = "train")]
+pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
+    use anyhow::{Context, bail};
+    use ramm_sim_host::train::config::TaskKind;
+    use ramm_sim_host::train::distill::{self, DistillConfig};
+    let mut cfg = DistillConfig {
+        task: match a.task.as_str() {
+            "nav" => TaskKind::Nav,
+            "pick" => TaskKind::Pick,
+            t => bail!("unknown task {t:?}: nav or pick"),
+        },
+        ..DistillConfig::default()
+    };
+    if let Some(p) = &a.config {
+        let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
+        cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+    }
+    if let Some(n) = a.iterations {
+        cfg.iterations = n;
+    }
+    let dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/distill-{}-seed{}", a.task, cfg.seed)));
+    let opts = distill::Options {
+        teacher: a.teacher.clone(),
+        dir,
+        resume: a.resume,
+        time_limit: a.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
+        quiet: a.quiet,
+    };
+    let out = distill::distill(cfg, &opts)?;
+    println!("student: {}", out.display());
+    Ok(())
+}
+
+#[cfg(not(feature = "train"))]
+pub fn distill(_: &DistillArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this ramm was built without the `train` feature (libtorch); see the README's training section"
+    )
+}

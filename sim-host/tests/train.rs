@@ -266,3 +266,77 @@ fn dppo_wang_learns_a_trivial_task() {
     let (first, last) = bandit_return(Algorithm::Dppo, Distortion::Wang);
     assert!(last > first + 0.5 && last > -1.2, "return {first:.3} → {last:.3}");
 }
+
+/// Distillation: the student's head starts as the teacher's (shared LSTM columns, MLP,
+/// normaliser); phase A steps with the teacher and trains only the encoder; phase B trains all;
+/// every rollout step gets a gradient (no dropped remainder); the imitation loss falls.
+#[test]
+fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
+    use ramm_core::arch::NAV_STUDENT_CPU;
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::train::distill::{DistillConfig, Distiller};
+    tch::set_num_threads(1);
+    tch::manual_seed(3);
+    // A teacher blob: an untrained actor with a large output layer.
+    let vs = nn::VarStore::new(tch::Device::Cpu);
+    let _t = Actor::new(&(vs.root() / "actor"), NAV_TEACHER_CPU, 1.0, [-20.0, 4.0]);
+    tch::no_grad(|| {
+        for (name, mut t) in vs.variables() {
+            if name.starts_with("actor.mlp.2") {
+                t.copy_(&(Tensor::randn_like(&t) * 0.3));
+            }
+        }
+    });
+    let bytes = export::blob_bytes(&vs.variables(), "actor", &NAV_TEACHER_CPU).unwrap();
+    let aligned = export::AlignedBlob::new(&bytes);
+    let blob = Blob::parse(aligned.bytes()).unwrap();
+    let cfg = DistillConfig {
+        envs: 4,
+        steps_per_env: 20,
+        gradient_length: 15,
+        phase_a_iterations: 4,
+        iterations: 8,
+        ..DistillConfig::default()
+    };
+    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 5, Groups::DISTILL);
+    let mut d = Distiller::new(cfg, &blob, env).unwrap();
+    // The head was copied: the MLP and the LSTM's recurrent weights are the teacher's, the input
+    // weights the teacher's first columns (encoder features, then the shared proprio).
+    let sv = d.vs.variables();
+    let tv = vs.variables();
+    let same = |a: &str, b: &str| (&sv[a] - &tv[b]).abs().max().double_value(&[]);
+    assert_eq!(same("student.mlp.2.weight", "actor.mlp.2.weight"), 0.0);
+    assert_eq!(same("student.lstm.weight_hh_l0", "actor.lstm.weight_hh_l0"), 0.0);
+    let cols = NAV_STUDENT_CPU.lstm_input() as i64;
+    let d_ih = (&sv["student.lstm.weight_ih_l0"]
+        - tv["actor.lstm.weight_ih_l0"].narrow(1, 0, cols))
+    .abs()
+    .max()
+    .double_value(&[]);
+    assert_eq!(d_ih, 0.0);
+    let head_before = sv["student.mlp.0.weight"].copy();
+    let enc_before = sv["student.encoder.conv0.weight"].copy();
+    let mut losses = Vec::new();
+    for i in 0..8 {
+        let (s, _) = d.iterate();
+        assert_eq!(s.phase_b, i >= 4);
+        assert_eq!(s.chunks, 2, "20 steps in chunks of 15: 15 + 5, none dropped");
+        losses.push(s.loss);
+        let sv = d.vs.variables();
+        let head_moved = (&sv["student.mlp.0.weight"] - &head_before).abs().max().double_value(&[]);
+        if i < 4 {
+            assert_eq!(head_moved, 0.0, "phase A must not change the head");
+        } else {
+            assert!(head_moved > 0.0, "phase B trains the head");
+        }
+    }
+    let enc_moved = (&d.vs.variables()["student.encoder.conv0.weight"] - &enc_before)
+        .abs()
+        .max()
+        .double_value(&[]);
+    assert!(enc_moved > 0.0);
+    eprintln!("distillation losses {losses:.5?}");
+    // Each phase is measured on its own state distribution (teacher- or student-driven), so the
+    // loss is compared within a phase.
+    assert!(losses[3] < losses[0] && losses[7] < losses[4], "the imitation loss falls: {losses:?}");
+}

@@ -306,7 +306,8 @@ impl TrainConfig {
     }
 }
 
-fn merge(base: &mut toml::Value, over: toml::Value) {
+/// Merges `over` into `base`: tables field by field, everything else replaced.
+pub(crate) fn merge(base: &mut toml::Value, over: toml::Value) {
     match (base, over) {
         (toml::Value::Table(b), toml::Value::Table(o)) => {
             for (k, v) in o {

@@ -93,3 +93,56 @@ pub fn write(
     std::fs::write(&jp, &json).with_context(|| jp.display().to_string())?;
     Ok(bp)
 }
+
+/// Loads a core blob of `spec` into the actor variables under `prefix` (the inverse of
+/// [`blob_bytes`]; the normaliser included).
+///
+/// # Errors
+/// A blob of another architecture, or a variable missing or misshapen.
+pub fn load_blob(
+    vars: &std::collections::HashMap<String, Tensor>,
+    prefix: &str,
+    spec: &PolicySpec,
+    blob: &Blob<'_>,
+) -> Result<()> {
+    blob.check_spec(spec).map_err(|e| anyhow::anyhow!("teacher blob: {e}"))?;
+    let (table, n) = spec.tensors();
+    for desc in table.iter().take(n) {
+        let key = super::model::var_name(prefix, desc.name);
+        let var = vars.get(&key).ok_or_else(|| anyhow::anyhow!("no variable {key}"))?;
+        let data = blob.f32_tensor(desc).map_err(|e| anyhow::anyhow!("{}: {e}", desc.name))?;
+        let t = Tensor::from_slice(data).view(var.size().as_slice());
+        let mut v = var.shallow_clone();
+        tch::no_grad(|| v.copy_(&t));
+    }
+    Ok(())
+}
+
+/// A blob file's bytes in 16-byte-aligned storage (the core parses blobs in place).
+#[derive(Debug)]
+pub struct AlignedBlob {
+    store: Vec<u128>,
+    len: usize,
+}
+
+impl AlignedBlob {
+    /// Reads `path`.
+    ///
+    /// # Errors
+    /// I/O.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
+        Ok(Self::new(&bytes))
+    }
+    /// Copies `bytes`.
+    pub fn new(bytes: &[u8]) -> Self {
+        let mut store = vec![0u128; bytes.len().div_ceil(16)];
+        let dst: &mut [u8] = bytemuck::cast_slice_mut(&mut store);
+        dst[..bytes.len()].copy_from_slice(bytes);
+        Self { store, len: bytes.len() }
+    }
+    /// The bytes, 16-byte aligned.
+    pub fn bytes(&self) -> &[u8] {
+        &bytemuck::cast_slice::<u128, u8>(&self.store)[..self.len]
+    }
+}

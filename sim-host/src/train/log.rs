@@ -188,22 +188,36 @@ pub fn column(path: &Path, name: &str) -> Result<Vec<f64>> {
     Ok(lines.filter_map(|l| l.split(',').nth(idx).and_then(|v| v.parse().ok())).collect())
 }
 
-/// Draws the curves of `log` into `png`.
+/// Draws the training curves of `log` into `png` (the panels of the module docs).
 ///
 /// # Errors
 /// I/O.
 pub fn plot(log: &Path, png: &Path) -> Result<()> {
-    const PANELS: [(&str, Rgb); 6] = [
-        ("mean_return", [31, 119, 180]),
-        ("success_rate", [44, 160, 44]),
-        ("top_success_rate", [214, 39, 40]),
-        ("mean_level", [148, 103, 189]),
-        ("kl", [140, 86, 75]),
-        ("value_loss", [255, 127, 14]),
+    plot_columns(
+        log,
+        png,
+        &["mean_return", "success_rate", "top_success_rate", "mean_level", "kl", "value_loss"],
+    )
+}
+
+/// Draws the named columns of a CSV log into `png`, one panel each, three per row.
+///
+/// # Errors
+/// I/O or an unknown column.
+pub fn plot_columns(log: &Path, png: &Path, columns: &[&str]) -> Result<()> {
+    const COLOURS: [Rgb; 6] = [
+        [31, 119, 180],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [255, 127, 14],
     ];
     let (pw, ph, pad) = (320usize, 200usize, 12f32);
-    let mut c = Canvas::new(pw * 3, ph * 2, [255, 255, 255]);
-    for (k, (name, colour)) in PANELS.iter().enumerate() {
+    let rows = columns.len().div_ceil(3).max(1);
+    let mut c = Canvas::new(pw * 3, ph * rows, [255, 255, 255]);
+    for (k, name) in columns.iter().enumerate() {
+        let colour = &COLOURS[k % COLOURS.len()];
         let ys = column(log, name)?;
         let (x0, y0) = ((k % 3 * pw) as f32, (k / 3 * ph) as f32);
         let frame = [200, 200, 200];

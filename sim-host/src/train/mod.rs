@@ -11,6 +11,10 @@ pub mod recurrent;
 #[cfg(feature = "train")]
 pub mod adam;
 #[cfg(feature = "train")]
+pub mod checkpoint;
+#[cfg(feature = "train")]
+pub mod distill;
+#[cfg(feature = "train")]
 pub mod export;
 #[cfg(feature = "train")]
 pub mod log;

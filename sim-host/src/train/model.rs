@@ -173,14 +173,15 @@ impl Actor {
     }
 
     /// `[N, obs_len]` observations → `[N, lstm_input]` LSTM inputs `[features | normalised proprio]`.
-    fn lstm_input(&self, obs: &Tensor) -> Tensor {
+    pub fn lstm_input(&self, obs: &Tensor) -> Tensor {
         let p = self.spec.proprio as i64;
         let proprio = obs.narrow(1, 0, p);
         let image = obs.narrow(1, p, self.spec.encoder.image.len() as i64);
         Tensor::cat(&[self.encoder.forward(&image), self.norm.apply(&proprio)], 1)
     }
 
-    fn head(&self, h: &Tensor) -> Tensor {
+    /// LSTM output `[…, H]` → action means `[…, A]` (ELU, then the MLP).
+    pub fn head(&self, h: &Tensor) -> Tensor {
         let x = h.elu().apply(&self.mlp[0]).elu().apply(&self.mlp[1]).elu();
         x.apply(&self.mlp[2])
     }
@@ -192,9 +193,19 @@ impl Actor {
 
     /// One step of `E` envs: `[E, obs_len]` → action means `[E, A]` and the next state.
     pub fn step(&self, obs: &Tensor, state: &Hidden) -> (Tensor, Hidden) {
-        let x = self.lstm_input(obs).unsqueeze(0);
-        let (h, next) = self.lstm.seq_init(&x, state);
+        self.step_inputs(&self.lstm_input(obs), state)
+    }
+
+    /// One LSTM step on precomputed inputs `[E, lstm_input]` → action means and the next state.
+    pub fn step_inputs(&self, x: &Tensor, state: &Hidden) -> (Tensor, Hidden) {
+        let (h, next) = self.lstm.seq_init(&x.unsqueeze(0), state);
         (self.head(&h.squeeze_dim(0)), next)
+    }
+
+    /// The encoder's variables are under `<prefix>.encoder.`; everything else (normaliser,
+    /// LSTM, MLP, log-std) is the head that distillation copies from the teacher.
+    pub fn encoder_prefix(prefix: &str) -> String {
+        format!("{prefix}.encoder.")
     }
 
     /// Padded sequences `[L, n, obs_len]` from `state` → action means `[L, n, A]`.

@@ -7,14 +7,13 @@
 //!   (temp file + rename), so a run killed at any moment resumes from its last checkpoint;
 //! - `<arch>.rmw` + `<arch>.json` — the exported teacher at the end.
 //!
-//! Checkpoint format: `RAMMCKPT`, u32 version, u32 CRC-32 and u64 length of the payload, then
-//! the payload: libtorch's named-tensor archive of every variable, the Adam moments and the
-//! run state (`state.toml` as a byte tensor: iteration, learning rate, normalisers, curriculum
-//! levels, wall time). A truncated or altered file is refused with the reason.
+//! The checkpoint ([`super::checkpoint`]) holds every variable, the Adam moments and the run
+//! state (iteration, learning rate, normalisers, curriculum levels, wall time).
 //!
 //! On resume the envs start fresh episodes (their mid-episode state is not saved) at the
 //! restored curriculum levels; their seed is derived from the resumed iteration.
 
+use super::checkpoint;
 use super::config::{TaskKind, TrainConfig, distortion_name};
 use super::export::{self, Origin};
 use super::log::{self, Row};
@@ -28,14 +27,11 @@ use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task as CoreTask};
 use ramm_core::weights::RiskInfo;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
-const MAGIC: &[u8; 8] = b"RAMMCKPT";
-const VERSION: u32 = 1;
 /// File names inside a run directory.
 pub const CONFIG: &str = "config.toml";
 /// The checkpoint's file name.
@@ -240,7 +236,8 @@ fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
     let _ = e.flush();
 }
 
-fn git_commit() -> String {
+/// The source commit (`git rev-parse`), or `unknown`.
+pub(crate) fn git_commit() -> String {
     std::process::Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .output()
@@ -262,87 +259,18 @@ fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Resu
         critic_norm: l.critic_norm.clone(),
         levels: l.env.levels(),
     };
-    let state = toml::to_string(&st)?;
     let mut named: Vec<(String, Tensor)> = l.vs.variables().into_iter().collect();
     named.extend(l.adam.state());
-    named.push(("state.toml".into(), Tensor::from_slice(state.as_bytes())));
-    named.sort_by(|a, b| a.0.cmp(&b.0));
-    let mut payload = Vec::new();
-    Tensor::save_multi_to_stream(&named, &mut payload)?;
-    let mut bytes = Vec::with_capacity(payload.len() + 24);
-    bytes.extend_from_slice(MAGIC);
-    bytes.extend_from_slice(&VERSION.to_le_bytes());
-    bytes.extend_from_slice(&ramm_core::weights::crc32::crc32(&payload).to_le_bytes());
-    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&payload);
-    let tmp = path.with_extension("ckpt.tmp");
-    {
-        let mut f = std::fs::File::create(&tmp).with_context(|| tmp.display().to_string())?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)?;
-    Ok(())
-}
-
-/// Reads and verifies a checkpoint file: the named tensors and the run state.
-fn read(path: &Path) -> Result<(HashMap<String, Tensor>, RunState)> {
-    let bytes = std::fs::read(path).with_context(|| format!("checkpoint {}", path.display()))?;
-    let bad = |why: String| anyhow::anyhow!("checkpoint {} is corrupt: {why}", path.display());
-    if bytes.len() < 24 || &bytes[..8] != MAGIC {
-        return Err(bad("not a ramm checkpoint (bad magic or too short)".into()));
-    }
-    let u32_at =
-        |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
-    let version = u32_at(8);
-    if version != VERSION {
-        bail!("checkpoint {} has format {version}; this build reads {VERSION}", path.display());
-    }
-    let crc = u32_at(12);
-    let mut len8 = [0u8; 8];
-    len8.copy_from_slice(&bytes[16..24]);
-    let len = u64::from_le_bytes(len8) as usize;
-    let payload = &bytes[24..];
-    if payload.len() != len {
-        return Err(bad(format!(
-            "payload is {} bytes, the header says {len} (truncated?)",
-            payload.len()
-        )));
-    }
-    let got = ramm_core::weights::crc32::crc32(payload);
-    if got != crc {
-        return Err(bad(format!("CRC-32 {got:08x}, the header says {crc:08x}")));
-    }
-    let named = Tensor::load_multi_from_stream(std::io::Cursor::new(payload))
-        .map_err(|e| bad(e.to_string()))?;
-    let map: HashMap<String, Tensor> = named.into_iter().collect();
-    let st = map.get("state.toml").ok_or_else(|| bad("no run state".into()))?;
-    let text = String::from_utf8(Vec::<u8>::try_from(st.to_kind(Kind::Uint8))?)
-        .map_err(|e| bad(e.to_string()))?;
-    let state: RunState = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
-    Ok((map, state))
+    checkpoint::write(path, named, &st)
 }
 
 fn peek_iteration(path: &Path) -> Result<u32> {
-    Ok(read(path)?.1.iteration)
+    Ok(checkpoint::read::<RunState>(path)?.1.iteration)
 }
 
 fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
-    let (map, st) = read(path)?;
-    let vars = l.vs.variables();
-    for (name, var) in &vars {
-        let t = map
-            .get(name)
-            .ok_or_else(|| anyhow::anyhow!("checkpoint {} lacks {name}", path.display()))?;
-        ensure!(
-            t.size() == var.size(),
-            "checkpoint {name}: shape {:?}, the run has {:?}",
-            t.size(),
-            var.size()
-        );
-        let mut v = var.shallow_clone();
-        tch::no_grad(|| v.copy_(t));
-    }
+    let (map, st) = checkpoint::read::<RunState>(path)?;
+    checkpoint::restore(&l.vs, &map, path)?;
     l.adam.load_state(&map, st.adam_steps)?;
     l.adam.lr = st.lr;
     l.iteration = st.iteration;
