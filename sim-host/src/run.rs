@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, Manifest};
+use ramm_sim_host::blob_file::AlignedBlob;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
@@ -53,6 +54,9 @@ pub struct RenderArgs {
     /// Output path prefix; writes `<out>-beta<β>.png`.
     #[arg(long, default_value = "episode")]
     out: PathBuf,
+    /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
+    #[arg(long)]
+    weights: Option<PathBuf>,
 }
 
 /// Runs `ramm render`.
@@ -66,6 +70,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         seed: a.seed,
         config: a.config.clone(),
         picture: Some(a.out.clone()),
+        weights: a.weights.clone(),
     })
 }
 
@@ -96,6 +101,9 @@ pub struct Args {
     /// Write a picture of the first episode of each β here (`<path>-beta<β>.png`).
     #[arg(long)]
     picture: Option<PathBuf>,
+    /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
+    #[arg(long)]
+    weights: Option<PathBuf>,
 }
 
 /// Loads a navigation config from a TOML file, or the defaults.
@@ -128,9 +136,24 @@ pub fn main(args: &Args) -> Result<()> {
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).context("embedded blob")?;
-    let manifest = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).context("manifest")?;
+    let file = match &args.weights {
+        Some(p) => {
+            let m = p.with_extension("json");
+            Some((
+                AlignedBlob::read(p)?,
+                std::fs::read(&m).with_context(|| m.display().to_string())?,
+            ))
+        }
+        None => None,
+    };
+    let (blob_bytes, manifest_bytes) = match &file {
+        Some((b, m)) => (b.bytes(), m.as_slice()),
+        None => (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
+    };
+    let blob = Blob::parse(blob_bytes).context("student blob")?;
+    let manifest = Manifest::parse(manifest_bytes).context("student manifest")?;
     manifest.check(&blob, &NAV_STUDENT_CPU).context("manifest does not match the blob")?;
+    let risk = manifest.risk;
     println!(
         "navigation, level {}, {} episodes per β, controller: {:?}",
         level, args.episodes, args.controller
@@ -152,9 +175,16 @@ pub fn main(args: &Args) -> Result<()> {
         for ep in 0..args.episodes {
             let (outcome, ret, steps, trace, task) = match args.controller {
                 Controller::Scripted => scripted_episode(&cfg, level, args.seed, ep, beta),
-                Controller::Student => {
-                    hal_episode(&cfg, level, args.seed, ep, beta, &mut policy_buffers, &blob)?
-                }
+                Controller::Student => hal_episode(
+                    &cfg,
+                    level,
+                    args.seed,
+                    ep,
+                    beta,
+                    &mut policy_buffers,
+                    &blob,
+                    (risk.beta_min, risk.beta_max),
+                )?,
             };
             let k = match outcome {
                 NavOutcome::Success => 0,
@@ -327,6 +357,7 @@ fn scripted_episode(cfg: &Arc<NavConfig>, level: u32, seed: u64, ep: u64, beta: 
 /// One episode of the shipped student on the deployment path: `ramm-core`'s 30 Hz
 /// `ControlLoop` (observation assembly, policy, post-processing, safety rules) → `ramm-hal`'s
 /// `Cycle` and safety layer → the HAL's sim backend → the simulated HSR.
+#[allow(clippy::too_many_arguments)]
 fn hal_episode(
     cfg: &Arc<NavConfig>,
     level: u32,
@@ -335,6 +366,7 @@ fn hal_episode(
     beta: f32,
     b: &mut PolicyBuffers,
     blob: &Blob<'_>,
+    beta_range: (f32, f32),
 ) -> Result<Episode> {
     use ramm_core::control::{ControlConfig, ControlLoop};
     use ramm_hal::cycle::{Cycle, TickInput};
@@ -348,8 +380,7 @@ fn hal_episode(
     world.reset(ep);
     world.set_beta(beta);
     let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)?;
-    let (lo, hi) = ramm_core::risk::Distortion::Wang.training_range();
-    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr((lo, hi), 0.0), &mut b.obs)?;
+    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr(beta_range, 0.0), &mut b.obs)?;
     let mut robot = SimBackend::new(&mut world);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut trace = EpisodeTrace::default();

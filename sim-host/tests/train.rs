@@ -158,10 +158,8 @@ fn export_parity_with_the_core_over_60_steps_with_resets() {
     norm.update(&warm, spec.obs_len(), 0);
     actor.norm.set(&norm);
     let bytes = export::blob_bytes(&vs.variables(), "actor", &spec).unwrap();
-    let mut store = vec![0u128; bytes.len().div_ceil(16)];
-    let aligned: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..bytes.len()];
-    aligned.copy_from_slice(&bytes);
-    let blob = Blob::parse(aligned).unwrap();
+    let aligned = export::AlignedBlob::new(&bytes);
+    let blob = Blob::parse(aligned.bytes()).unwrap();
     let mut memory = vec![0.0f32; spec.memory_len()];
     let mut scratch = vec![0.0f32; spec.scratch_len()];
     let mut policy = Policy::new(&NAV_TEACHER_CPU, &blob, &mut memory, &mut scratch).unwrap();

@@ -1,6 +1,7 @@
 //! Export of a trained actor to the core's blob and manifest.
 
 use super::model::blob_tensors;
+pub use crate::blob_file::AlignedBlob;
 use anyhow::{Context, Result};
 use ramm_core::arch::PolicySpec;
 use ramm_core::weights::{
@@ -61,12 +62,9 @@ pub fn write(
     dir: &Path,
 ) -> Result<PathBuf> {
     let bytes = blob_bytes(vars, prefix, spec)?;
-    // Parse from 16-byte-aligned storage, as the core requires.
-    let mut store = vec![0u128; bytes.len().div_ceil(16)];
-    let aligned: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..bytes.len()];
-    aligned.copy_from_slice(&bytes);
-    let blob =
-        Blob::parse(aligned).map_err(|e| anyhow::anyhow!("exported blob does not parse: {e}"))?;
+    let aligned = AlignedBlob::new(&bytes);
+    let blob = Blob::parse(aligned.bytes())
+        .map_err(|e| anyhow::anyhow!("exported blob does not parse: {e}"))?;
     blob.check_spec(spec).map_err(|e| anyhow::anyhow!("exported blob: {e}"))?;
     let manifest = Manifest::new(
         spec,
@@ -116,33 +114,4 @@ pub fn load_blob(
         tch::no_grad(|| v.copy_(&t));
     }
     Ok(())
-}
-
-/// A blob file's bytes in 16-byte-aligned storage (the core parses blobs in place).
-#[derive(Debug)]
-pub struct AlignedBlob {
-    store: Vec<u128>,
-    len: usize,
-}
-
-impl AlignedBlob {
-    /// Reads `path`.
-    ///
-    /// # Errors
-    /// I/O.
-    pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
-        Ok(Self::new(&bytes))
-    }
-    /// Copies `bytes`.
-    pub fn new(bytes: &[u8]) -> Self {
-        let mut store = vec![0u128; bytes.len().div_ceil(16)];
-        let dst: &mut [u8] = bytemuck::cast_slice_mut(&mut store);
-        dst[..bytes.len()].copy_from_slice(bytes);
-        Self { store, len: bytes.len() }
-    }
-    /// The bytes, 16-byte aligned.
-    pub fn bytes(&self) -> &[u8] {
-        &bytemuck::cast_slice::<u128, u8>(&self.store)[..self.len]
-    }
 }
