@@ -3,7 +3,7 @@
 //! several β, and an outcome table.
 
 use anyhow::{Context, Result, bail};
-use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, Manifest};
 use ramm_sim_host::blob_file::AlignedBlob;
@@ -31,6 +31,9 @@ pub enum Controller {
     Scripted,
     /// The shipped navigation student on `ramm-core` (untrained until training lands).
     Student,
+    /// A trained navigation teacher (`--weights`) on `ramm-core`, fed the privileged
+    /// observations directly (no HAL: the robot has no height scanner).
+    Teacher,
 }
 
 /// Arguments of `ramm render`: one episode, one picture.
@@ -150,9 +153,14 @@ pub fn main(args: &Args) -> Result<()> {
         Some((b, m)) => (b.bytes(), m.as_slice()),
         None => (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
     };
-    let blob = Blob::parse(blob_bytes).context("student blob")?;
-    let manifest = Manifest::parse(manifest_bytes).context("student manifest")?;
-    manifest.check(&blob, &NAV_STUDENT_CPU).context("manifest does not match the blob")?;
+    if args.controller == Controller::Teacher && file.is_none() {
+        bail!("--controller teacher needs --weights <teacher blob> (no teacher is shipped)");
+    }
+    let spec =
+        if args.controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
+    let blob = Blob::parse(blob_bytes).context("policy blob")?;
+    let manifest = Manifest::parse(manifest_bytes).context("policy manifest")?;
+    manifest.check(&blob, spec).context("manifest does not match the blob")?;
     let risk = manifest.risk;
     println!(
         "navigation, level {}, {} episodes per β, controller: {:?}",
@@ -175,6 +183,7 @@ pub fn main(args: &Args) -> Result<()> {
         for ep in 0..args.episodes {
             let (outcome, ret, steps, trace, task) = match args.controller {
                 Controller::Scripted => scripted_episode(&cfg, level, args.seed, ep, beta),
+                Controller::Teacher => teacher_episode(&cfg, level, args.seed, ep, beta, &blob)?,
                 Controller::Student => hal_episode(
                     &cfg,
                     level,
@@ -249,9 +258,9 @@ fn pick(args: &Args) -> Result<()> {
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
-    if args.controller == Controller::Student {
+    if args.controller != Controller::Scripted {
         let spec = PolicySpec::new(ObsTask::Pick, Role::Student, Profile::Cpu);
-        bail!("no pick student ({}) is shipped yet; use --controller scripted", spec.name());
+        bail!("no pick policy ({}) is shipped yet; use --controller scripted", spec.name());
     }
     println!(
         "pick, level {level}, {} episodes per β, controller: {:?}",
@@ -331,6 +340,45 @@ impl PolicyBuffers {
 }
 
 type Episode = (NavOutcome, f64, u32, EpisodeTrace, NavTask);
+
+/// One episode of a teacher on `ramm-core`, stepping the task directly with its privileged
+/// (noisy) actor observations.
+fn teacher_episode(
+    cfg: &Arc<NavConfig>,
+    level: u32,
+    seed: u64,
+    ep: u64,
+    beta: f32,
+    blob: &Blob<'_>,
+) -> Result<Episode> {
+    use ramm_sim_host::env::vec_env::Groups;
+    let spec = &NAV_TEACHER_CPU;
+    let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+    let mut policy = Policy::new(spec, blob, &mut memory, &mut scratch)?;
+    let mut task = NavTask::new(cfg.clone());
+    task.set_level(level);
+    let mut rng = Rng::for_episode(seed, 0, ep);
+    task.reset(&mut rng);
+    task.set_beta(beta);
+    let mut obs = vec![0.0f32; spec.obs_len()];
+    let mut action = vec![0.0f32; spec.actions];
+    let mut trace = EpisodeTrace::default();
+    let (mut ret, mut steps) = (0.0f64, 0u32);
+    let groups = Groups { actor: true, critic: false, student: false };
+    loop {
+        trace.record(&task);
+        task.observe(groups, &mut rng, &mut obs, &mut [], &mut []);
+        policy.step(&obs, &mut action)?;
+        let r = task.step(&action, &mut rng);
+        ret += f64::from(r.reward);
+        steps += 1;
+        if r.terminated || r.truncated {
+            break;
+        }
+    }
+    trace.record(&task);
+    Ok((task.outcome(), ret, steps, trace, task))
+}
 
 /// One episode of the scripted controller, stepping the task directly.
 fn scripted_episode(cfg: &Arc<NavConfig>, level: u32, seed: u64, ep: u64, beta: f32) -> Episode {
