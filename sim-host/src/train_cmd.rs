@@ -2,6 +2,26 @@
 
 use std::path::PathBuf;
 
+/// What every run command shares: its length, directory and output.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Override the number of iterations.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Stop after this many minutes of wall time (checkpoint and export at the stop).
+    #[arg(long)]
+    minutes: Option<f64>,
+    /// Run directory (default runs/<name>-seed<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in --out from its checkpoint (its saved config is used).
+    #[arg(long)]
+    resume: bool,
+    /// Only print errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
 /// Arguments of `ramm train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -17,24 +37,11 @@ pub struct Args {
     /// A TOML file whose fields replace the preset's.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Override the number of iterations.
-    #[arg(long)]
-    iterations: Option<u32>,
     /// Override the seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Stop after this many minutes of wall time (checkpoint and export at the stop).
-    #[arg(long)]
-    minutes: Option<f64>,
-    /// Run directory (default runs/<task>-<algo>-seed<seed>).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Continue the run in --out from its checkpoint (its saved config is used).
-    #[arg(long)]
-    resume: bool,
-    /// Only print errors.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    run: RunArgs,
 }
 
 #[cfg(feature = "train")]
@@ -58,24 +65,25 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
         cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     }
-    if let Some(n) = a.iterations {
+    if let Some(n) = a.run.iterations {
         cfg.iterations = n;
     }
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
     let dir = a
+        .run
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", cfg.run_name(), cfg.seed)));
-    if !a.quiet {
+    if !a.run.quiet {
         eprintln!("ramm train: {} → {}", runner::describe(&cfg), dir.display());
     }
     let opts = runner::Options {
         dir,
-        resume: a.resume,
-        time_limit: a.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
-        quiet: a.quiet,
+        resume: a.run.resume,
+        time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
+        quiet: a.run.quiet,
     };
     let s = runner::train(cfg, &opts)?;
     if let Some(k) = s.resumed_from {
@@ -117,21 +125,8 @@ pub struct DistillArgs {
     /// A TOML file whose fields replace the defaults (`ramm_sim_host::train::distill::DistillConfig`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Override the number of iterations.
-    #[arg(long)]
-    iterations: Option<u32>,
-    /// Stop after this many minutes of wall time.
-    #[arg(long)]
-    minutes: Option<f64>,
-    /// Run directory (default runs/distill-<task>-seed<seed>).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Continue the run in --out from its checkpoint.
-    #[arg(long)]
-    resume: bool,
-    /// Only print errors.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    run: RunArgs,
 }
 
 #[cfg(feature = "train")]
@@ -151,19 +146,20 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
         let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
         cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     }
-    if let Some(n) = a.iterations {
+    if let Some(n) = a.run.iterations {
         cfg.iterations = n;
     }
     let dir = a
+        .run
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/distill-{}-seed{}", a.task, cfg.seed)));
     let opts = distill::Options {
         teacher: a.teacher.clone(),
         dir,
-        resume: a.resume,
-        time_limit: a.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
-        quiet: a.quiet,
+        resume: a.run.resume,
+        time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
+        quiet: a.run.quiet,
     };
     let out = distill::distill(cfg, &opts)?;
     println!("student: {}", out.display());

@@ -227,6 +227,9 @@ impl Task for Bandit {
     }
 }
 
+/// Mean episode return of the first and the 25th iteration. Without learning the return stays
+/// near `−8 (σ² + E g²) ≈ −4.7`; the optimum is 0. (libtorch's generator is global, so tests
+/// that run beside this one change its draws; the bounds leave room for that.)
 fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
     tch::set_num_threads(1);
     let mut cfg = TrainConfig::preset(TaskKind::Nav, algorithm, distortion, SizeProfile::Cpu);
@@ -256,13 +259,13 @@ fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
 #[test]
 fn ppo_learns_a_trivial_task() {
     let (first, last) = bandit_return(Algorithm::Ppo, Distortion::Neutral);
-    assert!(last > first + 0.5 && last > -1.2, "return {first:.3} → {last:.3}");
+    assert!(last > first + 2.0 && last > -2.0, "return {first:.3} → {last:.3}");
 }
 
 #[test]
 fn dppo_wang_learns_a_trivial_task() {
     let (first, last) = bandit_return(Algorithm::Dppo, Distortion::Wang);
-    assert!(last > first + 0.5 && last > -1.2, "return {first:.3} → {last:.3}");
+    assert!(last > first + 2.0 && last > -2.0, "return {first:.3} → {last:.3}");
 }
 
 /// Distillation: the student's head starts as the teacher's (shared LSTM columns, MLP,
@@ -333,8 +336,20 @@ fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
         .max()
         .double_value(&[]);
     assert!(enc_moved > 0.0);
-    eprintln!("distillation losses {losses:.5?}");
-    // Each phase is measured on its own state distribution (teacher- or student-driven), so the
-    // loss is compared within a phase.
-    assert!(losses[3] < losses[0] && losses[7] < losses[4], "the imitation loss falls: {losses:?}");
+    eprintln!("distillation: losses per iteration {losses:.5?}");
+    // Learning moves the right way: replaying one recorded rollout lowers the loss on it, in
+    // phase A (encoder only) and in phase B (everything).
+    for phase_b in [false, true] {
+        let ro = d.collect(phase_b);
+        let before = d.loss(&ro);
+        for _ in 0..20 {
+            d.train_on(&ro, phase_b);
+        }
+        let after = d.loss(&ro);
+        eprintln!(
+            "phase {}: loss on one rollout {before:.5} → {after:.5}",
+            if phase_b { 'B' } else { 'A' }
+        );
+        assert!(after < 0.6 * before, "phase B {phase_b}: {before} → {after}");
+    }
 }

@@ -337,6 +337,10 @@ impl<T: Task> VecEnv<T> {
     pub fn truncated(&self) -> &[bool] {
         &self.truncated
     }
+    /// Terminated or truncated, per env, in the last step (the `done` of the learning maths).
+    pub fn dones(&self) -> Vec<bool> {
+        self.terminated.iter().zip(&self.truncated).map(|(a, b)| *a || *b).collect()
+    }
     /// Episodes that ended in the last step, in env order.
     pub fn finished(&self) -> impl Iterator<Item = &EpisodeInfo> {
         self.finished.iter().flatten()

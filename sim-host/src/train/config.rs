@@ -216,11 +216,7 @@ impl TrainConfig {
     /// # Errors
     /// [`ConfigError`] with the parser's message or the first validation failure.
     pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
-        let err = |e: &dyn std::fmt::Display| ConfigError(e.to_string());
-        let mut base = toml::Value::try_from(self).map_err(|e| err(&e))?;
-        let top: toml::Table = toml::from_str(text).map_err(|e| err(&e))?;
-        merge(&mut base, toml::Value::Table(top));
-        let c: TrainConfig = base.try_into().map_err(|e| err(&e))?;
+        let c = overlay(self, text)?;
         c.validate()?;
         Ok(c)
     }
@@ -306,8 +302,24 @@ impl TrainConfig {
     }
 }
 
+/// `base` with the fields a TOML document names replaced (tables merge field by field);
+/// unknown fields are errors. Not validated.
+///
+/// # Errors
+/// Parser errors.
+pub fn overlay<C: Serialize + serde::de::DeserializeOwned>(
+    base: &C,
+    text: &str,
+) -> Result<C, ConfigError> {
+    let err = |e: &dyn std::fmt::Display| ConfigError(e.to_string());
+    let mut value = toml::Value::try_from(base).map_err(|e| err(&e))?;
+    let top: toml::Table = toml::from_str(text).map_err(|e| err(&e))?;
+    merge(&mut value, toml::Value::Table(top));
+    value.try_into().map_err(|e| err(&e))
+}
+
 /// Merges `over` into `base`: tables field by field, everything else replaced.
-pub(crate) fn merge(base: &mut toml::Value, over: toml::Value) {
+fn merge(base: &mut toml::Value, over: toml::Value) {
     match (base, over) {
         (toml::Value::Table(b), toml::Value::Table(o)) => {
             for (k, v) in o {

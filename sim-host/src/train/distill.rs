@@ -19,7 +19,7 @@ use super::checkpoint;
 use super::config::{SizeProfile, TaskKind};
 use super::export::{self, AlignedBlob, Origin};
 use super::log;
-use super::model::{Actor, Hidden};
+use super::model::{Actor, Hidden, reset_done};
 use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::nav::NavTask;
 use crate::env::pick::config::PickConfig;
@@ -100,11 +100,7 @@ impl DistillConfig {
     /// # Errors
     /// Parser or validation errors.
     pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
-        let err = |e: &dyn std::fmt::Display| ConfigError(e.to_string());
-        let mut base = toml::Value::try_from(self).map_err(|e| err(&e))?;
-        let top: toml::Table = toml::from_str(text).map_err(|e| err(&e))?;
-        super::config::merge(&mut base, toml::Value::Table(top));
-        let c: DistillConfig = base.try_into().map_err(|e| err(&e))?;
+        let c = super::config::overlay(self, text)?;
         c.validate()?;
         Ok(c)
     }
@@ -183,6 +179,19 @@ impl<T: Task> std::fmt::Debug for Distiller<T> {
     }
 }
 
+/// One recorded rollout: student observations, teacher labels, dones, the student's state at
+/// its start.
+#[derive(Debug)]
+pub struct Rollout {
+    obs: Vec<f32>,
+    labels: Vec<f32>,
+    dones: Vec<bool>,
+    start: Hidden,
+    /// Episodes that ended during it.
+    pub episodes: Vec<crate::env::vec_env::EpisodeInfo>,
+    sim_s: f64,
+}
+
 /// Metrics of one distillation iteration.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct DistillStats {
@@ -254,71 +263,83 @@ impl<T: Task> Distiller<T> {
     pub fn iterate(&mut self) -> (DistillStats, Vec<crate::env::vec_env::EpisodeInfo>) {
         let t0 = Instant::now();
         let phase_b = self.phase_b();
+        let ro = self.collect(phase_b);
+        let (loss, chunks) = self.replay(&ro, phase_b, true);
+        self.iteration += 1;
+        let stats = DistillStats {
+            loss,
+            phase_b,
+            sim_s: ro.sim_s,
+            iter_s: t0.elapsed().as_secs_f64(),
+            chunks,
+        };
+        (stats, ro.episodes)
+    }
+
+    /// Steps the envs for one rollout (with the student's actions if `student_acts`, else the
+    /// teacher's), labelling every step with the teacher's deterministic action.
+    pub fn collect(&mut self, student_acts: bool) -> Rollout {
         let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
         let dims = self.env.dims();
-        let mut obs = Vec::with_capacity(t_len * e * dims.student);
-        let mut labels = Vec::with_capacity(t_len * e * self.student.spec.actions);
-        let mut dones = Vec::with_capacity(t_len * e);
-        let mut episodes = Vec::new();
-        let start_state = {
-            let LSTMState((h, c)) = &self.s_hidden;
-            LSTMState((h.detach().copy(), c.detach().copy()))
+        let LSTMState((h, c)) = &self.s_hidden;
+        let mut ro = Rollout {
+            obs: Vec::with_capacity(t_len * e * dims.student),
+            labels: Vec::with_capacity(t_len * e * self.student.spec.actions),
+            dones: Vec::with_capacity(t_len * e),
+            start: LSTMState((h.detach().copy(), c.detach().copy())),
+            episodes: Vec::new(),
+            sim_s: 0.0,
         };
-        let mut sim = 0.0;
         tch::no_grad(|| {
             for _ in 0..t_len {
                 let (ta, tnext) =
                     self.teacher.step(&rows(self.env.actor_obs(), dims.actor), &self.t_hidden);
                 let so = rows(self.env.student_obs(), dims.student);
                 let (sa, snext) = self.student.step(&so, &self.s_hidden);
-                obs.extend_from_slice(self.env.student_obs());
+                ro.obs.extend_from_slice(self.env.student_obs());
                 let teacher_actions =
                     Vec::<f32>::try_from(ta.contiguous().view([-1])).unwrap_or_default();
-                labels.extend_from_slice(&teacher_actions);
-                let act = if phase_b {
+                ro.labels.extend_from_slice(&teacher_actions);
+                let act = if student_acts {
                     Vec::<f32>::try_from(sa.contiguous().view([-1])).unwrap_or_default()
                 } else {
                     teacher_actions
                 };
                 let s0 = Instant::now();
                 self.env.step(&act);
-                sim += s0.elapsed().as_secs_f64();
-                let d: Vec<bool> = self
-                    .env
-                    .terminated()
-                    .iter()
-                    .zip(self.env.truncated())
-                    .map(|(a, b)| *a || *b)
-                    .collect();
-                let keep = keep_mask(&d);
-                self.t_hidden = mask(tnext, &keep);
-                self.s_hidden = mask(snext, &keep);
-                dones.extend_from_slice(&d);
-                episodes.extend(self.env.finished().copied());
+                ro.sim_s += s0.elapsed().as_secs_f64();
+                let d = self.env.dones();
+                self.t_hidden = reset_done(tnext, &d);
+                self.s_hidden = reset_done(snext, &d);
+                ro.dones.extend_from_slice(&d);
+                ro.episodes.extend(self.env.finished().copied());
             }
         });
-        let (loss, chunks) = self.replay(&obs, &labels, &dones, start_state, phase_b);
-        self.iteration += 1;
-        let stats =
-            DistillStats { loss, phase_b, sim_s: sim, iter_s: t0.elapsed().as_secs_f64(), chunks };
-        (stats, episodes)
+        ro
     }
 
-    fn replay(
-        &mut self,
-        obs: &[f32],
-        labels: &[f32],
-        dones: &[bool],
-        start: Hidden,
-        phase_b: bool,
-    ) -> (f64, usize) {
+    /// Replays `ro` with learning (phase B: the whole student, else the encoder only); returns
+    /// the mean loss and the optimiser steps taken.
+    pub fn train_on(&mut self, ro: &Rollout, phase_b: bool) -> (f64, usize) {
+        self.replay(ro, phase_b, true)
+    }
+
+    /// The student's mean imitation loss on a recorded rollout, without learning.
+    pub fn loss(&mut self, ro: &Rollout) -> f64 {
+        self.replay(ro, false, false).0
+    }
+
+    fn replay(&mut self, ro: &Rollout, phase_b: bool, learn: bool) -> (f64, usize) {
+        let (obs, labels, dones, start) = (&ro.obs, &ro.labels, &ro.dones, &ro.start);
         let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
         let d = self.env.dims().student;
         let a = self.student.spec.actions;
         let obs = rows(obs, d).view([t_len as i64, e as i64, d as i64]);
         let labels = rows(labels, a).view([t_len as i64, e as i64, a as i64]);
         let (mut total, mut chunks) = (0.0, 0usize);
-        for _ in 0..self.cfg.epochs {
+        let _guard = (!learn).then(tch::no_grad_guard);
+        let epochs = if learn { self.cfg.epochs } else { 1 };
+        for _ in 0..epochs {
             let LSTMState((h, c)) = &start;
             let mut state = LSTMState((h.shallow_clone(), c.shallow_clone()));
             let mut t = 0;
@@ -333,21 +354,11 @@ impl<T: Task> Distiller<T> {
                     let (mu, next) = self.student.step_inputs(&x.get(l as i64), &state);
                     losses.push((mu - labels.get((t + l) as i64)).square().mean(Kind::Float));
                     let k = t + l;
-                    state = mask(next, &keep_mask(&dones[k * e..(k + 1) * e]));
+                    state = reset_done(next, &dones[k * e..(k + 1) * e]);
                 }
                 let loss = Tensor::stack(&losses, 0).mean(Kind::Float);
-                self.head.zero_grad();
-                self.encoder.zero_grad();
-                loss.backward();
-                if self.cfg.max_grad_norm > 0.0 {
-                    self.encoder.clip_grad_norm(self.cfg.max_grad_norm);
-                    if phase_b {
-                        self.head.clip_grad_norm(self.cfg.max_grad_norm);
-                    }
-                }
-                self.encoder.step();
-                if phase_b {
-                    self.head.step();
+                if learn {
+                    self.learn(&loss, phase_b);
                 }
                 total += loss.double_value(&[]);
                 chunks += 1;
@@ -358,16 +369,23 @@ impl<T: Task> Distiller<T> {
         }
         (total / chunks.max(1) as f64, chunks)
     }
-}
 
-fn keep_mask(dones: &[bool]) -> Tensor {
-    let k: Vec<f32> = dones.iter().map(|&d| if d { 0.0 } else { 1.0 }).collect();
-    Tensor::from_slice(&k).view([1, dones.len() as i64, 1])
-}
-
-fn mask(s: Hidden, keep: &Tensor) -> Hidden {
-    let LSTMState((h, c)) = s;
-    LSTMState((h * keep, c * keep))
+    /// One optimiser step on `loss`: the encoder always, the head in phase B.
+    fn learn(&mut self, loss: &Tensor, phase_b: bool) {
+        self.head.zero_grad();
+        self.encoder.zero_grad();
+        loss.backward();
+        if self.cfg.max_grad_norm > 0.0 {
+            self.encoder.clip_grad_norm(self.cfg.max_grad_norm);
+            if phase_b {
+                self.head.clip_grad_norm(self.cfg.max_grad_norm);
+            }
+        }
+        self.encoder.step();
+        if phase_b {
+            self.head.step();
+        }
+    }
 }
 
 /// Copies the teacher's LSTM (shared input columns), MLP and normaliser (shared entries) into

@@ -132,6 +132,15 @@ pub struct Actor {
 /// The LSTM state `(h, c)`, each `[1, batch, H]`.
 pub type Hidden = nn::LSTMState;
 
+/// `state` with the rows of finished envs (`dones[e]`) zeroed: their next episode starts from
+/// the zero state.
+pub fn reset_done(state: Hidden, dones: &[bool]) -> Hidden {
+    let keep: Vec<f32> = dones.iter().map(|&d| if d { 0.0 } else { 1.0 }).collect();
+    let keep = Tensor::from_slice(&keep).view([1, dones.len() as i64, 1]);
+    let nn::LSTMState((h, c)) = state;
+    nn::LSTMState((h * &keep, c * &keep))
+}
+
 impl Actor {
     /// Variables under `p`: `encoder/…`, `lstm/…`, `mlp/{0,1,2}`, `log_std`, `obs_norm/…`.
     pub fn new(

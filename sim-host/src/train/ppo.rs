@@ -17,7 +17,7 @@
 use super::adam::Adam;
 use super::config::{Algorithm, LrSchedule, TrainConfig};
 use super::loss;
-use super::model::{Actor, Critic, Hidden};
+use super::model::{Actor, Critic, Hidden, reset_done};
 use super::normaliser::Normaliser;
 use super::recurrent::{Plan, env_groups};
 use crate::algo::{dppo, gae, kl};
@@ -239,7 +239,7 @@ impl<T: Task> Learner<T> {
 
     fn collect(&mut self, stats: &mut IterStats) -> Rollout {
         let _guard = tch::no_grad_guard();
-        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let t_len = self.cfg.steps_per_env;
         let dims = self.env.dims();
         let mut ro = Rollout::default();
         let std = self.actor.log_std().exp();
@@ -274,13 +274,7 @@ impl<T: Task> Learner<T> {
             self.env.step(&actions);
             sim += s0.elapsed().as_secs_f64();
             ro.rewards.extend_from_slice(self.env.rewards());
-            let dones: Vec<bool> = self
-                .env
-                .terminated()
-                .iter()
-                .zip(self.env.truncated())
-                .map(|(a, b)| *a || *b)
-                .collect();
+            let dones = self.env.dones();
             ro.timeouts.extend_from_slice(self.env.truncated());
             // Value every env on the final critic observation (rows of non-truncated envs are
             // stale and unused).
@@ -288,12 +282,7 @@ impl<T: Task> Learner<T> {
             let fval = self.values_of(&fout, &betas);
             ro.final_outputs.extend(to_vec(&fout));
             ro.final_values.extend(to_vec(&fval));
-            let keep = Tensor::from_slice(
-                &dones.iter().map(|&d| if d { 0.0f32 } else { 1.0 }).collect::<Vec<_>>(),
-            )
-            .view([1, e as i64, 1]);
-            let LSTMState((h, c)) = next;
-            self.hidden = LSTMState((h * &keep, c * &keep));
+            self.hidden = reset_done(next, &dones);
             ro.dones.extend_from_slice(&dones);
             self.episodes.extend(self.env.finished().copied());
         }
