@@ -262,3 +262,120 @@ mod tests {
         assert!(successes >= 2, "{successes}/3 at level 0");
     }
 }
+
+/// Buffers of a student's control loop (policy memory and scratch, the observation, the depth
+/// frame), reused across episodes.
+#[derive(Debug)]
+pub struct StudentBuffers {
+    memory: Vec<f32>,
+    scratch: Vec<f32>,
+    obs: Vec<f32>,
+    depth: Vec<f32>,
+}
+
+impl StudentBuffers {
+    /// Buffers for `spec`.
+    pub fn new(spec: &ramm_core::arch::PolicySpec) -> Self {
+        Self {
+            memory: vec![0.0; spec.memory_len()],
+            scratch: vec![0.0; spec.scratch_len()],
+            obs: vec![0.0; spec.obs_len()],
+            depth: vec![0.0; ramm_core::obs::DEPTH_LEN],
+        }
+    }
+}
+
+/// What a deployed episode came to.
+#[derive(Debug)]
+pub struct DeployedEpisode {
+    /// How it ended.
+    pub outcome: NavOutcome,
+    /// Undiscounted return.
+    pub ret: f64,
+    /// Control steps.
+    pub steps: u32,
+    /// The task at the end (for pictures and per-term rewards).
+    pub task: NavTask,
+}
+
+/// Which episode: its curriculum level, seed and number (the same `(seed, episode)` is the
+/// same room at every β), and its fixed β.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeId {
+    /// Curriculum level.
+    pub level: u32,
+    /// Seed of the episodes.
+    pub seed: u64,
+    /// Episode number.
+    pub episode: u64,
+    /// β of the whole episode.
+    pub beta: f32,
+}
+
+/// One navigation episode of the student `blob` (trained for `beta_range`) on the deployment
+/// path: `ramm-core`'s 30 Hz [`ControlLoop`](ramm_core::control::ControlLoop) (observation
+/// assembly, policy, post-processing, safety rules), then the HAL's
+/// [`Cycle`](ramm_hal::cycle::Cycle) with its safety layer and the sim backend, in simulated
+/// time; `trace` records the path.
+///
+/// # Errors
+/// A blob that does not load, or a backend error.
+pub fn student_episode(
+    cfg: &Arc<NavConfig>,
+    id: EpisodeId,
+    blob: &ramm_core::weights::Blob<'_>,
+    beta_range: (f32, f32),
+    b: &mut StudentBuffers,
+    mut trace: Option<&mut crate::render::EpisodeTrace>,
+) -> anyhow::Result<DeployedEpisode> {
+    let EpisodeId { level, seed, episode: ep, beta } = id;
+    use ramm_core::control::{ControlConfig, ControlLoop};
+    use ramm_core::policy::Policy;
+    use ramm_hal::cycle::{Cycle, TickInput};
+    use ramm_hal::device::{DepthCamera, Poll};
+    use ramm_hal::safety::SafetyConfig;
+    use ramm_hal::sim::SimBackend;
+    use ramm_hal::units::{Instant, PERIOD};
+    let spec = &ramm_core::arch::NAV_STUDENT_CPU;
+    let mut world = NavWorld::new((**cfg).clone(), level, seed);
+    world.reset(ep);
+    world.set_beta(beta);
+    let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)
+        .map_err(|e| anyhow::anyhow!("student: {e}"))?;
+    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr(beta_range, 0.0), &mut b.obs)
+        .map_err(|e| anyhow::anyhow!("control loop: {e:?}"))?;
+    let mut robot = SimBackend::new(&mut world);
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut now = Instant::from_micros(1_000_000);
+    let mut depth_stamp = now;
+    let mut ret = 0.0f64;
+    robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
+    let mut first = true;
+    while !robot.world().done() {
+        if let Some(t) = trace.as_deref_mut() {
+            t.record(robot.world().task());
+        }
+        if let Some(t) =
+            robot.depth_frame(&mut b.depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?
+        {
+            depth_stamp = t;
+        }
+        let input = TickInput {
+            task: robot.world().task_input(),
+            depth: &b.depth,
+            depth_stamp,
+            episode_start: first,
+        };
+        first = false;
+        cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
+        if let Some(r) = robot.world().last_step() {
+            ret += f64::from(r.reward);
+        }
+        now += PERIOD;
+    }
+    if let Some(t) = trace {
+        t.record(robot.world().task());
+    }
+    let (steps, outcome) = (robot.world().steps(), robot.world().outcome());
+    Ok(DeployedEpisode { outcome, ret, steps, task: world.into_task() })
+}

@@ -11,6 +11,7 @@ use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
 use ramm_sim_host::env::vec_env::Task;
+use ramm_sim_host::hal_sim::{EpisodeId, StudentBuffers, student_episode};
 use ramm_sim_host::render::{EpisodeTrace, nav_picture};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -66,7 +67,7 @@ pub struct RenderArgs {
 pub fn render(a: &RenderArgs) -> Result<()> {
     main(&Args {
         task: TaskKind::Nav,
-        controller: a.controller,
+        controller: Some(a.controller),
         episodes: 1,
         betas: vec![a.beta],
         level: Some(a.level),
@@ -83,9 +84,10 @@ pub struct Args {
     /// Which task.
     #[arg(long, value_enum, default_value_t = TaskKind::Nav)]
     task: TaskKind,
-    /// Who drives.
-    #[arg(long, value_enum, default_value_t = Controller::Scripted)]
-    controller: Controller,
+    /// Who drives (default: the shipped student for navigation, the scripted picker for pick,
+    /// where no policy is shipped yet).
+    #[arg(long, value_enum)]
+    controller: Option<Controller>,
     /// Episodes per β.
     #[arg(long, default_value_t = 20)]
     episodes: u64,
@@ -132,8 +134,12 @@ struct Tally {
 /// Runs `ramm run`.
 pub fn main(args: &Args) -> Result<()> {
     if args.task == TaskKind::Pick {
-        return pick(args);
+        return pick(args, args.controller.unwrap_or(Controller::Scripted));
     }
+    nav(args, args.controller.unwrap_or(Controller::Student))
+}
+
+fn nav(args: &Args, controller: Controller) -> Result<()> {
     let cfg = Arc::new(load_config(args.config.as_ref())?);
     let level = args.level.unwrap_or(cfg.levels - 1);
     if level >= cfg.levels {
@@ -153,20 +159,19 @@ pub fn main(args: &Args) -> Result<()> {
         Some((b, m)) => (b.bytes(), m.as_slice()),
         None => (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
     };
-    if args.controller == Controller::Teacher && file.is_none() {
+    if controller == Controller::Teacher && file.is_none() {
         bail!("--controller teacher needs --weights <teacher blob> (no teacher is shipped)");
     }
-    let spec =
-        if args.controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
+    let spec = if controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
     let blob = Blob::parse(blob_bytes).context("policy blob")?;
     let manifest = Manifest::parse(manifest_bytes).context("policy manifest")?;
     manifest.check(&blob, spec).context("manifest does not match the blob")?;
     let risk = manifest.risk;
     println!(
         "navigation, level {}, {} episodes per β, controller: {:?}",
-        level, args.episodes, args.controller
+        level, args.episodes, controller
     );
-    if args.controller == Controller::Student && !manifest.provenance.trained {
+    if controller == Controller::Student && !manifest.provenance.trained {
         println!(
             "note: the shipped student is UNTRAINED ({}): expect time-outs and collisions",
             manifest.provenance.source
@@ -177,23 +182,27 @@ pub fn main(args: &Args) -> Result<()> {
         "{:>6} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>12}",
         "β", "eps", "success", "cylinder", "obstacle", "time-out", "return", "steps→goal"
     );
-    let mut policy_buffers = PolicyBuffers::new();
+    let mut policy_buffers = StudentBuffers::new(&NAV_STUDENT_CPU);
     for &beta in &args.betas {
         let mut t = Tally::default();
         for ep in 0..args.episodes {
-            let (outcome, ret, steps, trace, task) = match args.controller {
+            let (outcome, ret, steps, trace, task) = match controller {
                 Controller::Scripted => scripted_episode(&cfg, level, args.seed, ep, beta),
                 Controller::Teacher => teacher_episode(&cfg, level, args.seed, ep, beta, &blob)?,
-                Controller::Student => hal_episode(
-                    &cfg,
-                    level,
-                    args.seed,
-                    ep,
-                    beta,
-                    &mut policy_buffers,
-                    &blob,
-                    (risk.beta_min, risk.beta_max),
-                )?,
+                Controller::Student => {
+                    let id = EpisodeId { level, seed: args.seed, episode: ep, beta };
+                    let range = (risk.beta_min, risk.beta_max);
+                    let mut trace = EpisodeTrace::default();
+                    let e = student_episode(
+                        &cfg,
+                        id,
+                        &blob,
+                        range,
+                        &mut policy_buffers,
+                        Some(&mut trace),
+                    )?;
+                    (e.outcome, e.ret, e.steps, trace, e.task)
+                }
             };
             let k = match outcome {
                 NavOutcome::Success => 0,
@@ -239,7 +248,7 @@ pub fn main(args: &Args) -> Result<()> {
 }
 
 /// `ramm run --task pick`.
-fn pick(args: &Args) -> Result<()> {
+fn pick(args: &Args, controller: Controller) -> Result<()> {
     use ramm_core::arch::{PolicySpec, Profile};
     use ramm_core::obs::{PICK_ACTIONS, Role, Task as ObsTask};
     use ramm_sim_host::env::pick::config::PickConfig;
@@ -258,14 +267,11 @@ fn pick(args: &Args) -> Result<()> {
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
-    if args.controller != Controller::Scripted {
+    if controller != Controller::Scripted {
         let spec = PolicySpec::new(ObsTask::Pick, Role::Student, Profile::Cpu);
         bail!("no pick policy ({}) is shipped yet; use --controller scripted", spec.name());
     }
-    println!(
-        "pick, level {level}, {} episodes per β, controller: {:?}",
-        args.episodes, args.controller
-    );
+    println!("pick, level {level}, {} episodes per β, controller: {:?}", args.episodes, controller);
     println!();
     println!(
         "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12}",
@@ -317,26 +323,6 @@ fn pick(args: &Args) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Buffers of the student's control loop, reused across episodes.
-struct PolicyBuffers {
-    memory: Vec<f32>,
-    scratch: Vec<f32>,
-    obs: Vec<f32>,
-    depth: Vec<f32>,
-}
-
-impl PolicyBuffers {
-    fn new() -> Self {
-        let spec = &NAV_STUDENT_CPU;
-        Self {
-            memory: vec![0.0; spec.memory_len()],
-            scratch: vec![0.0; spec.scratch_len()],
-            obs: vec![0.0; spec.obs_len()],
-            depth: vec![0.0; ramm_core::obs::DEPTH_LEN],
-        }
-    }
 }
 
 type Episode = (NavOutcome, f64, u32, EpisodeTrace, NavTask);
@@ -400,65 +386,4 @@ fn scripted_episode(cfg: &Arc<NavConfig>, level: u32, seed: u64, ep: u64, beta: 
     }
     trace.record(&task);
     (task.outcome(), ret, steps, trace, task)
-}
-
-/// One episode of the shipped student on the deployment path: `ramm-core`'s 30 Hz
-/// `ControlLoop` (observation assembly, policy, post-processing, safety rules) → `ramm-hal`'s
-/// `Cycle` and safety layer → the HAL's sim backend → the simulated HSR.
-#[allow(clippy::too_many_arguments)]
-fn hal_episode(
-    cfg: &Arc<NavConfig>,
-    level: u32,
-    seed: u64,
-    ep: u64,
-    beta: f32,
-    b: &mut PolicyBuffers,
-    blob: &Blob<'_>,
-    beta_range: (f32, f32),
-) -> Result<Episode> {
-    use ramm_core::control::{ControlConfig, ControlLoop};
-    use ramm_hal::cycle::{Cycle, TickInput};
-    use ramm_hal::device::{DepthCamera, Poll};
-    use ramm_hal::safety::SafetyConfig;
-    use ramm_hal::sim::SimBackend;
-    use ramm_hal::units::{Instant, PERIOD};
-    use ramm_sim_host::hal_sim::NavWorld;
-    let spec = &NAV_STUDENT_CPU;
-    let mut world = NavWorld::new((**cfg).clone(), level, seed);
-    world.reset(ep);
-    world.set_beta(beta);
-    let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)?;
-    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr(beta_range, 0.0), &mut b.obs)?;
-    let mut robot = SimBackend::new(&mut world);
-    let mut cycle = Cycle::new(SafetyConfig::HSR);
-    let mut trace = EpisodeTrace::default();
-    let mut now = Instant::from_micros(1_000_000);
-    let mut depth_stamp = now;
-    let mut ret = 0.0f64;
-    robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
-    let mut first = true;
-    while !robot.world().done() {
-        trace.record(robot.world().task());
-        if let Some(t) =
-            robot.depth_frame(&mut b.depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?
-        {
-            depth_stamp = t;
-        }
-        let input = TickInput {
-            task: robot.world().task_input(),
-            depth: &b.depth,
-            depth_stamp,
-            episode_start: first,
-        };
-        first = false;
-        cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
-        if let Some(r) = robot.world().last_step() {
-            ret += f64::from(r.reward);
-        }
-        now += PERIOD;
-    }
-    trace.record(robot.world().task());
-    let steps = robot.world().steps();
-    let outcome = robot.world().outcome();
-    Ok((outcome, ret, steps, trace, world.into_task()))
 }

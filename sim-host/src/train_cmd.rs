@@ -11,7 +11,7 @@ pub struct RunArgs {
     /// Stop after this many minutes of wall time (checkpoint and export at the stop).
     #[arg(long)]
     minutes: Option<f64>,
-    /// Run directory (default runs/<name>-seed<seed>).
+    /// Run directory (default `runs/<name>-seed<seed>`).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue the run in --out from its checkpoint (its saved config is used).

@@ -605,6 +605,7 @@ fn run<T: Task>(
     )?;
     let (_, sspec) = cfg.specs();
     let origin = Origin {
+        source: "ramm distill",
         run: format!("distill-{}-seed{}", teacher.provenance.run, cfg.seed),
         commit: super::runner::git_commit(),
         config: "config.toml".into(),

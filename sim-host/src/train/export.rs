@@ -13,6 +13,8 @@ use tch::Tensor;
 /// Where the weights come from, for the manifest.
 #[derive(Clone, Debug)]
 pub struct Origin {
+    /// The tool that produced the weights (`ramm train`, `ramm distill`).
+    pub source: &'static str,
     /// Run id.
     pub run: String,
     /// Source commit.
@@ -73,7 +75,7 @@ pub fn write(
         NormaliserInfo { eps: ramm_core::obs::NORM_EPS, samples: origin.samples },
         Provenance {
             trained: true,
-            source: "ramm train",
+            source: origin.source,
             run: &origin.run,
             commit: &origin.commit,
             config: &origin.config,

@@ -192,6 +192,7 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
     log::plot(&opts.dir.join(LOG), &opts.dir.join("curves.png"))?;
     let (lo, hi) = cfg.distortion.training_range();
     let origin = Origin {
+        source: "ramm train",
         run: format!("{}-seed{}", cfg.run_name(), cfg.seed),
         commit,
         config: CONFIG.into(),
