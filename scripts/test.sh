@@ -8,7 +8,8 @@
 #   1. cargo fmt --check, clippy -D warnings (all targets), cargo doc without warnings, also with
 #      the HAL's `socketcan` feature and the trainer's `train` feature
 #   2. host tests: unit, property, integration, golden traces, doctests (cargo test --workspace),
-#      and the trainer's tests (references, export parity, learning, SIGKILL resume)
+#      the trainer's tests (references, export parity, learning, SIGKILL resume) and, in
+#      release, the shipped student closing the loop through the HAL in the simulator
 #   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
 #   4. the firmware under QEMU (Cortex-M4F and M7), bit-exact against the host's golden trace,
 #      and the RTIC 2 30 Hz app
@@ -43,6 +44,7 @@ stage "host tests"
 cargo test --workspace --locked
 cargo test -p ramm-hal --features socketcan --locked
 cargo test -p ramm-sim-host --features train --locked --test train --test train_resume
+cargo test --release -p ramm-tests --locked --test loop_in_sim
 
 stage "no-alloc thumb build"
 scripts/thumb-check.sh

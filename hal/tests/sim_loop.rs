@@ -111,7 +111,7 @@ fn the_student_drives_the_simulated_robot_through_the_hal() {
     assert_eq!(policy_ticks, 150);
     assert_eq!(robot.steps(), 149);
     assert_eq!(ctl.stats().stale_depth, 0);
-    // The world moved the way the HAL said (the untrained student does something, not nothing).
+    // The world moved the way the HAL said (the student does something, not nothing).
     let o = robot.world().odom;
     assert!(o.x.get().abs() + o.y.get().abs() + o.yaw.get().abs() > 1e-3, "{o:?}");
 }

@@ -3,14 +3,15 @@
 //!
 //! | blob | architecture | trained | produced by |
 //! |---|---|---|---|
-//! | [`NAV_STUDENT_CPU`] | `nav-student-cpu` | **no** — deterministic untrained weights | [`untrained::write`] with [`untrained::SEED`] |
+//! | [`NAV_STUDENT_CPU`] | `nav-student-cpu` | **yes** — distilled by DAgger from the DPPO-Wang teacher | `ramm distill` (run, commit and config in its manifest; `docs/RESULTS.md`) |
+//! | [`UNTRAINED_NAV_STUDENT_CPU`] | `nav-student-cpu` | **no** — deterministic untrained weights | [`untrained::write`] with [`untrained::SEED`] |
 //!
-//! The untrained blob exists so the whole deployment path (parse, load, step, firmware, golden
-//! traces) is exercised before trained weights exist. It is named as untrained in its manifest
-//! (`provenance.trained = false`), and a policy built from it does nothing useful.
+//! The teacher the student was distilled from is committed beside it
+//! (`blobs/nav-teacher-cpu.rmw` + `.json`) but not embedded: the robot runs the student.
 //!
-//! Regenerate the committed files (the test fails when they differ from the generator's output):
-//! `RAMM_BLESS=1 cargo test -p ramm-weights`.
+//! The untrained blob is named as untrained in its manifest (`provenance.trained = false`); tests
+//! that need weights independent of any training run use it. Regenerate it (the test fails when
+//! it differs from the generator's output): `RAMM_BLESS=1 cargo test -p ramm-weights`.
 //!
 //! [`reference`](mod@reference) is the deterministic input sequence the golden traces are recorded on.
 #![no_std]
@@ -24,8 +25,18 @@ use ramm_core::weights::Aligned;
 static NAV_STUDENT_CPU_ALIGNED: &Aligned<[u8]> =
     &Aligned(*include_bytes!("../blobs/nav-student-cpu.rmw"));
 
-/// The navigation student, `cpu` profile (blob bytes, 16-aligned).
+/// The trained navigation student, `cpu` profile (blob bytes, 16-aligned): what the robot runs.
 pub static NAV_STUDENT_CPU: &[u8] = &NAV_STUDENT_CPU_ALIGNED.0;
 
 /// The manifest of [`NAV_STUDENT_CPU`] (JSON).
 pub static NAV_STUDENT_CPU_MANIFEST: &[u8] = include_bytes!("../blobs/nav-student-cpu.json");
+
+static UNTRAINED_NAV_STUDENT_CPU_ALIGNED: &Aligned<[u8]> =
+    &Aligned(*include_bytes!("../blobs/untrained/nav-student-cpu.rmw"));
+
+/// Deterministic untrained weights of the navigation student (blob bytes, 16-aligned).
+pub static UNTRAINED_NAV_STUDENT_CPU: &[u8] = &UNTRAINED_NAV_STUDENT_CPU_ALIGNED.0;
+
+/// The manifest of [`UNTRAINED_NAV_STUDENT_CPU`] (JSON).
+pub static UNTRAINED_NAV_STUDENT_CPU_MANIFEST: &[u8] =
+    include_bytes!("../blobs/untrained/nav-student-cpu.json");

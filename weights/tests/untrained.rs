@@ -1,4 +1,5 @@
-//! The committed untrained blob is exactly what the generator produces.
+//! The committed untrained blob is exactly what the generator produces, and the shipped
+//! (trained) student matches its manifest.
 //!
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-weights` rewrites the committed files.
 
@@ -33,16 +34,20 @@ fn bytemuck_bytes(store: &mut [u128]) -> &mut [u8] {
 #[test]
 fn committed_untrained_blob_matches_the_generator() {
     let (blob, json) = generate();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("blobs");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("blobs/untrained");
     if std::env::var_os("RAMM_BLESS").is_some() {
         std::fs::write(dir.join("nav-student-cpu.rmw"), &blob).unwrap();
         std::fs::write(dir.join("nav-student-cpu.json"), &json).unwrap();
     }
     assert!(
-        ramm_weights::NAV_STUDENT_CPU == blob.as_slice(),
-        "weights/blobs/nav-student-cpu.rmw differs from the generator; RAMM_BLESS=1 to rewrite"
+        ramm_weights::UNTRAINED_NAV_STUDENT_CPU == blob.as_slice(),
+        "weights/blobs/untrained/nav-student-cpu.rmw differs from the generator; RAMM_BLESS=1 to rewrite"
     );
-    assert_eq!(ramm_weights::NAV_STUDENT_CPU_MANIFEST, json.as_slice());
+    assert_eq!(ramm_weights::UNTRAINED_NAV_STUDENT_CPU_MANIFEST, json.as_slice());
+    let b = Blob::parse(ramm_weights::UNTRAINED_NAV_STUDENT_CPU).expect("parses");
+    let m = Manifest::parse(ramm_weights::UNTRAINED_NAV_STUDENT_CPU_MANIFEST).expect("manifest");
+    m.check(&b, &NAV_STUDENT_CPU).expect("manifest matches");
+    assert!(!m.provenance.trained, "the untrained blob is named as untrained");
 }
 
 #[test]
@@ -50,5 +55,6 @@ fn embedded_blob_loads_and_matches_its_manifest() {
     let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("embedded blob parses");
     let manifest = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).expect("manifest");
     manifest.check(&blob, &NAV_STUDENT_CPU).expect("manifest matches");
-    assert!(!manifest.provenance.trained, "the shipped blob is named as untrained");
+    assert!(manifest.provenance.trained, "the shipped student is a trained one");
+    assert_eq!(manifest.provenance.source, "ramm distill");
 }
