@@ -475,13 +475,6 @@ impl<T: Task> Learner<T> {
         stats.update_s = t0.elapsed().as_secs_f64();
         stats
     }
-
-    /// Deterministic action means for the current observations (evaluation), carrying `state`.
-    pub fn act_deterministic(&self, obs: &[f32], state: &Hidden) -> (Vec<f32>, Hidden) {
-        let _guard = tch::no_grad_guard();
-        let (mu, next) = self.actor.step(&rows(obs, self.env.dims().actor), state);
-        (to_vec(&mu), next)
-    }
 }
 
 /// The height-scan encoder spec of the teacher of `spec`'s task and profile (the critic's).

@@ -88,8 +88,11 @@ impl Plan {
     }
 }
 
-/// The env groups of one pass: `envs` split into `count` contiguous groups of an order that is
-/// the identity or a permutation from `shuffle` (given `n`, returns a permutation of `0..n`).
+/// The env groups of one pass: `order` (a permutation of `0..envs`: the identity for rsl_rl's
+/// fixed order, a fresh shuffle per pass otherwise) cut into `count` contiguous groups.
+///
+/// # Panics
+/// If `order.len() != envs`.
 pub fn env_groups(envs: usize, count: usize, order: Vec<usize>) -> Vec<Vec<usize>> {
     assert_eq!(order.len(), envs, "order must be a permutation of the envs");
     let count = count.clamp(1, envs.max(1));
