@@ -188,7 +188,11 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
         for ep in 0..args.episodes {
             let (outcome, ret, steps, trace, task) = match controller {
                 Controller::Scripted => scripted_episode(&cfg, level, args.seed, ep, beta),
-                Controller::Teacher => teacher_episode(&cfg, level, args.seed, ep, beta, &blob)?,
+                Controller::Teacher => {
+                    // As the control loop does for a student: β clamped to the trained range.
+                    let b = beta.max(risk.beta_min).min(risk.beta_max);
+                    teacher_episode(&cfg, level, args.seed, ep, b, &blob)?
+                }
                 Controller::Student => {
                     let id = EpisodeId { level, seed: args.seed, episode: ep, beta };
                     let range = (risk.beta_min, risk.beta_max);

@@ -141,7 +141,7 @@ pub enum ManifestError {
         /// The first tensor's dtype that differs.
         found: DType,
     },
-    /// `risk.beta_min < risk.beta_max` does not hold, or one of them is not finite.
+    /// `risk.beta_min ≤ risk.beta_max` does not hold, or one of them is not finite.
     BetaRange {
         /// `risk.beta_min`.
         min: f32,

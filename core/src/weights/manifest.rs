@@ -191,8 +191,10 @@ impl<'a> Manifest<'a> {
         if let Some(t) = blob.iter().find(|t| t.dtype != self.dtype) {
             return Err(ManifestError::DType { manifest: self.dtype, found: t.dtype }.into());
         }
+        // A single-point range is a policy trained at one β (PPO, neutral DPPO): the control loop
+        // then clamps every requested β to it.
         let (min, max) = (self.risk.beta_min, self.risk.beta_max);
-        if !(min.is_finite() && max.is_finite() && min < max) {
+        if !(min.is_finite() && max.is_finite() && min <= max) {
             return Err(ManifestError::BetaRange { min, max }.into());
         }
         // ε is part of the forward pass: bit-exact equality is the contract.
@@ -400,13 +402,19 @@ mod tests {
             ManifestError::BlobLen { blob: 112, manifest: 113 }
         ));
         assert!(matches!(
-            m(write_then(|s| replace(s, r#""beta_max":1.0"#, r#""beta_max":-1.0"#))),
+            m(write_then(|s| replace(s, r#""beta_max":1.0"#, r#""beta_max":-2.0"#))),
             ManifestError::BetaRange { .. }
         ));
         assert!(matches!(
             m(write_then(|s| replace(s, r#""beta_max":1.0"#, r#""beta_max":1e99"#))),
             ManifestError::BetaRange { .. }
         ));
+        // A policy trained at one β (PPO, neutral DPPO) has a single-point range.
+        let point = write_then(|s| {
+            let s = replace(s, r#""beta_min":-1.0"#, r#""beta_min":0.0"#);
+            replace(&s, r#""beta_max":1.0"#, r#""beta_max":0.0"#)
+        });
+        assert!(point.is_ok(), "{point:?}");
         assert!(matches!(
             m(write_then(|s| replace(s, r#""eps":0.01"#, r#""eps":0.001"#))),
             ManifestError::NormEps(_)
