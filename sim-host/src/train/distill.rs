@@ -20,6 +20,7 @@ use super::config::{SizeProfile, TaskKind};
 use super::export::{self, AlignedBlob, Origin};
 use super::log;
 use super::model::{Actor, Hidden, reset_done};
+use super::ppo::{rows, to_vec};
 use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::nav::NavTask;
 use crate::env::pick::config::PickConfig;
@@ -207,10 +208,6 @@ pub struct DistillStats {
     pub chunks: usize,
 }
 
-fn rows(v: &[f32], cols: usize) -> Tensor {
-    Tensor::from_slice(v).view([(v.len() / cols.max(1)) as i64, cols as i64])
-}
-
 impl<T: Task> Distiller<T> {
     /// A distiller of the teacher `blob` into a fresh student over `env`.
     ///
@@ -297,14 +294,9 @@ impl<T: Task> Distiller<T> {
                 let so = rows(self.env.student_obs(), dims.student);
                 let (sa, snext) = self.student.step(&so, &self.s_hidden);
                 ro.obs.extend_from_slice(self.env.student_obs());
-                let teacher_actions =
-                    Vec::<f32>::try_from(ta.contiguous().view([-1])).unwrap_or_default();
+                let teacher_actions = to_vec(&ta);
                 ro.labels.extend_from_slice(&teacher_actions);
-                let act = if student_acts {
-                    Vec::<f32>::try_from(sa.contiguous().view([-1])).unwrap_or_default()
-                } else {
-                    teacher_actions
-                };
+                let act = if student_acts { to_vec(&sa) } else { teacher_actions };
                 let s0 = Instant::now();
                 self.env.step(&act);
                 ro.sim_s += s0.elapsed().as_secs_f64();

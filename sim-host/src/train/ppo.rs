@@ -76,12 +76,14 @@ fn distorted(q: &Tensor, w: &Tensor, d: Distortion) -> Tensor {
     (sorted * w).sum_dim_intlist(-1, false, Kind::Float)
 }
 
-fn to_vec(t: &Tensor) -> Vec<f32> {
+/// A tensor's values as a flat `Vec<f32>`.
+pub(crate) fn to_vec(t: &Tensor) -> Vec<f32> {
     Vec::<f32>::try_from(t.detach().to_kind(Kind::Float).contiguous().view([-1]))
         .unwrap_or_default()
 }
 
-fn rows(v: &[f32], cols: usize) -> Tensor {
+/// `v` as a `[len / cols, cols]` tensor.
+pub(crate) fn rows(v: &[f32], cols: usize) -> Tensor {
     Tensor::from_slice(v).view([(v.len() / cols.max(1)) as i64, cols as i64])
 }
 
@@ -276,12 +278,18 @@ impl<T: Task> Learner<T> {
             ro.rewards.extend_from_slice(self.env.rewards());
             let dones = self.env.dones();
             ro.timeouts.extend_from_slice(self.env.truncated());
-            // Value every env on the final critic observation (rows of non-truncated envs are
-            // stale and unused).
-            let fout = self.critic.forward(&rows(self.env.final_critic_obs(), dims.critic));
-            let fval = self.values_of(&fout, &betas);
-            ro.final_outputs.extend(to_vec(&fout));
-            ro.final_values.extend(to_vec(&fval));
+            // Value the true final observations when an env timed out (the rows of the other
+            // envs are stale and never read).
+            if self.env.truncated().iter().any(|&t| t) {
+                let fout = self.critic.forward(&rows(self.env.final_critic_obs(), dims.critic));
+                let fval = self.values_of(&fout, &betas);
+                ro.final_outputs.extend(to_vec(&fout));
+                ro.final_values.extend(to_vec(&fval));
+            } else {
+                // Read only at time-outs; none this step.
+                ro.final_outputs.extend(std::iter::repeat_n(0.0, self.env.len() * self.outputs()));
+                ro.final_values.extend(std::iter::repeat_n(0.0, self.env.len()));
+            }
             self.hidden = reset_done(next, &dones);
             ro.dones.extend_from_slice(&dones);
             self.episodes.extend(self.env.finished().copied());
