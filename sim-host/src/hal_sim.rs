@@ -41,6 +41,14 @@ pub fn raw_action_for(sp: &Setpoint, q: &[f32; ARM_JOINTS]) -> [f32; NAV_ACTIONS
     raw
 }
 
+/// The random streams of rollout `rollout` in instance `instance` of `seed`, for
+/// [`Task::reset_split`]: the instance stream is the one a plain reset of episode `instance`
+/// uses (so instance `i` is the room of `ramm run`'s episode `i` with the same seed), the
+/// rollout stream is that episode's stream of env `1 + rollout` (`ramm run` uses env 0).
+pub fn rollout_streams(seed: u64, instance: u64, rollout: u64) -> (Rng, Rng) {
+    (Rng::for_episode(seed, 0, instance), Rng::for_episode(seed, 1 + rollout, instance))
+}
+
 /// One navigation env behind the [`SimWorld`] interface.
 #[derive(Debug)]
 pub struct NavWorld {
@@ -77,6 +85,19 @@ impl NavWorld {
         self.episode = episode;
         self.rng = Rng::for_episode(self.seed, 0, episode);
         self.task.reset(&mut self.rng);
+        self.start();
+    }
+
+    /// Starts rollout `rollout` in the room of `episode` ([`rollout_streams`]).
+    pub fn reset_rollout(&mut self, episode: u64, rollout: u64) {
+        self.episode = episode;
+        let (mut instance, rng) = rollout_streams(self.seed, episode, rollout);
+        self.rng = rng;
+        self.task.reset_split(&mut instance, &mut self.rng);
+        self.start();
+    }
+
+    fn start(&mut self) {
         self.steps = 0;
         self.last = None;
         self.observe();
@@ -294,7 +315,9 @@ pub struct DeployedEpisode {
     pub ret: f64,
     /// Control steps.
     pub steps: u32,
-    /// The task at the end (for pictures and per-term rewards).
+    /// Per-term sums of the episode's reward ([`crate::env::reward::NAV_TERM_NAMES`]).
+    pub terms: [f64; crate::env::reward::NAV_TERMS],
+    /// The task at the end (for pictures).
     pub task: NavTask,
 }
 
@@ -310,6 +333,16 @@ pub struct EpisodeId {
     pub episode: u64,
     /// β of the whole episode.
     pub beta: f32,
+    /// `None`: the episode's own stream, as `ramm run` plays it; `Some(r)`: rollout `r` in the
+    /// room of the episode ([`rollout_streams`]), as `ramm eval` plays it.
+    pub rollout: Option<u64>,
+}
+
+impl EpisodeId {
+    /// Episode `episode` of `seed` at `level`, played at `beta` from its own stream.
+    pub fn new(level: u32, seed: u64, episode: u64, beta: f32) -> Self {
+        Self { level, seed, episode, beta, rollout: None }
+    }
 }
 
 /// One navigation episode of the student `blob` (trained for `beta_range`) on the deployment
@@ -328,7 +361,7 @@ pub fn student_episode(
     b: &mut StudentBuffers,
     mut trace: Option<&mut crate::render::EpisodeTrace>,
 ) -> anyhow::Result<DeployedEpisode> {
-    let EpisodeId { level, seed, episode: ep, beta } = id;
+    let EpisodeId { level, seed, episode: ep, beta, rollout } = id;
     use ramm_core::control::{ControlConfig, ControlLoop};
     use ramm_core::policy::Policy;
     use ramm_hal::cycle::{Cycle, TickInput};
@@ -338,7 +371,10 @@ pub fn student_episode(
     use ramm_hal::units::{Instant, PERIOD};
     let spec = &ramm_core::arch::NAV_STUDENT_CPU;
     let mut world = NavWorld::new((**cfg).clone(), level, seed);
-    world.reset(ep);
+    match rollout {
+        None => world.reset(ep),
+        Some(r) => world.reset_rollout(ep, r),
+    }
     world.set_beta(beta);
     let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)
         .map_err(|e| anyhow::anyhow!("student: {e}"))?;
@@ -349,6 +385,7 @@ pub fn student_episode(
     let mut now = Instant::from_micros(1_000_000);
     let mut depth_stamp = now;
     let mut ret = 0.0f64;
+    let mut terms = [0.0f64; crate::env::reward::NAV_TERMS];
     robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
     let mut first = true;
     while !robot.world().done() {
@@ -370,6 +407,10 @@ pub fn student_episode(
         cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
         if let Some(r) = robot.world().last_step() {
             ret += f64::from(r.reward);
+            terms
+                .iter_mut()
+                .zip(robot.world().task().terms().0)
+                .for_each(|(s, t)| *s += f64::from(t));
         }
         now += PERIOD;
     }
@@ -377,5 +418,5 @@ pub fn student_episode(
         t.record(robot.world().task());
     }
     let (steps, outcome) = (robot.world().steps(), robot.world().outcome());
-    Ok(DeployedEpisode { outcome, ret, steps, task: world.into_task() })
+    Ok(DeployedEpisode { outcome, ret, steps, terms, task: world.into_task() })
 }

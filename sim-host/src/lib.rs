@@ -17,6 +17,7 @@
 pub mod algo;
 pub mod blob_file;
 pub mod env;
+pub mod eval;
 pub mod geometry;
 pub mod hal_sim;
 pub mod render;

@@ -11,6 +11,7 @@
 //! ```
 
 mod bench;
+mod eval_cmd;
 mod export;
 mod replay;
 mod run;
@@ -44,6 +45,9 @@ enum Command {
     Bench(bench::Args),
     /// Write a weights blob and its manifest.
     Export(export::Args),
+    /// Evaluate policies with the paper's protocol (instances × rollouts per β, bootstrap
+    /// intervals, IQM, CVaR-20) and write a summary, the rollouts and figures.
+    Eval(eval_cmd::Args),
     /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
     Train(train_cmd::Args),
     /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
@@ -57,6 +61,7 @@ fn main() -> anyhow::Result<()> {
         Command::Render(a) => run::render(&a),
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
+        Command::Eval(a) => eval_cmd::main(&a),
         Command::Train(a) => train_cmd::main(&a),
         Command::Distill(a) => train_cmd::distill(&a),
     }

@@ -194,7 +194,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                     teacher_episode(&cfg, level, args.seed, ep, b, &blob)?
                 }
                 Controller::Student => {
-                    let id = EpisodeId { level, seed: args.seed, episode: ep, beta };
+                    let id = EpisodeId::new(level, args.seed, ep, beta);
                     let range = (risk.beta_min, risk.beta_max);
                     let mut trace = EpisodeTrace::default();
                     let e = student_episode(

@@ -29,7 +29,7 @@ fn success_rate(beta: f32) -> f64 {
     let range = (m.risk.beta_min, m.risk.beta_max);
     let wins = (0..EPISODES)
         .filter(|&ep| {
-            let id = EpisodeId { level: cfg.levels - 1, seed: 0, episode: ep, beta };
+            let id = EpisodeId::new(cfg.levels - 1, 0, ep, beta);
             let e = student_episode(&cfg, id, &blob, range, &mut b, None).expect("episode");
             e.outcome == NavOutcome::Success
         })

@@ -274,17 +274,10 @@ impl NavTask {
     }
 }
 
-impl Task for NavTask {
-    fn dims(&self) -> Dims {
-        Dims {
-            actor: obs::obs_len(obs::Task::Navigation, obs::Role::Teacher),
-            critic: nav::CRITIC_LEN,
-            student: obs::obs_len(obs::Task::Navigation, obs::Role::Student),
-            action: NAV_ACTIONS,
-        }
-    }
-
-    fn reset(&mut self, rng: &mut Rng) {
+impl NavTask {
+    /// The draws an evaluation holds fixed across the rollouts of one environment: β (an
+    /// evaluation overrides it), the start yaw, the goal, the room and the cylinder's speed.
+    fn draw_instance(&mut self, rng: &mut Rng) {
         let cfg = self.cfg.clone();
         self.beta = rng.range(cfg.beta.min, cfg.beta.max);
         let yaw = rng.range(-std::f32::consts::PI, std::f32::consts::PI);
@@ -295,6 +288,11 @@ impl Task for NavTask {
         self.goal = Vec3::new(g.x, g.y, rng.range(cfg.goal_z[0], cfg.goal_z[1]));
         self.scene.generate(&cfg, rng, Vec2::ZERO, g);
         self.scene.cylinder_speed = cfg.cylinder_speed * rng.range(0.5, 1.0);
+    }
+
+    /// The draws of one rollout: the arm's start posture and servo time constants, then the
+    /// robot's reset.
+    fn draw_rollout(&mut self, rng: &mut Rng) {
         let arm = INIT_ARM.map(|q| q + rng.symmetric(0.1));
         let tau = robot::hsr::ARM_TAU.map(|t| t * rng.range(0.7, 1.3));
         self.robot = Robot::new();
@@ -314,6 +312,27 @@ impl Task for NavTask {
         self.prev_ee_vel = Vec3::ZERO;
         self.prev_ee_dist = (self.prev_ee_world - self.goal).length();
         self.depth_due = true;
+    }
+}
+
+impl Task for NavTask {
+    fn dims(&self) -> Dims {
+        Dims {
+            actor: obs::obs_len(obs::Task::Navigation, obs::Role::Teacher),
+            critic: nav::CRITIC_LEN,
+            student: obs::obs_len(obs::Task::Navigation, obs::Role::Student),
+            action: NAV_ACTIONS,
+        }
+    }
+
+    fn reset(&mut self, rng: &mut Rng) {
+        self.draw_instance(rng);
+        self.draw_rollout(rng);
+    }
+
+    fn reset_split(&mut self, instance: &mut Rng, rollout: &mut Rng) {
+        self.draw_instance(instance);
+        self.draw_rollout(rollout);
     }
 
     fn step(&mut self, action: &[f32], rng: &mut Rng) -> StepResult {

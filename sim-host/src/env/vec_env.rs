@@ -88,6 +88,14 @@ pub trait Task: Send {
     fn dims(&self) -> Dims;
     /// Starts a new episode (scene, robot, goal, β) from `rng`.
     fn reset(&mut self, rng: &mut Rng);
+    /// Starts a new episode whose *instance* (what an evaluation holds fixed across the
+    /// rollouts of one environment: the room, the table) is drawn from `instance` and whose
+    /// remaining draws (the robot's start) from `rollout`; the caller steps the episode with
+    /// `rollout`. `reset(rng)` makes the same draws in the same order from one stream. A task
+    /// without that split draws everything from `instance`.
+    fn reset_split(&mut self, instance: &mut Rng, _rollout: &mut Rng) {
+        self.reset(instance);
+    }
     /// Advances one control step with the raw policy action.
     fn step(&mut self, action: &[f32], rng: &mut Rng) -> StepResult;
     /// Writes the requested observation groups of the current state (slices may be empty when

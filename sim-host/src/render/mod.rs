@@ -3,6 +3,7 @@
 //! student saw next to it. Written as PNG by `ramm render`.
 
 pub mod canvas;
+pub mod chart;
 
 use crate::env::nav::NavTask;
 use crate::geometry::{Primitive, Shape, Tag, Vec3};

@@ -230,6 +230,9 @@ pub struct PickConfig {
     pub goal_distance: [f32; 2],
     /// Elevation of the goal above the horizontal through the cube's resting centre (degrees).
     pub goal_elevation_deg: [f32; 2],
+    /// Azimuth range of the goal around the cube (rad; 0 points away from the robot, deeper
+    /// into the table); the full circle by default.
+    pub goal_azimuth: [f32; 2],
     /// Deepest goal (m from the table's near edge); goals are also kept within the arm's reach
     /// from a base clear of the table.
     pub max_goal_depth: f32,
@@ -276,6 +279,7 @@ impl Default for PickConfig {
             cube_yaw: core::f32::consts::FRAC_PI_4,
             goal_distance: [0.3, 0.4],
             goal_elevation_deg: [45.0, 90.0],
+            goal_azimuth: [-core::f32::consts::PI, core::f32::consts::PI],
             max_goal_depth: 0.4,
             drop_below: 0.05,
             displace_limit: 0.45,
@@ -368,6 +372,7 @@ impl PickConfig {
         ordered("table_width", self.table_width)?;
         ordered("goal_distance", self.goal_distance)?;
         ordered("goal_elevation_deg", self.goal_elevation_deg)?;
+        ordered("goal_azimuth", self.goal_azimuth)?;
         if self.goal_distance[0] <= 0.0 {
             return Err(ConfigError(format!(
                 "goal_distance = {:?} must be > 0",

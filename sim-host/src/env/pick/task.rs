@@ -141,6 +141,8 @@ pub struct PickTask {
     body: RobotBody,
     post: Postprocessor,
     world: PickWorld,
+    /// The table of the episode (depth, width, top), drawn before the rest of the start.
+    table_draw: [f32; 3],
     goal: Vec3,
     curriculum: Curriculum,
     beta: f32,
@@ -204,6 +206,7 @@ impl PickTask {
             depth: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_noisy: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_due: true,
+            table_draw: [0.0; 3],
         }
     }
 
@@ -341,15 +344,35 @@ impl PickTask {
     }
 
     /// Draws the episode's scene and start state from `rng` at the current level.
+    /// The draws an evaluation holds fixed across one instance's rollouts: β (an evaluation
+    /// overrides it) and the table's height, depth and width.
+    fn draw_table(&mut self, rng: &mut Rng) {
+        let cfg = &self.cfg;
+        self.beta = rng.range(cfg.beta.min, cfg.beta.max);
+        let top = rng.range(cfg.table_top[0], cfg.table_top[1]);
+        let depth = rng.range(cfg.table_depth[0], cfg.table_depth[1]);
+        let width = rng.range(cfg.table_width[0], cfg.table_width[1]);
+        self.table_draw = [depth, width, top];
+    }
+
+    /// Zeroes the episode's counters and filters after the draws.
+    fn clear_episode(&mut self) {
+        self.post.reset();
+        self.t = 0;
+        self.prev_raw = [0.0; PICK_ACTIONS];
+        self.grasped = false;
+        self.outcome = PickOutcome::Running;
+        self.terms = PickTerms::default();
+        self.depth_due = true;
+    }
+
+    /// The draws of one rollout on the drawn table: the cube, the goal and the robot's start.
     fn draw_start(&mut self, rng: &mut Rng) {
         let cfg = self.cfg.clone();
         let s = cfg.difficulty(self.curriculum.level());
         let p = &cfg.physics;
         let h = 0.5 * p.cube_size;
-
-        let top = rng.range(cfg.table_top[0], cfg.table_top[1]);
-        let depth = rng.range(cfg.table_depth[0], cfg.table_depth[1]);
-        let width = rng.range(cfg.table_width[0], cfg.table_width[1]);
+        let [depth, width, top] = self.table_draw;
         let table = Table::at_origin(depth, width, top);
         let (m, max_y) = (cfg.edge_margin, 0.5 * width - cfg.edge_margin);
         let max_x = cfg.max_cube_depth.min(depth - m);
@@ -361,7 +384,7 @@ impl PickTask {
         let rest = cube.translation;
         let r = rng.range(cfg.goal_distance[0], cfg.goal_distance[1]);
         let el = rng.range(cfg.goal_elevation_deg[0], cfg.goal_elevation_deg[1]).to_radians();
-        let az = rng.range(-core::f32::consts::PI, core::f32::consts::PI);
+        let az = rng.range(cfg.goal_azimuth[0], cfg.goal_azimuth[1]);
         // The deepest goal the side grasp reaches, at the highest goal, from a base clear of
         // the table by GOAL_BASE_MARGIN.
         let high = rest.z + cfg.goal_distance[1] + GRASP_HEIGHT;
@@ -437,15 +460,15 @@ impl Task for PickTask {
     }
 
     fn reset(&mut self, rng: &mut Rng) {
-        self.beta = rng.range(self.cfg.beta.min, self.cfg.beta.max);
+        self.draw_table(rng);
         self.draw_start(rng);
-        self.post.reset();
-        self.t = 0;
-        self.prev_raw = [0.0; PICK_ACTIONS];
-        self.grasped = false;
-        self.outcome = PickOutcome::Running;
-        self.terms = PickTerms::default();
-        self.depth_due = true;
+        self.clear_episode();
+    }
+
+    fn reset_split(&mut self, instance: &mut Rng, rollout: &mut Rng) {
+        self.draw_table(instance);
+        self.draw_start(rollout);
+        self.clear_episode();
     }
 
     fn step(&mut self, action: &[f32], _rng: &mut Rng) -> StepResult {

@@ -1,0 +1,416 @@
+//! `ramm eval`: the paper's evaluation protocol on `ramm-core` policies.
+//!
+//! - **Protocol.** `instances × rollouts` episodes per β at the top curriculum level: 32 × 25
+//!   = 800 as in the paper. An *instance* is what the paper holds fixed across its 25 rollouts
+//!   — a room with its goal and moving cylinder (navigation), a table (pick: "32 table
+//!   heights") — and a *rollout* redraws the rest: the robot's start and servo constants, the
+//!   cylinder's random walk, sensor noise, and in pick the cube and the goal
+//!   ([`Task::reset_split`], [`rollout_streams`]). The **hard pick instance** pins one table,
+//!   a cube at the deepest spot the side grasp reaches and one goal beyond it
+//!   ([`hard_pick_config`]), and plays 1 × 800 rollouts of it.
+//! - **Held out.** The default seed (1000) is not a training seed; instance `i` of seed `s` is
+//!   the room of `ramm run --seed s`'s episode `i`.
+//! - **Drivers.** A navigation student runs the deployment path (`ramm-core`'s 30 Hz control
+//!   loop, the HAL's cycle and safety layer, the sim backend: [`student_episode`]); teachers
+//!   (privileged observations: no HAL) and the pick student step the task directly on
+//!   `ramm-core`'s f32 policy. β is clamped to the manifest's trained range, as the control
+//!   loop does; a single-point range is evaluated once and reported at every requested β.
+//! - **Rewards** are the final weights of the reward schedule (the ones training ended with).
+//! - **Statistics** ([`stats`]): per β and metric the mean and the IQM, each with a 95 %
+//!   stratified-bootstrap interval (strata = instances), the 20 % CVaR of return, and the
+//!   per-term reward sums; teacher − student term differences are paired by (instance,
+//!   rollout).
+
+pub mod report;
+pub mod stats;
+
+use crate::blob_file::AlignedBlob;
+use crate::env::config::NavConfig;
+use crate::env::nav::{NavOutcome, NavTask};
+use crate::env::pick::config::PickConfig;
+use crate::env::pick::task::{PickOutcome, PickTask};
+use crate::env::reward::NAV_TERM_NAMES;
+use crate::env::rng::Rng;
+use crate::env::vec_env::{Groups, Task};
+use crate::hal_sim::{EpisodeId, StudentBuffers, rollout_streams, student_episode};
+use anyhow::{Context, Result, bail};
+use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
+use ramm_core::obs::{Role, Task as ObsTask};
+use ramm_core::policy::Policy;
+use ramm_core::weights::{Blob, Manifest, RiskInfo};
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Every architecture, for looking one up by name (`'static`, as [`Policy`] wants).
+static SPECS: [PolicySpec; 8] = ramm_core::arch::ALL;
+
+/// The default evaluation seed (training runs use small seeds).
+pub const EVAL_SEED: u64 = 1000;
+
+/// Which task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EvalTask {
+    /// Navigation with the moving cylinder.
+    Nav,
+    /// Cube pick.
+    Pick,
+}
+
+impl EvalTask {
+    /// Per-rollout metrics, in the order of [`Rollout::metrics`]. Rates are 0/1 per rollout;
+    /// times are NaN where undefined (time to success of a failed rollout).
+    pub fn metric_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Nav => &[
+                "success",
+                "hit_environment",
+                "hit_obstacle",
+                "time_out",
+                "return",
+                "time_to_success_s",
+                "time_to_failure_s",
+            ],
+            Self::Pick => &[
+                "grasped",
+                "lifted",
+                "success",
+                "terminated",
+                "base_collision",
+                "cube_dropped",
+                "cube_displaced",
+                "return",
+                "time_to_grasp_s",
+                "time_to_success_s",
+                "time_at_goal_s",
+                "time_to_failure_s",
+            ],
+        }
+    }
+
+    /// The rates of the rates figure.
+    pub fn rate_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Nav => &["success", "hit_environment", "hit_obstacle", "time_out"],
+            Self::Pick => &["grasped", "lifted", "success", "terminated"],
+        }
+    }
+
+    /// Reward terms, in the order of [`Rollout::terms`].
+    pub fn term_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Nav => &NAV_TERM_NAMES,
+            Self::Pick => &crate::env::pick::reward::PICK_TERM_NAMES,
+        }
+    }
+
+    fn obs_task(self) -> ObsTask {
+        match self {
+            Self::Nav => ObsTask::Navigation,
+            Self::Pick => ObsTask::Pick,
+        }
+    }
+}
+
+/// How many episodes, where.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Protocol {
+    /// Task.
+    pub task: EvalTask,
+    /// Instances (strata).
+    pub instances: u32,
+    /// Rollouts per instance.
+    pub rollouts: u32,
+    /// Seed of the instances and rollouts.
+    pub seed: u64,
+    /// Curriculum level (the top one in the paper's protocol).
+    pub level: u32,
+    /// The hard pick instance instead of drawn tables.
+    pub hard: bool,
+}
+
+/// A policy to evaluate: its blob, manifest and architecture.
+#[derive(Debug)]
+pub struct EvalPolicy {
+    /// Name in tables, files and legends.
+    pub label: String,
+    /// Where the blob came from.
+    pub path: String,
+    /// Architecture.
+    pub spec: &'static PolicySpec,
+    /// The trained distortion and β range.
+    pub risk: RiskInfo,
+    /// Provenance: trained, source, run, commit.
+    pub provenance: [String; 4],
+    blob: AlignedBlob,
+}
+
+impl EvalPolicy {
+    /// Loads the blob at `path` and its manifest (`.json` beside it), checks them against each
+    /// other and finds the architecture.
+    ///
+    /// # Errors
+    /// Unreadable or corrupt files, or an architecture this build does not know.
+    pub fn load(label: &str, path: &Path) -> Result<Self> {
+        let blob = AlignedBlob::read(path)?;
+        let mpath = path.with_extension("json");
+        let mbytes = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
+        let manifest = Manifest::parse(&mbytes).with_context(|| mpath.display().to_string())?;
+        let spec = SPECS.iter().find(|s| s.name() == manifest.arch).with_context(|| {
+            format!("{}: unknown architecture {}", mpath.display(), manifest.arch)
+        })?;
+        let parsed = Blob::parse(blob.bytes()).with_context(|| path.display().to_string())?;
+        manifest.check(&parsed, spec).context("manifest does not match the blob")?;
+        let p = &manifest.provenance;
+        Ok(Self {
+            label: label.to_string(),
+            path: path.display().to_string(),
+            spec,
+            risk: manifest.risk,
+            provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
+            blob,
+        })
+    }
+
+    /// Teacher or student.
+    pub fn role(&self) -> Role {
+        self.spec.role
+    }
+
+    /// β as the policy sees it: clamped to its trained range.
+    pub fn applied_beta(&self, beta: f32) -> f32 {
+        beta.max(self.risk.beta_min).min(self.risk.beta_max)
+    }
+
+    fn blob(&self) -> Blob<'_> {
+        Blob::parse(self.blob.bytes()).expect("checked at load")
+    }
+}
+
+/// One evaluated episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rollout {
+    /// Instance (stratum).
+    pub instance: u32,
+    /// Rollout within the instance.
+    pub rollout: u32,
+    /// How it ended.
+    pub outcome: &'static str,
+    /// [`EvalTask::metric_names`].
+    pub metrics: Vec<f64>,
+    /// Per-term reward sums, [`EvalTask::term_names`].
+    pub terms: Vec<f64>,
+}
+
+/// The task config an evaluation plays: `base` with the final reward weights of its schedule.
+pub fn final_nav_config(base: &NavConfig) -> NavConfig {
+    NavConfig { reward: base.weights_at(u32::MAX), schedule: Vec::new(), ..base.clone() }
+}
+
+/// The pick config with the final weights of its schedule.
+pub fn final_pick_config(base: &PickConfig) -> PickConfig {
+    PickConfig { reward: base.weights_at(u32::MAX), schedule: Vec::new(), ..base.clone() }
+}
+
+/// The hard pick instance: one table (top 0.6 m, 0.6 × 0.8 m), the cube square to the robot
+/// at the deepest spot the side grasp reaches (`max_cube_depth`), the goal 0.35 m from it at
+/// 60° elevation, further in (azimuth 0, clamped to the arm's reach).
+pub fn hard_pick_config(base: &PickConfig) -> PickConfig {
+    PickConfig {
+        table_top: [0.6, 0.6],
+        table_depth: [0.6, 0.6],
+        table_width: [0.8, 0.8],
+        cube_depth: base.max_cube_depth,
+        obj_xy_perturbation: 0.0,
+        cube_yaw: 0.0,
+        goal_distance: [0.35, 0.35],
+        goal_elevation_deg: [60.0, 60.0],
+        goal_azimuth: [0.0, 0.0],
+        ..base.clone()
+    }
+}
+
+/// Task configs for an evaluation.
+#[derive(Clone, Debug)]
+pub struct Configs {
+    /// Navigation.
+    pub nav: Arc<NavConfig>,
+    /// Pick (the hard instance's when the protocol asks for it).
+    pub pick: Arc<PickConfig>,
+}
+
+/// Plays `protocol` at `beta` with `policy` (episodes in parallel; the result does not depend
+/// on the thread count).
+///
+/// # Errors
+/// A policy of another task, or a policy error.
+pub fn rollouts(
+    policy: &EvalPolicy,
+    protocol: &Protocol,
+    configs: &Configs,
+    beta: f32,
+) -> Result<Vec<Rollout>> {
+    if policy.spec.task != protocol.task.obs_task() {
+        bail!("{} is a policy of another task ({})", policy.label, policy.spec.name());
+    }
+    let beta = policy.applied_beta(beta);
+    let jobs: Vec<(u32, u32)> =
+        (0..protocol.instances).flat_map(|i| (0..protocol.rollouts).map(move |r| (i, r))).collect();
+    jobs.par_iter()
+        .map_init(
+            || StudentBuffers::new(policy.spec),
+            |buffers, &(i, r)| {
+                let (metrics, terms, outcome) = match protocol.task {
+                    EvalTask::Nav => {
+                        nav_rollout(policy, protocol, &configs.nav, beta, i, r, buffers)?
+                    }
+                    EvalTask::Pick => pick_rollout(policy, protocol, &configs.pick, beta, i, r)?,
+                };
+                Ok(Rollout { instance: i, rollout: r, outcome, metrics, terms })
+            },
+        )
+        .collect()
+}
+
+type Played = (Vec<f64>, Vec<f64>, &'static str);
+
+fn seconds(steps: u32) -> f64 {
+    f64::from(steps) * f64::from(crate::env::nav::CONTROL_DT)
+}
+
+fn flag(b: bool) -> f64 {
+    f64::from(u8::from(b))
+}
+
+fn nav_metrics(outcome: NavOutcome, ret: f64, steps: u32) -> (Vec<f64>, &'static str) {
+    let failed = matches!(outcome, NavOutcome::HitCylinder | NavOutcome::HitEnvironment);
+    let success = outcome == NavOutcome::Success;
+    let name = match outcome {
+        NavOutcome::Success => "success",
+        NavOutcome::HitCylinder => "hit_obstacle",
+        NavOutcome::HitEnvironment => "hit_environment",
+        NavOutcome::TimeOut | NavOutcome::Running => "time_out",
+    };
+    let m = vec![
+        flag(success),
+        flag(outcome == NavOutcome::HitEnvironment),
+        flag(outcome == NavOutcome::HitCylinder),
+        flag(!success && !failed),
+        ret,
+        if success { seconds(steps) } else { f64::NAN },
+        if failed { seconds(steps) } else { f64::NAN },
+    ];
+    (m, name)
+}
+
+fn nav_rollout(
+    policy: &EvalPolicy,
+    protocol: &Protocol,
+    cfg: &Arc<NavConfig>,
+    beta: f32,
+    instance: u32,
+    rollout: u32,
+    buffers: &mut StudentBuffers,
+) -> Result<Played> {
+    let blob = policy.blob();
+    if policy.role() == Role::Student {
+        if policy.spec.name() != NAV_STUDENT_CPU.name() {
+            bail!("{}: the deployment path runs {} only", policy.label, NAV_STUDENT_CPU.name());
+        }
+        let id = EpisodeId {
+            rollout: Some(u64::from(rollout)),
+            ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
+        };
+        let range = (policy.risk.beta_min, policy.risk.beta_max);
+        let e = student_episode(cfg, id, &blob, range, buffers, None)?;
+        let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
+        return Ok((m, e.terms.to_vec(), name));
+    }
+    let mut task = NavTask::new(cfg.clone());
+    task.set_level(protocol.level);
+    let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
+    task.reset_split(&mut inst, &mut rng);
+    task.set_beta(beta);
+    let (ret, steps, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
+    let (m, name) = nav_metrics(task.outcome(), ret, steps);
+    Ok((m, terms, name))
+}
+
+fn pick_rollout(
+    policy: &EvalPolicy,
+    protocol: &Protocol,
+    cfg: &Arc<PickConfig>,
+    beta: f32,
+    instance: u32,
+    rollout: u32,
+) -> Result<Played> {
+    let blob = policy.blob();
+    let mut task = PickTask::new(cfg.clone());
+    task.set_level(protocol.level);
+    let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
+    task.reset_split(&mut inst, &mut rng);
+    task.set_beta(beta);
+    let (ret, _, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
+    let e = *task.episode();
+    let outcome = task.outcome();
+    let failed = !matches!(outcome, PickOutcome::TimeOut | PickOutcome::Running);
+    let name = match outcome {
+        PickOutcome::BaseCollision => "base_collision",
+        PickOutcome::CubeDropped => "cube_dropped",
+        PickOutcome::CubeDisplaced => "cube_displaced",
+        PickOutcome::TimeOut | PickOutcome::Running => "time_out",
+    };
+    let m = vec![
+        flag(e.grasped_ever),
+        flag(e.lifted_ever),
+        flag(e.first_success.is_some()),
+        flag(failed),
+        flag(outcome == PickOutcome::BaseCollision),
+        flag(outcome == PickOutcome::CubeDropped),
+        flag(outcome == PickOutcome::CubeDisplaced),
+        ret,
+        e.first_grasp.map_or(f64::NAN, seconds),
+        e.first_success.map_or(f64::NAN, seconds),
+        seconds(e.success_steps),
+        if failed { seconds(e.steps) } else { f64::NAN },
+    ];
+    Ok((m, terms, name))
+}
+
+/// Plays the episode `task` was reset into, stepping it directly (with `rng`, the rollout
+/// stream) with the policy on its actor (teacher) or student observations; returns the
+/// return, the steps and the per-term sums.
+fn direct<T: Task>(
+    task: &mut T,
+    policy: &EvalPolicy,
+    blob: &Blob<'_>,
+    rng: &mut Rng,
+    terms_of: impl Fn(&T) -> &[f32],
+) -> Result<(f64, u32, Vec<f64>)> {
+    let spec = &policy.spec;
+    let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+    let mut net = Policy::new(spec, blob, &mut memory, &mut scratch)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", policy.label))?;
+    let mut obs = vec![0.0f32; spec.obs_len()];
+    let mut action = vec![0.0f32; spec.actions];
+    let (mut ret, mut steps) = (0.0f64, 0u32);
+    let mut terms = vec![0.0f64; terms_of(task).len()];
+    loop {
+        match policy.role() {
+            Role::Teacher => {
+                let g = Groups { actor: true, critic: false, student: false };
+                task.observe(g, rng, &mut obs, &mut [], &mut []);
+            }
+            Role::Student => task.observe(Groups::STUDENT, rng, &mut [], &mut [], &mut obs),
+        }
+        net.step(&obs, &mut action).map_err(|e| anyhow::anyhow!("{}: {e}", policy.label))?;
+        let r = task.step(&action, rng);
+        ret += f64::from(r.reward);
+        terms.iter_mut().zip(terms_of(task)).for_each(|(s, &t)| *s += f64::from(t));
+        steps += 1;
+        if r.terminated || r.truncated {
+            return Ok((ret, steps, terms));
+        }
+    }
+}

@@ -1,0 +1,372 @@
+//! Summaries of evaluated rollouts, their JSON and CSV files, and the figures.
+
+use super::stats::{Interval, cvar, iqm, mean, stratified_bootstrap};
+use super::{EvalPolicy, EvalTask, Protocol, Rollout};
+use crate::render::chart::{PALETTE, Panel, Point, Series, figure};
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Confidence of every interval.
+pub const CONFIDENCE: f64 = 0.95;
+/// α of the reported CVaR of return.
+pub const CVAR_ALPHA: f64 = 0.2;
+
+/// Mean and IQM of one metric, each with its interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    /// Mean over the rollouts where the metric is defined.
+    pub mean: Interval,
+    /// Interquartile mean.
+    pub iqm: Interval,
+}
+
+/// A policy's results at one β.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BetaResult {
+    /// β requested.
+    pub beta: f32,
+    /// β the policy ran at (clamped to its trained range).
+    pub applied_beta: f32,
+    /// Rollouts.
+    pub n: usize,
+    /// Outcome counts.
+    pub outcomes: BTreeMap<String, usize>,
+    /// Per metric ([`EvalTask::metric_names`]).
+    pub metrics: BTreeMap<String, Estimate>,
+    /// 20 % CVaR of the return.
+    pub cvar20_return: Interval,
+    /// Mean per-term reward sums ([`EvalTask::term_names`]).
+    pub terms: BTreeMap<String, Interval>,
+}
+
+/// Splits one column of `rollouts` into strata by instance.
+fn strata(rollouts: &[Rollout], column: impl Fn(&Rollout) -> f64) -> Vec<Vec<f64>> {
+    let n = rollouts.iter().map(|r| r.instance as usize + 1).max().unwrap_or(0);
+    let mut s = vec![Vec::new(); n];
+    for r in rollouts {
+        s[r.instance as usize].push(column(r));
+    }
+    s.retain(|v| !v.is_empty());
+    s
+}
+
+/// Summarises one policy's `rollouts` at `beta` with `reps` bootstrap replicates.
+pub fn summarise(
+    task: EvalTask,
+    rollouts: &[Rollout],
+    beta: f32,
+    applied_beta: f32,
+    reps: usize,
+    seed: u64,
+) -> BetaResult {
+    let boot =
+        |s: &[Vec<f64>], f: fn(&[f64]) -> f64| stratified_bootstrap(s, f, reps, CONFIDENCE, seed);
+    let mut metrics = BTreeMap::new();
+    for (k, name) in task.metric_names().iter().enumerate() {
+        let s = strata(rollouts, |r| r.metrics[k]);
+        metrics.insert(name.to_string(), Estimate { mean: boot(&s, mean), iqm: boot(&s, iqm) });
+    }
+    let ret = task.metric_names().iter().position(|n| *n == "return").expect("a return metric");
+    let cvar20 = stratified_bootstrap(
+        &strata(rollouts, |r| r.metrics[ret]),
+        |x| cvar(x, CVAR_ALPHA),
+        reps,
+        CONFIDENCE,
+        seed,
+    );
+    let terms = task
+        .term_names()
+        .iter()
+        .enumerate()
+        .map(|(k, name)| (name.to_string(), boot(&strata(rollouts, |r| r.terms[k]), mean)))
+        .collect();
+    let mut outcomes = BTreeMap::new();
+    for r in rollouts {
+        *outcomes.entry(r.outcome.to_string()).or_insert(0) += 1;
+    }
+    BetaResult {
+        beta,
+        applied_beta,
+        n: rollouts.len(),
+        outcomes,
+        metrics,
+        cvar20_return: cvar20,
+        terms,
+    }
+}
+
+/// Teacher − student per-term reward differences, paired by (instance, rollout).
+///
+/// # Errors
+/// The two evaluations did not play the same rollouts.
+pub fn term_differences(
+    task: EvalTask,
+    teacher: &[Rollout],
+    student: &[Rollout],
+    reps: usize,
+    seed: u64,
+) -> Result<BTreeMap<String, Interval>> {
+    let same = teacher.len() == student.len()
+        && teacher
+            .iter()
+            .zip(student)
+            .all(|(a, b)| (a.instance, a.rollout) == (b.instance, b.rollout));
+    anyhow::ensure!(same, "teacher and student were evaluated on different rollouts");
+    let diffs: Vec<Rollout> = teacher
+        .iter()
+        .zip(student)
+        .map(|(a, b)| Rollout {
+            terms: a.terms.iter().zip(&b.terms).map(|(x, y)| x - y).collect(),
+            ..a.clone()
+        })
+        .collect();
+    let out = task
+        .term_names()
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let s = strata(&diffs, |r| r.terms[k]);
+            (name.to_string(), stratified_bootstrap(&s, mean, reps, CONFIDENCE, seed))
+        })
+        .collect();
+    Ok(out)
+}
+
+/// One evaluated policy.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PolicyReport {
+    /// Label.
+    pub label: String,
+    /// Blob path.
+    pub path: String,
+    /// Architecture.
+    pub arch: String,
+    /// Trained distortion.
+    pub distortion: String,
+    /// Trained β range.
+    pub beta_range: [f32; 2],
+    /// trained, source, run, commit.
+    pub provenance: [String; 4],
+    /// Results by β.
+    pub results: Vec<BetaResult>,
+}
+
+impl PolicyReport {
+    /// The report of `p` with `results`.
+    pub fn new(p: &EvalPolicy, results: Vec<BetaResult>) -> Self {
+        Self {
+            label: p.label.clone(),
+            path: p.path.clone(),
+            arch: p.spec.name().to_string(),
+            distortion: format!("{:?}", p.risk.distortion).to_lowercase(),
+            beta_range: [p.risk.beta_min, p.risk.beta_max],
+            provenance: p.provenance.clone(),
+            results,
+        }
+    }
+}
+
+/// Teacher − student differences by β.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DifferenceReport {
+    /// Teacher label.
+    pub teacher: String,
+    /// Student label.
+    pub student: String,
+    /// β and the per-term differences.
+    pub by_beta: Vec<(f32, BTreeMap<String, Interval>)>,
+}
+
+/// Everything `ramm eval` writes to `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// The protocol.
+    pub protocol: Protocol,
+    /// Bootstrap replicates per interval.
+    pub bootstrap_reps: usize,
+    /// Confidence of the intervals.
+    pub confidence: f64,
+    /// Policies.
+    pub policies: Vec<PolicyReport>,
+    /// Teacher − student differences.
+    pub differences: Vec<DifferenceReport>,
+}
+
+/// Writes `report` as pretty JSON.
+///
+/// # Errors
+/// I/O.
+pub fn write_json(path: &Path, report: &Report) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)?;
+    std::fs::write(path, text + "\n").with_context(|| path.display().to_string())
+}
+
+/// Appends the rows of one policy's rollouts at one β to the CSV text `out` (with the header
+/// first when `out` is empty).
+pub fn csv_rows(out: &mut String, task: EvalTask, label: &str, beta: f32, rollouts: &[Rollout]) {
+    if out.is_empty() {
+        out.push_str("policy,beta,instance,rollout,outcome");
+        for n in task.metric_names() {
+            let _ = write!(out, ",{n}");
+        }
+        for n in task.term_names() {
+            let _ = write!(out, ",term_{n}");
+        }
+        out.push('\n');
+    }
+    for r in rollouts {
+        let _ = write!(out, "{label},{beta},{},{},{}", r.instance, r.rollout, r.outcome);
+        for v in r.metrics.iter().chain(&r.terms) {
+            let _ = if v.is_nan() { write!(out, ",") } else { write!(out, ",{v}") };
+        }
+        out.push('\n');
+    }
+}
+
+fn series(
+    report: &Report,
+    value: impl Fn(&BetaResult) -> (f64, Option<(f64, f64)>),
+) -> Vec<Series> {
+    report
+        .policies
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Series {
+            label: p.label.clone(),
+            colour: PALETTE[k % PALETTE.len()],
+            points: p
+                .results
+                .iter()
+                .map(|r| {
+                    let (y, interval) = value(r);
+                    Point { x: f64::from(r.beta), y, interval }
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+fn with_interval(i: Interval, scale: f64) -> (f64, Option<(f64, f64)>) {
+    (scale * i.point, Some((scale * i.lo, scale * i.hi)))
+}
+
+fn write_png(path: &Path, panels: &[Panel], cols: usize) -> Result<()> {
+    let f = std::fs::File::create(path).with_context(|| path.display().to_string())?;
+    figure(panels, cols).write_png(std::io::BufWriter::new(f)).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Writes the figures into `dir`: `rates.png` (task rates against β), `returns.png` (mean
+/// return, its IQM and CVaR-20, time to success, with intervals) and, per teacher–student
+/// pair, `terms-<teacher>-<student>.png`; returns the paths.
+///
+/// # Errors
+/// I/O.
+pub fn figures(dir: &Path, report: &Report) -> Result<Vec<std::path::PathBuf>> {
+    let task = report.protocol.task;
+    let mut written = Vec::new();
+    let panel = |title: &str, s: Vec<Series>, zero: bool| Panel {
+        title: title.to_string(),
+        x_label: "β".into(),
+        series: s,
+        zero_line: zero,
+    };
+    let rates: Vec<Panel> = task
+        .rate_names()
+        .iter()
+        .map(|n| {
+            panel(
+                &format!("{n} (%)"),
+                series(report, |r| with_interval(r.metrics[*n].mean, 100.0)),
+                false,
+            )
+        })
+        .collect();
+    let path = dir.join("rates.png");
+    write_png(&path, &rates, 2)?;
+    written.push(path);
+    let returns = vec![
+        panel(
+            "mean return",
+            series(report, |r| with_interval(r.metrics["return"].mean, 1.0)),
+            true,
+        ),
+        panel("CVaR-20 of return", series(report, |r| with_interval(r.cvar20_return, 1.0)), true),
+        panel(
+            "IQM of return",
+            series(report, |r| with_interval(r.metrics["return"].iqm, 1.0)),
+            true,
+        ),
+        panel(
+            "time to success (s)",
+            series(report, |r| with_interval(r.metrics["time_to_success_s"].mean, 1.0)),
+            false,
+        ),
+    ];
+    let path = dir.join("returns.png");
+    write_png(&path, &returns, 2)?;
+    written.push(path);
+    for d in &report.differences {
+        let panels: Vec<Panel> = task
+            .term_names()
+            .iter()
+            .map(|n| Panel {
+                title: format!("{n}: teacher - student"),
+                x_label: "β".into(),
+                series: vec![Series {
+                    label: format!("{} - {}", d.teacher, d.student),
+                    colour: PALETTE[0],
+                    points: d
+                        .by_beta
+                        .iter()
+                        .map(|(b, t)| {
+                            let (y, interval) = with_interval(t[*n], 1.0);
+                            Point { x: f64::from(*b), y, interval }
+                        })
+                        .collect(),
+                }],
+                zero_line: true,
+            })
+            .collect();
+        let path = dir.join(format!("terms-{}-{}.png", d.teacher, d.student));
+        write_png(&path, &panels, 4)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// The outcome table printed by `ramm eval`.
+pub fn table(report: &Report) -> String {
+    let task = report.protocol.task;
+    let rates = task.rate_names();
+    let mut s = format!("{:<22} {:>6} {:>5}", "policy", "β", "n");
+    for n in rates {
+        let _ = write!(s, " {:>17}", n);
+    }
+    let _ = writeln!(s, " {:>21} {:>21}", "return", "CVaR-20");
+    for p in &report.policies {
+        for r in &p.results {
+            let _ = write!(s, "{:<22} {:>6.2} {:>5}", p.label, r.beta, r.n);
+            for n in rates {
+                let m = r.metrics[*n].mean;
+                let _ = write!(
+                    s,
+                    " {:>5.1}% [{:>4.1},{:>4.1}]",
+                    100.0 * m.point,
+                    100.0 * m.lo,
+                    100.0 * m.hi
+                );
+            }
+            let m = r.metrics["return"].mean;
+            let c = r.cvar20_return;
+            let _ = writeln!(
+                s,
+                " {:>6.2} [{:>5.2},{:>5.2}] {:>6.2} [{:>5.2},{:>5.2}]",
+                m.point, m.lo, m.hi, c.point, c.lo, c.hi
+            );
+        }
+    }
+    s
+}

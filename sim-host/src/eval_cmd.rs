@@ -1,0 +1,220 @@
+//! `ramm eval`: the paper's evaluation protocol ([`ramm_sim_host::eval`]) for one or more
+//! policies, with a table on stdout and `summary.json`, `rollouts.csv` and figures in `--out`.
+
+use anyhow::{Context, Result, bail};
+use ramm_core::obs::Role;
+use ramm_core::risk::Distortion;
+use ramm_sim_host::env::config::NavConfig;
+use ramm_sim_host::env::pick::config::PickConfig;
+use ramm_sim_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
+use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, EvalTask, Protocol};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// The paper's β grids.
+const WANG_GRID: [f32; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
+const CVAR_GRID: [f32; 5] = [0.05, 0.15, 0.25, 0.5, 1.0];
+
+/// Arguments of `ramm eval`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Task.
+    #[arg(long, value_enum, default_value_t = crate::run::TaskKind::Nav)]
+    task: crate::run::TaskKind,
+    /// A policy as `label=path/to/blob.rmw` (its manifest `.json` beside it); repeat for more.
+    #[arg(long = "policy", required = true)]
+    policies: Vec<String>,
+    /// β values (default: the paper's grid for the policies' distortion: Wang
+    /// −1,−0.5,0,0.5,1; CVaR 0.05,0.15,0.25,0.5,1).
+    #[arg(long, value_delimiter = ',')]
+    betas: Option<Vec<f32>>,
+    /// Instances (navigation rooms, pick tables): the strata.
+    #[arg(long, default_value_t = 32)]
+    instances: u32,
+    /// Rollouts per instance.
+    #[arg(long, default_value_t = 25)]
+    rollouts: u32,
+    /// Pick: the hard instance, played `--rollouts` times (default 800).
+    #[arg(long)]
+    hard: bool,
+    /// Seed of instances and rollouts (held out from training).
+    #[arg(long, default_value_t = EVAL_SEED)]
+    seed: u64,
+    /// Bootstrap replicates per interval.
+    #[arg(long, default_value_t = 2000)]
+    reps: usize,
+    /// Teacher–student pairs for the per-term differences, as `teacher:student` labels
+    /// (default: the one pair when exactly one teacher and one student are evaluated).
+    #[arg(long = "pair")]
+    pairs: Vec<String>,
+    /// Task config (TOML); defaults to the paper's settings.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "runs/eval")]
+    out: PathBuf,
+}
+
+/// Runs `ramm eval`.
+pub fn main(a: &Args) -> Result<()> {
+    let task = match a.task {
+        crate::run::TaskKind::Nav => EvalTask::Nav,
+        crate::run::TaskKind::Pick => EvalTask::Pick,
+    };
+    let mut policies = Vec::new();
+    for p in &a.policies {
+        let (label, path) = match p.split_once('=') {
+            Some((l, path)) => (l.to_string(), PathBuf::from(path)),
+            None => {
+                let path = PathBuf::from(p);
+                let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+                (stem.unwrap_or_else(|| p.clone()), path)
+            }
+        };
+        policies.push(EvalPolicy::load(&label, &path)?);
+    }
+    let betas = match &a.betas {
+        Some(b) => b.clone(),
+        None => default_grid(&policies)?,
+    };
+    let text = match &a.config {
+        Some(p) => Some(std::fs::read_to_string(p).with_context(|| p.display().to_string())?),
+        None => None,
+    };
+    let nav = match (&text, task) {
+        (Some(t), EvalTask::Nav) => NavConfig::from_toml(t)?,
+        _ => NavConfig::default(),
+    };
+    let pick = match (&text, task) {
+        (Some(t), EvalTask::Pick) => PickConfig::from_toml(t)?,
+        _ => PickConfig::default(),
+    };
+    let pick = if a.hard { eval::hard_pick_config(&pick) } else { pick };
+    let (instances, rollouts) = if a.hard {
+        if task != EvalTask::Pick {
+            bail!("--hard is the pick task's hard instance");
+        }
+        (1, if a.rollouts == 25 { 800 } else { a.rollouts })
+    } else {
+        (a.instances, a.rollouts)
+    };
+    let level = match task {
+        EvalTask::Nav => nav.levels - 1,
+        EvalTask::Pick => pick.levels - 1,
+    };
+    let configs = Configs {
+        nav: Arc::new(eval::final_nav_config(&nav)),
+        pick: Arc::new(eval::final_pick_config(&pick)),
+    };
+    let protocol = Protocol { task, instances, rollouts, seed: a.seed, level, hard: a.hard };
+    std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
+    eprintln!(
+        "ramm eval: {task:?}, {instances} instances × {rollouts} rollouts per β at level {level}, β {betas:?}"
+    );
+    let mut csv = String::new();
+    let mut reports = Vec::new();
+    let mut played = Vec::new();
+    for p in &policies {
+        let mut results = Vec::new();
+        let mut per_beta = Vec::new();
+        let mut cache: Vec<(f32, Vec<eval::Rollout>)> = Vec::new();
+        for &beta in &betas {
+            let applied = p.applied_beta(beta);
+            let t0 = std::time::Instant::now();
+            let rs = match cache.iter().find(|(b, _)| b.to_bits() == applied.to_bits()) {
+                Some((_, rs)) => rs.clone(),
+                None => {
+                    let rs = eval::rollouts(p, &protocol, &configs, beta)?;
+                    cache.push((applied, rs.clone()));
+                    rs
+                }
+            };
+            let r = report::summarise(task, &rs, beta, applied, a.reps, a.seed);
+            eprintln!(
+                "  {:<20} β {beta:>5.2} (runs at {applied:.2}): {} rollouts in {:.1} s",
+                p.label,
+                rs.len(),
+                t0.elapsed().as_secs_f64()
+            );
+            report::csv_rows(&mut csv, task, &p.label, beta, &rs);
+            results.push(r);
+            per_beta.push((beta, rs));
+        }
+        reports.push(PolicyReport::new(p, results));
+        played.push(per_beta);
+    }
+    let pairs = pairs(a, &policies)?;
+    let mut differences = Vec::new();
+    for (t, s) in pairs {
+        let by_beta = played[t]
+            .iter()
+            .zip(&played[s])
+            .map(|((b, rt), (_, rs))| {
+                report::term_differences(task, rt, rs, a.reps, a.seed).map(|d| (*b, d))
+            })
+            .collect::<Result<_>>()?;
+        differences.push(DifferenceReport {
+            teacher: policies[t].label.clone(),
+            student: policies[s].label.clone(),
+            by_beta,
+        });
+    }
+    let report = Report {
+        protocol,
+        bootstrap_reps: a.reps,
+        confidence: report::CONFIDENCE,
+        policies: reports,
+        differences,
+    };
+    println!("{}", report::table(&report));
+    let summary = a.out.join("summary.json");
+    report::write_json(&summary, &report)?;
+    let rows = a.out.join("rollouts.csv");
+    std::fs::write(&rows, csv).with_context(|| rows.display().to_string())?;
+    let figures = report::figures(&a.out, &report)?;
+    println!("wrote {}, {}", summary.display(), rows.display());
+    for f in figures {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// The paper's grid for the policies' distortion (policies trained at one β do not choose).
+fn default_grid(policies: &[EvalPolicy]) -> Result<Vec<f32>> {
+    let mut kinds = policies
+        .iter()
+        .filter(|p| p.risk.beta_min < p.risk.beta_max)
+        .map(|p| p.risk.distortion)
+        .collect::<Vec<_>>();
+    kinds.dedup();
+    match kinds.as_slice() {
+        [] | [Distortion::Wang] | [Distortion::Neutral] => Ok(WANG_GRID.to_vec()),
+        [Distortion::Cvar] => Ok(CVAR_GRID.to_vec()),
+        _ => bail!(
+            "the policies were trained with different distortions, whose β mean different \
+             things: evaluate them separately or pass --betas"
+        ),
+    }
+}
+
+/// Indices of the (teacher, student) pairs.
+fn pairs(a: &Args, policies: &[EvalPolicy]) -> Result<Vec<(usize, usize)>> {
+    let find = |label: &str| {
+        policies.iter().position(|p| p.label == label).with_context(|| format!("no policy {label}"))
+    };
+    if a.pairs.is_empty() {
+        let t: Vec<usize> =
+            (0..policies.len()).filter(|&i| policies[i].role() == Role::Teacher).collect();
+        let s: Vec<usize> =
+            (0..policies.len()).filter(|&i| policies[i].role() == Role::Student).collect();
+        return Ok(if t.len() == 1 && s.len() == 1 { vec![(t[0], s[0])] } else { Vec::new() });
+    }
+    a.pairs
+        .iter()
+        .map(|p| {
+            let (t, s) =
+                p.split_once(':').with_context(|| format!("--pair {p}: teacher:student"))?;
+            Ok((find(t)?, find(s)?))
+        })
+        .collect()
+}

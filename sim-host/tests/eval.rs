@@ -1,0 +1,136 @@
+//! `ramm eval`'s protocol: instances and rollouts, determinism, pairing, the hard pick instance.
+
+use ramm_sim_host::env::config::NavConfig;
+use ramm_sim_host::env::nav::NavTask;
+use ramm_sim_host::env::pick::config::PickConfig;
+use ramm_sim_host::env::pick::task::PickTask;
+use ramm_sim_host::env::rng::Rng;
+use ramm_sim_host::env::vec_env::Task;
+use ramm_sim_host::eval::report::{self, Report};
+use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::hal_sim::rollout_streams;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn shipped(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights/blobs").join(name)
+}
+
+fn configs() -> Configs {
+    Configs {
+        nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
+        pick: Arc::new(eval::final_pick_config(&PickConfig::default())),
+    }
+}
+
+fn protocol(instances: u32, rollouts: u32) -> Protocol {
+    Protocol { task: EvalTask::Nav, instances, rollouts, seed: 77, level: 9, hard: false }
+}
+
+/// An instance is the room of the plain episode with the same number (its draws come first in
+/// the episode's stream); its rollouts share the room and differ in the robot's start.
+#[test]
+fn rollouts_share_their_instance_and_redraw_the_robot() {
+    let cfg = Arc::new(NavConfig::default());
+    let mut plain = NavTask::new(cfg.clone());
+    plain.set_level(9);
+    plain.reset(&mut Rng::for_episode(77, 0, 3));
+    let mut starts = Vec::new();
+    for r in 0..2 {
+        let mut t = NavTask::new(cfg.clone());
+        t.set_level(9);
+        let (mut i, mut rng) = rollout_streams(77, 3, r);
+        t.reset_split(&mut i, &mut rng);
+        assert_eq!(t.goal(), plain.goal());
+        assert_eq!(format!("{:?}", t.scene()), format!("{:?}", plain.scene()));
+        starts.push(t.robot().arm.positions().to_vec());
+    }
+    assert_ne!(starts[0], starts[1], "rollouts must redraw the arm's start");
+}
+
+/// The rollouts do not depend on the thread count, and a term difference of a policy with
+/// itself is exactly zero (the pairing is by instance and rollout).
+#[test]
+fn evaluation_is_deterministic_and_pairs_rollouts() {
+    let teacher = EvalPolicy::load("teacher", &shipped("nav-teacher-cpu.rmw")).unwrap();
+    let (p, c) = (protocol(2, 2), configs());
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| eval::rollouts(&teacher, &p, &c, 0.5).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    // Debug text compares NaNs (undefined times) as equal, bit for bit otherwise.
+    assert_eq!(format!("{one:?}"), format!("{two:?}"));
+    assert_eq!(one.len(), 4);
+    let names = EvalTask::Nav.metric_names();
+    let success = names.iter().position(|n| *n == "success").unwrap();
+    for r in &one {
+        let rates = [0, 1, 2, 3].map(|k| r.metrics[k]);
+        assert_eq!(rates.iter().sum::<f64>(), 1.0, "exactly one outcome: {r:?}");
+        let ret = r.metrics[names.iter().position(|n| *n == "return").unwrap()];
+        assert!((r.terms.iter().sum::<f64>() - ret).abs() < 1e-3, "terms sum to the return");
+        assert_eq!(r.metrics[5].is_nan(), r.metrics[success] == 0.0);
+    }
+    let d = report::term_differences(EvalTask::Nav, &one, &two, 200, 1).unwrap();
+    assert!(d.values().all(|i| i.point == 0.0 && i.lo == 0.0 && i.hi == 0.0), "{d:?}");
+    let shifted: Vec<_> = two.iter().rev().cloned().collect();
+    assert!(report::term_differences(EvalTask::Nav, &one, &shifted, 10, 1).is_err());
+}
+
+/// The summary, CSV, JSON and figures of a tiny evaluation of the shipped student on its
+/// deployment path.
+#[test]
+fn a_report_of_the_shipped_student() {
+    let student = EvalPolicy::load("student", &shipped("nav-student-cpu.rmw")).unwrap();
+    let p = protocol(1, 2);
+    let rs = eval::rollouts(&student, &p, &configs(), 0.0).unwrap();
+    let r = report::summarise(EvalTask::Nav, &rs, 0.0, 0.0, 100, 1);
+    assert_eq!(r.n, 2);
+    assert_eq!(r.outcomes.values().sum::<usize>(), 2);
+    let m = r.metrics["success"].mean;
+    assert!(m.lo <= m.point && m.point <= m.hi);
+    let mut csv = String::new();
+    report::csv_rows(&mut csv, EvalTask::Nav, "student", 0.0, &rs);
+    assert_eq!(csv.lines().count(), 3);
+    let report = Report {
+        protocol: p,
+        bootstrap_reps: 100,
+        confidence: report::CONFIDENCE,
+        policies: vec![report::PolicyReport::new(&student, vec![r])],
+        differences: Vec::new(),
+    };
+    let dir = std::env::temp_dir().join(format!("ramm-eval-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    report::write_json(&dir.join("summary.json"), &report).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["policies"][0]["results"][0]["n"], 2);
+    assert_eq!(json["policies"][0]["arch"], "nav-student-cpu");
+    let figs = report::figures(&dir, &report).unwrap();
+    assert_eq!(figs.len(), 2);
+    assert!(figs.iter().all(|f| std::fs::metadata(f).unwrap().len() > 1000));
+    std::fs::remove_dir_all(&dir).unwrap();
+    // A policy of the other task is refused.
+    let pick = Protocol { task: EvalTask::Pick, ..protocol(1, 1) };
+    assert!(eval::rollouts(&student, &pick, &configs(), 0.0).is_err());
+}
+
+/// The hard pick instance pins the table, the cube and the goal: rollouts differ only in the
+/// robot's start.
+#[test]
+fn the_hard_pick_instance_is_one_instance() {
+    let cfg = eval::hard_pick_config(&PickConfig::default());
+    cfg.validate().unwrap();
+    let cfg = Arc::new(cfg);
+    let mut seen = Vec::new();
+    for (inst, r) in [(0, 0), (0, 1), (5, 2)] {
+        let mut t = PickTask::new(cfg.clone());
+        t.set_level(cfg.levels - 1);
+        let (mut i, mut rng) = rollout_streams(1, inst, r);
+        t.reset_split(&mut i, &mut rng);
+        seen.push((t.goal(), t.world().cube_pose().translation, t.ee_world()));
+    }
+    assert!(seen.iter().all(|s| s.0 == seen[0].0 && s.1 == seen[0].1), "{seen:?}");
+    assert!(seen[0].1.x > 0.35, "the cube lies deep: {:?}", seen[0].1);
+    assert_ne!(seen[0].2, seen[1].2, "the robot's start is redrawn");
+}
