@@ -43,7 +43,7 @@ RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-sim-host --features train --no-deps
 stage "host tests"
 cargo test --workspace --locked
 cargo test -p ramm-hal --features socketcan --locked
-cargo test -p ramm-sim-host --features train --locked --test train --test train_resume
+cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic
 cargo test --release -p ramm-tests --locked --test loop_in_sim
 
 stage "no-alloc thumb build"

@@ -50,6 +50,9 @@ enum Command {
     Eval(eval_cmd::Args),
     /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
     Train(train_cmd::Args),
+    /// Plot the return distribution a trained pick critic predicts along an episode at several
+    /// β; needs the `train` feature.
+    Critic(train_cmd::CriticArgs),
     /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
     Distill(train_cmd::DistillArgs),
 }
@@ -64,5 +67,6 @@ fn main() -> anyhow::Result<()> {
         Command::Eval(a) => eval_cmd::main(&a),
         Command::Train(a) => train_cmd::main(&a),
         Command::Distill(a) => train_cmd::distill(&a),
+        Command::Critic(a) => train_cmd::critic(&a),
     }
 }

@@ -172,3 +172,78 @@ pub fn distill(_: &DistillArgs) -> anyhow::Result<()> {
         "this ramm was built without the `train` feature (libtorch); see the README's training section"
     )
 }
+
+/// Arguments of `ramm critic`.
+#[derive(Debug, clap::Args)]
+pub struct CriticArgs {
+    /// The pick DPPO run directory (its config and checkpoint hold the critic).
+    #[arg(long)]
+    run: PathBuf,
+    /// The run's exported teacher (default: the `.rmw` the run wrote).
+    #[arg(long)]
+    teacher: Option<PathBuf>,
+    /// β values, one episode each.
+    #[arg(long, value_delimiter = ',', default_values_t = [-1.0, 0.0, 1.0])]
+    betas: Vec<f32>,
+    /// A drawn table instead of the hard pick instance.
+    #[arg(long)]
+    drawn: bool,
+    /// Seed of the instance and the rollout.
+    #[arg(long, default_value_t = ramm_sim_host::eval::EVAL_SEED)]
+    seed: u64,
+    /// Rollout number.
+    #[arg(long, default_value_t = 0)]
+    rollout: u64,
+    /// Output prefix: writes `<out>.png` and `<out>.json`.
+    #[arg(long, default_value = "runs/critic")]
+    out: PathBuf,
+}
+
+#[cfg(feature = "train")]
+pub fn critic(a: &CriticArgs) -> anyhow::Result<()> {
+    use anyhow::Context;
+    use ramm_sim_host::eval::EvalPolicy;
+    use ramm_sim_host::train::inspect;
+    let teacher = match &a.teacher {
+        Some(t) => t.clone(),
+        None => std::fs::read_dir(&a.run)
+            .with_context(|| a.run.display().to_string())?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| p.extension().is_some_and(|x| x == "rmw"))
+            .with_context(|| format!("{} holds no exported teacher (.rmw)", a.run.display()))?,
+    };
+    let policy = EvalPolicy::load("teacher", &teacher)?;
+    let traces = inspect::critic_traces(&a.run, &policy, &a.betas, !a.drawn, a.seed, a.rollout)?;
+    for t in &traces {
+        println!("β {:>5.2}: {} steps, {}, return {:.2}", t.beta, t.steps, t.outcome, t.ret);
+        for s in &t.snapshots {
+            let q = &s.quantiles;
+            println!(
+                "    t={:>3} {:<10} mean {:>7.2}  V_β {:>7.2}  q05 {:>7.2}  q50 {:>7.2}  q95 {:>7.2}",
+                s.step,
+                s.event,
+                s.mean,
+                s.v_beta,
+                q[q.len() / 20],
+                q[q.len() / 2],
+                q[q.len() * 19 / 20]
+            );
+        }
+    }
+    let png = a.out.with_extension("png");
+    let json = a.out.with_extension("json");
+    if let Some(d) = png.parent() {
+        std::fs::create_dir_all(d)?;
+    }
+    inspect::write_figure(&png, &traces)?;
+    std::fs::write(&json, serde_json::to_string_pretty(&traces)? + "\n")?;
+    println!("wrote {}, {}", png.display(), json.display());
+    Ok(())
+}
+
+#[cfg(not(feature = "train"))]
+pub fn critic(_: &CriticArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this ramm was built without the `train` feature (libtorch); see the README's training section"
+    )
+}

@@ -183,6 +183,11 @@ impl EvalPolicy {
         beta.max(self.risk.beta_min).min(self.risk.beta_max)
     }
 
+    /// The blob's bytes.
+    pub fn blob_bytes(&self) -> &[u8] {
+        self.blob.bytes()
+    }
+
     fn blob(&self) -> Blob<'_> {
         Blob::parse(self.blob.bytes()).expect("checked at load")
     }

@@ -151,6 +151,10 @@ fn draw_panel(c: &mut Canvas, p: &Panel, x0: f32, y0: f32) {
     let mut xs: Vec<f64> = pts().map(|q| q.x).collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
+    // Few x positions (β values) are ticked each; many (a curve) get round ticks.
+    if xs.len() > 12 {
+        xs = ticks(xl, xh);
+    }
     let xstep = xs.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
     for &v in &xs {
         let x = px(v);
@@ -181,22 +185,24 @@ fn draw_panel(c: &mut Canvas, p: &Panel, x0: f32, y0: f32) {
                 c.line((x - 4.0, py(a)), (x + 4.0, py(a)), 1.2, s.colour);
                 c.line((x - 4.0, py(z)), (x + 4.0, py(z)), 1.2, s.colour);
             }
-            if q.y.is_finite() {
+            if q.y.is_finite() && s.points.len() <= 30 {
                 c.disc(px(q.x), py(q.y), 3.0, s.colour);
             }
         }
     }
 }
 
-/// A figure of `panels`, `cols` per row, with one legend (the series labels of the first
-/// panel) under them.
+/// A figure of `panels`, `cols` per row, with one legend (every distinct series label, in
+/// order of appearance) under them.
 pub fn figure(panels: &[Panel], cols: usize) -> Canvas {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
-    let legend: Vec<(String, Rgb)> = panels
-        .first()
-        .map(|p| p.series.iter().map(|s| (s.label.clone(), s.colour)).collect())
-        .unwrap_or_default();
+    let mut legend: Vec<(String, Rgb)> = Vec::new();
+    for s in panels.iter().flat_map(|p| &p.series) {
+        if !legend.iter().any(|(l, _)| *l == s.label) {
+            legend.push((s.label.clone(), s.colour));
+        }
+    }
     let per_row = (cols * PW / 200).max(1);
     let legend_h = 16 * legend.len().div_ceil(per_row) + 8;
     let mut c = Canvas::new(cols * PW, rows * PH + legend_h, [255, 255, 255]);

@@ -17,6 +17,8 @@ pub mod distill;
 #[cfg(feature = "train")]
 pub mod export;
 #[cfg(feature = "train")]
+pub mod inspect;
+#[cfg(feature = "train")]
 pub mod log;
 #[cfg(feature = "train")]
 pub mod loss;

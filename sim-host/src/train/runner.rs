@@ -289,6 +289,40 @@ fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
     Ok(st)
 }
 
+/// The critic of the run in `dir`, from its saved config and checkpoint, with its state
+/// normaliser (for inspecting what it predicts).
+///
+/// # Errors
+/// A missing or corrupt config or checkpoint.
+pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super::model::Critic)> {
+    let p = dir.join(CONFIG);
+    let text = std::fs::read_to_string(&p).with_context(|| p.display().to_string())?;
+    let cfg =
+        TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+    let spec = teacher_spec(&cfg);
+    let critic_len = match cfg.task {
+        TaskKind::Nav => ramm_core::obs::nav::CRITIC_LEN,
+        TaskKind::Pick => ramm_core::obs::pick::CRITIC_LEN,
+    };
+    let outputs = match cfg.algorithm {
+        super::config::Algorithm::Ppo => 1,
+        super::config::Algorithm::Dppo => cfg.quantiles,
+    };
+    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let mut critic = super::model::Critic::new(
+        &(vs.root() / "critic"),
+        critic_len,
+        &super::ppo::teacher_encoder(&spec),
+        cfg.critic_hidden,
+        outputs,
+    );
+    let path = dir.join(CHECKPOINT);
+    let (map, st) = checkpoint::read::<RunState>(&path)?;
+    checkpoint::restore(&vs, &map, &path)?;
+    critic.norm.set(&st.critic_norm);
+    Ok((cfg, vs, critic))
+}
+
 /// `nav-dppo-wang`-style names of the runs the CLI knows, with their algorithm and distortion.
 pub fn parse_algo(s: &str) -> Result<(super::config::Algorithm, ramm_core::risk::Distortion)> {
     use super::config::Algorithm;
