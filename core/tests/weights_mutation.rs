@@ -8,8 +8,8 @@ use ramm_core::arch::{self, NAV_TEACHER_CPU, PolicySpec};
 use ramm_core::obs::NORM_EPS;
 use ramm_core::risk::Distortion;
 use ramm_core::weights::{
-    Blob, BlobWriter, CRC_OFFSET, ENTRY_LEN, HEADER_LEN, Manifest, ManifestError, NormaliserInfo,
-    Provenance, RiskInfo, WeightsError, crc32::crc32, f32_blob_len,
+    Blob, BlobWriter, CRC_OFFSET, ENTRY_LEN, Evaluation, HEADER_LEN, Manifest, ManifestError,
+    NormaliserInfo, Provenance, RiskInfo, WeightsError, crc32::crc32, f32_blob_len,
 };
 
 const SPEC: PolicySpec = NAV_TEACHER_CPU;
@@ -273,6 +273,7 @@ proptest! {
         beta in (-1.0f32..0.0, 0.0f32..1.0),
         samples in any::<u64>(),
         trained in any::<bool>(),
+        evaluated in any::<bool>(),
         run in "[ -~&&[^\"\\\\]]{0,40}",
         distortion in prop::sample::select(vec![Distortion::Neutral, Distortion::Wang, Distortion::Cvar]),
     ) {
@@ -285,6 +286,13 @@ proptest! {
             risk: RiskInfo { distortion, beta_min: beta.0, beta_max: beta.1 },
             normaliser: NormaliserInfo { eps: NORM_EPS, samples },
             provenance: Provenance { trained, source: "proptest", run: &run, commit: "abc", config: "" },
+            evaluation: evaluated.then_some(Evaluation {
+                summary: "weights/eval/x.json",
+                episodes: 800,
+                betas: [-1.0, -0.5, 0.0, 0.5, 1.0],
+                success: [beta.1, 0.5, 0.25, 1.0, 0.0],
+                collision: [0.0, 0.125, beta.1, 0.5, 1.0],
+            }),
         };
         let mut out = [0u8; 1024];
         let n = m.write(&mut out).unwrap();

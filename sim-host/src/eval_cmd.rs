@@ -53,6 +53,11 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
+    /// Copy the summary to this repository path and write every policy's headline results
+    /// (success and collision rate per β) into its manifest's `evaluation`, pointing there
+    /// (needs the five-point grid).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 /// Runs `ramm eval`.
@@ -176,7 +181,52 @@ pub fn main(a: &Args) -> Result<()> {
     for f in figures {
         println!("wrote {}", f.display());
     }
+    if let Some(dest) = &a.record {
+        if let Some(d) = dest.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        std::fs::copy(&summary, dest).with_context(|| dest.display().to_string())?;
+        for (p, r) in policies.iter().zip(&report.policies) {
+            let m = record(p, r, task, dest)?;
+            println!("recorded the evaluation in {}", m.display());
+        }
+    }
     Ok(())
+}
+
+/// Writes `r`'s headline results into `p`'s manifest; returns the manifest's path.
+fn record(
+    p: &EvalPolicy,
+    r: &PolicyReport,
+    task: EvalTask,
+    summary: &std::path::Path,
+) -> Result<PathBuf> {
+    use ramm_core::weights::{Evaluation, Manifest};
+    let five = |f: &dyn Fn(&report::BetaResult) -> f64| -> Result<[f32; 5]> {
+        let v: Vec<f32> = r.results.iter().map(|b| f(b) as f32).collect();
+        v.try_into().map_err(|_| anyhow::anyhow!("--record needs a grid of five β"))
+    };
+    let collision = |b: &report::BetaResult| match task {
+        EvalTask::Nav => {
+            b.metrics["hit_environment"].mean.point + b.metrics["hit_obstacle"].mean.point
+        }
+        EvalTask::Pick => b.metrics["terminated"].mean.point,
+    };
+    let path = PathBuf::from(&p.path).with_extension("json");
+    let text = std::fs::read(&path).with_context(|| path.display().to_string())?;
+    let mut m = Manifest::parse(&text).with_context(|| path.display().to_string())?;
+    let summary = summary.display().to_string();
+    m.evaluation = Some(Evaluation {
+        summary: &summary,
+        episodes: r.results.first().map_or(0, |b| b.n as u32),
+        betas: five(&|b| f64::from(b.beta))?,
+        success: five(&|b| b.metrics["success"].mean.point)?,
+        collision: five(&collision)?,
+    });
+    let mut buf = vec![0u8; 4096];
+    let n = m.write(&mut buf).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    std::fs::write(&path, &buf[..n]).with_context(|| path.display().to_string())?;
+    Ok(path)
 }
 
 /// The paper's grid for the policies' distortion (policies trained at one β do not choose).

@@ -134,3 +134,36 @@ fn the_hard_pick_instance_is_one_instance() {
     assert!(seen[0].1.x > 0.35, "the cube lies deep: {:?}", seen[0].1);
     assert_ne!(seen[0].2, seen[1].2, "the robot's start is redrawn");
 }
+
+/// `ramm eval --record` copies the summary and writes each policy's headline results into its
+/// manifest, which still checks against the blob.
+#[test]
+fn record_writes_the_evaluation_into_the_manifest() {
+    let dir = std::env::temp_dir().join(format!("ramm-eval-record-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for ext in ["rmw", "json"] {
+        let name = format!("nav-teacher-cpu.{ext}");
+        std::fs::copy(shipped(&name), dir.join(&name)).unwrap();
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ramm"))
+        .args(["eval", "--instances", "1", "--rollouts", "2", "--reps", "10", "--policy"])
+        .arg(format!("t={}", dir.join("nav-teacher-cpu.rmw").display()))
+        .arg("--out")
+        .arg(dir.join("eval"))
+        .arg("--record")
+        .arg(dir.join("recorded/summary.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("recorded/summary.json").exists());
+    let text = std::fs::read(dir.join("nav-teacher-cpu.json")).unwrap();
+    let m = ramm_core::weights::Manifest::parse(&text).unwrap();
+    let e = m.evaluation.expect("an evaluation");
+    assert_eq!(e.episodes, 2);
+    assert_eq!(e.betas, [-1.0, -0.5, 0.0, 0.5, 1.0]);
+    assert!(e.success.iter().chain(&e.collision).all(|v| (0.0..=1.0).contains(v)));
+    let policy = EvalPolicy::load("t", &dir.join("nav-teacher-cpu.rmw")).unwrap();
+    assert_eq!(policy.risk.distortion, ramm_core::risk::Distortion::Wang);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -150,6 +150,8 @@ pub enum ManifestError {
     },
     /// `normaliser.eps` is not [`NORM_EPS`](crate::obs::NORM_EPS) (compared bit for bit).
     NormEps(f32),
+    /// An `evaluation` number is not finite (JSON has no NaN).
+    Evaluation,
 }
 
 impl fmt::Display for ManifestError {
@@ -179,6 +181,7 @@ impl fmt::Display for ManifestError {
             Self::NormEps(e) => {
                 write!(f, "manifest normaliser eps {e} is not {}", crate::obs::NORM_EPS)
             }
+            Self::Evaluation => f.write_str("manifest evaluation holds a non-finite number"),
         }
     }
 }

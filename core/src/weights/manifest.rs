@@ -10,9 +10,17 @@
 //!                "config":"configs/nav.json"}}
 //! ```
 //!
-//! Every object denies unknown fields and every field is required. Strings are borrowed from the
-//! document, so they must be plain: no JSON escapes (`\`) and no control characters
-//! ([`ManifestError::EscapedString`]).
+//! Every object denies unknown fields and every field is required, except `evaluation`: what an
+//! evaluation of the policy measured (`ramm eval`), absent for weights never evaluated:
+//!
+//! ```json
+//!  "evaluation":{"summary":"weights/eval/nav.json","episodes":800,
+//!                "betas":[-1.0,-0.5,0.0,0.5,1.0],"success":[0.9,0.91,0.92,0.92,0.93],
+//!                "collision":[0.05,0.04,0.04,0.03,0.03]}
+//! ```
+//!
+//! Strings are borrowed from the document, so they must be plain: no JSON escapes (`\`) and no
+//! control characters ([`ManifestError::EscapedString`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -45,6 +53,26 @@ pub struct Manifest<'a> {
     /// Where the weights come from.
     #[serde(borrow)]
     pub provenance: Provenance<'a>,
+    /// What an evaluation measured, if the weights were evaluated.
+    #[serde(borrow, default, skip_serializing_if = "Option::is_none")]
+    pub evaluation: Option<Evaluation<'a>>,
+}
+
+/// Headline results of an evaluation on the paper's protocol: one value per β of its
+/// five-point grid (Wang −1…1 or CVaR 0.05…1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Evaluation<'a> {
+    /// The evaluation's full summary (`ramm eval`'s `summary.json`), a repository path.
+    pub summary: &'a str,
+    /// Episodes per β.
+    pub episodes: u32,
+    /// The β values, as requested.
+    pub betas: [f32; 5],
+    /// Success rate at each β (0–1).
+    pub success: [f32; 5],
+    /// Collision rate (environment and moving obstacle; pick: terminations) at each β (0–1).
+    pub collision: [f32; 5],
 }
 
 /// The blob a manifest describes.
@@ -121,6 +149,7 @@ impl<'a> Manifest<'a> {
             risk,
             normaliser,
             provenance,
+            evaluation: None,
         })
     }
 
@@ -152,6 +181,11 @@ impl<'a> Manifest<'a> {
         }
         if !self.normaliser.eps.is_finite() {
             return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        if let Some(e) = &self.evaluation
+            && !e.betas.iter().chain(&e.success).chain(&e.collision).all(|v| v.is_finite())
+        {
+            return Err(ManifestError::Evaluation.into());
         }
         let have = buf.len();
         serde_json_core::to_slice(self, buf)
@@ -207,7 +241,8 @@ impl<'a> Manifest<'a> {
     fn check_strings(&self) -> Result<(), WeightsError> {
         let p = &self.provenance;
         let plain = |s: &str| !s.bytes().any(|b| b == b'\\' || b < 0x20 || b == b'"');
-        if [self.arch, p.source, p.run, p.commit, p.config].into_iter().all(plain) {
+        let summary = self.evaluation.map_or("", |e| e.summary);
+        if [self.arch, p.source, p.run, p.commit, p.config, summary].into_iter().all(plain) {
             Ok(())
         } else {
             Err(ManifestError::EscapedString.into())
@@ -308,6 +343,29 @@ mod tests {
         assert_eq!(m.blob.crc32, 0xDEAD_BEEF);
         assert_eq!(m.risk.distortion, Distortion::Cvar);
         assert!(m.provenance.trained);
+        assert_eq!(m.evaluation, None, "a manifest without an evaluation");
+    }
+
+    #[test]
+    fn an_evaluation_round_trips_and_must_be_finite() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut m = manifest(&blob);
+        let e = Evaluation {
+            summary: "weights/eval/nav.json",
+            episodes: 800,
+            betas: [-1.0, -0.5, 0.0, 0.5, 1.0],
+            success: [0.9, 0.91, 0.92, 0.92, 0.93],
+            collision: [0.05, 0.04, 0.04, 0.03, 0.03],
+        };
+        m.evaluation = Some(e);
+        let mut out = [0u8; 1024];
+        let n = m.write(&mut out).unwrap();
+        assert_eq!(Manifest::parse(&out[..n]).unwrap(), m);
+        m.evaluation = Some(Evaluation { success: [f32::NAN; 5], ..e });
+        assert_eq!(m.write(&mut out), Err(ManifestError::Evaluation.into()));
+        m.evaluation = Some(Evaluation { summary: "a\\b", ..e });
+        assert_eq!(m.write(&mut out), Err(ManifestError::EscapedString.into()));
     }
 
     fn write_then(edit: impl FnOnce(&str) -> heapless::String<1024>) -> Result<(), WeightsError> {

@@ -111,7 +111,9 @@ pub use blob::{
     Tensors, VERSION, is_valid_name,
 };
 pub use error::{ManifestError, TableFault, TensorName, WeightsError};
-pub use manifest::{BlobInfo, MANIFEST_FORMAT, Manifest, NormaliserInfo, Provenance, RiskInfo};
+pub use manifest::{
+    BlobInfo, Evaluation, MANIFEST_FORMAT, Manifest, NormaliserInfo, Provenance, RiskInfo,
+};
 pub use writer::{BlobWriter, f32_blob_len};
 
 /// Alignment, in bytes, of a blob's start, its data region and every tensor's data.
