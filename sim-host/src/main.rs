@@ -53,6 +53,8 @@ enum Command {
     /// Plot the return distribution a trained pick critic predicts along an episode at several
     /// β; needs the `train` feature.
     Critic(train_cmd::CriticArgs),
+    /// Redraw the curves of a training or distillation log; needs the `train` feature.
+    Plot(train_cmd::PlotArgs),
     /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
     Distill(train_cmd::DistillArgs),
 }
@@ -68,5 +70,6 @@ fn main() -> anyhow::Result<()> {
         Command::Train(a) => train_cmd::main(&a),
         Command::Distill(a) => train_cmd::distill(&a),
         Command::Critic(a) => train_cmd::critic(&a),
+        Command::Plot(a) => train_cmd::plot(&a),
     }
 }

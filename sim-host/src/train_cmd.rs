@@ -247,3 +247,38 @@ pub fn critic(_: &CriticArgs) -> anyhow::Result<()> {
         "this ramm was built without the `train` feature (libtorch); see the README's training section"
     )
 }
+
+/// Arguments of `ramm plot`.
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// A run's `log.csv` (training or distillation).
+    #[arg(long)]
+    log: PathBuf,
+    /// Columns to draw (default: the training curves).
+    #[arg(long, value_delimiter = ',')]
+    columns: Option<Vec<String>>,
+    /// Output PNG.
+    #[arg(long, default_value = "curves.png")]
+    out: PathBuf,
+}
+
+#[cfg(feature = "train")]
+pub fn plot(a: &PlotArgs) -> anyhow::Result<()> {
+    use ramm_sim_host::train::log;
+    match &a.columns {
+        None => log::plot(&a.log, &a.out)?,
+        Some(c) => {
+            let c: Vec<&str> = c.iter().map(String::as_str).collect();
+            log::plot_columns(&a.log, &a.out, &c)?;
+        }
+    }
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+#[cfg(not(feature = "train"))]
+pub fn plot(_: &PlotArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this ramm was built without the `train` feature (libtorch); see the README's training section"
+    )
+}

@@ -1,40 +1,80 @@
-//! The shipped student on `ramm-core` — the code the firmware runs — closing the loop through
-//! `ramm-hal`'s 30 Hz cycle, safety layer and sim backend against the simulator, in simulated
-//! time on fixed seeds (the episodes of `ramm run --controller student --seed 0`).
+//! The shipped student on `ramm-core` — the code the firmware runs, the bytes `ramm-weights`
+//! embeds — closing the loop through `ramm-hal`'s 30 Hz cycle, safety layer and sim backend
+//! against the simulator, in simulated time on fixed seeds.
+//!
+//! It replays the recorded evaluation of the shipped student (`weights/eval/nav-wang.json`,
+//! written by `ramm eval --record`; `docs/RESULTS.md`) at β = −1, 0 and +1: the same protocol
+//! (seed, 32 rooms × 25 rollouts, top level), the same deployment path. The thresholds come from
+//! that file: success within [`SUCCESS_MARGIN`] of what was recorded at each β, and the risk
+//! ordering the evaluation resolved — fewer time-outs and more successes at β = +1 than at
+//! β = −1 — kept with at least half the recorded gap.
 //!
 //! It runs in release builds only (`cargo test --release -p ramm-tests --test loop_in_sim`,
-//! which `scripts/test.sh` does): unoptimised, the depth camera and the policy make it minutes
+//! which `scripts/test.sh` does): unoptimised, 2 400 episodes with the depth camera take too
 //! long.
-//!
-//! The thresholds are the evaluation's figures recorded in `docs/RESULTS.md` ("Student"), less a
-//! margin for these smaller samples; the test fails if the shipped weights or the deployment
-//! path lose what the evaluation measured.
 
-use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::weights::{Blob, Manifest};
 use ramm_sim_host::env::config::NavConfig;
-use ramm_sim_host::env::nav::NavOutcome;
-use ramm_sim_host::hal_sim::{EpisodeId, StudentBuffers, student_episode};
+use ramm_sim_host::env::pick::config::PickConfig;
+use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
 use std::sync::Arc;
 
-/// Episodes per β.
-const EPISODES: u64 = 20;
+/// How far below the recorded success rate a replay may fall (the replay is deterministic;
+/// the margin leaves room for benign floating-point changes).
+const SUCCESS_MARGIN: f64 = 0.03;
 
-fn success_rate(beta: f32) -> f64 {
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("the shipped blob parses");
-    let m = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).expect("manifest");
-    m.check(&blob, &NAV_STUDENT_CPU).expect("manifest matches");
-    let cfg = Arc::new(NavConfig::default());
-    let mut b = StudentBuffers::new(&NAV_STUDENT_CPU);
-    let range = (m.risk.beta_min, m.risk.beta_max);
-    let wins = (0..EPISODES)
-        .filter(|&ep| {
-            let id = EpisodeId::new(cfg.levels - 1, 0, ep, beta);
-            let e = student_episode(&cfg, id, &blob, range, &mut b, None).expect("episode");
-            e.outcome == NavOutcome::Success
-        })
-        .count();
-    wins as f64 / EPISODES as f64
+const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
+
+/// The recorded student's `metric` at `beta`, and the protocol.
+fn recorded(metric: &str, beta: f64) -> f64 {
+    let v: serde_json::Value = serde_json::from_str(RECORDED).expect("the recorded summary");
+    let student = v["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["arch"] == "nav-student-cpu")
+        .expect("the student in the recorded evaluation");
+    let r = student["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["beta"].as_f64() == Some(beta))
+        .expect("the β in the recorded evaluation");
+    r["metrics"][metric]["mean"]["point"].as_f64().unwrap()
+}
+
+fn protocol() -> Protocol {
+    let v: serde_json::Value = serde_json::from_str(RECORDED).unwrap();
+    let p = &v["protocol"];
+    Protocol {
+        task: EvalTask::Nav,
+        instances: p["instances"].as_u64().unwrap() as u32,
+        rollouts: p["rollouts"].as_u64().unwrap() as u32,
+        seed: p["seed"].as_u64().unwrap(),
+        level: p["level"].as_u64().unwrap() as u32,
+        hard: false,
+    }
+}
+
+/// Success and time-out rates of the shipped student at `beta`.
+fn replay(beta: f32) -> (f64, f64) {
+    let student = EvalPolicy::from_bytes(
+        "student",
+        "ramm_weights::NAV_STUDENT_CPU",
+        ramm_weights::NAV_STUDENT_CPU,
+        ramm_weights::NAV_STUDENT_CPU_MANIFEST,
+    )
+    .expect("the shipped student loads");
+    let configs = Configs {
+        nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
+        pick: Arc::new(PickConfig::default()),
+    };
+    let rs = eval::rollouts(&student, &protocol(), &configs, beta).expect("rollouts");
+    let names = EvalTask::Nav.metric_names();
+    let rate = |m: &str| {
+        let k = names.iter().position(|n| *n == m).unwrap();
+        rs.iter().map(|r| r.metrics[k]).sum::<f64>() / rs.len() as f64
+    };
+    (rate("success"), rate("time_out"))
 }
 
 #[test]
@@ -42,14 +82,38 @@ fn success_rate(beta: f32) -> f64 {
     debug_assertions,
     ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
 )]
-fn the_shipped_student_reaches_the_goal_through_the_hal() {
-    for beta in [-1.0, 0.0, 1.0] {
-        let s = success_rate(beta);
-        eprintln!("β {beta}: success {:.0} %", 100.0 * s);
-        assert!(s >= MIN_SUCCESS, "β {beta}: success {s:.2} below {MIN_SUCCESS}");
+fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
+    let mut at = Vec::new();
+    for beta in [-1.0f32, 0.0, 1.0] {
+        let (success, time_out) = replay(beta);
+        let want = recorded("success", f64::from(beta));
+        eprintln!(
+            "β {beta}: success {:.1} % (recorded {:.1} %), time-outs {:.1} %",
+            100.0 * success,
+            100.0 * want,
+            100.0 * time_out
+        );
+        assert!(
+            success >= want - SUCCESS_MARGIN,
+            "β {beta}: success {success:.3} below the recorded {want:.3} less {SUCCESS_MARGIN}"
+        );
+        at.push((success, time_out));
     }
+    let gap = |m: &str| recorded(m, 1.0) - recorded(m, -1.0);
+    let (lo, hi) = (at[0], at[2]);
+    assert!(gap("success") > 0.0 && gap("time_out") < 0.0, "the recorded ordering changed");
+    assert!(
+        hi.0 - lo.0 >= 0.5 * gap("success"),
+        "success at β = +1 ({:.3}) vs −1 ({:.3}): less than half the recorded gap {:.3}",
+        hi.0,
+        lo.0,
+        gap("success")
+    );
+    assert!(
+        lo.1 - hi.1 >= -0.5 * gap("time_out"),
+        "time-outs at β = −1 ({:.3}) vs +1 ({:.3}): less than half the recorded gap {:.3}",
+        lo.1,
+        hi.1,
+        -gap("time_out")
+    );
 }
-
-/// From `docs/RESULTS.md` ("The shipped student"): the evaluation's lowest success rate over
-/// β (90 % of 100 episodes, at β = −1), less 15 points for a sample of 20 episodes.
-const MIN_SUCCESS: f64 = 0.75;

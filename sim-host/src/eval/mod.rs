@@ -153,19 +153,30 @@ impl EvalPolicy {
     /// # Errors
     /// Unreadable or corrupt files, or an architecture this build does not know.
     pub fn load(label: &str, path: &Path) -> Result<Self> {
-        let blob = AlignedBlob::read(path)?;
+        let blob = std::fs::read(path).with_context(|| path.display().to_string())?;
         let mpath = path.with_extension("json");
-        let mbytes = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
-        let manifest = Manifest::parse(&mbytes).with_context(|| mpath.display().to_string())?;
-        let spec = SPECS.iter().find(|s| s.name() == manifest.arch).with_context(|| {
-            format!("{}: unknown architecture {}", mpath.display(), manifest.arch)
-        })?;
-        let parsed = Blob::parse(blob.bytes()).with_context(|| path.display().to_string())?;
+        let manifest = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
+        Self::from_bytes(label, &path.display().to_string(), &blob, &manifest)
+            .with_context(|| path.display().to_string())
+    }
+
+    /// A policy from its blob and manifest bytes (embedded weights); `path` names it.
+    ///
+    /// # Errors
+    /// Corrupt bytes, a manifest of another blob, or an unknown architecture.
+    pub fn from_bytes(label: &str, path: &str, blob: &[u8], manifest: &[u8]) -> Result<Self> {
+        let blob = AlignedBlob::new(blob);
+        let manifest = Manifest::parse(manifest).context("manifest")?;
+        let spec = SPECS
+            .iter()
+            .find(|s| s.name() == manifest.arch)
+            .with_context(|| format!("unknown architecture {}", manifest.arch))?;
+        let parsed = Blob::parse(blob.bytes()).context("blob")?;
         manifest.check(&parsed, spec).context("manifest does not match the blob")?;
         let p = &manifest.provenance;
         Ok(Self {
             label: label.to_string(),
-            path: path.display().to_string(),
+            path: path.to_string(),
             spec,
             risk: manifest.risk,
             provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
@@ -332,10 +343,7 @@ fn nav_rollout(
         let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
         return Ok((m, e.terms.to_vec(), name));
     }
-    let mut task = NavTask::new(cfg.clone());
-    task.set_level(protocol.level);
-    let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
-    task.reset_split(&mut inst, &mut rng);
+    let (mut task, mut rng) = start(NavTask::new(cfg.clone()), protocol, instance, rollout);
     task.set_beta(beta);
     let (ret, steps, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
     let (m, name) = nav_metrics(task.outcome(), ret, steps);
@@ -351,10 +359,7 @@ fn pick_rollout(
     rollout: u32,
 ) -> Result<Played> {
     let blob = policy.blob();
-    let mut task = PickTask::new(cfg.clone());
-    task.set_level(protocol.level);
-    let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
-    task.reset_split(&mut inst, &mut rng);
+    let (mut task, mut rng) = start(PickTask::new(cfg.clone()), protocol, instance, rollout);
     task.set_beta(beta);
     let (ret, _, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
     let e = *task.episode();
@@ -381,6 +386,15 @@ fn pick_rollout(
         if failed { seconds(e.steps) } else { f64::NAN },
     ];
     Ok((m, terms, name))
+}
+
+/// `task` at the protocol's level, reset into rollout `rollout` of instance `instance`, and the
+/// rollout's stream to step it with.
+fn start<T: Task>(mut task: T, protocol: &Protocol, instance: u32, rollout: u32) -> (T, Rng) {
+    task.set_level(protocol.level);
+    let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
+    task.reset_split(&mut inst, &mut rng);
+    (task, rng)
 }
 
 /// Plays the episode `task` was reset into, stepping it directly (with `rng`, the rollout

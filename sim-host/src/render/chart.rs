@@ -192,14 +192,14 @@ fn draw_panel(c: &mut Canvas, p: &Panel, x0: f32, y0: f32) {
     }
 }
 
-/// A figure of `panels`, `cols` per row, with one legend (every distinct series label, in
-/// order of appearance) under them.
+/// A figure of `panels`, `cols` per row, with one legend (every distinct non-empty series
+/// label, in order of appearance) under them.
 pub fn figure(panels: &[Panel], cols: usize) -> Canvas {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
     let mut legend: Vec<(String, Rgb)> = Vec::new();
     for s in panels.iter().flat_map(|p| &p.series) {
-        if !legend.iter().any(|(l, _)| *l == s.label) {
+        if !s.label.is_empty() && !legend.iter().any(|(l, _)| *l == s.label) {
             legend.push((s.label.clone(), s.colour));
         }
     }

@@ -6,7 +6,6 @@
 
 use super::ppo::IterStats;
 use crate::env::vec_env::EpisodeInfo;
-use crate::render::canvas::{Canvas, Rgb};
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
@@ -200,47 +199,34 @@ pub fn plot(log: &Path, png: &Path) -> Result<()> {
     )
 }
 
-/// Draws the named columns of a CSV log into `png`, one panel each, three per row.
+/// Draws the named columns of a CSV log into `png`, one panel each (titled by the column,
+/// against the iteration), three per row.
 ///
 /// # Errors
 /// I/O or an unknown column.
 pub fn plot_columns(log: &Path, png: &Path, columns: &[&str]) -> Result<()> {
-    const COLOURS: [Rgb; 6] = [
-        [31, 119, 180],
-        [44, 160, 44],
-        [214, 39, 40],
-        [148, 103, 189],
-        [140, 86, 75],
-        [255, 127, 14],
-    ];
-    let (pw, ph, pad) = (320usize, 200usize, 12f32);
-    let rows = columns.len().div_ceil(3).max(1);
-    let mut c = Canvas::new(pw * 3, ph * rows, [255, 255, 255]);
+    use crate::render::chart::{PALETTE, Panel, Point, Series, figure};
+    let iterations = column(log, "iteration")?;
+    let mut panels = Vec::new();
     for (k, name) in columns.iter().enumerate() {
-        let colour = &COLOURS[k % COLOURS.len()];
         let ys = column(log, name)?;
-        let (x0, y0) = ((k % 3 * pw) as f32, (k / 3 * ph) as f32);
-        let frame = [200, 200, 200];
-        let (l, r, t, b) = (x0 + pad, x0 + pw as f32 - pad, y0 + pad, y0 + ph as f32 - pad);
-        c.line((l, b), (r, b), 1.0, frame);
-        c.line((l, t), (l, b), 1.0, frame);
-        let finite: Vec<f64> = ys.iter().copied().filter(|v| v.is_finite()).collect();
-        if finite.len() < 2 {
-            continue;
-        }
-        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let span = if hi > lo { hi - lo } else { 1.0 };
-        let pt = |i: usize, v: f64| {
-            let x = l + (r - l) * i as f32 / (ys.len() - 1) as f32;
-            (x, b - (b - t) * ((v - lo) / span) as f32)
-        };
-        for i in 1..ys.len() {
-            if ys[i - 1].is_finite() && ys[i].is_finite() {
-                c.line(pt(i - 1, ys[i - 1]), pt(i, ys[i]), 1.5, *colour);
-            }
-        }
+        let points = iterations
+            .iter()
+            .zip(&ys)
+            .filter(|(_, y)| y.is_finite())
+            .map(|(&x, &y)| Point { x, y, interval: None })
+            .collect();
+        panels.push(Panel {
+            title: name.replace('_', " "),
+            x_label: "iteration".into(),
+            series: vec![Series {
+                label: String::new(),
+                colour: PALETTE[k % PALETTE.len()],
+                points,
+            }],
+            zero_line: false,
+        });
     }
     let f = std::fs::File::create(png).with_context(|| png.display().to_string())?;
-    c.write_png(std::io::BufWriter::new(f)).map_err(|e| anyhow::anyhow!("{e}"))
+    figure(&panels, 3).write_png(std::io::BufWriter::new(f)).map_err(|e| anyhow::anyhow!("{e}"))
 }
