@@ -52,7 +52,7 @@ fn rollouts_share_their_instance_and_redraw_the_robot() {
 /// itself is exactly zero (the pairing is by instance and rollout).
 #[test]
 fn evaluation_is_deterministic_and_pairs_rollouts() {
-    let teacher = EvalPolicy::load("teacher", &shipped("nav-teacher-cpu.rmw")).unwrap();
+    let teacher = EvalPolicy::load("teacher", &shipped("nav-teacher-cpu-wang.rmw")).unwrap();
     let (p, c) = (protocol(2, 2), configs());
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -144,7 +144,7 @@ fn record_writes_the_evaluation_into_the_manifest() {
     std::fs::create_dir_all(&dir).unwrap();
     for ext in ["rmw", "json"] {
         let name = format!("nav-teacher-cpu.{ext}");
-        std::fs::copy(shipped(&name), dir.join(&name)).unwrap();
+        std::fs::copy(shipped(&format!("nav-teacher-cpu-wang.{ext}")), dir.join(&name)).unwrap();
     }
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_ramm"))
         .args(["eval", "--instances", "1", "--rollouts", "2", "--reps", "10", "--policy"])

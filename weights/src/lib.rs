@@ -6,8 +6,10 @@
 //! | [`NAV_STUDENT_CPU`] | `nav-student-cpu` | **yes** — distilled by DAgger from the DPPO-Wang teacher | `ramm distill` (run, commit and config in its manifest; `docs/RESULTS.md`) |
 //! | [`UNTRAINED_NAV_STUDENT_CPU`] | `nav-student-cpu` | **no** — deterministic untrained weights | [`untrained::write`] with [`untrained::SEED`] |
 //!
-//! The teacher the student was distilled from is committed beside it
-//! (`blobs/nav-teacher-cpu.rmw` + `.json`) but not embedded: the robot runs the student.
+//! The trained teachers are committed beside it but not embedded (the robot runs the student):
+//! `blobs/nav-teacher-cpu-wang.rmw` (the student's teacher), `-cvar`, `-neutral` and `-ppo`,
+//! each with its `.json` manifest. `eval/` holds the evaluation summaries the manifests'
+//! `evaluation` entries point to (`docs/RESULTS.md`).
 //!
 //! The untrained blob is named as untrained in its manifest (`provenance.trained = false`); tests
 //! that need weights independent of any training run use it. Regenerate it (the test fails when
