@@ -40,6 +40,9 @@ pub struct Args {
     /// Seed of instances and rollouts (held out from training).
     #[arg(long, default_value_t = EVAL_SEED)]
     seed: u64,
+    /// Curriculum level (default: the top one, as in the paper's protocol).
+    #[arg(long)]
+    level: Option<u32>,
     /// Bootstrap replicates per interval.
     #[arg(long, default_value_t = 2000)]
     reps: usize,
@@ -103,10 +106,14 @@ pub fn main(a: &Args) -> Result<()> {
     } else {
         (a.instances, a.rollouts)
     };
-    let level = match task {
-        EvalTask::Nav => nav.levels - 1,
-        EvalTask::Pick => pick.levels - 1,
+    let levels = match task {
+        EvalTask::Nav => nav.levels,
+        EvalTask::Pick => pick.levels,
     };
+    let level = a.level.unwrap_or(levels - 1);
+    if level >= levels {
+        bail!("--level {level} is beyond the {levels} curriculum levels");
+    }
     let configs = Configs {
         nav: Arc::new(eval::final_nav_config(&nav)),
         pick: Arc::new(eval::final_pick_config(&pick)),
