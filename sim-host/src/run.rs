@@ -4,7 +4,6 @@
 
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
-use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, Manifest};
 use ramm_sim_host::blob_file::AlignedBlob;
 use ramm_sim_host::env::config::NavConfig;
@@ -160,7 +159,9 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
         None => (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
     };
     if controller == Controller::Teacher && file.is_none() {
-        bail!("--controller teacher needs --weights <teacher blob> (no teacher is shipped)");
+        bail!(
+            "--controller teacher needs --weights <teacher blob> (e.g. weights/blobs/nav-teacher-cpu-wang.rmw)"
+        );
     }
     let spec = if controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
     let blob = Blob::parse(blob_bytes).context("policy blob")?;
@@ -341,31 +342,20 @@ fn teacher_episode(
     beta: f32,
     blob: &Blob<'_>,
 ) -> Result<Episode> {
-    use ramm_sim_host::env::vec_env::Groups;
-    let spec = &NAV_TEACHER_CPU;
-    let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut policy = Policy::new(spec, blob, &mut memory, &mut scratch)?;
     let mut task = NavTask::new(cfg.clone());
     task.set_level(level);
     let mut rng = Rng::for_episode(seed, 0, ep);
     task.reset(&mut rng);
     task.set_beta(beta);
-    let mut obs = vec![0.0f32; spec.obs_len()];
-    let mut action = vec![0.0f32; spec.actions];
     let mut trace = EpisodeTrace::default();
-    let (mut ret, mut steps) = (0.0f64, 0u32);
-    let groups = Groups { actor: true, critic: false, student: false };
-    loop {
-        trace.record(&task);
-        task.observe(groups, &mut rng, &mut obs, &mut [], &mut []);
-        policy.step(&obs, &mut action)?;
-        let r = task.step(&action, &mut rng);
-        ret += f64::from(r.reward);
-        steps += 1;
-        if r.terminated || r.truncated {
-            break;
-        }
-    }
+    let (ret, steps, _) = ramm_sim_host::eval::play(
+        &mut task,
+        &NAV_TEACHER_CPU,
+        blob,
+        &mut rng,
+        |t| &t.terms().0,
+        |t| trace.record(t),
+    )?;
     trace.record(&task);
     Ok((task.outcome(), ret, steps, trace, task))
 }

@@ -271,6 +271,8 @@ pub fn rollouts(
         bail!("{} is a policy of another task ({})", policy.label, policy.spec.name());
     }
     let beta = policy.applied_beta(beta);
+    // Parsed once: parsing verifies the blob's CRC-32 over every byte.
+    let blob = policy.blob();
     let jobs: Vec<(u32, u32)> =
         (0..protocol.instances).flat_map(|i| (0..protocol.rollouts).map(move |r| (i, r))).collect();
     jobs.par_iter()
@@ -279,9 +281,11 @@ pub fn rollouts(
             |buffers, &(i, r)| {
                 let (metrics, terms, outcome) = match protocol.task {
                     EvalTask::Nav => {
-                        nav_rollout(policy, protocol, &configs.nav, beta, i, r, buffers)?
+                        nav_rollout(policy, &blob, protocol, &configs.nav, beta, (i, r), buffers)?
                     }
-                    EvalTask::Pick => pick_rollout(policy, protocol, &configs.pick, beta, i, r)?,
+                    EvalTask::Pick => {
+                        pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r))?
+                    }
                 };
                 Ok(Rollout { instance: i, rollout: r, outcome, metrics, terms })
             },
@@ -322,14 +326,13 @@ fn nav_metrics(outcome: NavOutcome, ret: f64, steps: u32) -> (Vec<f64>, &'static
 
 fn nav_rollout(
     policy: &EvalPolicy,
+    blob: &Blob<'_>,
     protocol: &Protocol,
     cfg: &Arc<NavConfig>,
     beta: f32,
-    instance: u32,
-    rollout: u32,
+    (instance, rollout): (u32, u32),
     buffers: &mut StudentBuffers,
 ) -> Result<Played> {
-    let blob = policy.blob();
     if policy.role() == Role::Student {
         if policy.spec.name() != NAV_STUDENT_CPU.name() {
             bail!("{}: the deployment path runs {} only", policy.label, NAV_STUDENT_CPU.name());
@@ -339,29 +342,31 @@ fn nav_rollout(
             ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
         };
         let range = (policy.risk.beta_min, policy.risk.beta_max);
-        let e = student_episode(cfg, id, &blob, range, buffers, None)?;
+        let e = student_episode(cfg, id, blob, range, buffers, None)?;
         let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
         return Ok((m, e.terms.to_vec(), name));
     }
     let (mut task, mut rng) = start(NavTask::new(cfg.clone()), protocol, instance, rollout);
     task.set_beta(beta);
-    let (ret, steps, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
+    let (ret, steps, terms) =
+        play(&mut task, policy.spec, blob, &mut rng, |t| &t.terms().0, |_| {})
+            .with_context(|| policy.label.clone())?;
     let (m, name) = nav_metrics(task.outcome(), ret, steps);
     Ok((m, terms, name))
 }
 
 fn pick_rollout(
     policy: &EvalPolicy,
+    blob: &Blob<'_>,
     protocol: &Protocol,
     cfg: &Arc<PickConfig>,
     beta: f32,
-    instance: u32,
-    rollout: u32,
+    (instance, rollout): (u32, u32),
 ) -> Result<Played> {
-    let blob = policy.blob();
     let (mut task, mut rng) = start(PickTask::new(cfg.clone()), protocol, instance, rollout);
     task.set_beta(beta);
-    let (ret, _, terms) = direct(&mut task, policy, &blob, &mut rng, |t| &t.terms().0)?;
+    let (ret, _, terms) = play(&mut task, policy.spec, blob, &mut rng, |t| &t.terms().0, |_| {})
+        .with_context(|| policy.label.clone())?;
     let e = *task.episode();
     let outcome = task.outcome();
     let failed = !matches!(outcome, PickOutcome::TimeOut | PickOutcome::Running);
@@ -397,33 +402,38 @@ fn start<T: Task>(mut task: T, protocol: &Protocol, instance: u32, rollout: u32)
     (task, rng)
 }
 
-/// Plays the episode `task` was reset into, stepping it directly (with `rng`, the rollout
-/// stream) with the policy on its actor (teacher) or student observations; returns the
-/// return, the steps and the per-term sums.
-fn direct<T: Task>(
+/// Plays the episode `task` was reset into, stepping it directly (with `rng`, the episode's
+/// stream) with the policy `spec` of `blob` on its actor (teacher) or student observations;
+/// `on_step` sees the task before every step. Returns the return, the steps and the per-term
+/// sums of `terms_of`.
+///
+/// # Errors
+/// A blob that does not load as `spec`, or a policy error.
+pub fn play<T: Task>(
     task: &mut T,
-    policy: &EvalPolicy,
+    spec: &'static PolicySpec,
     blob: &Blob<'_>,
     rng: &mut Rng,
     terms_of: impl Fn(&T) -> &[f32],
+    mut on_step: impl FnMut(&T),
 ) -> Result<(f64, u32, Vec<f64>)> {
-    let spec = &policy.spec;
     let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
     let mut net = Policy::new(spec, blob, &mut memory, &mut scratch)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", policy.label))?;
+        .map_err(|e| anyhow::anyhow!("{}: {e}", spec.name()))?;
     let mut obs = vec![0.0f32; spec.obs_len()];
     let mut action = vec![0.0f32; spec.actions];
     let (mut ret, mut steps) = (0.0f64, 0u32);
     let mut terms = vec![0.0f64; terms_of(task).len()];
     loop {
-        match policy.role() {
+        on_step(task);
+        match spec.role {
             Role::Teacher => {
                 let g = Groups { actor: true, critic: false, student: false };
                 task.observe(g, rng, &mut obs, &mut [], &mut []);
             }
             Role::Student => task.observe(Groups::STUDENT, rng, &mut [], &mut [], &mut obs),
         }
-        net.step(&obs, &mut action).map_err(|e| anyhow::anyhow!("{}: {e}", policy.label))?;
+        net.step(&obs, &mut action).map_err(|e| anyhow::anyhow!("{}: {e}", spec.name()))?;
         let r = task.step(&action, rng);
         ret += f64::from(r.reward);
         terms.iter_mut().zip(terms_of(task)).for_each(|(s, &t)| *s += f64::from(t));
