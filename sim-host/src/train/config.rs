@@ -289,6 +289,14 @@ impl TrainConfig {
         self.pick.validate()
     }
 
+    /// Outputs of the critic: one value for PPO, the quantiles for DPPO.
+    pub fn critic_outputs(&self) -> usize {
+        match self.algorithm {
+            Algorithm::Ppo => 1,
+            Algorithm::Dppo => self.quantiles,
+        }
+    }
+
     /// A short run name: `nav-dppo-wang`, `pick-ppo`, …
     pub fn run_name(&self) -> String {
         let task = match self.task {

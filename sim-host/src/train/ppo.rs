@@ -174,10 +174,7 @@ impl<T: Task> Learner<T> {
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let actor =
             Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
-        let outputs = match cfg.algorithm {
-            Algorithm::Ppo => 1,
-            Algorithm::Dppo => cfg.quantiles,
-        };
+        let outputs = cfg.critic_outputs();
         let dims = env.dims();
         let critic = Critic::new(
             &(vs.root() / "critic"),
@@ -207,13 +204,6 @@ impl<T: Task> Learner<T> {
             weights,
             iteration: 0,
             episodes: Vec::new(),
-        }
-    }
-
-    fn outputs(&self) -> usize {
-        match self.cfg.algorithm {
-            Algorithm::Ppo => 1,
-            Algorithm::Dppo => self.cfg.quantiles,
         }
     }
 
@@ -287,7 +277,8 @@ impl<T: Task> Learner<T> {
                 ro.final_values.extend(to_vec(&fval));
             } else {
                 // Read only at time-outs; none this step.
-                ro.final_outputs.extend(std::iter::repeat_n(0.0, self.env.len() * self.outputs()));
+                ro.final_outputs
+                    .extend(std::iter::repeat_n(0.0, self.env.len() * self.cfg.critic_outputs()));
                 ro.final_values.extend(std::iter::repeat_n(0.0, self.env.len()));
             }
             self.hidden = reset_done(next, &dones);
@@ -311,7 +302,7 @@ impl<T: Task> Learner<T> {
     fn update(&mut self, ro: &Rollout, stats: &mut IterStats) {
         let cfg = self.cfg.clone();
         let (t_len, e) = (cfg.steps_per_env, self.env.len());
-        let n = self.outputs();
+        let n = self.cfg.critic_outputs();
         let dims = self.env.dims();
         let (last_out, last_v) = self.bootstrap();
         let (mut adv, returns) = gae::gae(
@@ -456,7 +447,7 @@ impl<T: Task> Learner<T> {
     /// side-by-side comparison with the same update in PyTorch (`ramm bench update`).
     pub fn synthetic_update(&mut self, seed: u64) -> IterStats {
         let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
-        let (dims, a, n) = (self.env.dims(), self.actor.spec.actions, self.outputs());
+        let (dims, a, n) = (self.env.dims(), self.actor.spec.actions, self.cfg.critic_outputs());
         let h = self.actor.spec.hidden;
         let mut rng = Rng::for_episode(seed, 0, 0);
         let mut r = |len: usize, s: f32| (0..len).map(|_| rng.symmetric(s)).collect::<Vec<f32>>();

@@ -304,17 +304,13 @@ pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super:
         TaskKind::Nav => ramm_core::obs::nav::CRITIC_LEN,
         TaskKind::Pick => ramm_core::obs::pick::CRITIC_LEN,
     };
-    let outputs = match cfg.algorithm {
-        super::config::Algorithm::Ppo => 1,
-        super::config::Algorithm::Dppo => cfg.quantiles,
-    };
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let mut critic = super::model::Critic::new(
         &(vs.root() / "critic"),
         critic_len,
         &super::ppo::teacher_encoder(&spec),
         cfg.critic_hidden,
-        outputs,
+        cfg.critic_outputs(),
     );
     let path = dir.join(CHECKPOINT);
     let (map, st) = checkpoint::read::<RunState>(&path)?;
