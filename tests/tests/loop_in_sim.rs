@@ -24,9 +24,13 @@ const SUCCESS_MARGIN: f64 = 0.03;
 
 const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
 
-/// The recorded student's `metric` at `beta`, and the protocol.
-fn recorded(metric: &str, beta: f64) -> f64 {
-    let v: serde_json::Value = serde_json::from_str(RECORDED).expect("the recorded summary");
+/// The recorded summary.
+fn summary() -> serde_json::Value {
+    serde_json::from_str(RECORDED).expect("the recorded summary")
+}
+
+/// The recorded student's `metric` at `beta`.
+fn recorded(v: &serde_json::Value, metric: &str, beta: f64) -> f64 {
     let student = v["policies"]
         .as_array()
         .unwrap()
@@ -42,8 +46,8 @@ fn recorded(metric: &str, beta: f64) -> f64 {
     r["metrics"][metric]["mean"]["point"].as_f64().unwrap()
 }
 
-fn protocol() -> Protocol {
-    let v: serde_json::Value = serde_json::from_str(RECORDED).unwrap();
+/// The recorded protocol.
+fn protocol(v: &serde_json::Value) -> Protocol {
     let p = &v["protocol"];
     Protocol {
         task: EvalTask::Nav,
@@ -55,8 +59,8 @@ fn protocol() -> Protocol {
     }
 }
 
-/// Success and time-out rates of the shipped student at `beta`.
-fn replay(beta: f32) -> (f64, f64) {
+/// Success and time-out rates of the shipped student at `beta` under `protocol`.
+fn replay(protocol: &Protocol, beta: f32) -> (f64, f64) {
     let student = EvalPolicy::from_bytes(
         "student",
         "ramm_weights::NAV_STUDENT_CPU",
@@ -68,7 +72,7 @@ fn replay(beta: f32) -> (f64, f64) {
         nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
         pick: Arc::new(PickConfig::default()),
     };
-    let rs = eval::rollouts(&student, &protocol(), &configs, beta).expect("rollouts");
+    let rs = eval::rollouts(&student, protocol, &configs, beta).expect("rollouts");
     let names = EvalTask::Nav.metric_names();
     let rate = |m: &str| {
         let k = names.iter().position(|n| *n == m).unwrap();
@@ -83,10 +87,12 @@ fn replay(beta: f32) -> (f64, f64) {
     ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
 )]
 fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
+    let v = summary();
+    let p = protocol(&v);
     let mut at = Vec::new();
     for beta in [-1.0f32, 0.0, 1.0] {
-        let (success, time_out) = replay(beta);
-        let want = recorded("success", f64::from(beta));
+        let (success, time_out) = replay(&p, beta);
+        let want = recorded(&v, "success", f64::from(beta));
         eprintln!(
             "β {beta}: success {:.1} % (recorded {:.1} %), time-outs {:.1} %",
             100.0 * success,
@@ -99,7 +105,7 @@ fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
         );
         at.push((success, time_out));
     }
-    let gap = |m: &str| recorded(m, 1.0) - recorded(m, -1.0);
+    let gap = |m: &str| recorded(&v, m, 1.0) - recorded(&v, m, -1.0);
     let (lo, hi) = (at[0], at[2]);
     assert!(gap("success") > 0.0 && gap("time_out") < 0.0, "the recorded ordering changed");
     assert!(
