@@ -214,6 +214,12 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         &self.policy
     }
 
+    /// The observation of the last tick that stepped the policy (calibration and replay record
+    /// it).
+    pub fn observation(&self) -> &[f32] {
+        self.obs
+    }
+
     fn schedule(&mut self, now: Micros) {
         let p = self.config.period_us.max(1);
         let next = match self.next_deadline {

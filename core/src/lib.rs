@@ -32,5 +32,6 @@ pub mod math;
 pub mod nn;
 pub mod obs;
 pub mod policy;
+pub mod quant;
 pub mod risk;
 pub mod weights;

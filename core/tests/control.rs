@@ -179,7 +179,10 @@ fn episode_start_resets_the_recurrent_state() {
         for k in 1..4 {
             ctl.tick(k * P, &frame(k * P, &depth), 0.0);
         }
-        assert!(ctl.policy().state().0.iter().any(|&h| h != 0.0));
+        let hn = ctl.policy().spec().hidden;
+        let (mut h, mut c) = (vec![0.0; hn], vec![0.0; hn]);
+        ctl.policy().state(&mut h, &mut c).unwrap();
+        assert!(h.iter().any(|&h| h != 0.0));
         let mut f = frame(4 * P, &depth);
         f.episode_start = true;
         let again = ctl.tick(4 * P, &f, 0.0);

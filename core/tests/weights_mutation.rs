@@ -274,6 +274,9 @@ proptest! {
         samples in any::<u64>(),
         trained in any::<bool>(),
         evaluated in any::<bool>(),
+        quantised in any::<bool>(),
+        scale in 1e-4f32..1.0,
+        zp in -128i32..=127,
         run in "[ -~&&[^\"\\\\]]{0,40}",
         distortion in prop::sample::select(vec![Distortion::Neutral, Distortion::Wang, Distortion::Cvar]),
     ) {
@@ -293,8 +296,15 @@ proptest! {
                 success: [beta.1, 0.5, 0.25, 1.0, 0.0],
                 collision: [0.0, 0.125, beta.1, 0.5, 1.0],
             }),
+            quantisation: quantised.then_some(ramm_core::weights::Quantisation {
+                source: "weights/blobs/x.rmw",
+                calibration: "64 episodes, seed 7",
+                frames: samples,
+                scale: core::array::from_fn(|i| scale * (i + 1) as f32),
+                zero_point: core::array::from_fn(|i| zp.wrapping_add(i as i32).clamp(-128, 127)),
+            }),
         };
-        let mut out = [0u8; 1024];
+        let mut out = [0u8; 2048];
         let n = m.write(&mut out).unwrap();
         prop_assert_eq!(Manifest::parse(&out[..n]).unwrap(), m);
     }

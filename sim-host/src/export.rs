@@ -1,4 +1,5 @@
-//! `ramm export`: write a weights blob and its manifest.
+//! `ramm export`: write a weights blob and its manifest — the deterministic untrained weights,
+//! or the int8 quantisation of a trained f32 student (calibrated on recorded episodes).
 
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{self, PolicySpec};
@@ -9,18 +10,36 @@ use std::path::PathBuf;
 /// Arguments of `ramm export`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Write the deterministic untrained weights (the only source until training exists).
+    /// Write the deterministic untrained weights.
+    #[arg(long, conflicts_with = "int8")]
+    pub(crate) untrained: bool,
+    /// Quantise the f32 student `--weights` to int8: calibrate on `--episodes` recorded
+    /// episodes, measure the error on `--check-episodes` others, write
+    /// `<out>/<name>-int8.rmw`, its manifest and `<name>-int8-report.json`.
+    #[arg(long, requires = "weights")]
+    pub(crate) int8: bool,
+    /// The f32 blob to quantise (its manifest `.json` beside it).
     #[arg(long)]
-    untrained: bool,
+    pub(crate) weights: Option<PathBuf>,
+    /// Calibration episodes (β spread over the policy's range).
+    #[arg(long, default_value_t = 64)]
+    pub(crate) episodes: u64,
+    /// Episodes on which the int8 policy is compared with f32 (another seed).
+    #[arg(long, default_value_t = 16)]
+    pub(crate) check_episodes: u64,
+    /// Seed of the calibration episodes; the check episodes use the next one. Keep both away
+    /// from the evaluation's (1000).
+    #[arg(long, default_value_t = 7)]
+    pub(crate) calibration_seed: u64,
     /// Architecture name, e.g. `nav-student-cpu` (see `ramm_core::arch::ALL`).
     #[arg(long, default_value = "nav-student-cpu")]
-    arch: String,
+    pub(crate) arch: String,
     /// Generator seed for `--untrained`.
     #[arg(long, default_value_t = untrained::SEED)]
-    seed: u64,
+    pub(crate) seed: u64,
     /// Output directory; writes `<arch>.rmw` and `<arch>.json`.
     #[arg(long, default_value = ".")]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
 }
 
 fn find(name: &str) -> Result<&'static PolicySpec> {
@@ -32,8 +51,11 @@ fn find(name: &str) -> Result<&'static PolicySpec> {
 
 /// Runs `ramm export`.
 pub fn main(args: &Args) -> Result<()> {
+    if args.int8 {
+        return crate::quantize_cmd::main(args);
+    }
     if !args.untrained {
-        bail!("only --untrained export exists until training lands");
+        bail!("say what to export: --untrained or --int8 --weights <f32 blob>");
     }
     let spec = find(&args.arch)?;
     let mut values = vec![0.0f32; untrained::largest_tensor(spec)];

@@ -284,6 +284,9 @@ mod tests {
     }
 }
 
+/// A callback that sees each observation a policy stepped on.
+pub type ObsHook<'a> = dyn FnMut(&[f32]) + 'a;
+
 /// Buffers of a student's control loop (policy memory and scratch, the observation, the depth
 /// frame), reused across episodes.
 #[derive(Debug)]
@@ -349,7 +352,8 @@ impl EpisodeId {
 /// path: `ramm-core`'s 30 Hz [`ControlLoop`](ramm_core::control::ControlLoop) (observation
 /// assembly, policy, post-processing, safety rules), then the HAL's
 /// [`Cycle`](ramm_hal::cycle::Cycle) with its safety layer and the sim backend, in simulated
-/// time; `trace` records the path.
+/// time; `trace` records the path, and `on_obs` sees every observation the policy stepped on
+/// (calibration records them).
 ///
 /// # Errors
 /// A blob that does not load, or a backend error.
@@ -360,6 +364,7 @@ pub fn student_episode(
     beta_range: (f32, f32),
     b: &mut StudentBuffers,
     mut trace: Option<&mut crate::render::EpisodeTrace>,
+    mut on_obs: Option<&mut ObsHook<'_>>,
 ) -> anyhow::Result<DeployedEpisode> {
     let EpisodeId { level, seed, episode: ep, beta, rollout } = id;
     use ramm_core::control::{ControlConfig, ControlLoop};
@@ -404,7 +409,13 @@ pub fn student_episode(
             episode_start: first,
         };
         first = false;
+        let stepped = ctl.stats().ticks - ctl.stats().safe_ticks;
         cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
+        if let Some(f) = on_obs.as_deref_mut()
+            && ctl.stats().ticks - ctl.stats().safe_ticks != stepped
+        {
+            f(ctl.observation());
+        }
         if let Some(r) = robot.world().last_step() {
             ret += f64::from(r.reward);
             terms

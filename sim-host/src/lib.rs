@@ -20,7 +20,21 @@ pub mod env;
 pub mod eval;
 pub mod geometry;
 pub mod hal_sim;
+pub mod quantize;
 pub mod render;
 pub mod robot;
 pub mod sensors;
 pub mod train;
+
+/// The source commit (`git rev-parse`), or `unknown`: the provenance of weights this program
+/// writes.
+pub fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}

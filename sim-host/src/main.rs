@@ -13,6 +13,7 @@
 mod bench;
 mod eval_cmd;
 mod export;
+mod quantize_cmd;
 mod replay;
 mod run;
 mod train_cmd;

@@ -205,6 +205,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                         range,
                         &mut policy_buffers,
                         Some(&mut trace),
+                        None,
                     )?;
                     (e.outcome, e.ret, e.steps, trace, e.task)
                 }

@@ -80,7 +80,9 @@ fn wrong_lengths_are_errors_and_leave_the_state_alone() {
     let mut a = vec![0.0; 8];
     assert!(matches!(p.step(&[0.0; 10], &mut a), Err(PolicyError::Shape(_))));
     assert!(matches!(p.step(&obs_at(spec, 0), &mut [0.0; 3]), Err(PolicyError::Shape(_))));
-    assert!(p.state().0.iter().all(|&h| h == 0.0));
+    let (mut h, mut c) = (vec![0.0; spec.hidden], vec![0.0; spec.hidden]);
+    p.state(&mut h, &mut c).unwrap();
+    assert!(h.iter().all(|&h| h == 0.0));
 }
 
 #[test]

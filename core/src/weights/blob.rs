@@ -457,29 +457,46 @@ impl<'a> Blob<'a> {
     /// [`WeightsError::MissingTensor`], [`WeightsError::WrongDType`] or
     /// [`WeightsError::ShapeMismatch`] (`expected` is `desc.shape[..desc.ndim]`, zero-padded).
     pub fn f32_tensor(&self, desc: &TensorDesc) -> Result<&'a [f32], WeightsError> {
-        let t = self.tensor(desc.name)?;
-        if t.dtype != DType::F32 {
+        self.checked_tensor(desc.name, DType::F32, &desc.shape, desc.ndim)?.as_f32()
+    }
+
+    /// The tensor `name`, after checking that it is of `dtype` and its used dimensions are
+    /// `shape[..ndim]`.
+    ///
+    /// # Errors
+    ///
+    /// [`WeightsError::MissingTensor`], [`WeightsError::WrongDType`] or
+    /// [`WeightsError::ShapeMismatch`] (`expected` is `shape[..ndim]`, zero-padded).
+    pub fn checked_tensor(
+        &self,
+        name: &str,
+        dtype: DType,
+        shape: &[usize; 4],
+        ndim: usize,
+    ) -> Result<TensorView<'a>, WeightsError> {
+        let t = self.tensor(name)?;
+        if t.dtype != dtype {
             return Err(WeightsError::WrongDType {
                 name: TensorName::new(t.name),
-                expected: DType::F32,
+                expected: dtype,
                 found: t.dtype,
             });
         }
         let expected: [u32; 4] = core::array::from_fn(|i| {
-            if i < desc.ndim {
-                desc.shape.get(i).map_or(u32::MAX, |&d| u32::try_from(d).unwrap_or(u32::MAX))
+            if i < ndim {
+                shape.get(i).map_or(u32::MAX, |&d| u32::try_from(d).unwrap_or(u32::MAX))
             } else {
                 0
             }
         });
-        if t.ndim != desc.ndim || t.shape != expected {
+        if t.ndim != ndim || t.shape != expected {
             return Err(WeightsError::ShapeMismatch {
                 name: TensorName::new(t.name),
                 expected,
                 found: t.shape,
             });
         }
-        t.as_f32()
+        Ok(t)
     }
 
     /// Checks that the blob was written for `spec`.

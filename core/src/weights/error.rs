@@ -152,6 +152,9 @@ pub enum ManifestError {
     NormEps(f32),
     /// An `evaluation` number is not finite (JSON has no NaN).
     Evaluation,
+    /// The manifest's quantisation entry is missing, non-finite or does not match the blob's
+    /// activation table.
+    Quantisation,
 }
 
 impl fmt::Display for ManifestError {
@@ -182,6 +185,9 @@ impl fmt::Display for ManifestError {
                 write!(f, "manifest normaliser eps {e} is not {}", crate::obs::NORM_EPS)
             }
             Self::Evaluation => f.write_str("manifest evaluation holds a non-finite number"),
+            Self::Quantisation => {
+                f.write_str("manifest quantisation is missing, non-finite or not the blob's")
+            }
         }
     }
 }

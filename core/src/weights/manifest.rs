@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 use super::blob::{Blob, DType};
 use super::error::{ManifestError, WeightsError};
 use crate::arch::PolicySpec;
+use crate::quant::table::{self as qtable, N_ACTIVATIONS};
 use crate::risk::Distortion;
 
 /// The manifest format version this module reads and writes.
@@ -56,6 +57,27 @@ pub struct Manifest<'a> {
     /// What an evaluation measured, if the weights were evaluated.
     #[serde(borrow, default, skip_serializing_if = "Option::is_none")]
     pub evaluation: Option<Evaluation<'a>>,
+    /// How an int8 blob was quantised (required for `dtype` i8, absent for f32).
+    #[serde(borrow, default, skip_serializing_if = "Option::is_none")]
+    pub quantisation: Option<Quantisation<'a>>,
+}
+
+/// How an int8 blob was made: the calibration data and the activation quantisation it chose
+/// (the blob's `quant.scale` and `quant.zero_point`, indexed by
+/// [`Tap::id`](crate::policy::Tap::id)).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Quantisation<'a> {
+    /// The f32 blob it was quantised from (a repository path).
+    pub source: &'a str,
+    /// What the calibration observations were (episodes, seed, β).
+    pub calibration: &'a str,
+    /// Calibration frames (policy steps).
+    pub frames: u64,
+    /// Activation scales.
+    pub scale: [f32; N_ACTIVATIONS],
+    /// Activation zero points.
+    pub zero_point: [i32; N_ACTIVATIONS],
 }
 
 /// Headline results of an evaluation on the paper's protocol: one value per β of its
@@ -125,7 +147,8 @@ pub struct Provenance<'a> {
 
 impl<'a> Manifest<'a> {
     /// The manifest of `blob`, written for `spec`: format, names, ids, length, checksum and
-    /// dtype (the first tensor's, f32 for an empty blob) come from them.
+    /// dtype (i8 for a quantised blob, else the first tensor's, f32 for an empty blob) come from
+    /// them; `quantisation` must then be filled in for an i8 blob.
     ///
     /// # Errors
     ///
@@ -145,11 +168,16 @@ impl<'a> Manifest<'a> {
             arch: spec.name(),
             arch_id: spec.fingerprint(),
             blob: BlobInfo { len, crc32: blob.crc32() },
-            dtype: blob.iter().next().map_or(DType::F32, |t| t.dtype),
+            dtype: if crate::quant::net::is_quantised(blob) {
+                DType::I8
+            } else {
+                blob.iter().next().map_or(DType::F32, |t| t.dtype)
+            },
             risk,
             normaliser,
             provenance,
             evaluation: None,
+            quantisation: None,
         })
     }
 
@@ -187,6 +215,11 @@ impl<'a> Manifest<'a> {
         {
             return Err(ManifestError::Evaluation.into());
         }
+        if let Some(q) = &self.quantisation
+            && !q.scale.iter().all(|v| v.is_finite())
+        {
+            return Err(ManifestError::Quantisation.into());
+        }
         let have = buf.len();
         serde_json_core::to_slice(self, buf)
             .map_err(|_| WeightsError::Manifest(ManifestError::BufferFull { have }))
@@ -222,8 +255,37 @@ impl<'a> Manifest<'a> {
                 ManifestError::BlobCrc { blob: blob.crc32(), manifest: self.blob.crc32 }.into()
             );
         }
-        if let Some(t) = blob.iter().find(|t| t.dtype != self.dtype) {
-            return Err(ManifestError::DType { manifest: self.dtype, found: t.dtype }.into());
+        match (self.dtype, &self.quantisation) {
+            (DType::F32, None) => {
+                if let Some(t) = blob.iter().find(|t| t.dtype != self.dtype) {
+                    return Err(
+                        ManifestError::DType { manifest: self.dtype, found: t.dtype }.into()
+                    );
+                }
+            }
+            (DType::I8, Some(q)) => {
+                let (table, n) = qtable::tensors(spec);
+                for d in table.iter().take(n) {
+                    blob.checked_tensor(d.name, d.dtype, &d.shape, d.ndim)?;
+                }
+                if blob.tensor_count() != n {
+                    return Err(WeightsError::WrongTensorCount {
+                        expected: n,
+                        found: blob.tensor_count(),
+                    });
+                }
+                let scale = blob.tensor("quant.scale")?.as_f32()?;
+                let zp = blob.tensor("quant.zero_point")?.as_i32()?;
+                let same = scale.iter().zip(&q.scale).all(|(a, b)| a.to_bits() == b.to_bits())
+                    && zp == q.zero_point.as_slice();
+                if !same {
+                    return Err(ManifestError::Quantisation.into());
+                }
+            }
+            (dtype, _) => {
+                let found = blob.iter().next().map_or(DType::F32, |t| t.dtype);
+                return Err(ManifestError::DType { manifest: dtype, found }.into());
+            }
         }
         // A single-point range is a policy trained at one β (PPO, neutral DPPO): the control loop
         // then clamps every requested β to it.
@@ -242,7 +304,9 @@ impl<'a> Manifest<'a> {
         let p = &self.provenance;
         let plain = |s: &str| !s.bytes().any(|b| b == b'\\' || b < 0x20 || b == b'"');
         let summary = self.evaluation.map_or("", |e| e.summary);
-        if [self.arch, p.source, p.run, p.commit, p.config, summary].into_iter().all(plain) {
+        let (qs, qc) = self.quantisation.map_or(("", ""), |q| (q.source, q.calibration));
+        if [self.arch, p.source, p.run, p.commit, p.config, summary, qs, qc].into_iter().all(plain)
+        {
             Ok(())
         } else {
             Err(ManifestError::EscapedString.into())

@@ -342,7 +342,7 @@ fn nav_rollout(
             ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
         };
         let range = (policy.risk.beta_min, policy.risk.beta_max);
-        let e = student_episode(cfg, id, blob, range, buffers, None)?;
+        let e = student_episode(cfg, id, blob, range, buffers, None, None)?;
         let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
         return Ok((m, e.terms.to_vec(), name));
     }

@@ -530,7 +530,7 @@ fn run<T: Task>(
         std::fs::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
         std::fs::write(&logp, format!("{LOG_HEADER}\n"))?;
     }
-    let commit = super::runner::git_commit();
+    let commit = crate::git_commit();
     let t0 = Instant::now();
     let per = (cfg.envs * cfg.steps_per_env) as u64;
     let tty = std::io::stderr().is_terminal();

@@ -142,7 +142,7 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
         std::fs::write(opts.dir.join(CONFIG), cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?)?;
         log::create(&opts.dir.join(LOG))?;
     }
-    let commit = git_commit();
+    let commit = crate::git_commit();
     let t0 = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let per_iter = (cfg.envs * cfg.steps_per_env) as u64;
@@ -235,18 +235,6 @@ fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
     let mut e = std::io::stderr();
     let _ = if tty { write!(e, "\r{line}") } else { writeln!(e, "{line}") };
     let _ = e.flush();
-}
-
-/// The source commit (`git rev-parse`), or `unknown`.
-pub(crate) fn git_commit() -> String {
-    std::process::Command::new("git")
-        .args(["rev-parse", "--short=12", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .and_then(|o| String::from_utf8(o.stdout).ok())
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|| "unknown".into())
 }
 
 fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {

@@ -1,0 +1,240 @@
+//! The int8 path: the fixed-point primitives against exact arithmetic, and every optimised
+//! integer layer against its naive reference, element for element.
+
+use proptest::prelude::*;
+use ramm_core::arch::ConvSpec;
+use ramm_core::quant::layers::{CellParams, QConv2d, QLinear, QLstm, Requant, Table};
+use ramm_core::quant::{
+    multiply_by_quantized_multiplier, quantize_f32, quantize_multiplier, reference,
+    rounding_divide_by_pot, saturating_rounding_doubling_high_mul,
+};
+
+/// `round(n / d)` half away from zero, exactly, for `d > 0`.
+fn round_div(n: i128, d: i128) -> i128 {
+    let q = n.abs() / d;
+    let r = n.abs() % d;
+    let q = if 2 * r >= d { q + 1 } else { q };
+    if n < 0 { -q } else { q }
+}
+
+proptest! {
+    #[test]
+    fn high_mul_is_the_rounded_product(a in any::<i32>(), b in any::<i32>()) {
+        let exact = round_div(i128::from(a) * i128::from(b), 1 << 31).min(i128::from(i32::MAX));
+        prop_assert_eq!(i128::from(saturating_rounding_doubling_high_mul(a, b)), exact);
+    }
+
+    #[test]
+    fn divide_by_pot_rounds_half_away_from_zero(x in any::<i32>(), e in 0i32..=31) {
+        let exact = round_div(i128::from(x), 1i128 << e);
+        prop_assert_eq!(i128::from(rounding_divide_by_pot(x, e)), exact);
+    }
+
+    /// `x · M` with the quantised multiplier is within one unit of the real product (two
+    /// roundings), for multipliers across the range the layers use.
+    #[test]
+    fn quantized_multiplier_tracks_the_real_one(x in -1_000_000i32..1_000_000, m in 1e-7f64..20.0) {
+        let (q, s) = quantize_multiplier(m);
+        prop_assert!((1 << 30..=i32::MAX).contains(&q), "multiplier {}", q);
+        let real = m * f64::from(x);
+        let got = f64::from(multiply_by_quantized_multiplier(x, q, s));
+        prop_assert!((got - real).abs() <= 1.0 + real.abs() * 1e-9, "{} vs {}", got, real);
+    }
+
+    /// Nearest integer (ties may go either way within f32 rounding), saturated to int8.
+    #[test]
+    fn f32_quantisation_rounds_and_saturates(x in -1e3f32..1e3, inv in 0.01f32..10.0, z in -128i32..=127) {
+        let real = f64::from(x) * f64::from(inv) + f64::from(z);
+        let got = f64::from(quantize_f32(x, inv, z));
+        if (-128.0..=127.0).contains(&real) {
+            prop_assert!((got - real).abs() <= 0.5 + 1e-4, "{} for {}", got, real);
+        } else {
+            prop_assert_eq!(got, real.clamp(-128.0, 127.0).round());
+        }
+    }
+}
+
+#[test]
+fn f32_quantisation_of_nan_is_the_zero_point() {
+    assert_eq!(quantize_f32(f32::NAN, 3.0, -7), -7);
+    assert_eq!(quantize_f32(f32::INFINITY, 3.0, -7), 127);
+    assert_eq!(quantize_f32(f32::NEG_INFINITY, 3.0, -7), -128);
+}
+
+fn i8s(n: usize) -> impl Strategy<Value = Vec<i8>> {
+    prop::collection::vec(any::<i8>(), n)
+}
+fn rq(n: usize) -> impl Strategy<Value = (Vec<i32>, Vec<i32>, Vec<i32>)> {
+    (
+        prop::collection::vec(-100_000i32..100_000, n),
+        prop::collection::vec(1i32 << 30..i32::MAX, n),
+        prop::collection::vec(-20i32..=2, n),
+    )
+}
+
+fn linear_case()
+-> impl Strategy<Value = (usize, usize, Vec<i8>, Vec<i8>, (Vec<i32>, Vec<i32>, Vec<i32>), i32)> {
+    (1usize..40, 1usize..12)
+        .prop_flat_map(|(n, m)| (Just(n), Just(m), i8s(n * m), i8s(n), rq(m), -128i32..=127))
+}
+
+proptest! {
+    #[test]
+    fn linear_equals_reference((n, m, w, x, (b, mult, shift), zp) in linear_case()) {
+        let l = QLinear::new(&w, &b, Requant { multiplier: &mult, shift: &shift }, n, m, zp).unwrap();
+        let (mut y, mut r) = (vec![0i8; m], vec![0i8; m]);
+        l.forward(&x, &mut y).unwrap();
+        reference::linear(&w, &b, &mult, &shift, &x, zp, &mut r);
+        prop_assert_eq!(y, r);
+    }
+}
+
+#[derive(Debug, Clone)]
+struct ConvCase {
+    spec: ConvSpec,
+    input: (usize, usize, usize),
+    w: Vec<i8>,
+    x: Vec<i8>,
+    b: Vec<i32>,
+    mult: Vec<i32>,
+    shift: Vec<i32>,
+    in_zp: i8,
+    out_zp: i32,
+}
+
+fn conv_case() -> impl Strategy<Value = ConvCase> {
+    (1usize..4, 3usize..10, 3usize..10, 1usize..4, 1usize..4, 1usize..3, 0usize..2, 1usize..5)
+        .prop_filter("kernel fits", |&(_, h, w, kh, kw, _, p, _)| {
+            kh <= h + 2 * p && kw <= w + 2 * p
+        })
+        .prop_flat_map(|(c, h, w, kh, kw, s, p, co)| {
+            let spec =
+                ConvSpec { out_channels: co, kernel_h: kh, kernel_w: kw, stride: s, padding: p };
+            (
+                Just(spec),
+                Just((c, h, w)),
+                i8s(co * c * kh * kw),
+                i8s(c * h * w),
+                rq(co),
+                any::<i8>(),
+                -128i32..=127,
+            )
+        })
+        .prop_map(|(spec, input, w, x, (b, mult, shift), in_zp, out_zp)| ConvCase {
+            spec,
+            input,
+            w,
+            x,
+            b,
+            mult,
+            shift,
+            in_zp,
+            out_zp,
+        })
+}
+
+proptest! {
+    /// Padding taps read the input zero point in both.
+    #[test]
+    fn conv_equals_reference(k in conv_case()) {
+        let r = Requant { multiplier: &k.mult, shift: &k.shift };
+        let conv = QConv2d::new(&k.w, &k.b, r, k.spec, k.input, k.in_zp, k.out_zp).unwrap();
+        let (co, ho, wo) = conv.output();
+        let mut cols = vec![0i8; conv.cols_len()];
+        let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
+        conv.forward(&k.x, &mut y, &mut cols).unwrap();
+        reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
+        prop_assert_eq!(y, want);
+    }
+
+    #[test]
+    fn table_equals_reference(t in prop::collection::vec(any::<i8>(), 256), x in i8s(300)) {
+        let t: [i8; 256] = t.try_into().unwrap();
+        let (mut a, mut b) = (x.clone(), x);
+        Table(&t).apply(&mut a);
+        reference::table(&t, &mut b);
+        prop_assert_eq!(a, b);
+    }
+}
+
+#[derive(Debug, Clone)]
+struct LstmCase {
+    inputs: usize,
+    hidden: usize,
+    w_ih: Vec<i8>,
+    w_hh: Vec<i8>,
+    ih: (Vec<i32>, Vec<i32>, Vec<i32>),
+    hh: (Vec<i32>, Vec<i32>, Vec<i32>),
+    cell: CellParams,
+    xs: Vec<Vec<i8>>,
+}
+
+fn lstm_case() -> impl Strategy<Value = LstmCase> {
+    (1usize..20, 1usize..10).prop_flat_map(|(n, hn)| {
+        let g = 4 * hn;
+        (
+            i8s(g * n),
+            i8s(g * hn),
+            rq(g),
+            rq(g),
+            (0i32..=15, 1i32 << 30..i32::MAX, -31i32..=-16, -128i32..=127),
+            prop::collection::vec(i8s(n), 1..6),
+        )
+            .prop_map(move |(w_ih, w_hh, ih, hh, (cell_frac, m, s, z), xs)| LstmCase {
+                inputs: n,
+                hidden: hn,
+                w_ih,
+                w_hh,
+                ih,
+                hh,
+                cell: CellParams { cell_frac, h_multiplier: m, h_shift: s, h_zp: z },
+                xs,
+            })
+    })
+}
+
+proptest! {
+    /// Several steps, so the recurrent state (int8 h, int16 c) feeds back in both.
+    #[test]
+    fn lstm_equals_reference(k in lstm_case()) {
+        let (ih, hh) = (&k.ih, &k.hh);
+        let rih = Requant { multiplier: &ih.1, shift: &ih.2 };
+        let rhh = Requant { multiplier: &hh.1, shift: &hh.2 };
+        let l = QLstm::new(&k.w_ih, &k.w_hh, &ih.0, &hh.0, rih, rhh, k.cell, k.inputs, k.hidden).unwrap();
+        let (mut h, mut c, mut g) = (vec![k.cell.h_zp as i8; k.hidden], vec![0i16; k.hidden], vec![0i16; 4 * k.hidden]);
+        let (mut hr, mut cr) = (h.clone(), c.clone());
+        for x in &k.xs {
+            l.step(x, &mut h, &mut c, &mut g).unwrap();
+            reference::lstm(&k.w_ih, &k.w_hh, &ih.0, &hh.0, (&ih.1, &ih.2), (&hh.1, &hh.2), k.cell, x, &mut hr, &mut cr);
+            prop_assert_eq!(&h, &hr);
+            prop_assert_eq!(&c, &cr);
+        }
+    }
+}
+
+/// The cell update against real arithmetic: with gates saturated open (`i = f = 1`,
+/// `g = tanh(z) ≈ 1`), `c` grows by ≈ 1 per step until the int16 cell saturates — it never
+/// wraps.
+#[test]
+fn the_cell_saturates_instead_of_wrapping() {
+    let (n, hn) = (1usize, 1usize);
+    let w_ih = vec![0i8; 4];
+    let w_hh = vec![0i8; 4];
+    // Gate pre-activations = bias · M: put +8 (Q3.12 = 32767) on every gate.
+    let b = vec![32767i32; 4];
+    let zero = vec![0i32; 4];
+    let one = vec![1i32 << 30; 4]; // M = 0.5 · 2^(shift) with shift 1 → 1.0
+    let sh = vec![1i32; 4];
+    let r = Requant { multiplier: &one, shift: &sh };
+    let rz = Requant { multiplier: &one, shift: &sh };
+    let cell = CellParams { cell_frac: 12, h_multiplier: 1 << 30, h_shift: -22, h_zp: 0 };
+    let l = QLstm::new(&w_ih, &w_hh, &b, &zero, r, rz, cell, n, hn).unwrap();
+    let (mut h, mut c, mut g) = (vec![0i8], vec![0i16], vec![0i16; 4]);
+    let mut last = 0i16;
+    for _ in 0..20 {
+        l.step(&[0], &mut h, &mut c, &mut g).unwrap();
+        assert!(c[0] >= last, "c wrapped: {} after {}", c[0], last);
+        last = c[0];
+    }
+    assert_eq!(c[0], i16::MAX, "saturated at +8 in Q3.12");
+}
