@@ -2,6 +2,7 @@
 # Builds the Cortex-M firmware (firmware/, release) and runs it under QEMU:
 #   - policy-step on mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7), the same ELF: exit code 0
 #     and its golden lines equal tests/golden/nav-student-cpu.actions (the host-side trace);
+#   - policy-step-int8 likewise with the int8 student and tests/golden/nav-student-cpu-int8.actions;
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
 #     raw policy actions equal the same golden lines;
 #   - panic-check (negative control): a panic must make QEMU exit non-zero.
@@ -18,6 +19,7 @@ source "$ROOT/scripts/embedded-env.sh"
 FW="$ROOT/firmware"
 OUT="$ROOT/target/firmware"
 GOLDEN="${RAMM_FIRMWARE_GOLDEN:-$ROOT/tests/golden/nav-student-cpu.actions}"  # override: testing the check
+GOLDEN_INT8="$ROOT/tests/golden/nav-student-cpu-int8.actions"
 ELF_DIR="$FW/target/$RAMM_THUMB_TARGET/release"
 JOBS="${CARGO_BUILD_JOBS:-1}"
 TIMEOUT="${RAMM_QEMU_TIMEOUT:-120}"   # seconds per QEMU run (a run takes well under 1 s)
@@ -49,7 +51,6 @@ $mismatch
 # --- build --------------------------------------------------------------------------------------
 echo "firmware: building (release, $RAMM_THUMB_TARGET, $RAMM_BUILD_STD)"
 (cd "$FW" && cargo build -j"$JOBS" --release --bins) || fail "firmware build failed"
-POLICY_ELF="$ELF_DIR/policy-step"
 RTIC_ELF="$ELF_DIR/rtic-control"
 
 # --- sizes from the ELF (readelf, from binutils) ------------------------------------------------
@@ -81,31 +82,35 @@ qemu() { # machine cpu elf out [icount options]
     return "$rc"
 }
 
-# --- policy-step on both machines ---------------------------------------------------------------
-[ -f "$GOLDEN" ] || fail "golden file $GOLDEN missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
-read -r text rodata data bss < <(sizes "$POLICY_ELF")
-flash=$((text + rodata + data)); ram_static=$((data + bss))
-[ -x "$ELF_DIR/panic-check" ] || fail "panic-check was not built"
+# --- policy-step (f32) and policy-step-int8 on both machines -----------------------------------
 summary=()
-for m in "${MACHINES[@]}"; do
-    read -r machine cpu <<< "$m"
-    out="$OUT/$machine.out"
-    rc=0; qemu "$machine" "$cpu" "$POLICY_ELF" "$out" || rc=$?
-    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "policy-step on $machine exited with $rc"; }
-    if ! diff -u "$GOLDEN" <(grep -E '^step [0-9]+ action ' "$out") > "$OUT/$machine.diff"; then
-        cat "$OUT/$machine.diff" >&2
-        fail "policy-step on $machine differs from $GOLDEN (diff above, output in $out)"
-    fi
-    ips="$(sed -n 's/^instructions per step: //p' "$out")"
-    stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
-    [ -n "$ips" ] && [ -n "$stack" ] || fail "policy-step on $machine printed no instruction or stack count"
-    ram=$((ram_static + stack))
-    [ "$flash" -le "$BUDGET_FLASH" ] || fail "flash $flash B over the budget of $BUDGET_FLASH B"
-    [ "$ram" -le "$BUDGET_RAM" ] || fail "RAM $ram B over the budget of $BUDGET_RAM B"
-    summary+=("$(printf '%-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
-        "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
-        "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
-    echo "firmware: policy-step on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") golden lines match"
+[ -x "$ELF_DIR/panic-check" ] || fail "panic-check was not built"
+for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8"; do
+    read -r bin golden <<< "$pair"
+    elf="$ELF_DIR/$bin"
+    [ -f "$golden" ] || fail "golden file $golden missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
+    read -r text rodata data bss < <(sizes "$elf")
+    flash=$((text + rodata + data)); ram_static=$((data + bss))
+    for m in "${MACHINES[@]}"; do
+        read -r machine cpu <<< "$m"
+        out="$OUT/$machine.out"; [ "$bin" = policy-step ] || out="$OUT/$bin-$machine.out"
+        rc=0; qemu "$machine" "$cpu" "$elf" "$out" || rc=$?
+        [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "$bin on $machine exited with $rc"; }
+        if ! diff -u "$golden" <(grep -E '^step [0-9]+ action ' "$out") > "${out%.out}.diff"; then
+            cat "${out%.out}.diff" >&2
+            fail "$bin on $machine differs from $golden (diff above, output in $out)"
+        fi
+        ips="$(sed -n 's/^instructions per step: //p' "$out")"
+        stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
+        [ -n "$ips" ] && [ -n "$stack" ] || fail "$bin on $machine printed no instruction or stack count"
+        ram=$((ram_static + stack))
+        [ "$flash" -le "$BUDGET_FLASH" ] || fail "$bin: flash $flash B over the budget of $BUDGET_FLASH B"
+        [ "$ram" -le "$BUDGET_RAM" ] || fail "$bin: RAM $ram B over the budget of $BUDGET_RAM B"
+        summary+=("$(printf '%-16s %-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
+            "$bin" "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
+            "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
+        echo "firmware: $bin on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") golden lines match"
+    done
 done
 
 # --- RTIC app on the Cortex-M4F ------------------------------------------------------------------
@@ -144,6 +149,6 @@ rc=0; qemu mps2-an386 cortex-m4 "$ELF_DIR/panic-check" "$out" || rc=$?
 grep -q "deliberate panic" "$out" || { cat "$out" >&2; fail "panic-check exited $rc without its panic message"; }
 echo "firmware: panic-check (negative control): exits $rc on panic, as required"
 
-echo "firmware: policy-step: machine, cpu, instructions/step (min .. max), flash = text+rodata+data, RAM = data+bss+stack"
+echo "firmware: binary, machine, cpu, instructions/step (min .. max), flash = text+rodata+data, RAM = data+bss+stack"
 for s in "${summary[@]}"; do echo "firmware: $s"; done
 echo "firmware: PASS ($((SECONDS - START)) s)"

@@ -29,6 +29,22 @@ fn student_step(c: &mut Criterion) {
             b.iter(|| naive.step(black_box(&obs)))
         });
     }
+    // The shipped student in both formats, on the same observation.
+    let spec = &NAV_STUDENT_CPU;
+    let obs = obs_at(spec, 0);
+    let mut a = vec![0.0; spec.actions];
+    g.throughput(Throughput::Elements(spec.macs() as u64));
+    for (name, bytes) in [
+        ("shipped-f32", ramm_weights::NAV_STUDENT_CPU),
+        ("shipped-int8", ramm_weights::NAV_STUDENT_CPU_INT8),
+    ] {
+        let blob = Blob::parse(bytes).unwrap();
+        let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
+        let mut p = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap();
+        g.bench_function(BenchmarkId::new(name, spec.name()), |b| {
+            b.iter(|| p.step(black_box(&obs), &mut a).unwrap())
+        });
+    }
     g.finish();
 }
 

@@ -6,26 +6,24 @@ use ramm_core::arch::ConvSpec;
 use ramm_core::quant::layers::{CellParams, QConv2d, QLinear, QLstm, Requant, Table};
 use ramm_core::quant::{
     multiply_by_quantized_multiplier, quantize_f32, quantize_multiplier, reference,
-    rounding_divide_by_pot, saturating_rounding_doubling_high_mul,
+    rounding_divide_by_pot,
 };
 
-/// `round(n / d)` half away from zero, exactly, for `d > 0`.
+/// `⌊n / d + ½⌋` exactly (nearest, halves up), for `d > 0`.
 fn round_div(n: i128, d: i128) -> i128 {
-    let q = n.abs() / d;
-    let r = n.abs() % d;
-    let q = if 2 * r >= d { q + 1 } else { q };
-    if n < 0 { -q } else { q }
+    (2 * n + d).div_euclid(2 * d)
 }
 
 proptest! {
     #[test]
-    fn high_mul_is_the_rounded_product(a in any::<i32>(), b in any::<i32>()) {
-        let exact = round_div(i128::from(a) * i128::from(b), 1 << 31).min(i128::from(i32::MAX));
-        prop_assert_eq!(i128::from(saturating_rounding_doubling_high_mul(a, b)), exact);
+    fn multiply_is_the_rounded_product(x in any::<i32>(), m in 0i32..=i32::MAX, shift in -31i32..=30) {
+        let exact = round_div(i128::from(x) * i128::from(m), 1i128 << (31 - shift))
+            .clamp(i128::from(i32::MIN), i128::from(i32::MAX));
+        prop_assert_eq!(i128::from(multiply_by_quantized_multiplier(x, m, shift)), exact);
     }
 
     #[test]
-    fn divide_by_pot_rounds_half_away_from_zero(x in any::<i32>(), e in 0i32..=31) {
+    fn divide_by_pot_rounds_half_up(x in any::<i32>(), e in 0i32..=31) {
         let exact = round_div(i128::from(x), 1i128 << e);
         prop_assert_eq!(i128::from(rounding_divide_by_pot(x, e)), exact);
     }
@@ -41,7 +39,7 @@ proptest! {
         prop_assert!((got - real).abs() <= 1.0 + real.abs() * 1e-9, "{} vs {}", got, real);
     }
 
-    /// Nearest integer (ties may go either way within f32 rounding), saturated to int8.
+    /// Nearest integer (a tie within f32 rounding may go either way), saturated to int8.
     #[test]
     fn f32_quantisation_rounds_and_saturates(x in -1e3f32..1e3, inv in 0.01f32..10.0, z in -128i32..=127) {
         let real = f64::from(x) * f64::from(inv) + f64::from(z);
@@ -72,8 +70,10 @@ fn rq(n: usize) -> impl Strategy<Value = (Vec<i32>, Vec<i32>, Vec<i32>)> {
     )
 }
 
-fn linear_case()
--> impl Strategy<Value = (usize, usize, Vec<i8>, Vec<i8>, (Vec<i32>, Vec<i32>, Vec<i32>), i32)> {
+/// Bias, multipliers, shifts.
+type Rq = (Vec<i32>, Vec<i32>, Vec<i32>);
+
+fn linear_case() -> impl Strategy<Value = (usize, usize, Vec<i8>, Vec<i8>, Rq, i32)> {
     (1usize..40, 1usize..12)
         .prop_flat_map(|(n, m)| (Just(n), Just(m), i8s(n * m), i8s(n), rq(m), -128i32..=127))
 }
@@ -83,7 +83,8 @@ proptest! {
     fn linear_equals_reference((n, m, w, x, (b, mult, shift), zp) in linear_case()) {
         let l = QLinear::new(&w, &b, Requant { multiplier: &mult, shift: &shift }, n, m, zp).unwrap();
         let (mut y, mut r) = (vec![0i8; m], vec![0i8; m]);
-        l.forward(&x, &mut y).unwrap();
+        let mut xw = vec![0i16; n];
+        l.forward(&x, &mut y, &mut xw).unwrap();
         reference::linear(&w, &b, &mult, &shift, &x, zp, &mut r);
         prop_assert_eq!(y, r);
     }
@@ -140,9 +141,11 @@ proptest! {
         let r = Requant { multiplier: &k.mult, shift: &k.shift };
         let conv = QConv2d::new(&k.w, &k.b, r, k.spec, k.input, k.in_zp, k.out_zp).unwrap();
         let (co, ho, wo) = conv.output();
-        let mut cols = vec![0i8; conv.cols_len()];
+        // Dirty scratch: the kernel must write every element it reads.
+        let mut cols = vec![0x5a5ai16; conv.cols_len()];
+        let mut filter = vec![-1i16; ramm_core::quant::layers::padded(conv.taps())];
         let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
-        conv.forward(&k.x, &mut y, &mut cols).unwrap();
+        conv.forward(&k.x, &mut y, &mut cols, &mut filter).unwrap();
         reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
         prop_assert_eq!(y, want);
     }
@@ -203,8 +206,9 @@ proptest! {
         let l = QLstm::new(&k.w_ih, &k.w_hh, &ih.0, &hh.0, rih, rhh, k.cell, k.inputs, k.hidden).unwrap();
         let (mut h, mut c, mut g) = (vec![k.cell.h_zp as i8; k.hidden], vec![0i16; k.hidden], vec![0i16; 4 * k.hidden]);
         let (mut hr, mut cr) = (h.clone(), c.clone());
+        let mut xw = vec![0i16; k.inputs + k.hidden];
         for x in &k.xs {
-            l.step(x, &mut h, &mut c, &mut g).unwrap();
+            l.step(x, &mut h, &mut c, &mut g, &mut xw).unwrap();
             reference::lstm(&k.w_ih, &k.w_hh, &ih.0, &hh.0, (&ih.1, &ih.2), (&hh.1, &hh.2), k.cell, x, &mut hr, &mut cr);
             prop_assert_eq!(&h, &hr);
             prop_assert_eq!(&c, &cr);
@@ -231,10 +235,25 @@ fn the_cell_saturates_instead_of_wrapping() {
     let l = QLstm::new(&w_ih, &w_hh, &b, &zero, r, rz, cell, n, hn).unwrap();
     let (mut h, mut c, mut g) = (vec![0i8], vec![0i16], vec![0i16; 4]);
     let mut last = 0i16;
+    let mut xw = vec![0i16; 2];
     for _ in 0..20 {
-        l.step(&[0], &mut h, &mut c, &mut g).unwrap();
+        l.step(&[0], &mut h, &mut c, &mut g, &mut xw).unwrap();
         assert!(c[0] >= last, "c wrapped: {} after {}", c[0], last);
         last = c[0];
     }
     assert_eq!(c[0], i16::MAX, "saturated at +8 in Q3.12");
+}
+
+/// The int8 layout fits the f32 scratch of every architecture (the loader relies on it).
+#[test]
+fn int8_scratch_fits_the_f32_scratch_of_every_spec() {
+    for spec in &ramm_core::arch::ALL {
+        let need = ramm_core::quant::table::scratch_bytes(spec);
+        assert!(
+            need <= 4 * spec.scratch_len(),
+            "{}: {need} > {}",
+            spec.name(),
+            4 * spec.scratch_len()
+        );
+    }
 }

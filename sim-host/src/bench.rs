@@ -45,12 +45,16 @@ enum What {
     /// Run `steps` policy steps on input variant `input` (for instruction counting under
     /// `valgrind --tool=callgrind`; see `scripts/constant-time.sh`).
     Ir {
-        /// Input variant: 0 = reference input, 1 = all zeros, 2 = extreme values, 3 = random.
+        /// Input variant: 0 = reference input, 1 = all zeros, 2 = extreme values, 3 = random,
+        /// 4 = NaN.
         #[arg(long, default_value_t = 0)]
         input: u32,
         /// Policy steps to run.
         #[arg(long, default_value_t = 5)]
         steps: usize,
+        /// Step the int8 student (`ramm_weights::NAV_STUDENT_CPU_INT8`) instead of the f32 one.
+        #[arg(long)]
+        int8: bool,
     },
     /// Seconds of one PPO/DPPO update of the navigation teacher on a synthetic rollout (the
     /// `cpu` preset's sizes unless overridden), for comparison with the same update in
@@ -155,7 +159,7 @@ fn read_bandwidth(bytes: usize, seconds: f64) -> f64 {
 pub fn main(args: &Args) -> Result<()> {
     match &args.what {
         What::Roofline { seconds } => roofline(*seconds),
-        What::Ir { input, steps } => ir(*input, *steps),
+        What::Ir { input, steps, int8 } => ir(*input, *steps, *int8),
         What::Sim { envs, seconds } => envs.iter().try_for_each(|&n| sim(n, *seconds)),
         What::Update { algo, envs, steps, repeats, threads } => {
             update(algo, *envs, *steps, *repeats, *threads)
@@ -204,9 +208,11 @@ fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
     )
 }
 
-fn ir(input: u32, steps: usize) -> Result<()> {
+fn ir(input: u32, steps: usize, int8: bool) -> Result<()> {
     let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let bytes =
+        if int8 { ramm_weights::NAV_STUDENT_CPU_INT8 } else { ramm_weights::NAV_STUDENT_CPU };
+    let blob = Blob::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
     let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
     let mut rng = 0x2545_f491_4f6c_dd1du64;
@@ -221,6 +227,7 @@ fn ir(input: u32, steps: usize) -> Result<()> {
                     -1e30
                 }
             }
+            4 => f32::NAN,
             _ => {
                 rng ^= rng << 13;
                 rng ^= rng >> 7;

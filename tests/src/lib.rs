@@ -224,7 +224,16 @@ impl Default for ShippedStudent {
 impl ShippedStudent {
     /// The shipped student's control loop with `config`, on these buffers.
     pub fn control_loop(&mut self, config: ControlConfig) -> ControlLoop<'static, '_> {
-        let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).expect("the embedded blob parses");
+        self.control_loop_of(ramm_weights::NAV_STUDENT_CPU, config)
+    }
+
+    /// The control loop of the embedded student `bytes` (f32 or int8) with `config`.
+    pub fn control_loop_of(
+        &mut self,
+        bytes: &'static [u8],
+        config: ControlConfig,
+    ) -> ControlLoop<'static, '_> {
+        let blob = Blob::parse(bytes).expect("the embedded blob parses");
         let policy = Policy::new(&NAV_STUDENT_CPU, &blob, &mut self.memory, &mut self.scratch)
             .expect("the embedded blob is the navigation student");
         ControlLoop::new(policy, config, &mut self.obs).expect("the buffers fit the student")

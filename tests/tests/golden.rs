@@ -1,7 +1,8 @@
-//! Golden trace of the control step: the shipped navigation student (`ramm-weights`), driven by
-//! the reference input sequence through `ControlLoop::tick`, must reproduce
-//! `tests/golden/nav-student-cpu.actions` bit for bit. The firmware prints the same lines under
-//! QEMU (`scripts/firmware.sh` compares them with this file), so host and Cortex-M agree exactly.
+//! Golden traces of the control step: the shipped navigation student (`ramm-weights`), f32 and
+//! int8, driven by the reference input sequence through `ControlLoop::tick`, must reproduce
+//! `tests/golden/nav-student-cpu.actions` and `nav-student-cpu-int8.actions` bit for bit. The
+//! firmware prints the same lines under QEMU (`scripts/firmware.sh` compares them with these
+//! files), so host and Cortex-M agree exactly.
 //!
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-tests --test golden`.
 
@@ -10,10 +11,10 @@ use ramm_core::obs::DEPTH_LEN;
 use ramm_tests::ShippedStudent;
 use ramm_weights::reference;
 
-fn trace() -> String {
+fn trace_of(bytes: &'static [u8]) -> String {
     let spec = &NAV_STUDENT_CPU;
     let mut student = ShippedStudent::default();
-    let mut ctl = student.control_loop(reference::CONFIG);
+    let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
     let mut depth = vec![0.0; DEPTH_LEN];
     let mut out = String::new();
     for step in 0..reference::STEPS {
@@ -26,16 +27,64 @@ fn trace() -> String {
     out
 }
 
-#[test]
-fn control_step_matches_the_golden_trace() {
-    let got = trace();
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden/nav-student-cpu.actions");
+fn trace() -> String {
+    trace_of(ramm_weights::NAV_STUDENT_CPU)
+}
+
+fn check(got: &str, file: &str) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(file);
     if std::env::var_os("RAMM_BLESS").is_some() {
-        std::fs::write(&path, &got).unwrap();
+        std::fs::write(&path, got).unwrap();
     }
     let want = std::fs::read_to_string(&path).expect("golden file; RAMM_BLESS=1 to create it");
     assert_eq!(got, want, "control step differs from {}", path.display());
+}
+
+#[test]
+fn control_step_matches_the_golden_trace() {
+    check(&trace(), "nav-student-cpu.actions");
+}
+
+#[test]
+fn int8_control_step_matches_its_golden_trace() {
+    check(&trace_of(ramm_weights::NAV_STUDENT_CPU_INT8), "nav-student-cpu-int8.actions");
+}
+
+/// The int8 trace is its own (not the f32 one), and close to it: every raw action within the
+/// largest error the quantisation report measured on recorded episodes.
+#[test]
+fn int8_trace_is_close_to_the_f32_trace() {
+    let spec = &NAV_STUDENT_CPU;
+    let run = |bytes: &'static [u8]| {
+        let mut student = ShippedStudent::default();
+        let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
+        let mut depth = vec![0.0; DEPTH_LEN];
+        (0..reference::STEPS)
+            .map(|step| {
+                reference::depth(step, &mut depth);
+                let frame = reference::sensor_frame(step, &depth);
+                ctl.tick(reference::now(step), &frame, reference::BETA[step]).raw_action
+            })
+            .collect::<Vec<_>>()
+    };
+    let (f, q) = (run(ramm_weights::NAV_STUDENT_CPU), run(ramm_weights::NAV_STUDENT_CPU_INT8));
+    let report: serde_json::Value =
+        serde_json::from_str(include_str!("../../weights/blobs/nav-student-cpu-int8-report.json"))
+            .unwrap();
+    let worst = report["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["max_abs_error"].as_f64().unwrap())
+        .fold(0.0f64, f64::max);
+    let mut differs = false;
+    for (a, b) in f.iter().zip(&q) {
+        for (x, y) in a.iter().zip(b).take(spec.actions) {
+            differs |= x != y;
+            assert!(f64::from((x - y).abs()) <= worst, "{x} vs {y}, report's worst {worst}");
+        }
+    }
+    assert!(differs, "the int8 trace equals the f32 one: is the int8 blob loaded?");
 }
 
 #[test]

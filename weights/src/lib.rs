@@ -4,6 +4,7 @@
 //! | blob | architecture | trained | produced by |
 //! |---|---|---|---|
 //! | [`NAV_STUDENT_CPU`] | `nav-student-cpu` | **yes** — distilled by DAgger from the DPPO-Wang teacher | `ramm distill` (run, commit and config in its manifest; `docs/RESULTS.md`) |
+//! | [`NAV_STUDENT_CPU_INT8`] | `nav-student-cpu` | **yes** — the int8 quantisation of [`NAV_STUDENT_CPU`] | `ramm export --int8` (calibration in its manifest's `quantisation`; `docs/RESULTS.md`) |
 //! | [`UNTRAINED_NAV_STUDENT_CPU`] | `nav-student-cpu` | **no** — deterministic untrained weights | [`untrained::write`] with [`untrained::SEED`] |
 //!
 //! The trained teachers are committed beside it but not embedded (the robot runs the student):
@@ -32,6 +33,17 @@ pub static NAV_STUDENT_CPU: &[u8] = &NAV_STUDENT_CPU_ALIGNED.0;
 
 /// The manifest of [`NAV_STUDENT_CPU`] (JSON).
 pub static NAV_STUDENT_CPU_MANIFEST: &[u8] = include_bytes!("../blobs/nav-student-cpu.json");
+
+static NAV_STUDENT_CPU_INT8_ALIGNED: &Aligned<[u8]> =
+    &Aligned(*include_bytes!("../blobs/nav-student-cpu-int8.rmw"));
+
+/// [`NAV_STUDENT_CPU`] quantised to int8 (blob bytes, 16-aligned): a quarter of the flash, the
+/// same control loop (`ramm_core::policy::Policy` selects the int8 network from the blob).
+pub static NAV_STUDENT_CPU_INT8: &[u8] = &NAV_STUDENT_CPU_INT8_ALIGNED.0;
+
+/// The manifest of [`NAV_STUDENT_CPU_INT8`] (JSON).
+pub static NAV_STUDENT_CPU_INT8_MANIFEST: &[u8] =
+    include_bytes!("../blobs/nav-student-cpu-int8.json");
 
 static UNTRAINED_NAV_STUDENT_CPU_ALIGNED: &Aligned<[u8]> =
     &Aligned(*include_bytes!("../blobs/untrained/nav-student-cpu.rmw"));

@@ -1,15 +1,182 @@
 //! Quantised layers over borrowed int8 weights: dense, 2-D convolution, LSTM cell, and the
 //! table activation. Shapes are checked at construction; every loop bound comes from them.
 
-use super::{lut, multiply_by_quantized_multiplier, requantize, rounding_divide_by_pot};
+use super::{clamp_i32, clamp_i64, lut, multiply_wide, requantize, rounding_divide_by_pot};
 use crate::arch::{Chw, ConvSpec};
 use crate::nn::{ShapeError, check};
 
-/// `Σ aᵢ·bᵢ` of two int8 vectors in int32 (exact: integer addition is associative, so the order
-/// does not matter and LLVM vectorises it freely — `pmaddwd` on x86-64, `SMLABB` on a Cortex-M).
+/// `Σ aᵢ·bᵢ` of two int8 vectors in int32 (exact: integer addition is associative, so every
+/// kernel below may sum in any order and still equal the reference).
 #[inline(always)]
 pub fn dot_i8(a: &[i8], b: &[i8]) -> i32 {
     a.iter().zip(b).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum()
+}
+
+/// Lanes of the widened kernels: 8 int16 products per step (one `pmaddwd` on x86-64, four
+/// `SMLAD` on a Cortex-M4).
+pub const LANES: usize = 8;
+
+/// `n` rounded up to a multiple of [`LANES`]: the stride of widened, zero-padded rows.
+pub const fn padded(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// `Σ aᵢ·bᵢ` of two int16 vectors whose length is a multiple of [`LANES`] (zero-padded), in
+/// int32 (`pmaddwd` on x86-64, the portable loop elsewhere: equal by integer associativity).
+#[inline(always)]
+pub fn dot_i16(a: &[i16], b: &[i16]) -> i32 {
+    let (ac, _) = a.as_chunks::<LANES>();
+    let (bc, _) = b.as_chunks::<LANES>();
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        #[allow(unsafe_code)]
+        // SAFETY: `sse2::dot_i16` only requires SSE2, which this cfg guarantees at compile time.
+        unsafe {
+            sse2::dot_i16(ac, bc)
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        dot_i16_portable(ac, bc)
+    }
+}
+
+/// [`dot_i16`] of one vector `f` with four others at once (`f` is loaded once for all four).
+#[inline(always)]
+pub fn dot4_i16(f: &[i16], cols: [&[i16]; 4]) -> [i32; 4] {
+    let (fc, _) = f.as_chunks::<LANES>();
+    let [c0, c1, c2, c3] = cols.map(|c| c.as_chunks::<LANES>().0);
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        #[allow(unsafe_code)]
+        // SAFETY: `sse2::dot4_i16` only requires SSE2, which this cfg guarantees at compile time.
+        unsafe {
+            sse2::dot4_i16(fc, [c0, c1, c2, c3])
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        [c0, c1, c2, c3].map(|c| dot_i16_portable(fc, c))
+    }
+}
+
+/// The portable [`dot_i16`] (what a Cortex-M runs): 8 lane sums, then their total.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
+#[inline(always)]
+fn dot_i16_portable(a: &[[i16; LANES]], b: &[[i16; LANES]]) -> i32 {
+    // Adjacent products summed in pairs: the shape LLVM's ARM parallel-DSP pass turns into one
+    // `SMLAD` (two 16-bit multiply-accumulates) per pair on a Cortex-M4/M7.
+    let mut acc = [0i32; LANES / 2];
+    for (x, y) in a.iter().zip(b) {
+        let (xp, _) = x.as_chunks::<2>();
+        let (yp, _) = y.as_chunks::<2>();
+        for ((s, &[x0, x1]), &[y0, y1]) in acc.iter_mut().zip(xp).zip(yp) {
+            let pair = i32::from(x0) * i32::from(y0) + i32::from(x1) * i32::from(y1);
+            *s = s.wrapping_add(pair);
+        }
+    }
+    acc.iter().fold(0i32, |t, &v| t.wrapping_add(v))
+}
+
+/// `Σ wᵢ·xᵢ` of an int8 row and an int16 vector (the widened input): whole chunks of
+/// [`LANES`] (sign-extended in registers and `pmaddwd` on x86-64), then the tail.
+#[inline(always)]
+pub fn dot_i8_i16(w: &[i8], x: &[i16]) -> i32 {
+    let (wc, wt) = w.as_chunks::<LANES>();
+    let (xc, xt) = x.as_chunks::<LANES>();
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[allow(unsafe_code)]
+    // SAFETY: `sse2::dot_i8_i16` only requires SSE2, which this cfg guarantees at compile time.
+    let body = unsafe { sse2::dot_i8_i16(wc, xc) };
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    let body = dot_i8_i16_portable(wc, xc);
+    let tail =
+        wt.iter().zip(xt).fold(0i32, |t, (&a, &b)| t.wrapping_add(i32::from(a) * i32::from(b)));
+    body.wrapping_add(tail)
+}
+
+/// The portable body of [`dot_i8_i16`].
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
+#[inline(always)]
+fn dot_i8_i16_portable(w: &[[i8; LANES]], x: &[[i16; LANES]]) -> i32 {
+    let mut acc = [0i32; LANES / 2];
+    for (a, b) in w.iter().zip(x) {
+        let (ap, _) = a.as_chunks::<2>();
+        let (bp, _) = b.as_chunks::<2>();
+        for ((s, &[a0, a1]), &[b0, b1]) in acc.iter_mut().zip(ap).zip(bp) {
+            let pair = i32::from(a0) * i32::from(b0) + i32::from(a1) * i32::from(b1);
+            *s = s.wrapping_add(pair);
+        }
+    }
+    acc.iter().fold(0i32, |t, &v| t.wrapping_add(v))
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod sse2 {
+    use super::LANES;
+    use core::arch::x86_64::{
+        __m128i, _mm_add_epi32, _mm_cvtsi64_si128, _mm_madd_epi16, _mm_setzero_si128,
+        _mm_srai_epi16, _mm_unpackhi_epi32, _mm_unpackhi_epi64, _mm_unpacklo_epi8,
+        _mm_unpacklo_epi32, _mm_unpacklo_epi64,
+    };
+
+    fn total(acc: __m128i) -> i32 {
+        let l: [i32; 4] = bytemuck::cast(acc);
+        l.iter().fold(0i32, |t, &v| t.wrapping_add(v))
+    }
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn dot_i16(a: &[[i16; LANES]], b: &[[i16; LANES]]) -> i32 {
+        let mut acc = _mm_setzero_si128();
+        for (x, y) in a.iter().zip(b) {
+            let (x, y): (__m128i, __m128i) = (bytemuck::cast(*x), bytemuck::cast(*y));
+            acc = _mm_add_epi32(acc, _mm_madd_epi16(x, y));
+        }
+        total(acc)
+    }
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn dot4_i16(f: &[[i16; LANES]], cols: [&[[i16; LANES]]; 4]) -> [i32; 4] {
+        let z = _mm_setzero_si128();
+        let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+        let [c0, c1, c2, c3] = cols;
+        for ((((w, x0), x1), x2), x3) in f.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+            let w: __m128i = bytemuck::cast(*w);
+            a0 = _mm_add_epi32(a0, _mm_madd_epi16(w, bytemuck::cast(*x0)));
+            a1 = _mm_add_epi32(a1, _mm_madd_epi16(w, bytemuck::cast(*x1)));
+            a2 = _mm_add_epi32(a2, _mm_madd_epi16(w, bytemuck::cast(*x2)));
+            a3 = _mm_add_epi32(a3, _mm_madd_epi16(w, bytemuck::cast(*x3)));
+        }
+        // Transpose-and-add: lane j of the result is the total of a_j.
+        let t0 = _mm_add_epi32(_mm_unpacklo_epi32(a0, a1), _mm_unpackhi_epi32(a0, a1));
+        let t1 = _mm_add_epi32(_mm_unpacklo_epi32(a2, a3), _mm_unpackhi_epi32(a2, a3));
+        let s = _mm_add_epi32(_mm_unpacklo_epi64(t0, t1), _mm_unpackhi_epi64(t0, t1));
+        bytemuck::cast(s)
+    }
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn dot_i8_i16(w: &[[i8; LANES]], x: &[[i16; LANES]]) -> i32 {
+        let mut acc = _mm_setzero_si128();
+        for (a, b) in w.iter().zip(x) {
+            let bytes = _mm_cvtsi64_si128(i64::from_le_bytes(bytemuck::cast(*a)));
+            // Each byte into the high half of a 16-bit lane, then an arithmetic shift: sign
+            // extension of 8 int8s.
+            let wide = _mm_srai_epi16::<8>(_mm_unpacklo_epi8(bytes, bytes));
+            let xv: __m128i = bytemuck::cast(*b);
+            acc = _mm_add_epi32(acc, _mm_madd_epi16(wide, xv));
+        }
+        total(acc)
+    }
+}
+
+/// `dst[i] = src[i]` widened to int16 (then zeros to the end of `dst`).
+#[inline(always)]
+pub fn widen(src: &[i8], dst: &mut [i16]) {
+    let mut d = dst.iter_mut();
+    for (o, &v) in d.by_ref().zip(src) {
+        *o = i16::from(v);
+    }
+    d.for_each(|o| *o = 0);
 }
 
 /// Per-output-channel requantisation: Q31 multipliers and shifts.
@@ -76,17 +243,26 @@ impl<'w> QLinear<'w> {
         Ok(())
     }
 
-    /// `y = clamp(out_zp + M(b' + W x))`.
+    /// `y = clamp(out_zp + M(b' + W x))`; `xw` is int16 scratch of at least `inputs` (the input
+    /// widened once for all rows).
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[i8], y: &mut [i8]) -> Result<(), ShapeError> {
+    pub fn forward(&self, x: &[i8], y: &mut [i8], xw: &mut [i16]) -> Result<(), ShapeError> {
         check("qlinear input", self.inputs, x.len())?;
         check("qlinear output", self.outputs, y.len())?;
+        let have = xw.len();
+        let xw = xw.get_mut(..self.inputs).ok_or(ShapeError {
+            what: "qlinear widened input",
+            expected: self.inputs,
+            found: have,
+        })?;
+        widen(x, xw);
+        let xw: &[i16] = xw;
         let rows = self.weight.chunks_exact(self.inputs);
         let rq = self.rq.multiplier.iter().zip(self.rq.shift);
         for (((yo, row), &b), (&m, &s)) in y.iter_mut().zip(rows).zip(self.bias).zip(rq) {
-            *yo = requantize(b.wrapping_add(dot_i8(row, x)), m, s, self.out_zp);
+            *yo = requantize(b.wrapping_add(dot_i8_i16(row, xw)), m, s, self.out_zp);
         }
         Ok(())
     }
@@ -94,9 +270,9 @@ impl<'w> QLinear<'w> {
 
 /// A quantised 2-D convolution (PyTorch cross-correlation, CHW), `W [out, in, kh, kw]`.
 ///
-/// The input is unfolded pixel-major into a caller-owned int8 matrix `cols [h'·w', in·kh·kw]`
-/// (padding taps hold the input zero point, real 0), then each output is one [`dot_i8`] of a
-/// filter with a pixel's column.
+/// The input is unfolded pixel-major into a caller-owned int16 matrix
+/// `cols [h'·w', padded(in·kh·kw)]` (padding taps hold the input zero point, real 0; the row
+/// tails zeros), then each output is one [`dot_i16`] of a widened filter with a pixel's column.
 #[derive(Clone, Copy, Debug)]
 pub struct QConv2d<'w> {
     weight: &'w [i8],
@@ -147,63 +323,117 @@ impl<'w> QConv2d<'w> {
     pub fn taps(&self) -> usize {
         self.input.0 * self.spec.kernel_h * self.spec.kernel_w
     }
-    /// Length of the column scratch [`QConv2d::forward`] needs: `h'·w' · in·kh·kw`.
+    /// Length of the int16 column scratch [`QConv2d::forward`] needs: `h'·w'` columns of
+    /// [`padded`]`(in·kh·kw)`.
     pub fn cols_len(&self) -> usize {
-        self.taps() * self.output.1 * self.output.2
+        padded(self.taps()) * self.output.1 * self.output.2
     }
 
-    /// `y = requant(b' + conv(x))`.
+    /// `y = requant(b' + conv(x))`. `cols` (≥ [`QConv2d::cols_len`]) receives the widened
+    /// columns, `filter` (≥ [`padded`]`(taps)`) each widened filter in turn; both zero-padded to
+    /// whole [`LANES`].
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[i8], y: &mut [i8], cols: &mut [i8]) -> Result<(), ShapeError> {
+    pub fn forward(
+        &self,
+        x: &[i8],
+        y: &mut [i8],
+        cols: &mut [i16],
+        filter: &mut [i16],
+    ) -> Result<(), ShapeError> {
         let (c, h, w) = self.input;
         let (co, ho, wo) = self.output;
         check("qconv input", c * h * w, x.len())?;
         check("qconv output", co * ho * wo, y.len())?;
+        let (taps, stride) = (self.taps(), padded(self.taps()));
         let n = self.cols_len();
         let have = cols.len();
         let cols =
             cols.get_mut(..n).ok_or(ShapeError { what: "qconv cols", expected: n, found: have })?;
+        let have = filter.len();
+        let filter = filter.get_mut(..stride).ok_or(ShapeError {
+            what: "qconv filter",
+            expected: stride,
+            found: have,
+        })?;
         let (kh, kw, s, p) =
             (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride, self.spec.padding);
-        let taps = self.taps();
         if taps == 0 {
             return Ok(());
         }
-        // im2col, pixel-major: column of pixel (oy, ox) = taps (ic, ky, kx) in weight order.
-        let mut columns = cols.chunks_exact_mut(taps);
-        for (oy, ox) in (0..ho).flat_map(|oy| (0..wo).map(move |ox| (oy, ox))) {
-            let Some(col) = columns.next() else { break };
-            let mut dst = col.iter_mut();
-            for ic in 0..c {
-                for ky in 0..kh {
-                    let iy = (oy * s + ky).wrapping_sub(p);
-                    for kx in 0..kw {
-                        let ix = (ox * s + kx).wrapping_sub(p);
-                        let v = if iy < h && ix < w {
-                            x.get((ic * h + iy) * w + ix).copied().unwrap_or(self.in_zp)
+        // im2col, pixel-major: column of pixel (oy, ox) = taps (ic, ky, kx) in weight order,
+        // widened, then zeros to the padded stride.
+        if p == 0 {
+            // No padding: every kernel row is a contiguous run of an input row; one output row
+            // of pixels at a time, its columns filled (ic, ky) run by run.
+            for (oy, row_cols) in cols.chunks_exact_mut(stride * wo).enumerate() {
+                for col in row_cols.chunks_exact_mut(stride) {
+                    col.get_mut(taps..).unwrap_or_default().fill(0);
+                }
+                for (r, (ic, ky)) in
+                    (0..c).flat_map(|ic| (0..kh).map(move |ky| (ic, ky))).enumerate()
+                {
+                    let start = (ic * h + oy * s + ky) * w;
+                    let line = x.get(start..start + w).unwrap_or_default();
+                    for (ox, col) in row_cols.chunks_exact_mut(stride).enumerate() {
+                        let src = line.get(ox * s..ox * s + kw).unwrap_or_default();
+                        let dst = col.get_mut(r * kw..r * kw + kw).unwrap_or_default();
+                        dst.iter_mut().zip(src).for_each(|(o, &v)| *o = i16::from(v));
+                    }
+                }
+            }
+        } else {
+            let mut columns = cols.chunks_exact_mut(stride);
+            for (oy, ox) in (0..ho).flat_map(|oy| (0..wo).map(move |ox| (oy, ox))) {
+                let Some(col) = columns.next() else { break };
+                let (body, pad) = col.split_at_mut_checked(taps).unwrap_or_default();
+                pad.fill(0);
+                let mut dst = body.chunks_exact_mut(kw);
+                for ic in 0..c {
+                    for ky in 0..kh {
+                        let Some(d) = dst.next() else { break };
+                        let iy = (oy * s + ky).wrapping_sub(p);
+                        let row = if iy < h {
+                            x.get((ic * h + iy) * w..(ic * h + iy + 1) * w)
                         } else {
-                            self.in_zp
+                            None
                         };
-                        if let Some(d) = dst.next() {
-                            *d = v;
+                        for (kx, o) in d.iter_mut().enumerate() {
+                            let ix = (ox * s + kx).wrapping_sub(p);
+                            let v = row.and_then(|r| r.get(ix)).copied().unwrap_or(self.in_zp);
+                            *o = i16::from(v);
                         }
                     }
                 }
             }
         }
-        let cols: &[i8] = cols;
+        let cols: &[i16] = cols;
         let plane = ho * wo;
         let rq = self.rq.multiplier.iter().zip(self.rq.shift);
-        for (((yrow, filter), &b), (&m, &sh)) in y
+        for (((yrow, wrow), &b), (&m, &sh)) in y
             .chunks_exact_mut(plane.max(1))
             .zip(self.weight.chunks_exact(taps))
             .zip(self.bias)
             .zip(rq)
         {
-            for (yo, col) in yrow.iter_mut().zip(cols.chunks_exact(taps)) {
-                *yo = requantize(b.wrapping_add(dot_i8(filter, col)), m, sh, self.out_zp);
+            widen(wrow, filter);
+            let f: &[i16] = filter;
+            // Four pixels at a time (the filter loaded once for four columns), then the rest.
+            let mut ys = yrow.chunks_exact_mut(4);
+            let mut quads = cols.chunks_exact(4 * stride);
+            for (y4, q) in ys.by_ref().zip(quads.by_ref()) {
+                let (c01, c23) = q.split_at(2 * stride);
+                let (c0, c1) = c01.split_at(stride);
+                let (c2, c3) = c23.split_at(stride);
+                let acc = dot4_i16(f, [c0, c1, c2, c3]);
+                for (yo, a) in y4.iter_mut().zip(acc) {
+                    *yo = requantize(b.wrapping_add(a), m, sh, self.out_zp);
+                }
+            }
+            let rest = quads.remainder().chunks_exact(stride);
+            for (yo, col) in ys.into_remainder().iter_mut().zip(rest) {
+                *yo = requantize(b.wrapping_add(dot_i16(f, col)), m, sh, self.out_zp);
             }
         }
         Ok(())
@@ -296,7 +526,8 @@ impl<'w> QLstm<'w> {
         self.cell
     }
 
-    /// Advances `(h, c)` by one step on `x`; `gates` is `[4H]` int16 scratch.
+    /// Advances `(h, c)` by one step on `x`; `gates` is `[4H]` int16 scratch, `xw` int16
+    /// scratch of at least `inputs + H` (`x` and `h` widened once for all rows).
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
@@ -306,17 +537,27 @@ impl<'w> QLstm<'w> {
         h: &mut [i8],
         c: &mut [i16],
         gates: &mut [i16],
+        xw: &mut [i16],
     ) -> Result<(), ShapeError> {
         let hn = self.hidden;
         check("qlstm input", self.inputs, x.len())?;
         check("qlstm h", hn, h.len())?;
         check("qlstm c", hn, c.len())?;
         check("qlstm gates", 4 * hn, gates.len())?;
+        let have = xw.len();
+        let xw = xw.get_mut(..self.inputs + hn).ok_or(ShapeError {
+            what: "qlstm widened input",
+            expected: self.inputs + hn,
+            found: have,
+        })?;
+        let (xs, hs) = xw.split_at_mut(self.inputs);
+        widen(x, xs);
+        widen(h, hs);
+        let (xs, hs): (&[i16], &[i16]) = (xs, hs);
         let rows_ih = self.w_ih.chunks_exact(self.inputs.max(1));
         let rows_hh = self.w_hh.chunks_exact(hn.max(1));
         let rq_ih = self.rq_ih.multiplier.iter().zip(self.rq_ih.shift);
         let rq_hh = self.rq_hh.multiplier.iter().zip(self.rq_hh.shift);
-        let h_in: &[i8] = h;
         for (((((z, wi), wh), (&bi, &bh)), (&mi, &si)), (&mh, &shh)) in gates
             .iter_mut()
             .zip(rows_ih)
@@ -325,9 +566,9 @@ impl<'w> QLstm<'w> {
             .zip(rq_ih)
             .zip(rq_hh)
         {
-            let a = multiply_by_quantized_multiplier(bi.wrapping_add(dot_i8(wi, x)), mi, si);
-            let b = multiply_by_quantized_multiplier(bh.wrapping_add(dot_i8(wh, h_in)), mh, shh);
-            *z = a.saturating_add(b).clamp(-32768, 32767) as i16;
+            let a = multiply_wide(bi.wrapping_add(dot_i8_i16(wi, xs)), mi, si);
+            let b = multiply_wide(bh.wrapping_add(dot_i8_i16(wh, hs)), mh, shh);
+            *z = clamp_i64(a + b, -32768, 32767) as i16;
         }
         let gates: &[i16] = gates;
         let (zi, rest) = gates.split_at_checked(hn).unwrap_or_default();
@@ -345,7 +586,7 @@ impl<'w> QLstm<'w> {
             );
             let fc = rounding_divide_by_pot(f * i32::from(*cj), 15);
             let ig = rounding_divide_by_pot(i * g, 30 - p.cell_frac);
-            let cn = fc.saturating_add(ig).clamp(-32768, 32767);
+            let cn = clamp_i32(fc + ig, -32768, 32767);
             *cj = cn as i16;
             let tc = lut::tanh(cell_to_q3_12(cn, p.cell_frac));
             let oh = o * i32::from(tc); // Q0.30
@@ -361,5 +602,39 @@ pub fn cell_to_q3_12(c: i32, cell_frac: i32) -> i16 {
     let up = (12 - cell_frac).clamp(0, 15) as u32;
     let down = (cell_frac - 12).clamp(0, 15);
     let v = rounding_divide_by_pot(c << up, down);
-    v.clamp(-32768, 32767) as i16
+    clamp_i32(v, -32768, 32767) as i16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use std::vec::Vec;
+
+    /// On x86-64 the SSE2 kernels and the portable ones (what a Cortex-M runs) agree.
+    #[test]
+    fn portable_and_simd_dots_agree() {
+        let mut seed = 0x9e37_79b9u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        for n in [0usize, 1, 3, 8, 17, 40] {
+            let a: Vec<[i16; LANES]> =
+                (0..n).map(|_| core::array::from_fn(|_| next() as i16)).collect();
+            let b: Vec<[i16; LANES]> =
+                (0..n).map(|_| core::array::from_fn(|_| next() as i16)).collect();
+            let w: Vec<[i8; LANES]> =
+                (0..n).map(|_| core::array::from_fn(|_| next() as i8)).collect();
+            let flat = |v: &[[i16; LANES]]| v.iter().flatten().copied().collect::<Vec<_>>();
+            let wf: Vec<i8> = w.iter().flatten().copied().collect();
+            assert_eq!(dot_i16(&flat(&a), &flat(&b)), dot_i16_portable(&a, &b), "n = {n}");
+            assert_eq!(dot_i8_i16(&wf, &flat(&b)), dot_i8_i16_portable(&w, &b), "n = {n}");
+            let c = [flat(&a), flat(&b), flat(&a), flat(&b)];
+            let four = dot4_i16(&flat(&b), [&c[0], &c[1], &c[2], &c[3]]);
+            assert_eq!(four, c.each_ref().map(|c| dot_i16_portable(&b, c.as_chunks().0)));
+        }
+    }
 }

@@ -2,7 +2,7 @@
 //!
 //! The tables sample the whole Q3.12 range `[−8, 8]` every `1/128` (`2⁵` input steps; 4 KiB
 //! each); an input `u = x + 2¹⁵ ∈ [0, 2¹⁶)` reads entries `u >> 5` and the next, and
-//! interpolates with the remaining 5 bits, rounding half away from zero. Over all 2¹⁶ inputs the result is within 1.5 output LSB
+//! interpolates with the remaining 5 bits, rounding half up. Over all 2¹⁶ inputs the result is within 1.5 output LSB
 //! (`2⁻¹⁵`) of the exact function (`tests::interpolation_error_is_within_one_and_a_half_lsb`
 //! prints the worst case of each).
 
@@ -18,8 +18,8 @@ fn interpolate(table: &[i16; 2049], x: i16) -> i16 {
     let f = (u & 31) as i32;
     let a = i32::from(table.get(i).copied().unwrap_or(0));
     let b = i32::from(table.get(i + 1).copied().unwrap_or(0));
-    let y = a + super::rounding_divide_by_pot((b - a) * f, 5);
-    y.clamp(-32768, 32767) as i16
+    // Between two int16 entries (f ≤ 31 < 32), so the cast is exact.
+    (a + super::rounding_divide_by_pot((b - a) * f, 5)) as i16
 }
 
 /// `σ(x)`: Q3.12 in, Q0.15 out (`[0, 32767]`).
@@ -39,8 +39,8 @@ pub fn tanh(x: i16) -> i16 {
 mod tests {
     use super::*;
 
-    fn round_away(v: f64) -> i64 {
-        libm::copysign(libm::floor(libm::fabs(v) + 0.5), v) as i64
+    fn round_half_up(v: f64) -> i64 {
+        libm::floor(v + 0.5) as i64
     }
 
     /// The committed tables are the formula, entry for entry.
@@ -48,8 +48,8 @@ mod tests {
     fn tables_match_the_formula() {
         for i in 0..2049 {
             let x = -8.0 + i as f64 / 128.0;
-            let s = round_away(32768.0 / (1.0 + libm::exp(-x))).clamp(0, 32767);
-            let t = round_away(32768.0 * libm::tanh(x)).clamp(-32768, 32767);
+            let s = round_half_up(32768.0 / (1.0 + libm::exp(-x))).clamp(0, 32767);
+            let t = round_half_up(32768.0 * libm::tanh(x)).clamp(-32768, 32767);
             assert_eq!(i64::from(SIGMOID[i]), s, "sigmoid entry {i}");
             assert_eq!(i64::from(TANH[i]), t, "tanh entry {i}");
         }

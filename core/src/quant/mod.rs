@@ -17,11 +17,13 @@
 //! - **output**: the last layer's int32 accumulators times `s_in·s_w[c]` as f32 (the action mean
 //!   keeps its precision; nothing downstream wants an int8 action).
 //!
-//! **Rounding.** One policy throughout, gemmlowp's (TFLite's "double rounding"):
-//! [`saturating_rounding_doubling_high_mul`] rounds half away from zero, [`rounding_divide_by_pot`]
-//! rounds half away from zero, and every fixed-point shift inside the LSTM is a
-//! `rounding_divide_by_pot`. The f32 → int8 quantisation of the inputs rounds half away from zero
-//! too ([`quantize_f32`]).
+//! **Rounding.** One policy throughout: nearest, halves rounded up (toward +∞), each result
+//! rounded once. Requantisation is TFLite's and CMSIS-NN's *single-rounding* variant
+//! (`TFLITE_SINGLE_ROUNDING`, `CMSIS_NN_USE_SINGLE_ROUNDING`):
+//! [`multiply_by_quantized_multiplier`] is one 64-bit product and one rounding shift, cheaper
+//! than gemmlowp's double rounding and never off by the double rounding's extra half. Every
+//! fixed-point shift inside the LSTM is a [`rounding_divide_by_pot`], and the f32 → int8
+//! quantisation of the inputs rounds the same way ([`quantize_f32`]).
 //!
 //! **Determinism and constant time.** Everything is integer arithmetic with selects, in a fixed
 //! order; results are bit-identical on any target, and the reference kernels in [`reference`]
@@ -34,47 +36,83 @@ pub mod net;
 pub mod reference;
 pub mod table;
 
-/// `round(a·b / 2³¹)`, rounding half away from zero, saturating the one overflowing case
-/// (`a = b = i32::MIN`): gemmlowp's `SaturatingRoundingDoublingHighMul`.
+/// `clamp(x, lo, hi)` without a data-dependent branch, for bounds within ±2⁵³.
+///
+/// LLVM turns integer `clamp`s in hot loops into branches on x86-64 (its cmov-conversion pass),
+/// which would make the step's instruction count depend on the data; there the clamp is done
+/// with `maxsd`/`minsd` on the value as f64 — exact for every result, since a value beyond
+/// ±2⁵³ clamps to a bound anyway. Elsewhere (Cortex-M: `SSAT`, conditional execution) it is
+/// the plain clamp.
 #[inline(always)]
-pub fn saturating_rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
-    let ab = i64::from(a) * i64::from(b);
-    // nudge = 2³⁰ for ab ≥ 0, 1 − 2³⁰ for ab < 0 (`neg` is 0 or −1).
-    let neg = ab >> 63;
-    let nudge = (1i64 << 30) + (neg & (1 - (1i64 << 31)));
-    let t = ab + nudge;
-    // Division by 2³¹ truncating toward zero: add 2³¹ − 1 to negative numbers, then shift.
-    let q = (t + ((t >> 63) & ((1i64 << 31) - 1))) >> 31;
-    q.min(i64::from(i32::MAX)) as i32
+pub fn clamp_i64(x: i64, lo: i64, hi: i64) -> i64 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        #[allow(unsafe_code)]
+        // SAFETY: `clamp_sse2` only requires SSE2, which this cfg guarantees at compile time.
+        unsafe {
+            clamp_sse2(x, lo, hi)
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        x.clamp(lo, hi)
+    }
 }
 
-/// `round(x / 2^exponent)`, rounding half away from zero: gemmlowp's `RoundingDivideByPOT`.
-/// `exponent` is taken in `0..=31`.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[target_feature(enable = "sse2")]
+#[inline]
+fn clamp_sse2(x: i64, lo: i64, hi: i64) -> i64 {
+    use core::arch::x86_64::{_mm_cvtsd_f64, _mm_max_sd, _mm_min_sd, _mm_set_sd};
+    let v =
+        _mm_min_sd(_mm_max_sd(_mm_set_sd(x as f64), _mm_set_sd(lo as f64)), _mm_set_sd(hi as f64));
+    _mm_cvtsd_f64(v) as i64
+}
+
+/// [`clamp_i64`] for int32.
+#[inline(always)]
+pub fn clamp_i32(x: i32, lo: i32, hi: i32) -> i32 {
+    clamp_i64(i64::from(x), i64::from(lo), i64::from(hi)) as i32
+}
+
+/// `round(x / 2^exponent)`, rounding half up (toward +∞): `(x + 2^(e−1)) >> e` in 64 bits, so
+/// it never overflows. `exponent` is taken in `0..=62`.
 #[inline(always)]
 pub fn rounding_divide_by_pot(x: i32, exponent: i32) -> i32 {
-    let e = exponent.clamp(0, 31) as u32;
-    let mask = ((1i64 << e) - 1) as i32;
-    let remainder = x & mask;
-    let threshold = (mask >> 1) + i32::from(x < 0);
-    (x >> e) + i32::from(remainder > threshold)
+    rounding_shift(i64::from(x), exponent) as i32
 }
 
-/// `x · M` for the real multiplier `M = multiplier · 2^(shift − 31)`: TFLite's
-/// `MultiplyByQuantizedMultiplier` (a left shift first for `shift > 0`, saturating, then the
-/// doubling high multiply, then a rounding right shift for `shift < 0`).
+/// `round(x / 2^e)` half up for a 64-bit `x` and `e ∈ 0..=62` (clamped).
+#[inline(always)]
+fn rounding_shift(x: i64, e: i32) -> i64 {
+    let e = e.clamp(0, 62) as u32;
+    // 2^(e−1) for e ≥ 1, 0 for e = 0.
+    let half = (1i64 << e) >> 1;
+    (x + half) >> e
+}
+
+/// `x · M` for the real multiplier `M = multiplier · 2^(shift − 31)`, rounded half up, with one
+/// rounding: `(x · multiplier + 2^(30−shift)) >> (31 − shift)` in 64 bits, saturated to int32
+/// (TFLite's and CMSIS-NN's single-rounding `MultiplyByQuantizedMultiplier`).
 #[inline(always)]
 pub fn multiply_by_quantized_multiplier(x: i32, multiplier: i32, shift: i32) -> i32 {
-    let left = shift.clamp(0, 31) as u32;
-    let right = (-shift).clamp(0, 31);
-    let shifted = (i64::from(x) << left).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
-    rounding_divide_by_pot(saturating_rounding_doubling_high_mul(shifted, multiplier), right)
+    clamp_i64(multiply_wide(x, multiplier, shift), i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+}
+
+/// [`multiply_by_quantized_multiplier`] before its saturation (|result| < 2⁶²), for callers
+/// that saturate to a narrower range anyway.
+#[inline(always)]
+pub(crate) fn multiply_wide(x: i32, multiplier: i32, shift: i32) -> i64 {
+    let total = 31 - shift.clamp(-31, 30);
+    rounding_shift(i64::from(x) * i64::from(multiplier), total)
 }
 
 /// `clamp(zero_point + M(acc), −128, 127)`: one output of a quantised layer.
 #[inline(always)]
 pub fn requantize(acc: i32, multiplier: i32, shift: i32, zero_point: i32) -> i8 {
-    let y = multiply_by_quantized_multiplier(acc, multiplier, shift).saturating_add(zero_point);
-    y.clamp(-128, 127) as i8
+    let y =
+        i64::from(multiply_by_quantized_multiplier(acc, multiplier, shift)) + i64::from(zero_point);
+    clamp_i64(y, -128, 127) as i8
 }
 
 /// The Q31 multiplier and shift of a real multiplier `m ≥ 0`: `m = multiplier · 2^(shift − 31)`
@@ -100,13 +138,19 @@ pub fn quantize_multiplier(m: f64) -> (i32, i32) {
     (q as i32, shift)
 }
 
-/// `clamp(round(x · inv_scale) + zero_point, −128, 127)`, rounding half away from zero; NaN
-/// maps to the zero point (real 0). Branch-free: the float → int conversion saturates.
+/// `clamp(⌊x · inv_scale + ½⌋ + zero_point, −128, 127)`: nearest, halves up; NaN maps to the
+/// zero point (real 0). Branch-free: the float → int conversion truncates toward zero and
+/// saturates, and the comparison corrects negative values to the floor.
 #[inline(always)]
 pub fn quantize_f32(x: f32, inv_scale: f32, zero_point: i32) -> i8 {
     let v = x * inv_scale;
-    let r = (v + 0.5f32.copysign(v)) as i32;
-    r.saturating_add(zero_point).clamp(-128, 127) as i8
+    // NaN → 0, then a clamp so that the conversion and the floor correction stay exact.
+    let v = crate::math::select(v.is_nan(), 0.0, v);
+    let v = crate::math::select(v < -1024.0, -1024.0, v);
+    let t = crate::math::select(v > 1024.0, 1024.0, v) + 0.5;
+    let i = t as i32;
+    let floor = i - i32::from((i as f32) > t);
+    clamp_i32(floor + zero_point, -128, 127) as i8
 }
 
 /// Why a quantised blob was refused.

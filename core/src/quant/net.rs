@@ -108,6 +108,15 @@ impl<'w> QNet<'w> {
     /// [`PolicyError::BadNormaliser`] as for f32.
     pub fn new(spec: &'static PolicySpec, blob: &Blob<'w>) -> Result<Self, PolicyError> {
         blob.check_arch(spec)?;
+        let (need, have) = (super::table::scratch_bytes(spec), 4 * spec.scratch_len());
+        if need > have {
+            // A spec whose int8 layout does not fit the f32 scratch (none of the shipped ones).
+            return Err(PolicyError::BufferTooSmall {
+                which: "scratch",
+                needed: need.div_ceil(4),
+                have: spec.scratch_len(),
+            });
+        }
         let (table, n) = tensors(spec);
         if blob.tensor_count() != n {
             return Err(PolicyError::Weights(WeightsError::WrongTensorCount {
@@ -230,10 +239,14 @@ impl<'w> QNet<'w> {
         let enc = &spec.encoder;
         let act = spec.activation_len();
         let (c, h) = state_mut(memory, hn);
-        let (gates, bytes) = split_i16(scratch, 4 * hn);
+        let (wide, bytes) = split_i16(scratch, super::table::scratch_i16(spec));
+        let (gates, rest) = wide.split_at_mut_checked(spec.gates()).unwrap_or_default();
+        let (xw, rest) =
+            rest.split_at_mut_checked(super::table::dense_input(spec)).unwrap_or_default();
+        let (cols_len, _) = super::table::conv_scratch(spec);
+        let (cols, filter) = rest.split_at_mut_checked(cols_len).unwrap_or_default();
         let (buf_a, rest) = bytes.split_at_mut_checked(act).unwrap_or_default();
         let (buf_b, rest) = rest.split_at_mut_checked(act).unwrap_or_default();
-        let (cols, rest) = rest.split_at_mut_checked(enc.max_cols()).unwrap_or_default();
         let lstm_in = rest.get_mut(..spec.lstm_input()).unwrap_or_default();
 
         // The image, quantised into buf_b; the convs ping-pong b → a → b ….
@@ -250,7 +263,7 @@ impl<'w> QNet<'w> {
             let out_len = co * ho * wo;
             let (src, dst) = if in_b { (&*buf_b, &mut *buf_a) } else { (&*buf_a, &mut *buf_b) };
             let dst = dst.get_mut(..out_len).unwrap_or_default();
-            conv.forward(src.get(..len).unwrap_or_default(), dst, cols)?;
+            conv.forward(src.get(..len).unwrap_or_default(), dst, cols, filter)?;
             observe(Tap::ConvPre(i), dst);
             elu.apply(dst);
             observe(Tap::ConvPost(i), dst);
@@ -260,7 +273,7 @@ impl<'w> QNet<'w> {
         let flat: &[i8] = if in_b { buf_b } else { buf_a };
         let (features, normed) = lstm_in.split_at_mut_checked(enc.out).unwrap_or_default();
         let (fc, fc_elu) = &self.fc;
-        fc.forward(flat.get(..len).unwrap_or_default(), features)?;
+        fc.forward(flat.get(..len).unwrap_or_default(), features, xw)?;
         observe(Tap::FcPre, features);
         fc_elu.apply(features);
 
@@ -272,7 +285,7 @@ impl<'w> QNet<'w> {
         }
         observe(Tap::LstmIn, lstm_in);
 
-        self.lstm.step(lstm_in, h, c, gates)?;
+        self.lstm.step(lstm_in, h, c, gates, xw)?;
         observe(Tap::Hidden, h);
 
         let [(m0, e0), (m1, e1)] = &self.mlp;
@@ -281,20 +294,23 @@ impl<'w> QNet<'w> {
         self.lstm_elu.apply(x0);
         observe(Tap::MlpIn(0), x0);
         let x1 = buf_b.get_mut(..m0.outputs()).unwrap_or_default();
-        m0.forward(x0, x1)?;
+        m0.forward(x0, x1, xw)?;
         observe(Tap::MlpPre(0), x1);
         e0.apply(x1);
         observe(Tap::MlpIn(1), x1);
         let x2 = buf_a.get_mut(..m1.outputs()).unwrap_or_default();
-        m1.forward(x1, x2)?;
+        m1.forward(x1, x2, xw)?;
         observe(Tap::MlpPre(1), x2);
         e1.apply(x2);
         observe(Tap::MlpIn(2), x2);
+        let x2w = xw.get_mut(..x2.len()).unwrap_or_default();
+        super::layers::widen(x2, x2w);
+        let x2w: &[i16] = x2w;
         let rows = self.out_weight.chunks_exact(spec.mlp[1].max(1));
         for (((a, row), &b), &s) in
             action.iter_mut().zip(rows).zip(self.out_bias).zip(self.out_scale)
         {
-            *a = b.wrapping_add(super::layers::dot_i8(row, x2)) as f32 * s;
+            *a = b.wrapping_add(super::layers::dot_i8_i16(row, x2w)) as f32 * s;
         }
         Ok(())
     }

@@ -5,7 +5,7 @@
 //! exactly, element for element (`core/tests/quant.rs`).
 
 use super::layers::{CellParams, cell_to_q3_12};
-use super::{lut, multiply_by_quantized_multiplier, requantize, rounding_divide_by_pot};
+use super::{lut, multiply_wide, requantize, rounding_divide_by_pot};
 use crate::arch::{Chw, ConvSpec};
 
 fn at<T: Copy + Default>(xs: &[T], i: usize) -> T {
@@ -112,9 +112,9 @@ pub fn lstm(
         for (j, &hj) in h.iter().enumerate() {
             b = b.wrapping_add(i32::from(at(w_hh, r * hn + j)) * i32::from(hj));
         }
-        let a = multiply_by_quantized_multiplier(a, at(rq_ih.0, r), at(rq_ih.1, r));
-        let b = multiply_by_quantized_multiplier(b, at(rq_hh.0, r), at(rq_hh.1, r));
-        a.saturating_add(b).clamp(-32768, 32767) as i16
+        let a = multiply_wide(a, at(rq_ih.0, r), at(rq_ih.1, r));
+        let b = multiply_wide(b, at(rq_hh.0, r), at(rq_hh.1, r));
+        (a + b).clamp(-32768, 32767) as i16
     };
     let mut new_h = [0i8; 1024];
     for j in 0..hn.min(new_h.len()) {

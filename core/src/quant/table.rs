@@ -160,3 +160,45 @@ pub const fn blob_len(spec: &PolicySpec) -> usize {
     }
     len
 }
+
+const fn max(a: usize, b: usize) -> usize {
+    if a > b { a } else { b }
+}
+
+/// Widened (int16) input of the widest dense layer: the encoder's fc, the LSTM (`x` then `h`)
+/// or an MLP layer.
+pub const fn dense_input(spec: &PolicySpec) -> usize {
+    let m = max(spec.encoder.flat_len(), spec.lstm_input() + spec.hidden);
+    max(m, max(spec.hidden, max(spec.mlp[0], spec.mlp[1])))
+}
+
+/// `(columns, one filter)` int16 elements of the widest convolution: `h'·w'·padded(taps)` and
+/// `padded(taps)`.
+pub const fn conv_scratch(spec: &PolicySpec) -> (usize, usize) {
+    let enc = &spec.encoder;
+    let (mut cols, mut filter) = (0, 0);
+    let mut i = 0;
+    while i < enc.n_conv && i < MAX_CONV {
+        let (c, _, _) = enc.conv_in(i);
+        let (_, ho, wo) = enc.conv_in(i + 1);
+        let taps = crate::quant::layers::padded(c * enc.convs[i].kernel_h * enc.convs[i].kernel_w);
+        cols = max(cols, taps * ho * wo);
+        filter = max(filter, taps);
+        i += 1;
+    }
+    (cols, filter)
+}
+
+/// int16 elements of the int8 network's scratch: the gates, the widened dense input, the
+/// widened columns and one widened filter.
+pub const fn scratch_i16(spec: &PolicySpec) -> usize {
+    let (cols, filter) = conv_scratch(spec);
+    spec.gates() + dense_input(spec) + cols + filter
+}
+
+/// Bytes of scratch the int8 network needs: [`scratch_i16`] int16s, then two int8 ping-pong
+/// activations and the int8 LSTM input. It must fit the f32 scratch of the same spec
+/// (`4 · scratch_len` bytes), which the loader checks.
+pub const fn scratch_bytes(spec: &PolicySpec) -> usize {
+    2 * scratch_i16(spec) + 2 * spec.activation_len() + spec.lstm_input()
+}
