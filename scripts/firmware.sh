@@ -3,6 +3,8 @@
 #   - policy-step on mps2-an386 (Cortex-M4F) and mps2-an500 (Cortex-M7), the same ELF: exit code 0
 #     and its golden lines equal tests/golden/nav-student-cpu.actions (the host-side trace);
 #   - policy-step-int8 likewise with the int8 student and tests/golden/nav-student-cpu-int8.actions;
+#   - paper-int8-step: the paper profile (1.73 M parameters) in int8 — untrained weights quantised
+#     here — must run and fit the same budgets (its f32 weights alone are 6.9 MB);
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
 #     raw policy actions equal the same golden lines;
 #   - panic-check (negative control): a panic must make QEMU exit non-zero.
@@ -47,6 +49,16 @@ mismatch="$(awk 'FILENAME == ARGV[1] { core[$1] = 1; next }
 [ -z "$mismatch" ] || fail "firmware/Cargo.lock locks crates of ramm-core at other versions than Cargo.lock:
 $mismatch
   align them: cd firmware && cargo update -p <crate> --precise <root version>"
+
+# --- the paper-profile int8 blob (no trained paper student exists: untrained weights, quantised
+# on episodes the shipped student drives; it shows the size and the work, not a policy) ----------
+PAPER="$OUT/paper"
+(cd "$ROOT" && cargo build --release -q -p ramm-sim-host \
+    && target/release/ramm export --untrained --arch nav-student-paper --out "$PAPER" > /dev/null \
+    && target/release/ramm export --int8 --weights "$PAPER/nav-student-paper.rmw" \
+        --episodes 8 --check-episodes 2 --out "$PAPER" > "$PAPER/export.log") \
+    || fail "could not make the paper-profile int8 blob (log: $PAPER/export.log)"
+export RAMM_PAPER_INT8_BLOB="$PAPER/nav-student-paper-int8.rmw"
 
 # --- build --------------------------------------------------------------------------------------
 echo "firmware: building (release, $RAMM_THUMB_TARGET, $RAMM_BUILD_STD)"
@@ -111,6 +123,27 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8"; do
             "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
         echo "firmware: $bin on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") golden lines match"
     done
+done
+
+# --- paper-int8-step: the paper profile in int8 must fit the same budgets and run ----------------
+elf="$ELF_DIR/paper-int8-step"
+read -r text rodata data bss < <(sizes "$elf")
+flash=$((text + rodata + data)); ram_static=$((data + bss))
+for m in "${MACHINES[@]}"; do
+    read -r machine cpu <<< "$m"
+    out="$OUT/paper-int8-$machine.out"
+    rc=0; qemu "$machine" "$cpu" "$elf" "$out" || rc=$?
+    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "paper-int8-step on $machine exited with $rc"; }
+    ips="$(sed -n 's/^instructions per step: //p' "$out")"
+    stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
+    [ -n "$ips" ] && [ -n "$stack" ] || fail "paper-int8-step on $machine printed no instruction or stack count"
+    ram=$((ram_static + stack))
+    [ "$flash" -le "$BUDGET_FLASH" ] || fail "paper-int8-step: flash $flash B over the budget of $BUDGET_FLASH B"
+    [ "$ram" -le "$BUDGET_RAM" ] || fail "paper-int8-step: RAM $ram B over the budget of $BUDGET_RAM B"
+    summary+=("$(printf '%-16s %-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
+        "paper-int8-step" "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
+        "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
+    echo "firmware: paper-int8-step on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") ticks"
 done
 
 # --- RTIC app on the Cortex-M4F ------------------------------------------------------------------

@@ -3,7 +3,8 @@
 #
 # On a fresh Debian 12 machine (as root) it installs what it needs first: QEMU, Debian's rust-src
 # for the thumb `core` (scripts/setup-embedded.sh), libtorch from PyPI for the trainer
-# (scripts/setup-torch.sh), valgrind, and cargo-fuzz on the nightly.
+# (scripts/setup-torch.sh), ONNX Runtime from PyPI (scripts/onnx-check.sh), valgrind, and
+# cargo-fuzz on the nightly.
 #
 #   1. cargo fmt --check, clippy -D warnings (all targets), cargo doc without warnings, also with
 #      the HAL's `socketcan` feature and the trainer's `train` feature
@@ -11,11 +12,15 @@
 #      the trainer's tests (references, export parity, learning, SIGKILL resume) and, in
 #      release, the shipped student closing the loop through the HAL in the simulator
 #   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
-#   4. the firmware under QEMU (Cortex-M4F and M7), bit-exact against the host's golden trace,
-#      and the RTIC 2 30 Hz app
-#   5. constant-time evidence: identical callgrind instruction counts of the step across inputs
+#   4. the firmware under QEMU (Cortex-M4F and M7), f32 and int8, bit-exact against the host's
+#      golden traces, and the RTIC 2 30 Hz app
+#   5. constant-time evidence: identical callgrind instruction counts of the step across inputs,
+#      for the f32 and the int8 student
 #   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
 #   7. a short fuzz run of the weights-blob and manifest parsers (RAMM_FUZZ_SECONDS, default 20)
+#
+# Step 2 also runs the exported ONNX student in ONNX Runtime from PyPI (scripts/onnx-check.sh;
+# tract runs it in the host tests).
 #
 # Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 7)
 set -euo pipefail
@@ -45,6 +50,7 @@ cargo test --workspace --locked
 cargo test -p ramm-hal --features socketcan --locked
 cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic
 cargo test --release -p ramm-tests --locked --test loop_in_sim
+scripts/onnx-check.sh
 
 stage "no-alloc thumb build"
 scripts/thumb-check.sh

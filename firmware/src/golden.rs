@@ -1,4 +1,5 @@
-//! The golden-trace run shared by `policy-step` (f32) and `policy-step-int8`.
+//! The golden-trace run shared by `policy-step` (f32), `policy-step-int8` and
+//! `paper-int8-step`.
 
 use core::fmt::Write as _;
 use cortex_m_semihosting::{hio, hprintln};
@@ -69,12 +70,12 @@ pub fn run(
 }
 
 /// The whole firmware of a policy-step binary: the SysTick handler of the instruction counter
-/// and an `#[entry]` that runs [`run`] with the navigation student `$blob` on static buffers and
-/// exits through semihosting (0 on success).
+/// and an `#[entry]` that runs [`run`] with the navigation student `$blob` of architecture
+/// `$spec` (a `const` path) on static buffers and exits through semihosting (0 on success).
 #[macro_export]
 macro_rules! policy_step_main {
-    ($blob:expr) => {
-        use ramm_core::arch::NAV_STUDENT_CPU as SPEC;
+    ($spec:path, $blob:expr) => {
+        use $spec as SPEC;
 
         #[cortex_m_rt::exception]
         fn SysTick() {

@@ -10,7 +10,7 @@
 //! The roofline time of a step is `max(FLOPs / GEMM rate, weight bytes / bandwidth)`: a step
 //! reads every weight once and does `2·MACs` FLOPs, so no implementation can beat it by much.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, f32_blob_len};
@@ -46,7 +46,7 @@ enum What {
     /// `valgrind --tool=callgrind`; see `scripts/constant-time.sh`).
     Ir {
         /// Input variant: 0 = reference input, 1 = all zeros, 2 = extreme values, 3 = random,
-        /// 4 = NaN.
+        /// 4 = NaN, 5 = the observations in `--frames` (one per step).
         #[arg(long, default_value_t = 0)]
         input: u32,
         /// Policy steps to run.
@@ -55,6 +55,13 @@ enum What {
         /// Step the int8 student (`ramm_weights::NAV_STUDENT_CPU_INT8`) instead of the f32 one.
         #[arg(long)]
         int8: bool,
+        /// Observations for input 5 (f32 little-endian, one after the other).
+        #[arg(long)]
+        frames: Option<std::path::PathBuf>,
+        /// Record a deployment episode of the shipped student (seed 7, top level), write its
+        /// observations here for `--frames`, and exit.
+        #[arg(long)]
+        save_frames: Option<std::path::PathBuf>,
     },
     /// Seconds of one PPO/DPPO update of the navigation teacher on a synthetic rollout (the
     /// `cpu` preset's sizes unless overridden), for comparison with the same update in
@@ -159,7 +166,9 @@ fn read_bandwidth(bytes: usize, seconds: f64) -> f64 {
 pub fn main(args: &Args) -> Result<()> {
     match &args.what {
         What::Roofline { seconds } => roofline(*seconds),
-        What::Ir { input, steps, int8 } => ir(*input, *steps, *int8),
+        What::Ir { input, steps, int8, frames, save_frames } => {
+            ir(*input, *steps, *int8, frames.as_deref(), save_frames.as_deref())
+        }
         What::Sim { envs, seconds } => envs.iter().try_for_each(|&n| sim(n, *seconds)),
         What::Update { algo, envs, steps, repeats, threads } => {
             update(algo, *envs, *steps, *repeats, *threads)
@@ -208,7 +217,34 @@ fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
     )
 }
 
-fn ir(input: u32, steps: usize, int8: bool) -> Result<()> {
+/// Records one deployment episode of the shipped student and writes its observations.
+fn save_episode(path: &std::path::Path) -> Result<()> {
+    let base = ramm_sim_host::env::config::NavConfig::default();
+    let rec = ramm_sim_host::quantize::Recording {
+        cfg: std::sync::Arc::new(ramm_sim_host::eval::final_nav_config(&base)),
+        level: base.levels - 1,
+        seed: 7,
+        episodes: 1,
+        beta_range: (-1.0, 1.0),
+    };
+    let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let episode = rec.record(&driver, 0)?;
+    let bytes: Vec<u8> = episode.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(path, bytes).with_context(|| path.display().to_string())?;
+    println!("wrote {} observations to {}", episode.len(), path.display());
+    Ok(())
+}
+
+fn ir(
+    input: u32,
+    steps: usize,
+    int8: bool,
+    frames: Option<&std::path::Path>,
+    save_frames: Option<&std::path::Path>,
+) -> Result<()> {
+    if let Some(path) = save_frames {
+        return save_episode(path);
+    }
     let spec = &NAV_STUDENT_CPU;
     let bytes =
         if int8 { ramm_weights::NAV_STUDENT_CPU_INT8 } else { ramm_weights::NAV_STUDENT_CPU };
@@ -216,29 +252,40 @@ fn ir(input: u32, steps: usize, int8: bool) -> Result<()> {
     let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
     let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
     let mut rng = 0x2545_f491_4f6c_dd1du64;
-    let obs: Vec<f32> = (0..spec.obs_len())
-        .map(|i| match input {
-            0 => 1.0 + (i % 7) as f32 * 0.1,
-            1 => 0.0,
-            2 => {
-                if i % 2 == 0 {
-                    1e30
-                } else {
-                    -1e30
-                }
+    let mut synthetic = |i: usize| match input {
+        0 => 1.0 + (i % 7) as f32 * 0.1,
+        1 => 0.0,
+        2 => {
+            if i % 2 == 0 {
+                1e30
+            } else {
+                -1e30
             }
-            4 => f32::NAN,
-            _ => {
-                rng ^= rng << 13;
-                rng ^= rng >> 7;
-                rng ^= rng << 17;
-                (rng >> 40) as f32 / 65_536.0 - 128.0
-            }
-        })
-        .collect();
+        }
+        4 => f32::NAN,
+        _ => {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / 65_536.0 - 128.0
+        }
+    };
+    let frames: Vec<Vec<f32>> = if input == 5 {
+        let path = frames.context("input 5 needs --frames")?;
+        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
+        let all: Vec<f32> =
+            bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        let episode: Vec<Vec<f32>> =
+            all.chunks_exact(spec.obs_len()).map(<[f32]>::to_vec).collect();
+        anyhow::ensure!(episode.len() >= steps, "{} holds {} steps", path.display(), episode.len());
+        episode.into_iter().take(steps).collect()
+    } else {
+        let obs: Vec<f32> = (0..spec.obs_len()).map(&mut synthetic).collect();
+        vec![obs; steps]
+    };
     let mut a = vec![0.0; spec.actions];
-    for _ in 0..steps {
-        p.step(black_box(&obs), &mut a)?;
+    for obs in &frames {
+        p.step(black_box(obs), &mut a)?;
     }
     println!("input {input}: action {a:?}");
     Ok(())

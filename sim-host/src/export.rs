@@ -13,6 +13,11 @@ pub struct Args {
     /// Write the deterministic untrained weights.
     #[arg(long, conflicts_with = "int8")]
     pub(crate) untrained: bool,
+    /// Write the f32 policy `--weights` as an ONNX model (opset 13): `<out>/<name>.onnx`, and
+    /// `<name>.onnx-check.json` with an input sequence and `ramm-core`'s outputs on it, which
+    /// `scripts/onnx-check.sh` replays in ONNX Runtime.
+    #[arg(long, requires = "weights", conflicts_with_all = ["untrained", "int8"])]
+    pub(crate) onnx: bool,
     /// Quantise the f32 student `--weights` to int8: calibrate on `--episodes` recorded
     /// episodes, measure the error on `--check-episodes` others, write
     /// `<out>/<name>-int8.rmw`, its manifest and `<name>-int8-report.json`.
@@ -54,8 +59,13 @@ pub fn main(args: &Args) -> Result<()> {
     if args.int8 {
         return crate::quantize_cmd::main(args);
     }
+    if args.onnx {
+        return onnx(args);
+    }
     if !args.untrained {
-        bail!("say what to export: --untrained or --int8 --weights <f32 blob>");
+        bail!(
+            "say what to export: --untrained, --int8 --weights <f32 blob> or --onnx --weights <f32 blob>"
+        );
     }
     let spec = find(&args.arch)?;
     let mut values = vec![0.0f32; untrained::largest_tensor(spec)];
@@ -85,4 +95,30 @@ pub fn main(args: &Args) -> Result<()> {
 
 fn as_bytes(store: &mut [u128]) -> &mut [u8] {
     bytemuck::cast_slice_mut(store)
+}
+
+/// `ramm export --onnx`.
+fn onnx(args: &Args) -> Result<()> {
+    use ramm_sim_host::onnx;
+    let path = args.weights.as_ref().context("--onnx needs --weights")?;
+    let policy = ramm_sim_host::eval::EvalPolicy::load("onnx", path)?;
+    let spec = policy.spec;
+    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let model = onnx::export(spec, &blob)?;
+    let check = onnx::check_data(spec, &blob, 8)?;
+    std::fs::create_dir_all(&args.out)?;
+    let (mp, cp) = (
+        args.out.join(format!("{}.onnx", spec.name())),
+        args.out.join(format!("{}.onnx-check.json", spec.name())),
+    );
+    std::fs::write(&mp, &model).with_context(|| mp.display().to_string())?;
+    std::fs::write(&cp, serde_json::to_string(&check)? + "\n")?;
+    println!(
+        "wrote {} ({} bytes, opset {}) and {}",
+        mp.display(),
+        model.len(),
+        onnx::OPSET,
+        cp.display()
+    );
+    Ok(())
 }

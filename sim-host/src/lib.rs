@@ -20,6 +20,7 @@ pub mod env;
 pub mod eval;
 pub mod geometry;
 pub mod hal_sim;
+pub mod onnx;
 pub mod quantize;
 pub mod render;
 pub mod robot;

@@ -97,16 +97,25 @@ impl Recording {
         lo + (hi - lo) * k as f32 / (self.episodes - 1) as f32
     }
 
-    /// Plays episode `k` with the f32 student `blob` and returns its observations.
+    /// Plays episode `k` with the f32 navigation student `driver` (`nav-student-cpu`, the
+    /// deployment path) and returns its observations.
     ///
     /// # Errors
     /// A blob that does not load, or a backend error.
-    pub fn record(&self, blob: &Blob<'_>, spec: &PolicySpec, k: u64) -> Result<Episode> {
+    pub fn record(&self, driver: &Blob<'_>, k: u64) -> Result<Episode> {
         let mut frames = Vec::new();
         let mut keep = |o: &[f32]| frames.push(o.to_vec());
         let id = EpisodeId::new(self.level, self.seed, k, self.beta(k));
-        let mut buffers = StudentBuffers::new(spec);
-        student_episode(&self.cfg, id, blob, self.beta_range, &mut buffers, None, Some(&mut keep))?;
+        let mut buffers = StudentBuffers::new(&ramm_core::arch::NAV_STUDENT_CPU);
+        student_episode(
+            &self.cfg,
+            id,
+            driver,
+            self.beta_range,
+            &mut buffers,
+            None,
+            Some(&mut keep),
+        )?;
         Ok(frames)
     }
 }
@@ -120,16 +129,22 @@ fn load<'w, 'm>(
     Policy::new(spec, blob, memory, scratch).map_err(|e| anyhow!("{}: {e}", spec.name()))
 }
 
-/// The activation ranges of the f32 policy `blob` over the episodes of `rec` (played in
-/// parallel, each replayed from a reset state).
+/// The activation ranges of the f32 policy `blob` over the episodes of `rec`, recorded with
+/// the navigation student `driver` (the policy itself when it is that student; any student
+/// spec sees the same observations), played in parallel, each replayed from a reset state.
 ///
 /// # Errors
 /// A blob that is not an f32 `spec` policy, or an episode that fails.
-pub fn calibrate(spec: &'static PolicySpec, blob: &Blob<'_>, rec: &Recording) -> Result<Ranges> {
+pub fn calibrate(
+    spec: &'static PolicySpec,
+    blob: &Blob<'_>,
+    driver: &Blob<'_>,
+    rec: &Recording,
+) -> Result<Ranges> {
     let per_episode: Vec<Ranges> = (0..rec.episodes)
         .into_par_iter()
         .map(|k| {
-            let episode = rec.record(blob, spec, k)?;
+            let episode = rec.record(driver, k)?;
             let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
             let mut p = load(spec, blob, &mut mem, &mut scr)?;
             if p.format() != Format::F32 {
@@ -417,7 +432,7 @@ impl Errors {
 }
 
 /// Steps the f32 policy `f32_blob` and the int8 policy `q_blob` in lockstep over the episodes of
-/// `rec` (recorded with the f32 policy) and measures their differences.
+/// `rec` (recorded with `driver`, as for [`calibrate`]) and measures their differences.
 ///
 /// # Errors
 /// Blobs that do not load as `spec`, or an episode that fails.
@@ -425,12 +440,13 @@ pub fn compare(
     spec: &'static PolicySpec,
     f32_blob: &Blob<'_>,
     q_blob: &Blob<'_>,
+    driver: &Blob<'_>,
     rec: &Recording,
 ) -> Result<Errors> {
     let per: Vec<Errors> = (0..rec.episodes)
         .into_par_iter()
         .map(|k| {
-            let episode = rec.record(f32_blob, spec, k)?;
+            let episode = rec.record(driver, k)?;
             let (mut m0, mut s0) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
             let (mut m1, mut s1) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
             let mut pf = load(spec, f32_blob, &mut m0, &mut s0)?;

@@ -2,7 +2,8 @@
 
 use crate::export::Args;
 use anyhow::{Context, Result, anyhow, bail};
-use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::arch::{self, NAV_STUDENT_CPU};
+use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
 use ramm_core::weights::{Blob, Manifest, Provenance, Quantisation};
 use ramm_sim_host::blob_file::AlignedBlob;
@@ -15,23 +16,27 @@ use std::time::Instant;
 
 pub fn main(a: &Args) -> Result<()> {
     let path = a.weights.as_ref().context("--int8 needs --weights")?;
-    let policy = eval::EvalPolicy::load("f32", path)?;
-    let spec = policy.spec;
-    if spec.name() != NAV_STUDENT_CPU.name() {
-        bail!(
-            "--int8 quantises the navigation student ({}); got {}",
-            NAV_STUDENT_CPU.name(),
-            spec.name()
-        );
-    }
+    let bytes_in = AlignedBlob::read(path)?;
     let mpath = path.with_extension("json");
     let mtext = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
     let f32_manifest = Manifest::parse(&mtext).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
-    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow!("{e}"))?;
+    let spec = arch::ALL
+        .iter()
+        .find(|s| s.name() == f32_manifest.arch)
+        .with_context(|| format!("unknown architecture {}", f32_manifest.arch))?;
+    if (spec.task, spec.role) != (Task::Navigation, Role::Student) {
+        bail!("--int8 quantises navigation students; {} is not one", spec.name());
+    }
+    let blob = Blob::parse(bytes_in.bytes()).map_err(|e| anyhow!("{e}"))?;
+    f32_manifest.check(&blob, spec).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
+    // The calibration episodes are driven by the shipped student unless this is that student.
+    let own = spec.name() == NAV_STUDENT_CPU.name();
+    let driver = Blob::parse(if own { bytes_in.bytes() } else { ramm_weights::NAV_STUDENT_CPU })
+        .map_err(|e| anyhow!("{e}"))?;
     let base = NavConfig::default();
     let cfg = Arc::new(eval::final_nav_config(&base));
     let level = base.levels - 1;
-    let range = (policy.risk.beta_min, policy.risk.beta_max);
+    let range = (f32_manifest.risk.beta_min, f32_manifest.risk.beta_max);
     let calib = Recording {
         cfg: cfg.clone(),
         level,
@@ -43,7 +48,7 @@ pub fn main(a: &Args) -> Result<()> {
         Recording { seed: a.calibration_seed + 1, episodes: a.check_episodes, ..calib.clone() };
 
     let t0 = Instant::now();
-    let ranges = quantize::calibrate(spec, &blob, &calib)?;
+    let ranges = quantize::calibrate(spec, &blob, &driver, &calib)?;
     println!(
         "calibrated on {} episodes ({} frames, seed {}) in {:.1} s",
         a.episodes,
@@ -55,7 +60,7 @@ pub fn main(a: &Args) -> Result<()> {
     let qblob_store = AlignedBlob::new(&bytes);
     let qblob = Blob::parse(qblob_store.bytes()).map_err(|e| anyhow!("{e}"))?;
     let t1 = Instant::now();
-    let errors = quantize::compare(spec, &blob, &qblob, &check)?;
+    let errors = quantize::compare(spec, &blob, &qblob, &driver, &check)?;
     println!(
         "compared on {} episodes ({} steps, seed {}) in {:.1} s",
         a.check_episodes,
@@ -68,8 +73,16 @@ pub fn main(a: &Args) -> Result<()> {
     let q = quantize::activation_qparams(spec, &ranges);
     let source = path.display().to_string();
     let calibration = format!(
-        "{} navigation episodes on the deployment path, seed {}, level {level}, beta {}..{}",
-        a.episodes, a.calibration_seed, range.0, range.1
+        "{} navigation episodes on the deployment path driven by {}, seed {}, level {level}, beta {}..{}",
+        a.episodes,
+        if spec.name() == NAV_STUDENT_CPU.name() {
+            "itself"
+        } else {
+            "the shipped nav-student-cpu"
+        },
+        a.calibration_seed,
+        range.0,
+        range.1
     );
     let commit = ramm_sim_host::git_commit();
     let p = &f32_manifest.provenance;
@@ -146,7 +159,7 @@ pub fn main(a: &Args) -> Result<()> {
     print!("{table}");
     let report = serde_json::json!({
         "source": source, "int8": bp.display().to_string(),
-        "f32_bytes": policy.blob_bytes().len(), "int8_bytes": bytes.len(),
+        "f32_bytes": bytes_in.bytes().len(), "int8_bytes": bytes.len(),
         "calibration": {"episodes": a.episodes, "seed": a.calibration_seed, "frames": ranges.frames,
                         "cell_max_abs": ranges.cell,
                         "cell_frac": quantize::cell_frac(ranges.cell)},
@@ -158,7 +171,7 @@ pub fn main(a: &Args) -> Result<()> {
         "wrote {} ({} bytes, f32 {} bytes), {} and {}",
         bp.display(),
         bytes.len(),
-        policy.blob_bytes().len(),
+        bytes_in.bytes().len(),
         jp.display(),
         rp.display()
     );
