@@ -94,13 +94,15 @@ qemu() { # machine cpu elf out [icount options]
     return "$rc"
 }
 
-# --- policy-step (f32) and policy-step-int8 on both machines -----------------------------------
+# --- policy-step (f32), policy-step-int8 and paper-int8-step on both machines ------------------
+# The paper profile has no golden trace ("-"): it must run and fit the same budgets.
 summary=()
 [ -x "$ELF_DIR/panic-check" ] || fail "panic-check was not built"
-for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8"; do
+for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8" "paper-int8-step -"; do
     read -r bin golden <<< "$pair"
     elf="$ELF_DIR/$bin"
-    [ -f "$golden" ] || fail "golden file $golden missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
+    [ "$golden" = - ] || [ -f "$golden" ] \
+        || fail "golden file $golden missing (RAMM_BLESS=1 cargo test -p ramm-tests --test golden)"
     read -r text rodata data bss < <(sizes "$elf")
     flash=$((text + rodata + data)); ram_static=$((data + bss))
     for m in "${MACHINES[@]}"; do
@@ -108,7 +110,8 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8"; do
         out="$OUT/$machine.out"; [ "$bin" = policy-step ] || out="$OUT/$bin-$machine.out"
         rc=0; qemu "$machine" "$cpu" "$elf" "$out" || rc=$?
         [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "$bin on $machine exited with $rc"; }
-        if ! diff -u "$golden" <(grep -E '^step [0-9]+ action ' "$out") > "${out%.out}.diff"; then
+        if [ "$golden" != - ] \
+            && ! diff -u "$golden" <(grep -E '^step [0-9]+ action ' "$out") > "${out%.out}.diff"; then
             cat "${out%.out}.diff" >&2
             fail "$bin on $machine differs from $golden (diff above, output in $out)"
         fi
@@ -121,29 +124,13 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8"; do
         summary+=("$(printf '%-16s %-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
             "$bin" "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
             "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
-        echo "firmware: $bin on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") golden lines match"
+        lines="$(grep -cE '^step [0-9]+ action ' "$out")"
+        if [ "$golden" = - ]; then
+            echo "firmware: $bin on $machine ($cpu): rc 0, $lines ticks (no golden trace)"
+        else
+            echo "firmware: $bin on $machine ($cpu): rc 0, $lines golden lines match"
+        fi
     done
-done
-
-# --- paper-int8-step: the paper profile in int8 must fit the same budgets and run ----------------
-elf="$ELF_DIR/paper-int8-step"
-read -r text rodata data bss < <(sizes "$elf")
-flash=$((text + rodata + data)); ram_static=$((data + bss))
-for m in "${MACHINES[@]}"; do
-    read -r machine cpu <<< "$m"
-    out="$OUT/paper-int8-$machine.out"
-    rc=0; qemu "$machine" "$cpu" "$elf" "$out" || rc=$?
-    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "paper-int8-step on $machine exited with $rc"; }
-    ips="$(sed -n 's/^instructions per step: //p' "$out")"
-    stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
-    [ -n "$ips" ] && [ -n "$stack" ] || fail "paper-int8-step on $machine printed no instruction or stack count"
-    ram=$((ram_static + stack))
-    [ "$flash" -le "$BUDGET_FLASH" ] || fail "paper-int8-step: flash $flash B over the budget of $BUDGET_FLASH B"
-    [ "$ram" -le "$BUDGET_RAM" ] || fail "paper-int8-step: RAM $ram B over the budget of $BUDGET_RAM B"
-    summary+=("$(printf '%-16s %-11s %-10s %-21s %7d B = %d+%d+%d (%s%% of 2 MiB)   %6d B = %d+%d+%d (%s%% of 512 KiB)' \
-        "paper-int8-step" "$machine" "$cpu" "$ips" "$flash" "$text" "$rodata" "$data" "$(pct "$flash" "$BUDGET_FLASH")" \
-        "$ram" "$data" "$bss" "$stack" "$(pct "$ram" "$BUDGET_RAM")")")
-    echo "firmware: paper-int8-step on $machine ($cpu): rc 0, $(grep -cE '^step [0-9]+ action ' "$out") ticks"
 done
 
 # --- RTIC app on the Cortex-M4F ------------------------------------------------------------------

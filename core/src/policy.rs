@@ -203,7 +203,7 @@ fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32]), PolicyE
 
 impl<'w, 'm> Policy<'w, 'm> {
     /// Loads the policy of `spec` from `blob` into the caller's buffers. The blob's number
-    /// format selects the network: an int8 blob ([`crate::quant::net::tensors`]) loads the int8
+    /// format selects the network: an int8 blob ([`crate::quant::table::tensors`]) loads the int8
     /// network, an f32 blob ([`PolicySpec::tensors`]) the f32 one; both use the same buffers.
     ///
     /// # Errors

@@ -256,7 +256,7 @@ fn ir(
         0 => 1.0 + (i % 7) as f32 * 0.1,
         1 => 0.0,
         2 => {
-            if i % 2 == 0 {
+            if i.is_multiple_of(2) {
                 1e30
             } else {
                 -1e30

@@ -9,6 +9,11 @@
 //! ordering the evaluation resolved — fewer time-outs and more successes at β = +1 than at
 //! β = −1 — kept with at least half the recorded gap.
 //!
+//! The int8 student (`ramm_weights::NAV_STUDENT_CPU_INT8`) replays its own recorded evaluation
+//! (`weights/eval/nav-int8.json`) the same way, and its success at each β must also stay within
+//! [`INT8_MARGIN`] of the f32 student's recorded rate: quantisation may not cost the closed loop
+//! more than that.
+//!
 //! It runs in release builds only (`cargo test --release -p ramm-tests --test loop_in_sim`,
 //! which `scripts/test.sh` does): unoptimised, 2 400 episodes with the depth camera take too
 //! long.
@@ -22,11 +27,15 @@ use std::sync::Arc;
 /// the margin leaves room for benign floating-point changes).
 const SUCCESS_MARGIN: f64 = 0.03;
 
-const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
+/// How far the int8 student's success may fall below the f32 student's recorded rate.
+const INT8_MARGIN: f64 = 0.02;
 
-/// The recorded summary.
-fn summary() -> serde_json::Value {
-    serde_json::from_str(RECORDED).expect("the recorded summary")
+const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
+const RECORDED_INT8: &str = include_str!("../../weights/eval/nav-int8.json");
+
+/// A recorded summary.
+fn summary(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).expect("the recorded summary")
 }
 
 /// The recorded student's `metric` at `beta`.
@@ -59,15 +68,16 @@ fn protocol(v: &serde_json::Value) -> Protocol {
     }
 }
 
-/// Success and time-out rates of the shipped student at `beta` under `protocol`.
-fn replay(protocol: &Protocol, beta: f32) -> (f64, f64) {
-    let student = EvalPolicy::from_bytes(
-        "student",
-        "ramm_weights::NAV_STUDENT_CPU",
-        ramm_weights::NAV_STUDENT_CPU,
-        ramm_weights::NAV_STUDENT_CPU_MANIFEST,
-    )
-    .expect("the shipped student loads");
+/// One of the shipped students: its blob and manifest.
+type Student = (&'static [u8], &'static [u8]);
+const F32: Student = (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST);
+const INT8: Student =
+    (ramm_weights::NAV_STUDENT_CPU_INT8, ramm_weights::NAV_STUDENT_CPU_INT8_MANIFEST);
+
+/// Success and time-out rates of the shipped `student` at `beta` under `protocol`.
+fn replay(student: Student, protocol: &Protocol, beta: f32) -> (f64, f64) {
+    let student = EvalPolicy::from_bytes("student", "ramm-weights", student.0, student.1)
+        .expect("the shipped student loads");
     let configs = Configs {
         nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
         pick: Arc::new(PickConfig::default()),
@@ -81,17 +91,14 @@ fn replay(protocol: &Protocol, beta: f32) -> (f64, f64) {
     (rate("success"), rate("time_out"))
 }
 
-#[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
-)]
-fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
-    let v = summary();
+/// Replays `recorded` with `student` at β = −1, 0, +1 and checks success and the risk
+/// ordering against it; returns the success rates.
+fn reproduce(student: Student, recorded_text: &str) -> Vec<f64> {
+    let v = summary(recorded_text);
     let p = protocol(&v);
     let mut at = Vec::new();
     for beta in [-1.0f32, 0.0, 1.0] {
-        let (success, time_out) = replay(&p, beta);
+        let (success, time_out) = replay(student, &p, beta);
         let want = recorded(&v, "success", f64::from(beta));
         eprintln!(
             "β {beta}: success {:.1} % (recorded {:.1} %), time-outs {:.1} %",
@@ -122,4 +129,31 @@ fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
         hi.1,
         -gap("time_out")
     );
+    at.iter().map(|a| a.0).collect()
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
+)]
+fn the_shipped_student_reproduces_its_evaluation_through_the_hal() {
+    reproduce(F32, RECORDED);
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
+)]
+fn the_int8_student_reproduces_its_evaluation_and_stays_near_f32() {
+    let success = reproduce(INT8, RECORDED_INT8);
+    let f32_recorded = summary(RECORDED);
+    for (beta, s) in [-1.0, 0.0, 1.0].into_iter().zip(success) {
+        let want = recorded(&f32_recorded, "success", beta);
+        assert!(
+            s >= want - INT8_MARGIN,
+            "β {beta}: int8 success {s:.3} more than {INT8_MARGIN} below f32's recorded {want:.3}"
+        );
+    }
 }

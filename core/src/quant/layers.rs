@@ -37,7 +37,7 @@ pub fn dot_i16(a: &[i16], b: &[i16]) -> i32 {
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     {
-        dot_i16_portable(ac, bc)
+        dot_pairs(ac, bc)
     }
 }
 
@@ -56,22 +56,22 @@ pub fn dot4_i16(f: &[i16], cols: [&[i16]; 4]) -> [i32; 4] {
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     {
-        [c0, c1, c2, c3].map(|c| dot_i16_portable(fc, c))
+        [c0, c1, c2, c3].map(|c| dot_pairs(fc, c))
     }
 }
 
-/// The portable [`dot_i16`] (what a Cortex-M runs): 8 lane sums, then their total.
+/// The portable [`dot_i16`] and [`dot_i8_i16`] (what a Cortex-M runs): adjacent products summed
+/// in pairs, the shape LLVM's ARM parallel-DSP pass turns into one `SMLAD` (two 16-bit
+/// multiply-accumulates) per pair on a Cortex-M4/M7; four lane sums, then their total.
 #[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
 #[inline(always)]
-fn dot_i16_portable(a: &[[i16; LANES]], b: &[[i16; LANES]]) -> i32 {
-    // Adjacent products summed in pairs: the shape LLVM's ARM parallel-DSP pass turns into one
-    // `SMLAD` (two 16-bit multiply-accumulates) per pair on a Cortex-M4/M7.
+fn dot_pairs<A: Copy + Into<i32>>(a: &[[A; LANES]], b: &[[i16; LANES]]) -> i32 {
     let mut acc = [0i32; LANES / 2];
     for (x, y) in a.iter().zip(b) {
         let (xp, _) = x.as_chunks::<2>();
         let (yp, _) = y.as_chunks::<2>();
         for ((s, &[x0, x1]), &[y0, y1]) in acc.iter_mut().zip(xp).zip(yp) {
-            let pair = i32::from(x0) * i32::from(y0) + i32::from(x1) * i32::from(y1);
+            let pair = x0.into() * i32::from(y0) + x1.into() * i32::from(y1);
             *s = s.wrapping_add(pair);
         }
     }
@@ -89,26 +89,10 @@ pub fn dot_i8_i16(w: &[i8], x: &[i16]) -> i32 {
     // SAFETY: `sse2::dot_i8_i16` only requires SSE2, which this cfg guarantees at compile time.
     let body = unsafe { sse2::dot_i8_i16(wc, xc) };
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-    let body = dot_i8_i16_portable(wc, xc);
+    let body = dot_pairs(wc, xc);
     let tail =
         wt.iter().zip(xt).fold(0i32, |t, (&a, &b)| t.wrapping_add(i32::from(a) * i32::from(b)));
     body.wrapping_add(tail)
-}
-
-/// The portable body of [`dot_i8_i16`].
-#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
-#[inline(always)]
-fn dot_i8_i16_portable(w: &[[i8; LANES]], x: &[[i16; LANES]]) -> i32 {
-    let mut acc = [0i32; LANES / 2];
-    for (a, b) in w.iter().zip(x) {
-        let (ap, _) = a.as_chunks::<2>();
-        let (bp, _) = b.as_chunks::<2>();
-        for ((s, &[a0, a1]), &[b0, b1]) in acc.iter_mut().zip(ap).zip(bp) {
-            let pair = i32::from(a0) * i32::from(b0) + i32::from(a1) * i32::from(b1);
-            *s = s.wrapping_add(pair);
-        }
-    }
-    acc.iter().fold(0i32, |t, &v| t.wrapping_add(v))
 }
 
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
@@ -630,11 +614,11 @@ mod tests {
                 (0..n).map(|_| core::array::from_fn(|_| next() as i8)).collect();
             let flat = |v: &[[i16; LANES]]| v.iter().flatten().copied().collect::<Vec<_>>();
             let wf: Vec<i8> = w.iter().flatten().copied().collect();
-            assert_eq!(dot_i16(&flat(&a), &flat(&b)), dot_i16_portable(&a, &b), "n = {n}");
-            assert_eq!(dot_i8_i16(&wf, &flat(&b)), dot_i8_i16_portable(&w, &b), "n = {n}");
+            assert_eq!(dot_i16(&flat(&a), &flat(&b)), dot_pairs(&a, &b), "n = {n}");
+            assert_eq!(dot_i8_i16(&wf, &flat(&b)), dot_pairs(&w, &b), "n = {n}");
             let c = [flat(&a), flat(&b), flat(&a), flat(&b)];
             let four = dot4_i16(&flat(&b), [&c[0], &c[1], &c[2], &c[3]]);
-            assert_eq!(four, c.each_ref().map(|c| dot_i16_portable(&b, c.as_chunks().0)));
+            assert_eq!(four, c.each_ref().map(|c| dot_pairs(&b, c.as_chunks().0)));
         }
     }
 }

@@ -26,7 +26,7 @@
 //! quantisation of the inputs rounds the same way ([`quantize_f32`]).
 //!
 //! **Determinism and constant time.** Everything is integer arithmetic with selects, in a fixed
-//! order; results are bit-identical on any target, and the reference kernels in [`reference`]
+//! order; results are bit-identical on any target, and the reference kernels in [`reference`](mod@reference)
 //! (naive loops, no im2col) are the oracle the optimised ones are tested against for exact
 //! equality. No kernel branches on data.
 

@@ -10,7 +10,7 @@
 use crate::arch::{MAX_CONV, PolicySpec};
 use crate::weights::DType;
 
-/// Entries of the activation quantisation table (see [`Tap::id`]).
+/// Entries of the activation quantisation table (see [`Tap::id`](crate::policy::Tap::id)).
 pub const N_ACTIVATIONS: usize = 15;
 /// Most tensors of a quantised blob.
 pub const MAX_QTENSORS: usize = 48;
