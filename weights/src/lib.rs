@@ -9,8 +9,9 @@
 //!
 //! The trained teachers are committed beside it but not embedded (the robot runs the student):
 //! `blobs/nav-teacher-cpu-wang.rmw` (the student's teacher), `-cvar`, `-neutral` and `-ppo`,
-//! `blobs/pick-teacher-cpu-{wang,neutral}.rmw` and the pick student `blobs/pick-student-cpu.rmw`
-//! (distilled from the Wang pick teacher), each with its `.json` manifest. `eval/` holds the evaluation summaries the manifests'
+//! `blobs/pick-teacher-cpu-{wang,neutral}.rmw`, the pick student `blobs/pick-student-cpu.rmw`
+//! (distilled from the Wang pick teacher) and the CVaR teacher's navigation student
+//! `blobs/nav-student-cpu-cvar.rmw`, each with its `.json` manifest. `eval/` holds the evaluation summaries the manifests'
 //! `evaluation` entries point to (`docs/RESULTS.md`).
 //!
 //! The untrained blob is named as untrained in its manifest (`provenance.trained = false`); tests
