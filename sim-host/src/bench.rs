@@ -219,14 +219,7 @@ fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
 
 /// Records one deployment episode of the shipped student and writes its observations.
 fn save_episode(path: &std::path::Path) -> Result<()> {
-    let base = ramm_sim_host::env::config::NavConfig::default();
-    let rec = ramm_sim_host::quantize::Recording {
-        cfg: std::sync::Arc::new(ramm_sim_host::eval::final_nav_config(&base)),
-        level: base.levels - 1,
-        seed: 7,
-        episodes: 1,
-        beta_range: (-1.0, 1.0),
-    };
+    let rec = ramm_sim_host::quantize::Recording::top_level(7, 1, (-1.0, 1.0));
     let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
     let episode = rec.record(&driver, 0)?;
     let bytes: Vec<u8> = episode.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();

@@ -22,7 +22,7 @@ use ramm_core::math::elu;
 use ramm_core::policy::{Format, Policy, Tap};
 use ramm_core::quant::quantize_multiplier;
 use ramm_core::quant::table::{N_ACTIVATIONS, blob_len, tensors};
-use ramm_core::weights::{Blob, BlobWriter, DType};
+use ramm_core::weights::{Blob, BlobWriter};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -89,6 +89,19 @@ pub struct Recording {
 }
 
 impl Recording {
+    /// `episodes` episodes of `seed` at the top curriculum level of the default navigation task
+    /// with its final reward weights (the evaluation's task, other seeds).
+    pub fn top_level(seed: u64, episodes: u64, beta_range: (f32, f32)) -> Self {
+        let base = NavConfig::default();
+        Self {
+            cfg: Arc::new(crate::eval::final_nav_config(&base)),
+            level: base.levels - 1,
+            seed,
+            episodes,
+            beta_range,
+        }
+    }
+
     fn beta(&self, k: u64) -> f32 {
         let (lo, hi) = self.beta_range;
         if self.episodes <= 1 {
@@ -454,12 +467,10 @@ pub fn compare(
             if pq.format() != Format::Int8 {
                 bail!("the second blob is not int8");
             }
-            let qparams: Vec<(f32, i32)> = (0..N_ACTIVATIONS)
-                .map(|i| {
-                    let t = Tap::all(spec.encoder.n_conv).find(|t| t.id() == i);
-                    t.and_then(|t| pq.qparams(t)).unwrap_or((1.0, 0))
-                })
-                .collect();
+            let mut qparams = [(1.0f32, 0i32); N_ACTIVATIONS];
+            for t in Tap::all(spec.encoder.n_conv) {
+                qparams[t.id()] = pq.qparams(t).context("int8 policy")?;
+            }
             let mut e = Errors::new(spec.actions);
             let mut taps: Vec<Vec<f32>> = vec![Vec::new(); N_ACTIVATIONS];
             let (mut af, mut aq) = (vec![0.0; spec.actions], vec![0.0; spec.actions]);
@@ -505,9 +516,4 @@ pub fn compare(
         })
         .collect::<Result<_>>()?;
     Ok(per.iter().fold(Errors::new(spec.actions), |a, e| a.merge(e)))
-}
-
-/// The dtype of the blob's tensors' weights (`I8` for a quantised blob).
-pub fn blob_format(blob: &Blob<'_>) -> DType {
-    if ramm_core::quant::net::is_quantised(blob) { DType::I8 } else { DType::F32 }
 }

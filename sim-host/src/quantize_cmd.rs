@@ -7,11 +7,8 @@ use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
 use ramm_core::weights::{Blob, Manifest, Provenance, Quantisation};
 use ramm_sim_host::blob_file::AlignedBlob;
-use ramm_sim_host::env::config::NavConfig;
-use ramm_sim_host::eval;
 use ramm_sim_host::quantize::{self, Recording};
 use std::fmt::Write as _;
-use std::sync::Arc;
 use std::time::Instant;
 
 pub fn main(a: &Args) -> Result<()> {
@@ -33,19 +30,10 @@ pub fn main(a: &Args) -> Result<()> {
     let own = spec.name() == NAV_STUDENT_CPU.name();
     let driver = Blob::parse(if own { bytes_in.bytes() } else { ramm_weights::NAV_STUDENT_CPU })
         .map_err(|e| anyhow!("{e}"))?;
-    let base = NavConfig::default();
-    let cfg = Arc::new(eval::final_nav_config(&base));
-    let level = base.levels - 1;
     let range = (f32_manifest.risk.beta_min, f32_manifest.risk.beta_max);
-    let calib = Recording {
-        cfg: cfg.clone(),
-        level,
-        seed: a.calibration_seed,
-        episodes: a.episodes,
-        beta_range: range,
-    };
-    let check =
-        Recording { seed: a.calibration_seed + 1, episodes: a.check_episodes, ..calib.clone() };
+    let calib = Recording::top_level(a.calibration_seed, a.episodes, range);
+    let check = Recording::top_level(a.calibration_seed + 1, a.check_episodes, range);
+    let level = calib.level;
 
     let t0 = Instant::now();
     let ranges = quantize::calibrate(spec, &blob, &driver, &calib)?;

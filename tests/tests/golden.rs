@@ -7,21 +7,29 @@
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-tests --test golden`.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::control::Command;
 use ramm_core::obs::DEPTH_LEN;
 use ramm_tests::ShippedStudent;
 use ramm_weights::reference;
 
-fn trace_of(bytes: &'static [u8]) -> String {
-    let spec = &NAV_STUDENT_CPU;
+/// The commands of the embedded student `bytes` on the reference input sequence.
+fn commands(bytes: &'static [u8]) -> Vec<Command> {
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
     let mut depth = vec![0.0; DEPTH_LEN];
+    (0..reference::STEPS)
+        .map(|step| {
+            reference::depth(step, &mut depth);
+            let frame = reference::sensor_frame(step, &depth);
+            ctl.tick(reference::now(step), &frame, reference::BETA[step])
+        })
+        .collect()
+}
+
+fn trace_of(bytes: &'static [u8]) -> String {
     let mut out = String::new();
-    for step in 0..reference::STEPS {
-        reference::depth(step, &mut depth);
-        let frame = reference::sensor_frame(step, &depth);
-        let cmd = ctl.tick(reference::now(step), &frame, reference::BETA[step]);
-        reference::write_golden_line(step, &cmd, spec.actions, &mut out).unwrap();
+    for (step, cmd) in commands(bytes).iter().enumerate() {
+        reference::write_golden_line(step, cmd, NAV_STUDENT_CPU.actions, &mut out).unwrap();
         out.push('\n');
     }
     out
@@ -55,18 +63,7 @@ fn int8_control_step_matches_its_golden_trace() {
 #[test]
 fn int8_trace_is_close_to_the_f32_trace() {
     let spec = &NAV_STUDENT_CPU;
-    let run = |bytes: &'static [u8]| {
-        let mut student = ShippedStudent::default();
-        let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
-        let mut depth = vec![0.0; DEPTH_LEN];
-        (0..reference::STEPS)
-            .map(|step| {
-                reference::depth(step, &mut depth);
-                let frame = reference::sensor_frame(step, &depth);
-                ctl.tick(reference::now(step), &frame, reference::BETA[step]).raw_action
-            })
-            .collect::<Vec<_>>()
-    };
+    let run = |bytes| commands(bytes).into_iter().map(|c| c.raw_action).collect::<Vec<_>>();
     let (f, q) = (run(ramm_weights::NAV_STUDENT_CPU), run(ramm_weights::NAV_STUDENT_CPU_INT8));
     let report: serde_json::Value =
         serde_json::from_str(include_str!("../../weights/blobs/nav-student-cpu-int8-report.json"))

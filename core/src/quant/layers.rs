@@ -5,14 +5,8 @@ use super::{clamp_i32, clamp_i64, lut, multiply_wide, requantize, rounding_divid
 use crate::arch::{Chw, ConvSpec};
 use crate::nn::{ShapeError, check};
 
-/// `Σ aᵢ·bᵢ` of two int8 vectors in int32 (exact: integer addition is associative, so every
-/// kernel below may sum in any order and still equal the reference).
-#[inline(always)]
-pub fn dot_i8(a: &[i8], b: &[i8]) -> i32 {
-    a.iter().zip(b).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum()
-}
-
-/// Lanes of the widened kernels: 8 int16 products per step (one `pmaddwd` on x86-64, four
+/// Lanes of the widened kernels (every product is exact and integer addition associative, so
+/// they may sum in any order and still equal the reference): 8 int16 products per step (one `pmaddwd` on x86-64, four
 /// `SMLAD` on a Cortex-M4).
 pub const LANES: usize = 8;
 
@@ -210,21 +204,6 @@ impl<'w> QLinear<'w> {
     /// Output width.
     pub fn outputs(&self) -> usize {
         self.outputs
-    }
-
-    /// The int32 accumulators `acc = b' + W x`.
-    ///
-    /// # Errors
-    /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn accumulate(&self, x: &[i8], acc: &mut [i32]) -> Result<(), ShapeError> {
-        check("qlinear input", self.inputs, x.len())?;
-        check("qlinear accumulators", self.outputs, acc.len())?;
-        for ((a, row), &b) in
-            acc.iter_mut().zip(self.weight.chunks_exact(self.inputs)).zip(self.bias)
-        {
-            *a = b.wrapping_add(dot_i8(row, x));
-        }
-        Ok(())
     }
 
     /// `y = clamp(out_zp + M(b' + W x))`; `xw` is int16 scratch of at least `inputs` (the input
