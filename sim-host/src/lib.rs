@@ -27,15 +27,10 @@ pub mod robot;
 pub mod sensors;
 pub mod train;
 
-/// The source commit (`git rev-parse`), or `unknown`: the provenance of weights this program
-/// writes.
+/// The source commit this program was built from (`-dirty` when the build's tracked files
+/// differed from it; `unknown` outside a git checkout): the provenance of weights it writes.
+/// Fixed at build time by `build.rs`, so a binary kept for a long run names its own source, not
+/// the checkout's state when the run ends.
 pub fn git_commit() -> String {
-    std::process::Command::new("git")
-        .args(["rev-parse", "--short=12", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .and_then(|o| String::from_utf8(o.stdout).ok())
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|| "unknown".into())
+    env!("RAMM_BUILD_COMMIT").to_string()
 }
