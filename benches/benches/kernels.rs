@@ -36,7 +36,7 @@ fn conv2d(c: &mut Criterion) {
         let (w, b) = (values(1, co * k, 0.1), values(2, co, 0.1));
         let x = values(3, input.0 * input.1 * input.2, 1.0);
         let conv = Conv2d::new(&w, &b, spec, input).unwrap();
-        let (mut y, mut cols) = (vec![0.0; co * ho * wo], vec![0.0; conv.cols_len()]);
+        let (mut y, mut cols) = (vec![0.0; co * ho * wo], vec![0.0; conv.scratch_len()]);
         g.throughput(Throughput::Elements((co * ho * wo * k) as u64));
         let id = format!("conv{i}_{}x{}x{}", input.0, input.1, input.2);
         g.bench_function(BenchmarkId::new("optimised", &id), |bch| {

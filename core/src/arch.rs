@@ -68,6 +68,58 @@ impl ConvSpec {
             (w + 2 * self.padding - self.kernel_w) / self.stride + 1,
         )
     }
+
+    /// The phase-plane layout of this convolution over inputs of shape `input`.
+    pub const fn phases(&self, input: Chw) -> PhaseGrid {
+        let (c, h, w) = input;
+        let s = if self.stride == 0 { 1 } else { self.stride };
+        let (hp, wp) = ((h + 2 * self.padding).div_ceil(s), (w + 2 * self.padding).div_ceil(s));
+        let ho = if self.kernel_h <= h + 2 * self.padding { self.out_dims(h, w).0 } else { 0 };
+        let span = (ho * wp).div_ceil(CONV_BLOCK) * CONV_BLOCK;
+        let reach = self.kernel_h.saturating_sub(1) / s * wp + self.kernel_w.saturating_sub(1) / s;
+        let plane = if span + reach > hp * wp { span + reach } else { hp * wp };
+        PhaseGrid { stride: s, width: wp, span, plane, planes: c * s * s }
+    }
+}
+
+/// Output pixels the convolution kernels compute per register block: 16 on x86-64 (two AVX or
+/// four SSE registers per filter), 8 elsewhere (a Cortex-M's 32 single-precision registers hold
+/// two filters' blocks and the operands).
+#[cfg(target_arch = "x86_64")]
+pub const CONV_BLOCK: usize = 16;
+/// Output pixels the convolution kernels compute per register block.
+#[cfg(not(target_arch = "x86_64"))]
+pub const CONV_BLOCK: usize = 8;
+
+/// How a convolution of stride `s` reads its input so that every kernel tap is one contiguous
+/// run over the output pixels (no im2col).
+///
+/// The zero-padded input is split, per channel, into `s²` **phase planes**: plane `(py, px)`
+/// holds the padded pixels `(r·s + py, q·s + px)` at row `r`, column `q`, rows `width` long.
+/// Output pixel `(oy, ox)` is computed at the flattened position `p = oy·width + ox`, and its
+/// tap `(ky, kx)` is then element `p + (ky / s)·width + kx / s` of plane `(ky mod s, kx mod s)`:
+/// for a fixed tap, consecutive `p` read consecutive elements. The positions `ox ≥ w'` of each
+/// row are computed and discarded (at most `⌈(k−1)/s⌉` of `width` columns).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PhaseGrid {
+    /// The stride `s` (1 for a stride of 0, which the layers reject).
+    pub stride: usize,
+    /// Columns of a phase plane, `⌈(w + 2p) / s⌉`: also the row stride of the flattened output.
+    pub width: usize,
+    /// Flattened output positions computed, `h'·width` rounded up to [`CONV_BLOCK`].
+    pub span: usize,
+    /// Length of one phase plane: every position any tap reads for `p < span`.
+    pub plane: usize,
+    /// Phase planes, `in · s²`.
+    pub planes: usize,
+}
+
+impl PhaseGrid {
+    /// Scratch elements of a convolution with `out` filters: the phase planes, then the
+    /// flattened output staging `out · span`.
+    pub const fn scratch(&self, out: usize) -> usize {
+        self.planes * self.plane + out * self.span
+    }
 }
 
 /// The image encoder: a conv stack, flattened (channel-major, PyTorch order), then one linear
@@ -126,14 +178,13 @@ impl EncoderSpec {
         }
         if self.out > m { self.out } else { m }
     }
-    /// Largest im2col column matrix (`in_c · k_h · k_w · h' · w'`) of any convolution.
-    pub const fn max_cols(&self) -> usize {
+    /// Largest scratch of any convolution: its phase planes and its output staging
+    /// ([`PhaseGrid::scratch`]), in elements.
+    pub const fn max_conv_scratch(&self) -> usize {
         let mut m = 0;
         let mut i = 0;
         while i < self.n_conv {
-            let (c, _, _) = self.conv_in(i);
-            let (_, ho, wo) = self.conv_in(i + 1);
-            let p = c * self.convs[i].kernel_h * self.convs[i].kernel_w * ho * wo;
+            let p = self.convs[i].phases(self.conv_in(i)).scratch(self.convs[i].out_channels);
             if p > m {
                 m = p;
             }
@@ -312,7 +363,10 @@ impl PolicySpec {
     /// Floats of scratch one step needs: two ping-pong activation buffers
     /// ([`PolicySpec::activation_len`] each), the largest im2col matrix, the LSTM input and its gates.
     pub const fn scratch_len(&self) -> usize {
-        2 * self.activation_len() + self.encoder.max_cols() + self.lstm_input() + self.gates()
+        2 * self.activation_len()
+            + self.encoder.max_conv_scratch()
+            + self.lstm_input()
+            + self.gates()
     }
     /// Length of one ping-pong activation buffer: the largest activation of the network.
     pub const fn activation_len(&self) -> usize {

@@ -28,6 +28,7 @@
 pub mod action;
 pub mod arch;
 pub mod control;
+pub mod cpu;
 pub mod math;
 pub mod nn;
 pub mod obs;

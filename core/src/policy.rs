@@ -402,7 +402,7 @@ impl<'w> F32Net<'w> {
         let act = spec.activation_len();
         let (buf_a, rest) = split(scratch, act)?;
         let (buf_b, rest) = split(rest, act)?;
-        let (cols, rest) = split(rest, enc.max_cols())?;
+        let (cols, rest) = split(rest, enc.max_conv_scratch())?;
         let (lstm_in, gates) = split(rest, spec.lstm_input())?;
         observe(Tap::Image, image);
 

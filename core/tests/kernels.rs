@@ -43,7 +43,7 @@ proptest! {
         let conv = Conv2d::new(&wt, &b, spec, (c, h, w)).unwrap();
         let (co, ho, wo) = conv.output();
         let (mut got, mut want) = (vec![0.0; co * ho * wo], vec![0.0; co * ho * wo]);
-        let mut cols = vec![0.0; conv.cols_len()];
+        let mut cols = vec![0.0; conv.scratch_len()];
         conv.forward(&x, &mut got, &mut cols).unwrap();
         reference::conv2d(&wt, &b, spec, (c, h, w), &x, &mut want);
         // Same accumulation order as the reference: equal up to the sign of zero.
@@ -83,7 +83,7 @@ fn conv2d_rectangular_stride_example() {
     let conv = Conv2d::new(&w, &[0.5], spec, (1, 2, 3)).unwrap();
     assert_eq!(conv.output(), (1, 1, 2));
     let mut y = [0.0; 2];
-    conv.forward(&x, &mut y, &mut [0.0; 8]).unwrap();
+    conv.forward(&x, &mut y, &mut vec![0.0; conv.scratch_len()]).unwrap();
     assert_eq!(y, [12.5, 16.5]);
 }
 

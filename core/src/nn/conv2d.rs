@@ -1,24 +1,16 @@
 //! 2-D convolution (cross-correlation, PyTorch semantics) on CHW tensors.
 
 use super::{ShapeError, check};
-use crate::arch::{Chw, ConvSpec};
-
-/// Output pixels accumulated together in registers, per filter (two filters at a time): 2 × 16
-/// floats fill 8 of x86-64's 16 SSE registers; on a Cortex-M's 32 single-precision registers
-/// 2 × 8 leaves room for the operands. The result does not depend on it (every output is summed
-/// in tap order either way).
-#[cfg(target_arch = "x86_64")]
-const PIXELS: usize = 16;
-#[cfg(not(target_arch = "x86_64"))]
-const PIXELS: usize = 8;
+use crate::arch::{CONV_BLOCK, Chw, ConvSpec, PhaseGrid};
 
 /// A 2-D convolution with equal stride and zero padding on both axes, `H ≠ W` allowed.
 ///
-/// Implementation: the input is unfolded once into a caller-owned column matrix
-/// `cols [in·kh·kw, h'·w']` (im2col, rows in PyTorch's weight order, zeros for padding taps), then
-/// each output channel is `b + Σ_k W[oc, k] · cols[k, :]`, vectorised across pixels in blocks of
-/// 16. Every output is accumulated in the reference order (bias, then taps in weight order), so
-/// the optimised and the naive convolution agree up to the sign of zero.
+/// Implementation (no im2col): the padded input is split into stride-phase planes
+/// ([`PhaseGrid`]), in which every kernel tap reads one contiguous run over the output pixels.
+/// Each output is `b + Σ_k W[oc, k] · x_k` accumulated in the reference order (bias, then taps
+/// in weight order), vectorised across [`CONV_BLOCK`] output pixels and several filters at a
+/// time — 4 filters with AVX on x86-64 ([`crate::cpu`]), 2 otherwise. The optimised and the
+/// naive convolution therefore agree up to the sign of zero, and every path gives the same bits.
 #[derive(Clone, Copy, Debug)]
 pub struct Conv2d<'w> {
     weight: &'w [f32],
@@ -26,6 +18,7 @@ pub struct Conv2d<'w> {
     spec: ConvSpec,
     input: Chw,
     output: Chw,
+    grid: PhaseGrid,
 }
 
 impl<'w> Conv2d<'w> {
@@ -49,7 +42,8 @@ impl<'w> Conv2d<'w> {
         check("conv weight", spec.out_channels * c * spec.kernel_h * spec.kernel_w, weight.len())?;
         check("conv bias", spec.out_channels, bias.len())?;
         let (ho, wo) = spec.out_dims(h, w);
-        Ok(Self { weight, bias, spec, input, output: (spec.out_channels, ho, wo) })
+        let grid = spec.phases(input);
+        Ok(Self { weight, bias, spec, input, output: (spec.out_channels, ho, wo), grid })
     }
 
     /// Input shape.
@@ -60,130 +54,358 @@ impl<'w> Conv2d<'w> {
     pub fn output(&self) -> Chw {
         self.output
     }
-    /// Length of the column scratch [`Conv2d::forward`] needs: `in·kh·kw · h'·w'`.
-    pub fn cols_len(&self) -> usize {
-        self.input.0 * self.spec.kernel_h * self.spec.kernel_w * self.output.1 * self.output.2
+    /// Length of the scratch [`Conv2d::forward`] needs: the phase planes and the output
+    /// staging ([`PhaseGrid::scratch`]).
+    pub fn scratch_len(&self) -> usize {
+        self.grid.scratch(self.output.0)
     }
 
     /// `y = conv(x) + b`.
     ///
     /// # Shapes
-    /// `x: [in, h, w]`, `y: [out, h', w']`, `cols: ≥ in·kh·kw·h'·w'` scratch.
+    /// `x: [in, h, w]`, `y: [out, h', w']`, `scratch: ≥ scratch_len()`.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[f32], y: &mut [f32], cols: &mut [f32]) -> Result<(), ShapeError> {
+    pub fn forward(&self, x: &[f32], y: &mut [f32], scratch: &mut [f32]) -> Result<(), ShapeError> {
         let (c, h, w) = self.input;
         let (co, ho, wo) = self.output;
         check("conv input", c * h * w, x.len())?;
         check("conv output", co * ho * wo, y.len())?;
-        let n = self.cols_len();
-        let have = cols.len();
-        let cols =
-            cols.get_mut(..n).ok_or(ShapeError { what: "conv cols", expected: n, found: have })?;
-        let (kh, kw, s, p) =
-            (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride, self.spec.padding);
-        let plane = ho * wo;
-        if plane == 0 {
+        let n = self.scratch_len();
+        let have = scratch.len();
+        let scratch = scratch.get_mut(..n).ok_or(ShapeError {
+            what: "conv scratch",
+            expected: n,
+            found: have,
+        })?;
+        let g = self.grid;
+        if ho * wo == 0 || g.span == 0 {
             return Ok(());
         }
+        let (planes, staging) = scratch.split_at_mut(g.planes * g.plane);
+        fill_phases(x, self.input, &self.spec, &g, planes, 0.0);
+        let planes: &[f32] = planes;
+        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g };
 
-        // im2col: row k = (ic, ky, kx) holds that tap for every output pixel.
-        let mut rows = cols.chunks_exact_mut(plane);
-        for ic in 0..c {
-            for ky in 0..kh {
-                for kx in 0..kw {
-                    let Some(row) = rows.next() else { return Ok(()) };
-                    for (oy, out) in row.chunks_exact_mut(wo).enumerate() {
-                        let iy = (oy * s + ky).wrapping_sub(p);
-                        let line = if iy < h {
-                            x.get((ic * h + iy) * w..(ic * h + iy + 1) * w)
-                        } else {
-                            None
-                        };
-                        match line {
-                            // No padding: every tap is inside the line, a strided copy.
-                            Some(l) if p == 0 => {
-                                let taps = l.get(kx..).unwrap_or_default().iter().step_by(s);
-                                out.iter_mut().zip(taps).for_each(|(v, &t)| *v = t);
-                            }
-                            Some(l) => {
-                                for (ox, v) in out.iter_mut().enumerate() {
-                                    let ix = (ox * s + kx).wrapping_sub(p);
-                                    *v = l.get(ix).copied().unwrap_or(0.0);
-                                }
-                            }
-                            None => out.iter_mut().for_each(|v| *v = 0.0),
-                        }
-                    }
-                }
+        // Filters in groups (4 with AVX, else 2), then one at a time.
+        let k_len = taps.len();
+        let group = if crate::cpu::avx2() { 4 } else { 2 };
+        let mut outs = staging.chunks_exact_mut(g.span);
+        let mut filters = self.weight.chunks_exact(k_len).zip(self.bias);
+        let mut left = co;
+        while left > 0 {
+            if group == 4 && left >= 4 {
+                let (Some(o0), Some(o1), Some(o2), Some(o3)) =
+                    (outs.next(), outs.next(), outs.next(), outs.next())
+                else {
+                    break;
+                };
+                let (Some(f0), Some(f1), Some(f2), Some(f3)) =
+                    (filters.next(), filters.next(), filters.next(), filters.next())
+                else {
+                    break;
+                };
+                run_filters([o0, o1, o2, o3], [f0, f1, f2, f3], planes, &taps);
+                left -= 4;
+            } else if left >= 2 {
+                let (Some(o0), Some(o1), Some(f0), Some(f1)) =
+                    (outs.next(), outs.next(), filters.next(), filters.next())
+                else {
+                    break;
+                };
+                run_filters([o0, o1], [f0, f1], planes, &taps);
+                left -= 2;
+            } else {
+                let (Some(o0), Some(f0)) = (outs.next(), filters.next()) else { break };
+                run_filters([o0], [f0], planes, &taps);
+                left -= 1;
             }
         }
 
-        // y[oc, :] = b[oc] + Σ_k W[oc, k] · cols[k, :], 16 pixels × 2 filters at a time (each
-        // loaded row of `cols` feeds two filters).
-        let k_len = c * kh * kw;
-        let cols: &[f32] = cols;
-        let mut ys = y.chunks_exact_mut(2 * plane);
-        let mut ws = self.weight.chunks_exact(2 * k_len);
-        let mut bs = self.bias.chunks_exact(2);
-        for ((ypair, wpair), bpair) in ys.by_ref().zip(ws.by_ref()).zip(bs.by_ref()) {
-            let (y0, y1) = ypair.split_at_mut(plane);
-            let (f0, f1) = wpair.split_at(k_len);
-            let (b0, b1) =
-                (bpair.first().copied().unwrap_or(0.0), bpair.last().copied().unwrap_or(0.0));
-            filters_forward([y0, y1], [f0, f1], [b0, b1], cols, plane);
-        }
-        for ((yrow, filter), &b) in ys
-            .into_remainder()
-            .chunks_exact_mut(plane)
-            .zip(ws.remainder().chunks_exact(k_len))
-            .zip(bs.remainder())
-        {
-            filters_forward([yrow], [filter], [b], cols, plane);
+        // Keep the valid columns of each staged row.
+        let staging: &[f32] = staging;
+        for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(g.span)) {
+            for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(g.width)) {
+                yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = v);
+            }
         }
         Ok(())
     }
 }
 
-/// Output rows of `F` filters: `y_f[p] = b_f + Σ_k W_f[k] · cols[k·plane + p]`, accumulated in
-/// `k` order (the reference order), 16 pixels at a time in registers, the tail pixel by pixel.
-#[inline(always)]
-fn filters_forward<const F: usize>(
-    mut ys: [&mut [f32]; F],
-    filters: [&[f32]; F],
-    bias: [f32; F],
-    cols: &[f32],
-    plane: usize,
+/// Fills the phase planes of `x` ([`PhaseGrid`]): padding and the positions past the input hold
+/// `pad`, the rest the input converted to `T` (f32 as is, int8 widened to int16).
+pub(crate) fn fill_phases<S: Copy, T: Copy + From<S>>(
+    x: &[S],
+    input: Chw,
+    spec: &ConvSpec,
+    grid: &PhaseGrid,
+    planes: &mut [T],
+    pad: T,
 ) {
-    let blocks = plane / PIXELS;
-    for bi in 0..blocks {
-        let p0 = bi * PIXELS;
-        let mut acc = bias.map(|b| [b; PIXELS]);
-        // Row k of the block, as a fixed-size array so the multiply-adds vectorise; each row
-        // loaded feeds all F filters.
-        let rows = cols.get(p0..).unwrap_or_default().chunks(plane);
-        for (k, row) in rows.enumerate() {
-            let Some(src) = row.first_chunk::<PIXELS>() else { continue };
-            for (a, f) in acc.iter_mut().zip(filters) {
-                let wk = f.get(k).copied().unwrap_or(0.0);
-                for (x, &v) in a.iter_mut().zip(src) {
-                    *x += wk * v;
+    let (c, h, w) = input;
+    let (s, p, wp) = (grid.stride, spec.padding, grid.width);
+    if wp == 0 || grid.plane == 0 {
+        return;
+    }
+    let mut it = planes.chunks_exact_mut(grid.plane);
+    for ic in 0..c {
+        for py in 0..s {
+            for px in 0..s {
+                let Some(plane) = it.next() else { return };
+                plane.fill(pad);
+                // First column q whose padded x = q·s + px is inside the input (x ≥ p).
+                let q0 = p.saturating_sub(px).div_ceil(s);
+                let ix0 = (q0 * s + px).saturating_sub(p);
+                for (r, row) in plane.chunks_mut(wp).enumerate() {
+                    let iy = (r * s + py).wrapping_sub(p);
+                    if iy >= h {
+                        continue;
+                    }
+                    let line = x.get((ic * h + iy) * w..(ic * h + iy + 1) * w).unwrap_or_default();
+                    let src = line.get(ix0..).unwrap_or_default();
+                    let dst = row.get_mut(q0..).unwrap_or_default();
+                    match s {
+                        1 => strided::<S, T, 1>(dst, src),
+                        2 => strided::<S, T, 2>(dst, src),
+                        3 => strided::<S, T, 3>(dst, src),
+                        4 => strided::<S, T, 4>(dst, src),
+                        _ => dst.iter_mut().zip(src.iter().step_by(s)).for_each(|(d, &v)| {
+                            *d = T::from(v);
+                        }),
+                    }
                 }
             }
         }
-        for (y, a) in ys.iter_mut().zip(acc) {
-            let dst = y.get_mut(p0..).unwrap_or_default();
-            dst.iter_mut().zip(a).for_each(|(d, v)| *d = v);
+    }
+}
+
+/// `dst[j] = src[j·N]` converted, for as many `j` as both hold: a fixed stride, so the copy
+/// has no bounds checks.
+#[inline(always)]
+fn strided<S: Copy, T: Copy + From<S>, const N: usize>(dst: &mut [T], src: &[S]) {
+    let (chunks, rest) = src.as_chunks::<N>();
+    let mut d = dst.iter_mut();
+    // `chunks` first: zip polls its left side first, so `d` loses no element when it ends.
+    for (c, o) in chunks.iter().zip(d.by_ref()) {
+        if let Some(&first) = c.first() {
+            *o = T::from(first);
         }
     }
-    for (y, (f, b)) in ys.iter_mut().zip(filters.iter().zip(bias)) {
-        for (j, out) in y.iter_mut().enumerate().skip(blocks * PIXELS) {
-            let mut acc = b;
-            for (k, &wk) in f.iter().enumerate() {
-                acc += wk * cols.get(k * plane + j).copied().unwrap_or(0.0);
+    if let (Some(o), Some(&v)) = (d.next(), rest.first()) {
+        *o = T::from(v);
+    }
+}
+
+/// The taps of a convolution over its phase planes, in weight order `(ic, ky, kx)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Taps {
+    pub(crate) c: usize,
+    pub(crate) kh: usize,
+    pub(crate) kw: usize,
+    pub(crate) grid: PhaseGrid,
+}
+
+impl Taps {
+    /// Taps per filter, `in·kh·kw`.
+    pub(crate) const fn len(&self) -> usize {
+        self.c * self.kh * self.kw
+    }
+
+    /// Whether filters of these lengths and phase planes of `planes` elements hold everything
+    /// the taps read for any block of the span: the precondition of the unchecked kernels.
+    pub(crate) fn fits<const F: usize>(&self, filters: [usize; F], planes: usize) -> bool {
+        let g = self.grid;
+        let s = g.stride;
+        let reach = self.kh.saturating_sub(1) / s * g.width + self.kw.saturating_sub(1) / s;
+        let last_plane = self.c.saturating_mul(s * s).saturating_sub(1);
+        filters.iter().all(|&n| n >= self.len())
+            && last_plane * g.plane + reach + g.span <= planes
+            && g.span.is_multiple_of(CONV_BLOCK)
+            && g.plane >= g.span + reach
+    }
+
+    /// Calls `f(k, offset)` for every tap `k` in weight order, `offset` being where the tap's
+    /// run starts in the phase planes (the run of output position `p` is `offset + p`). No
+    /// division: the phase and the plane shift of `ky` and `kx` are counted along.
+    #[inline(always)]
+    pub(crate) fn for_each(&self, mut f: impl FnMut(usize, usize)) {
+        let (s, wp, pl) = (self.grid.stride, self.grid.width, self.grid.plane);
+        // Stepping kx by one moves to the next phase plane (`+pl`) until the phase wraps, which
+        // moves back `s − 1` planes and one column on (`+1 − (s − 1)·pl`); likewise for ky with
+        // rows (`+wp`).
+        let (wrap_x, wrap_y) = ((s - 1) * pl, (s - 1) * s * pl);
+        let mut k = 0;
+        for ic in 0..self.c {
+            let (mut row, mut ry) = (ic * s * s * pl, 0);
+            for _ in 0..self.kh {
+                let (mut off, mut rx) = (row, 0);
+                for _ in 0..self.kw {
+                    f(k, off);
+                    k += 1;
+                    let carry = rx + 1 == s;
+                    rx = if carry { 0 } else { rx + 1 };
+                    off = if carry { off + 1 - wrap_x } else { off + pl };
+                }
+                let carry = ry + 1 == s;
+                ry = if carry { 0 } else { ry + 1 };
+                row = if carry { row + wp - wrap_y } else { row + s * pl };
             }
-            *out = acc;
+        }
+    }
+}
+
+/// The staged outputs of `F` filters: every block of [`CONV_BLOCK`] flattened positions.
+#[inline(always)]
+fn run_filters<const F: usize>(
+    mut outs: [&mut [f32]; F],
+    filters: [(&[f32], &f32); F],
+    planes: &[f32],
+    taps: &Taps,
+) {
+    let w = filters.map(|(f, _)| f);
+    let b = filters.map(|(_, &b)| b);
+    for p0 in (0..taps.grid.span).step_by(CONV_BLOCK) {
+        let acc = block(w, b, planes, taps, p0);
+        for (o, a) in outs.iter_mut().zip(acc) {
+            if let Some(d) = o.get_mut(p0..p0 + CONV_BLOCK) {
+                d.copy_from_slice(&a);
+            }
+        }
+    }
+}
+
+/// One block: `acc[f][j] = b_f + Σ_k W_f[k] · planes[offset_k + p0 + j]`, `k` ascending.
+#[inline(always)]
+fn block<const F: usize>(
+    w: [&[f32]; F],
+    b: [f32; F],
+    planes: &[f32],
+    taps: &Taps,
+    p0: usize,
+) -> [[f32; CONV_BLOCK]; F] {
+    #[cfg(target_arch = "x86_64")]
+    if F == 4 && crate::cpu::avx2() {
+        let (Ok(w4), Ok(b4)) = (<[&[f32]; 4]>::try_from(&w[..]), <[f32; 4]>::try_from(&b[..]))
+        else {
+            return [[0.0; CONV_BLOCK]; F];
+        };
+        if !taps.fits(w4.map(<[f32]>::len), planes.len()) {
+            return [[0.0; CONV_BLOCK]; F];
+        }
+        #[allow(unsafe_code)]
+        // SAFETY: `avx2()` said the processor and OS support AVX (implied by AVX2), and `fits`
+        // checked the filter lengths and that every run is inside `planes`.
+        let acc = unsafe { avx::block4(w4, b4, planes, taps, p0) };
+        let mut out = [[0.0; CONV_BLOCK]; F];
+        out.iter_mut().zip(acc).for_each(|(o, a)| *o = a);
+        return out;
+    }
+    block_portable(w, b, planes, taps, p0)
+}
+
+/// The portable block (Cortex-M, x86-64 without AVX); the reference of the AVX one.
+#[inline(always)]
+pub(crate) fn block_portable<const F: usize>(
+    w: [&[f32]; F],
+    b: [f32; F],
+    planes: &[f32],
+    taps: &Taps,
+    p0: usize,
+) -> [[f32; CONV_BLOCK]; F] {
+    let mut acc = b.map(|b| [b; CONV_BLOCK]);
+    taps.for_each(|k, off| {
+        let Some(src) = planes.get(off + p0..).and_then(<[f32]>::first_chunk::<CONV_BLOCK>) else {
+            return;
+        };
+        for (a, f) in acc.iter_mut().zip(w) {
+            let wk = f.get(k).copied().unwrap_or(0.0);
+            for (x, &v) in a.iter_mut().zip(src) {
+                *x += wk * v;
+            }
+        }
+    });
+    acc
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx {
+    use super::{CONV_BLOCK, Taps};
+    use core::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_broadcast_ss, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps,
+    };
+
+    /// [`super::block_portable`] for 4 filters with 256-bit registers: the same multiplies and
+    /// adds per output, in the same order.
+    ///
+    /// # Safety
+    /// AVX must be available, every filter at least `taps.len()` long, and `planes` must hold
+    /// every run the taps read from `p0`: `offset + p0 + CONV_BLOCK ≤ planes.len()` for each tap
+    /// offset (what [`crate::arch::PhaseGrid`] sizes the planes for; [`super::Conv2d`] checks
+    /// it before the call).
+    #[allow(unsafe_code)]
+    #[target_feature(enable = "avx")]
+    pub(crate) unsafe fn block4(
+        w: [&[f32]; 4],
+        b: [f32; 4],
+        planes: &[f32],
+        taps: &Taps,
+        p0: usize,
+    ) -> [[f32; CONV_BLOCK]; 4] {
+        let mut acc: [[__m256; 2]; 4] = b.map(|b| [_mm256_set1_ps(b); 2]);
+        let base = planes.as_ptr();
+        let wp = w.map(<[f32]>::as_ptr);
+        taps.for_each(|k, off| {
+            // SAFETY: in bounds by this function's contract.
+            let (x0, x1) = unsafe {
+                let src = base.add(off + p0);
+                (_mm256_loadu_ps(src), _mm256_loadu_ps(src.add(8)))
+            };
+            for (a, f) in acc.iter_mut().zip(wp) {
+                // SAFETY: `k < taps.len()` ≤ the filter's length, by this function's contract.
+                let wk = unsafe { _mm256_broadcast_ss(&*f.add(k)) };
+                a[0] = _mm256_add_ps(a[0], _mm256_mul_ps(wk, x0));
+                a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(wk, x1));
+            }
+        });
+        acc.map(bytemuck::cast)
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+
+    /// The AVX block (where the CPU has it) and the portable one give the same bits.
+    #[test]
+    fn avx_and_portable_blocks_are_bit_identical() {
+        if !crate::cpu::avx2() {
+            return;
+        }
+        let mut seed = 0x2468_ace1u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed as f32 / u32::MAX as f32 - 0.5) * 3.0
+        };
+        let spec = ConvSpec { out_channels: 4, kernel_h: 3, kernel_w: 5, stride: 2, padding: 1 };
+        let input = (3, 11, 17);
+        let grid = spec.phases(input);
+        let taps = Taps { c: 3, kh: 3, kw: 5, grid };
+        let planes: [f32; 4096] = core::array::from_fn(|_| next());
+        let w: [[f32; 45]; 4] = core::array::from_fn(|_| core::array::from_fn(|_| next()));
+        let b: [f32; 4] = core::array::from_fn(|_| next());
+        assert!(grid.planes * grid.plane <= planes.len());
+        for p0 in (0..grid.span).step_by(CONV_BLOCK) {
+            let wr = [&w[0][..], &w[1][..], &w[2][..], &w[3][..]];
+            assert!(taps.fits([45; 4], planes.len()));
+            #[allow(unsafe_code)]
+            // SAFETY: AVX2 (hence AVX) detected above; `fits` checked the bounds.
+            let fast = unsafe { avx::block4(wr, b, &planes, &taps, p0) };
+            let slow = block_portable(wr, b, &planes, &taps, p0);
+            assert_eq!(fast.map(|r| r.map(f32::to_bits)), slow.map(|r| r.map(f32::to_bits)));
         }
     }
 }

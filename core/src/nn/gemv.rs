@@ -75,10 +75,40 @@ fn block4_portable(rows: [&[[f32; LANES]]; ROWS], xc: &[[f32; LANES]]) -> [[f32;
 #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
 #[inline(always)]
 fn block4(rows: [&[[f32; LANES]]; ROWS], xc: &[[f32; LANES]]) -> [[f32; LANES]; ROWS] {
+    if crate::cpu::avx2() {
+        #[allow(unsafe_code)]
+        // SAFETY: `avx2()` said the processor and OS support AVX (implied by AVX2).
+        return unsafe { avx::block4(rows, xc) };
+    }
     #[allow(unsafe_code)]
     // SAFETY: `sse::block4` only requires SSE, which this cfg guarantees is enabled at compile time.
     unsafe {
         sse::block4(rows, xc)
+    }
+}
+
+/// AVX version: one 256-bit register holds a row's 8 lanes; the same multiplies and adds.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{LANES, ROWS};
+    use core::arch::x86_64::{__m256, _mm256_add_ps, _mm256_mul_ps, _mm256_setzero_ps};
+
+    #[target_feature(enable = "avx")]
+    pub(super) fn block4(
+        rows: [&[[f32; LANES]]; ROWS],
+        xc: &[[f32; LANES]],
+    ) -> [[f32; LANES]; ROWS] {
+        let z = _mm256_setzero_ps();
+        let [c0, c1, c2, c3] = rows;
+        let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+        for ((((xv, w0), w1), w2), w3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+            let x: __m256 = bytemuck::cast(*xv);
+            a0 = _mm256_add_ps(a0, _mm256_mul_ps(bytemuck::cast(*w0), x));
+            a1 = _mm256_add_ps(a1, _mm256_mul_ps(bytemuck::cast(*w1), x));
+            a2 = _mm256_add_ps(a2, _mm256_mul_ps(bytemuck::cast(*w2), x));
+            a3 = _mm256_add_ps(a3, _mm256_mul_ps(bytemuck::cast(*w3), x));
+        }
+        [bytemuck::cast(a0), bytemuck::cast(a1), bytemuck::cast(a2), bytemuck::cast(a3)]
     }
 }
 
@@ -130,7 +160,8 @@ pub(super) fn reduce(acc: [f32; LANES], wt: &[f32], xt: &[f32]) -> f32 {
 mod tests {
     use super::*;
 
-    /// The SSE kernel (on x86-64) and the portable one (what a Cortex-M runs) give the same bits.
+    /// The SSE and AVX kernels (on x86-64, AVX where the CPU has it) and the portable one (what
+    /// a Cortex-M runs) give the same bits.
     #[test]
     fn simd_and_portable_blocks_are_bit_identical() {
         let mut seed = 0x1234_5678u32;
@@ -149,6 +180,13 @@ mod tests {
             let a = block4(r, &x[..n]);
             let b = block4_portable(r, &x[..n]);
             assert_eq!(a.map(|r| r.map(f32::to_bits)), b.map(|r| r.map(f32::to_bits)), "n = {n}");
+            #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+            {
+                #[allow(unsafe_code)]
+                // SAFETY: `sse::block4` needs SSE, which this cfg guarantees.
+                let c = unsafe { sse::block4(r, &x[..n]) };
+                assert_eq!(c.map(|r| r.map(f32::to_bits)), b.map(|r| r.map(f32::to_bits)));
+            }
         }
     }
 }
