@@ -104,7 +104,7 @@ struct ConvCase {
 }
 
 fn conv_case() -> impl Strategy<Value = ConvCase> {
-    (1usize..4, 3usize..10, 3usize..10, 1usize..4, 1usize..4, 1usize..3, 0usize..2, 1usize..5)
+    (1usize..4, 3usize..12, 3usize..12, 1usize..5, 1usize..5, 1usize..4, 0usize..2, 1usize..9)
         .prop_filter("kernel fits", |&(_, h, w, kh, kw, _, p, _)| {
             kh <= h + 2 * p && kw <= w + 2 * p
         })
@@ -147,6 +147,11 @@ proptest! {
         let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
         conv.forward(&k.x, &mut y, &mut cols, &mut filter).unwrap();
         reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
+        prop_assert_eq!(&y, &want);
+        // The portable path (what a Cortex-M runs; `forward` may have taken the AVX2 one).
+        cols.fill(0x5a5a);
+        y.fill(0);
+        conv.forward_portable(&k.x, &mut y, &mut cols, &mut filter).unwrap();
         prop_assert_eq!(y, want);
     }
 

@@ -181,19 +181,17 @@ pub(crate) fn fill_phases<S: Copy, T: Copy + From<S>>(
     }
 }
 
-/// `dst[j] = src[j·N]` converted, for as many `j` as both hold: a fixed stride, so the copy
-/// has no bounds checks.
+/// `dst[j] = src[j·N]` converted, for as many `j` as both hold: a fixed stride over equal
+/// lengths, so the copy has no bounds checks.
 #[inline(always)]
 fn strided<S: Copy, T: Copy + From<S>, const N: usize>(dst: &mut [T], src: &[S]) {
     let (chunks, rest) = src.as_chunks::<N>();
-    let mut d = dst.iter_mut();
-    // `chunks` first: zip polls its left side first, so `d` loses no element when it ends.
-    for (c, o) in chunks.iter().zip(d.by_ref()) {
-        if let Some(&first) = c.first() {
-            *o = T::from(first);
-        }
+    let n = dst.len().min(chunks.len());
+    let (body, tail) = dst.split_at_mut(n);
+    for (o, c) in body.iter_mut().zip(chunks) {
+        *o = T::from(c[0]);
     }
-    if let (Some(o), Some(&v)) = (d.next(), rest.first()) {
+    if let (Some(o), Some(&v)) = (tail.first_mut(), rest.first()) {
         *o = T::from(v);
     }
 }

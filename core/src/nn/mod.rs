@@ -15,7 +15,7 @@
 //! | [`Lstm`] | `W_ih [4H, in]`, `W_hh [4H, H]`, folded `b [4H]` | `x [in]`, `(h, c) [H]` in place |
 
 pub mod activation;
-mod conv2d;
+pub(crate) mod conv2d;
 mod dot;
 mod gemv;
 mod linear;

@@ -2,7 +2,7 @@
 //! table activation. Shapes are checked at construction; every loop bound comes from them.
 
 use super::{clamp_i32, clamp_i64, lut, multiply_wide, requantize, rounding_divide_by_pot};
-use crate::arch::{Chw, ConvSpec};
+use crate::arch::{CONV_BLOCK, Chw, ConvSpec};
 use crate::nn::{ShapeError, check};
 
 /// Lanes of the widened kernels (every product is exact and integer addition associative, so
@@ -147,6 +147,88 @@ mod sse2 {
     }
 }
 
+/// `f(out, Σ_i W[r, i]·x[i])` for each row `r` of the row-major `W` (`cols` wide) and the
+/// matching item of `outs`: four rows at a time with AVX2 on x86-64, else one at a time.
+#[inline(always)]
+fn row_dots<O>(
+    w: &[i8],
+    cols: usize,
+    x: &[i16],
+    outs: impl Iterator<Item = O>,
+    mut f: impl FnMut(O, i32),
+) {
+    let rows = w.chunks_exact(cols.max(1));
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::avx2() {
+        let mut outs = outs;
+        let mut rows = rows;
+        while let (Some(r0), Some(r1), Some(r2), Some(r3)) =
+            (rows.next(), rows.next(), rows.next(), rows.next())
+        {
+            #[allow(unsafe_code)]
+            // SAFETY: AVX2 detected just above.
+            let d = unsafe { super::avx2::dot4_i8_i16([r0, r1, r2, r3], x) };
+            for d in d {
+                let Some(o) = outs.next() else { return };
+                f(o, d);
+            }
+        }
+        // The last rows (fewer than four): `rows` is exhausted past them, so redo them singly.
+        let done = w.len() / cols.max(1) / 4 * 4;
+        for (o, row) in outs.zip(w.chunks_exact(cols.max(1)).skip(done)) {
+            f(o, dot_i8_i16(row, x));
+        }
+        return;
+    }
+    for (o, row) in outs.zip(rows) {
+        f(o, dot_i8_i16(row, x));
+    }
+}
+
+/// [`row_dots`] of two matrices with the same number of rows at once:
+/// `f(out, W₁[r]·x₁, W₂[r]·x₂)`.
+#[inline(always)]
+fn row_dots2<O>(
+    (w1, c1): (&[i8], usize),
+    x1: &[i16],
+    (w2, c2): (&[i8], usize),
+    x2: &[i16],
+    outs: impl Iterator<Item = O>,
+    mut f: impl FnMut(O, i32, i32),
+) {
+    let (rows1, rows2) = (w1.chunks_exact(c1.max(1)), w2.chunks_exact(c2.max(1)));
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::avx2() {
+        let mut outs = outs;
+        let (mut a, mut b) = (rows1.clone(), rows2.clone());
+        let mut done = 0;
+        while let (Some(a0), Some(a1), Some(a2), Some(a3), Some(b0), Some(b1), Some(b2), Some(b3)) =
+            (a.next(), a.next(), a.next(), a.next(), b.next(), b.next(), b.next(), b.next())
+        {
+            #[allow(unsafe_code)]
+            // SAFETY: AVX2 detected just above.
+            let (d1, d2) = unsafe {
+                (
+                    super::avx2::dot4_i8_i16([a0, a1, a2, a3], x1),
+                    super::avx2::dot4_i8_i16([b0, b1, b2, b3], x2),
+                )
+            };
+            for (d1, d2) in d1.into_iter().zip(d2) {
+                let Some(o) = outs.next() else { return };
+                f(o, d1, d2);
+            }
+            done += 4;
+        }
+        for ((o, r1), r2) in outs.zip(rows1.skip(done)).zip(rows2.skip(done)) {
+            f(o, dot_i8_i16(r1, x1), dot_i8_i16(r2, x2));
+        }
+        return;
+    }
+    for ((o, r1), r2) in outs.zip(rows1).zip(rows2) {
+        f(o, dot_i8_i16(r1, x1), dot_i8_i16(r2, x2));
+    }
+}
+
 /// `dst[i] = src[i]` widened to int16 (then zeros to the end of `dst`).
 #[inline(always)]
 pub fn widen(src: &[i8], dst: &mut [i16]) {
@@ -222,11 +304,11 @@ impl<'w> QLinear<'w> {
         })?;
         widen(x, xw);
         let xw: &[i16] = xw;
-        let rows = self.weight.chunks_exact(self.inputs);
         let rq = self.rq.multiplier.iter().zip(self.rq.shift);
-        for (((yo, row), &b), (&m, &s)) in y.iter_mut().zip(rows).zip(self.bias).zip(rq) {
-            *yo = requantize(b.wrapping_add(dot_i8_i16(row, xw)), m, s, self.out_zp);
-        }
+        let outs = y.iter_mut().zip(self.bias).zip(rq);
+        row_dots(self.weight, self.inputs, xw, outs, |((yo, &b), (&m, &s)), d| {
+            *yo = requantize(b.wrapping_add(d), m, s, self.out_zp);
+        });
         Ok(())
     }
 }
@@ -286,19 +368,133 @@ impl<'w> QConv2d<'w> {
     pub fn taps(&self) -> usize {
         self.input.0 * self.spec.kernel_h * self.spec.kernel_w
     }
-    /// Length of the int16 column scratch [`QConv2d::forward`] needs: `h'·w'` columns of
-    /// [`padded`]`(in·kh·kw)`.
+    /// Length of the int16 scratch `cols` [`QConv2d::forward`] needs: the larger of the
+    /// portable path's `h'·w'` columns of [`padded`]`(in·kh·kw)` and, on x86-64, the AVX2 path's
+    /// phase planes, output staging and paired filters ([`phase_scratch`]).
     pub fn cols_len(&self) -> usize {
-        padded(self.taps()) * self.output.1 * self.output.2
+        let cols = padded(self.taps()) * self.output.1 * self.output.2;
+        let phases = phase_scratch(&self.spec, self.input);
+        if phases > cols { phases } else { cols }
     }
 
-    /// `y = requant(b' + conv(x))`. `cols` (≥ [`QConv2d::cols_len`]) receives the widened
-    /// columns, `filter` (≥ [`padded`]`(taps)`) each widened filter in turn; both zero-padded to
-    /// whole [`LANES`].
+    /// `y = requant(b' + conv(x))`. `cols` (≥ [`QConv2d::cols_len`]) and `filter`
+    /// (≥ [`padded`]`(taps)`) are int16 scratch.
+    ///
+    /// On x86-64 with AVX2 ([`crate::cpu`]) the convolution runs over int16 phase planes
+    /// ([`crate::arch::PhaseGrid`]), 16 pixels × 4 filters per block with vector
+    /// requantisation; elsewhere it is [`QConv2d::forward_portable`]. Both equal
+    /// [`super::reference::conv2d`] exactly.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
     pub fn forward(
+        &self,
+        x: &[i8],
+        y: &mut [i8],
+        cols: &mut [i16],
+        filter: &mut [i16],
+    ) -> Result<(), ShapeError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::avx2()
+            && self.output.0.is_multiple_of(4)
+            && (-128..=127).contains(&self.out_zp)
+        {
+            let (c, h, w) = self.input;
+            let (co, ho, wo) = self.output;
+            check("qconv input", c * h * w, x.len())?;
+            check("qconv output", co * ho * wo, y.len())?;
+            let n = phase_scratch(&self.spec, self.input);
+            let have = cols.len();
+            let cols = cols.get_mut(..n).ok_or(ShapeError {
+                what: "qconv cols",
+                expected: n,
+                found: have,
+            })?;
+            if self.forward_phases(x, y, cols) {
+                return Ok(());
+            }
+        }
+        self.forward_portable(x, y, cols, filter)
+    }
+
+    /// The AVX2 convolution over phase planes; `false` (nothing written to `y`) if the
+    /// geometry does not hold what the unchecked kernel needs, which [`phase_scratch`] sizes
+    /// for.
+    #[cfg(target_arch = "x86_64")]
+    fn forward_phases(&self, x: &[i8], y: &mut [i8], cols: &mut [i16]) -> bool {
+        use crate::nn::conv2d::{Taps, fill_phases};
+        let (c, _, _) = self.input;
+        let (co, ho, wo) = self.output;
+        let g = self.spec.phases(self.input);
+        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g };
+        let (k_len, npairs) = (taps.len(), taps.len().div_ceil(2));
+        if ho * wo == 0 || k_len == 0 {
+            return true;
+        }
+        let (planes, rest) = cols.split_at_mut(g.planes * g.plane);
+        let (staging, pairs) = rest.split_at_mut(co * g.span);
+        let (pairs, _) = pairs.as_chunks_mut::<2>();
+        if pairs.len() < co * npairs || !taps.fits([2 * npairs; 4], planes.len()) {
+            return false;
+        }
+        fill_phases(x, self.input, &self.spec, &g, planes, i16::from(self.in_zp));
+        // Filter weights in tap pairs (k = 2j low, 2j + 1 high), 0 past the last tap.
+        for (fp, fw) in pairs.chunks_exact_mut(npairs).zip(self.weight.chunks_exact(k_len)) {
+            let (wc, wt) = fw.as_chunks::<2>();
+            for (d, &[a, b]) in fp.iter_mut().zip(wc) {
+                *d = [i16::from(a), i16::from(b)];
+            }
+            if let (Some(d), Some(&a)) = (fp.get_mut(wc.len()), wt.first()) {
+                *d = [i16::from(a), 0];
+            }
+        }
+        let (planes, pairs): (&[i16], &[[i16; 2]]) = (planes, pairs);
+        let pairs = pairs.chunks_exact(npairs);
+        let filters = self.bias.iter().zip(self.rq.multiplier).zip(self.rq.shift);
+        let mut groups = staging
+            .chunks_exact_mut(4 * g.span)
+            .zip(pairs.collect_groups4().zip(filters.collect_groups4()));
+        for (out, (pp, fs)) in groups.by_ref() {
+            let pp = pp.map(|p| {
+                // SAFETY: `[[i16; 2]]` and `[i32]` have the same size; the kernel reads each
+                // pair with an unaligned load.
+                #[allow(unsafe_code)]
+                unsafe {
+                    core::slice::from_raw_parts(p.as_ptr().cast::<i32>(), p.len())
+                }
+            });
+            for p0 in (0..g.span).step_by(CONV_BLOCK) {
+                #[allow(unsafe_code)]
+                // SAFETY: AVX2 was detected by the caller; `fits` checked every run and the
+                // pairs hold ⌈taps/2⌉ entries per filter.
+                let acc = unsafe { super::avx2::conv_block4(pp, planes, &taps, p0) };
+                for ((row, a), ((&b, &m), &s)) in out.chunks_exact_mut(g.span).zip(acc).zip(fs) {
+                    #[allow(unsafe_code)]
+                    // SAFETY: AVX2 was detected by the caller.
+                    let v = unsafe { super::avx2::requantize16(a, b, m, s, self.out_zp) };
+                    if let Some(d) = row.get_mut(p0..p0 + CONV_BLOCK) {
+                        d.copy_from_slice(&v);
+                    }
+                }
+            }
+        }
+        // Keep the valid columns of each staged row.
+        let staging: &[i16] = staging;
+        for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(g.span)) {
+            for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(g.width)) {
+                yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = v as i8);
+            }
+        }
+        true
+    }
+
+    /// The portable convolution (what a Cortex-M runs): pixel-major im2col into `cols`, each
+    /// output one [`dot_i16`] of a widened filter (in `filter`) with a pixel's column, both
+    /// zero-padded to whole [`LANES`].
+    ///
+    /// # Errors
+    /// [`ShapeError`] on a length mismatch (checked before any work).
+    pub fn forward_portable(
         &self,
         x: &[i8],
         y: &mut [i8],
@@ -310,7 +506,7 @@ impl<'w> QConv2d<'w> {
         check("qconv input", c * h * w, x.len())?;
         check("qconv output", co * ho * wo, y.len())?;
         let (taps, stride) = (self.taps(), padded(self.taps()));
-        let n = self.cols_len();
+        let n = padded(taps) * ho * wo;
         let have = cols.len();
         let cols =
             cols.get_mut(..n).ok_or(ShapeError { what: "qconv cols", expected: n, found: have })?;
@@ -402,6 +598,32 @@ impl<'w> QConv2d<'w> {
         Ok(())
     }
 }
+
+/// int16 scratch of the AVX2 convolution over inputs of `input` (0 off x86-64): the phase
+/// planes, the output staging (`out · span`) and the filters' weights in tap pairs.
+pub const fn phase_scratch(spec: &ConvSpec, input: Chw) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let g = spec.phases(input);
+        let taps = input.0 * spec.kernel_h * spec.kernel_w;
+        g.scratch(spec.out_channels) + 2 * spec.out_channels * taps.div_ceil(2)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (spec, input);
+        0
+    }
+}
+
+/// Groups of four consecutive items of an iterator (a shorter last group is dropped).
+trait Groups4: Iterator + Sized {
+    fn collect_groups4(self) -> impl Iterator<Item = [Self::Item; 4]> {
+        let mut it = self;
+        core::iter::from_fn(move || Some([it.next()?, it.next()?, it.next()?, it.next()?]))
+    }
+}
+
+impl<I: Iterator> Groups4 for I {}
 
 /// An int8 → int8 activation table (ELU from one quantisation to the next), indexed by
 /// `q + 128`.
@@ -517,22 +739,15 @@ impl<'w> QLstm<'w> {
         widen(x, xs);
         widen(h, hs);
         let (xs, hs): (&[i16], &[i16]) = (xs, hs);
-        let rows_ih = self.w_ih.chunks_exact(self.inputs.max(1));
-        let rows_hh = self.w_hh.chunks_exact(hn.max(1));
         let rq_ih = self.rq_ih.multiplier.iter().zip(self.rq_ih.shift);
         let rq_hh = self.rq_hh.multiplier.iter().zip(self.rq_hh.shift);
-        for (((((z, wi), wh), (&bi, &bh)), (&mi, &si)), (&mh, &shh)) in gates
-            .iter_mut()
-            .zip(rows_ih)
-            .zip(rows_hh)
-            .zip(self.b_ih.iter().zip(self.b_hh))
-            .zip(rq_ih)
-            .zip(rq_hh)
-        {
-            let a = multiply_wide(bi.wrapping_add(dot_i8_i16(wi, xs)), mi, si);
-            let b = multiply_wide(bh.wrapping_add(dot_i8_i16(wh, hs)), mh, shh);
+        let outs = gates.iter_mut().zip(self.b_ih.iter().zip(self.b_hh)).zip(rq_ih).zip(rq_hh);
+        let (wi, wh) = ((self.w_ih, self.inputs), (self.w_hh, hn));
+        row_dots2(wi, xs, wh, hs, outs, |(((z, (&bi, &bh)), (&mi, &si)), (&mh, &shh)), di, dh| {
+            let a = multiply_wide(bi.wrapping_add(di), mi, si);
+            let b = multiply_wide(bh.wrapping_add(dh), mh, shh);
             *z = clamp_i64(a + b, -32768, 32767) as i16;
-        }
+        });
         let gates: &[i16] = gates;
         let (zi, rest) = gates.split_at_checked(hn).unwrap_or_default();
         let (zf, rest) = rest.split_at_checked(hn).unwrap_or_default();

@@ -30,6 +30,8 @@
 //! (naive loops, no im2col) are the oracle the optimised ones are tested against for exact
 //! equality. No kernel branches on data.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 pub mod layers;
 pub mod lut;
 pub mod net;
@@ -151,6 +153,23 @@ pub fn quantize_f32(x: f32, inv_scale: f32, zero_point: i32) -> i8 {
     let i = t as i32;
     let floor = i - i32::from((i as f32) > t);
     clamp_i32(floor + zero_point, -128, 127) as i8
+}
+
+/// `out[i] = quantize_f32(xs[i], inv_scale, zero_point)` for every pair of elements: 8 at a
+/// time with AVX2 on x86-64 (the same operations, so the same values), else one by one.
+pub fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_point: i32) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::avx2() {
+        #[allow(unsafe_code)]
+        // SAFETY: AVX2 detected just above.
+        unsafe {
+            avx2::quantize_slice(xs, out, inv_scale, zero_point)
+        };
+        return;
+    }
+    for (q, &x) in out.iter_mut().zip(xs) {
+        *q = quantize_f32(x, inv_scale, zero_point);
+    }
 }
 
 /// Why a quantised blob was refused.

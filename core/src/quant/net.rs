@@ -252,9 +252,7 @@ impl<'w> QNet<'w> {
         // The image, quantised into buf_b; the convs ping-pong b → a → b ….
         let (_, img_z) = self.qparams(Tap::Image);
         let img = buf_b.get_mut(..image.len()).unwrap_or_default();
-        for (q, &x) in img.iter_mut().zip(image) {
-            *q = super::quantize_f32(x, self.inv_image, img_z);
-        }
+        super::quantize_slice(image, img, self.inv_image, img_z);
         observe(Tap::Image, img);
         let mut in_b = true;
         let mut len = image.len();

@@ -172,8 +172,8 @@ pub const fn dense_input(spec: &PolicySpec) -> usize {
     max(m, max(spec.hidden, max(spec.mlp[0], spec.mlp[1])))
 }
 
-/// `(columns, one filter)` int16 elements of the widest convolution: `h'·w'·padded(taps)` and
-/// `padded(taps)`.
+/// `(columns, one filter)` int16 elements of the widest convolution: the larger of
+/// `h'·w'·padded(taps)` and the AVX2 path's phase scratch (x86-64), and `padded(taps)`.
 pub const fn conv_scratch(spec: &PolicySpec) -> (usize, usize) {
     let enc = &spec.encoder;
     let (mut cols, mut filter) = (0, 0);
@@ -183,6 +183,7 @@ pub const fn conv_scratch(spec: &PolicySpec) -> (usize, usize) {
         let (_, ho, wo) = enc.conv_in(i + 1);
         let taps = crate::quant::layers::padded(c * enc.convs[i].kernel_h * enc.convs[i].kernel_w);
         cols = max(cols, taps * ho * wo);
+        cols = max(cols, crate::quant::layers::phase_scratch(&enc.convs[i], enc.conv_in(i)));
         filter = max(filter, taps);
         i += 1;
     }
