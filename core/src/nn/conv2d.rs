@@ -86,7 +86,9 @@ impl<'w> Conv2d<'w> {
         let (planes, staging) = scratch.split_at_mut(g.planes * g.plane);
         fill_phases(x, self.input, &self.spec, &g, planes, 0.0);
         let planes: &[f32] = planes;
-        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g };
+        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g, table: &[] };
+        let mut table = [0u32; TAP_TABLE];
+        let taps = taps.tabulated(&mut table);
 
         // Filters in groups (4 with AVX, else 2), then one at a time.
         let k_len = taps.len();
@@ -196,16 +198,67 @@ fn strided<S: Copy, T: Copy + From<S>, const N: usize>(dst: &mut [T], src: &[S])
     }
 }
 
-/// The taps of a convolution over its phase planes, in weight order `(ic, ky, kx)`.
+/// Tap offsets a convolution keeps in a table on the stack (x86-64; elsewhere the kernels walk
+/// the taps, keeping the stack small): enough for every profile (the `paper` encoder's widest
+/// filter has 576 taps).
+#[cfg(target_arch = "x86_64")]
+pub(crate) const TAP_TABLE: usize = 1024;
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) const TAP_TABLE: usize = 0;
+
+/// The taps of a convolution over its phase planes, in weight order `(ic, ky, kx)`, with their
+/// offsets walked ([`Taps::for_each`]) or read from a table ([`Taps::tabulated`]).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Taps {
+pub(crate) struct Taps<'t> {
     pub(crate) c: usize,
     pub(crate) kh: usize,
     pub(crate) kw: usize,
     pub(crate) grid: PhaseGrid,
+    /// The offsets, when tabulated (then exactly `len()` of them); else empty.
+    pub(crate) table: &'t [u32],
 }
 
-impl Taps {
+impl<'t> Taps<'t> {
+    /// The same taps with their offsets written to `buf` and read from there, when they fit it
+    /// (and in `u32`); else unchanged.
+    pub(crate) fn tabulated(self, buf: &'t mut [u32]) -> Taps<'t> {
+        let n = self.len();
+        let Some(table) = buf.get_mut(..n) else { return self };
+        let mut ok = true;
+        self.walk(|k, off| match (table.get_mut(k), u32::try_from(off)) {
+            (Some(t), Ok(o)) => *t = o,
+            _ => ok = false,
+        });
+        if ok { Taps { table, ..self } } else { self }
+    }
+
+    /// [`Taps::for_each`] over tap pairs `(2j, 2j + 1)`: `f(j, offset₀, offset₁)`; an odd last tap
+    /// comes as `(j, offset, offset)`.
+    #[inline(always)]
+    pub(crate) fn for_each_pair(&self, mut f: impl FnMut(usize, usize, usize)) {
+        if self.table.len() == self.len() {
+            let (pairs, last) = self.table.as_chunks::<2>();
+            for (j, &[a, b]) in pairs.iter().enumerate() {
+                f(j, a as usize, b as usize);
+            }
+            if let Some(&a) = last.first() {
+                f(pairs.len(), a as usize, a as usize);
+            }
+            return;
+        }
+        let mut first = 0;
+        self.walk(|k, off| {
+            if k % 2 == 0 {
+                first = off;
+            } else {
+                f(k / 2, first, off);
+            }
+        });
+        if self.len() % 2 == 1 {
+            f(self.len() / 2, first, first);
+        }
+    }
+
     /// Taps per filter, `in·kh·kw`.
     pub(crate) const fn len(&self) -> usize {
         self.c * self.kh * self.kw
@@ -225,10 +278,23 @@ impl Taps {
     }
 
     /// Calls `f(k, offset)` for every tap `k` in weight order, `offset` being where the tap's
-    /// run starts in the phase planes (the run of output position `p` is `offset + p`). No
-    /// division: the phase and the plane shift of `ky` and `kx` are counted along.
+    /// run starts in the phase planes (the run of output position `p` is `offset + p`): from
+    /// the table when there is one, else walked.
     #[inline(always)]
     pub(crate) fn for_each(&self, mut f: impl FnMut(usize, usize)) {
+        if self.table.len() == self.len() {
+            for (k, &o) in self.table.iter().enumerate() {
+                f(k, o as usize);
+            }
+        } else {
+            self.walk(f);
+        }
+    }
+
+    /// The walk behind [`Taps::for_each`]. No division: the phase and the plane shift of `ky`
+    /// and `kx` are counted along.
+    #[inline(always)]
+    fn walk(&self, mut f: impl FnMut(usize, usize)) {
         let (s, wp, pl) = (self.grid.stride, self.grid.width, self.grid.plane);
         // Stepping kx by one moves to the next phase plane (`+pl`) until the phase wraps, which
         // moves back `s − 1` planes and one column on (`+1 − (s − 1)·pl`); likewise for ky with
@@ -260,7 +326,7 @@ fn run_filters<const F: usize>(
     mut outs: [&mut [f32]; F],
     filters: [(&[f32], &f32); F],
     planes: &[f32],
-    taps: &Taps,
+    taps: &Taps<'_>,
 ) {
     let w = filters.map(|(f, _)| f);
     let b = filters.map(|(_, &b)| b);
@@ -280,7 +346,7 @@ fn block<const F: usize>(
     w: [&[f32]; F],
     b: [f32; F],
     planes: &[f32],
-    taps: &Taps,
+    taps: &Taps<'_>,
     p0: usize,
 ) -> [[f32; CONV_BLOCK]; F] {
     #[cfg(target_arch = "x86_64")]
@@ -309,7 +375,7 @@ pub(crate) fn block_portable<const F: usize>(
     w: [&[f32]; F],
     b: [f32; F],
     planes: &[f32],
-    taps: &Taps,
+    taps: &Taps<'_>,
     p0: usize,
 ) -> [[f32; CONV_BLOCK]; F] {
     let mut acc = b.map(|b| [b; CONV_BLOCK]);
@@ -348,7 +414,7 @@ pub(crate) mod avx {
         w: [&[f32]; 4],
         b: [f32; 4],
         planes: &[f32],
-        taps: &Taps,
+        taps: &Taps<'_>,
         p0: usize,
     ) -> [[f32; CONV_BLOCK]; 4] {
         let mut acc: [[__m256; 2]; 4] = b.map(|b| [_mm256_set1_ps(b); 2]);
@@ -391,7 +457,10 @@ mod tests {
         let spec = ConvSpec { out_channels: 4, kernel_h: 3, kernel_w: 5, stride: 2, padding: 1 };
         let input = (3, 11, 17);
         let grid = spec.phases(input);
-        let taps = Taps { c: 3, kh: 3, kw: 5, grid };
+        let taps = Taps { c: 3, kh: 3, kw: 5, grid, table: &[] };
+        let mut table = [0u32; 64];
+        let tabled = taps.tabulated(&mut table);
+        assert_eq!(tabled.table.len(), 45);
         let planes: [f32; 4096] = core::array::from_fn(|_| next());
         let w: [[f32; 45]; 4] = core::array::from_fn(|_| core::array::from_fn(|_| next()));
         let b: [f32; 4] = core::array::from_fn(|_| next());
@@ -403,6 +472,10 @@ mod tests {
             // SAFETY: AVX2 (hence AVX) detected above; `fits` checked the bounds.
             let fast = unsafe { avx::block4(wr, b, &planes, &taps, p0) };
             let slow = block_portable(wr, b, &planes, &taps, p0);
+            #[allow(unsafe_code)]
+            // SAFETY: as above.
+            let from_table = unsafe { avx::block4(wr, b, &planes, &tabled, p0) };
+            assert_eq!(from_table.map(|r| r.map(f32::to_bits)), slow.map(|r| r.map(f32::to_bits)));
             assert_eq!(fast.map(|r| r.map(f32::to_bits)), slow.map(|r| r.map(f32::to_bits)));
         }
     }

@@ -125,7 +125,7 @@ pub(crate) fn requantize8(
 pub(crate) unsafe fn conv_block4(
     pairs: [&[i32]; 4],
     planes: &[i16],
-    taps: &Taps,
+    taps: &Taps<'_>,
     p0: usize,
 ) -> [[__m256i; 2]; 4] {
     let z = _mm256_setzero_si256();
@@ -154,18 +154,8 @@ pub(crate) unsafe fn conv_block4(
             acc[1] = _mm256_add_epi32(acc[1], _mm256_madd_epi16(hi, w));
         }
     };
-    let mut first = 0;
-    taps.for_each(|k, off| {
-        if k % 2 == 0 {
-            first = off;
-        } else {
-            step(first, off, k / 2);
-        }
-    });
-    if taps.len() % 2 == 1 {
-        // The last tap alone: its pair's high weight is 0, so the second run is any valid one.
-        step(first, first, taps.len() / 2);
-    }
+    // An odd last tap comes paired with itself; its pair's high weight is 0.
+    taps.for_each_pair(|j, o0, o1| step(o0, o1, j));
     acc
 }
 

@@ -422,11 +422,13 @@ impl<'w> QConv2d<'w> {
     /// for.
     #[cfg(target_arch = "x86_64")]
     fn forward_phases(&self, x: &[i8], y: &mut [i8], cols: &mut [i16]) -> bool {
-        use crate::nn::conv2d::{Taps, fill_phases};
+        use crate::nn::conv2d::{TAP_TABLE, Taps, fill_phases};
         let (c, _, _) = self.input;
         let (co, ho, wo) = self.output;
         let g = self.spec.phases(self.input);
-        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g };
+        let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g, table: &[] };
+        let mut table = [0u32; TAP_TABLE];
+        let taps = taps.tabulated(&mut table);
         let (k_len, npairs) = (taps.len(), taps.len().div_ceil(2));
         if ho * wo == 0 || k_len == 0 {
             return true;
