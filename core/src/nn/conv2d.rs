@@ -438,6 +438,7 @@ pub(crate) mod avx {
 }
 
 #[cfg(all(test, target_arch = "x86_64"))]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 

@@ -214,6 +214,7 @@ pub(crate) fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_po
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
     use crate::quant::requantize;
