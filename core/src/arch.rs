@@ -69,6 +69,13 @@ impl ConvSpec {
         )
     }
 
+    /// Scratch elements of the f32 convolution over inputs of `input`: its phase planes and
+    /// output staging ([`PhaseGrid::scratch`]), then its table of tap offsets (one `u32` per
+    /// tap, in an f32-sized slot).
+    pub const fn scratch(&self, input: Chw) -> usize {
+        self.phases(input).scratch(self.out_channels) + input.0 * self.kernel_h * self.kernel_w
+    }
+
     /// The phase-plane layout of this convolution over inputs of shape `input`.
     pub const fn phases(&self, input: Chw) -> PhaseGrid {
         let (c, h, w) = input;
@@ -178,13 +185,12 @@ impl EncoderSpec {
         }
         if self.out > m { self.out } else { m }
     }
-    /// Largest scratch of any convolution: its phase planes and its output staging
-    /// ([`PhaseGrid::scratch`]), in elements.
+    /// Largest scratch of any convolution ([`ConvSpec::scratch`]), in elements.
     pub const fn max_conv_scratch(&self) -> usize {
         let mut m = 0;
         let mut i = 0;
         while i < self.n_conv {
-            let p = self.convs[i].phases(self.conv_in(i)).scratch(self.convs[i].out_channels);
+            let p = self.convs[i].scratch(self.conv_in(i));
             if p > m {
                 m = p;
             }

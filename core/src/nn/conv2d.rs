@@ -54,10 +54,10 @@ impl<'w> Conv2d<'w> {
     pub fn output(&self) -> Chw {
         self.output
     }
-    /// Length of the scratch [`Conv2d::forward`] needs: the phase planes and the output
-    /// staging ([`PhaseGrid::scratch`]).
+    /// Length of the scratch [`Conv2d::forward`] needs ([`ConvSpec::scratch`]): the phase
+    /// planes, the output staging and the tap offsets.
     pub fn scratch_len(&self) -> usize {
-        self.grid.scratch(self.output.0)
+        self.spec.scratch(self.input)
     }
 
     /// `y = conv(x) + b`.
@@ -83,12 +83,12 @@ impl<'w> Conv2d<'w> {
         if ho * wo == 0 || g.span == 0 {
             return Ok(());
         }
-        let (planes, staging) = scratch.split_at_mut(g.planes * g.plane);
+        let (planes, rest) = scratch.split_at_mut(g.planes * g.plane);
+        let (staging, table) = rest.split_at_mut(co * g.span);
         fill_phases(x, self.input, &self.spec, &g, planes, 0.0);
         let planes: &[f32] = planes;
         let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g, table: &[] };
-        let mut table = [0u32; TAP_TABLE];
-        let taps = taps.tabulated(&mut table);
+        let taps = taps.tabulated(bytemuck::cast_slice_mut(table));
 
         // Filters in groups (4 with AVX, else 2), then one at a time.
         let k_len = taps.len();
@@ -198,14 +198,11 @@ fn strided<S: Copy, T: Copy + From<S>, const N: usize>(dst: &mut [T], src: &[S])
     }
 }
 
-/// Tap offsets a convolution keeps in a table on the stack (x86-64; elsewhere the kernels walk
-/// the taps, keeping the stack small): enough for every profile (the `paper` encoder's widest
-/// filter has 576 taps).
+/// Tap offsets the int8 AVX2 convolution keeps in a table on the stack (x86-64 only; the f32
+/// convolution keeps its table in its scratch): enough for every profile (the `paper`
+/// encoder's widest filter has 576 taps).
 #[cfg(target_arch = "x86_64")]
 pub(crate) const TAP_TABLE: usize = 1024;
-#[cfg(not(target_arch = "x86_64"))]
-pub(crate) const TAP_TABLE: usize = 0;
-
 /// The taps of a convolution over its phase planes, in weight order `(ic, ky, kx)`, with their
 /// offsets walked ([`Taps::for_each`]) or read from a table ([`Taps::tabulated`]).
 #[derive(Clone, Copy, Debug)]
@@ -234,6 +231,7 @@ impl<'t> Taps<'t> {
 
     /// [`Taps::for_each`] over tap pairs `(2j, 2j + 1)`: `f(j, offset₀, offset₁)`; an odd last tap
     /// comes as `(j, offset, offset)`.
+    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     pub(crate) fn for_each_pair(&self, mut f: impl FnMut(usize, usize, usize)) {
         if self.table.len() == self.len() {
@@ -266,6 +264,7 @@ impl<'t> Taps<'t> {
 
     /// Whether filters of these lengths and phase planes of `planes` elements hold everything
     /// the taps read for any block of the span: the precondition of the unchecked kernels.
+    #[cfg(target_arch = "x86_64")]
     pub(crate) fn fits<const F: usize>(&self, filters: [usize; F], planes: usize) -> bool {
         let g = self.grid;
         let s = g.stride;

@@ -2,7 +2,9 @@
 //! table activation. Shapes are checked at construction; every loop bound comes from them.
 
 use super::{clamp_i32, clamp_i64, lut, multiply_wide, requantize, rounding_divide_by_pot};
-use crate::arch::{CONV_BLOCK, Chw, ConvSpec};
+#[cfg(target_arch = "x86_64")]
+use crate::arch::CONV_BLOCK;
+use crate::arch::{Chw, ConvSpec};
 use crate::nn::{ShapeError, check};
 
 /// Lanes of the widened kernels (every product is exact and integer addition associative, so
@@ -618,6 +620,7 @@ pub const fn phase_scratch(spec: &ConvSpec, input: Chw) -> usize {
 }
 
 /// Groups of four consecutive items of an iterator (a shorter last group is dropped).
+#[cfg(target_arch = "x86_64")]
 trait Groups4: Iterator + Sized {
     fn collect_groups4(self) -> impl Iterator<Item = [Self::Item; 4]> {
         let mut it = self;
@@ -625,6 +628,7 @@ trait Groups4: Iterator + Sized {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl<I: Iterator> Groups4 for I {}
 
 /// An int8 → int8 activation table (ELU from one quantisation to the next), indexed by
