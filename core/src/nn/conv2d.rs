@@ -151,6 +151,18 @@ pub(crate) fn fill_phases<S: Copy, T: Copy + From<S>>(
     if wp == 0 || grid.plane == 0 {
         return;
     }
+    // Splitting whole input rows pays for the widening int8 → int16 copy; for f32 the per-plane
+    // strided copy measured faster (criterion, the shipped student: 47 vs 53 µs).
+    if p == 0 && s <= 4 && core::mem::size_of::<S>() < core::mem::size_of::<T>() {
+        planes.fill(pad);
+        match s {
+            1 => split_rows::<S, T, 1>(x, input, grid, planes),
+            2 => split_rows::<S, T, 2>(x, input, grid, planes),
+            3 => split_rows::<S, T, 3>(x, input, grid, planes),
+            _ => split_rows::<S, T, 4>(x, input, grid, planes),
+        }
+        return;
+    }
     let mut it = planes.chunks_exact_mut(grid.plane);
     for ic in 0..c {
         for py in 0..s {
@@ -179,6 +191,63 @@ pub(crate) fn fill_phases<S: Copy, T: Copy + From<S>>(
                     }
                 }
             }
+        }
+    }
+}
+
+/// [`fill_phases`] without padding, for stride `N`: each input row once, split into its `N`
+/// phase rows (element `q·N + px` to column `q` of phase `px`). The planes are already filled
+/// with the pad value.
+#[inline(always)]
+fn split_rows<S: Copy, T: Copy + From<S>, const N: usize>(
+    x: &[S],
+    input: Chw,
+    grid: &PhaseGrid,
+    planes: &mut [T],
+) {
+    let (c, h, w) = input;
+    let (wp, pl) = (grid.width, grid.plane);
+    for (i, line) in x.chunks_exact(w.max(1)).take(c * h).enumerate() {
+        let (ic, iy) = (i / h.max(1), i % h.max(1));
+        let (py, r) = (iy % N, iy / N);
+        // Phase (ic, py, px)'s row r starts at `base + px·pl`.
+        let base = (ic * N + py) * N * pl + r * wp;
+        let (chunks, rest) = line.as_chunks::<N>();
+        let Some(region) = planes.get_mut(base..) else { continue };
+        for (px, row) in region.chunks_mut(pl).take(N).enumerate() {
+            let row = row.get_mut(..wp).unwrap_or_default();
+            let (body, tail) = row.split_at_mut(chunks.len().min(wp));
+            match px {
+                0 => lane::<S, T, N, 0>(body, chunks),
+                1 => lane::<S, T, N, 1>(body, chunks),
+                2 => lane::<S, T, N, 2>(body, chunks),
+                _ => lane::<S, T, N, 3>(body, chunks),
+            }
+            if let (Some(d), Some(&v)) = (tail.first_mut(), rest.get(px)) {
+                *d = T::from(v);
+            }
+        }
+    }
+}
+
+/// `dst[q] = chunks[q][PX]` converted (a compile-time lane, so the copy is a fixed shuffle).
+#[inline(always)]
+fn lane<S: Copy, T: Copy + From<S>, const N: usize, const PX: usize>(
+    dst: &mut [T],
+    chunks: &[[S; N]],
+) {
+    if PX >= N {
+        return;
+    }
+    let n = dst.len().min(chunks.len());
+    let (d, c) = (dst.as_mut_ptr(), chunks.as_ptr().cast::<S>());
+    for q in 0..n {
+        #[allow(unsafe_code)]
+        // SAFETY: `q < n ≤ dst.len()`, and `q·N + PX < chunks.len()·N` (the flattened chunks)
+        // since `q < chunks.len()` and `PX < N`. (With iterators LLVM re-derived both
+        // addresses for every element.)
+        unsafe {
+            *d.add(q) = T::from(*c.add(q * N + PX));
         }
     }
 }
