@@ -125,14 +125,27 @@ impl<'w> Conv2d<'w> {
             }
         }
 
-        // Keep the valid columns of each staged row.
-        let staging: &[f32] = staging;
-        for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(g.span)) {
-            for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(g.width)) {
-                yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = v);
-            }
-        }
+        keep_valid(staging, y, &g, (ho, wo), |v| v);
         Ok(())
+    }
+}
+
+/// Copies the valid columns (`ox < w'`) of each staged output row (rows `grid.width` apart in
+/// `staging`, one channel every `grid.span`) into the CHW output `y`, converted by `f`.
+pub(crate) fn keep_valid<S: Copy, T>(
+    staging: &[S],
+    y: &mut [T],
+    grid: &PhaseGrid,
+    (ho, wo): (usize, usize),
+    f: impl Fn(S) -> T,
+) {
+    if ho * wo == 0 || grid.span == 0 {
+        return;
+    }
+    for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(grid.span)) {
+        for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(grid.width.max(1))) {
+            yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = f(v));
+        }
     }
 }
 

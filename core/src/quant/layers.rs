@@ -424,7 +424,7 @@ impl<'w> QConv2d<'w> {
     /// for.
     #[cfg(target_arch = "x86_64")]
     fn forward_phases(&self, x: &[i8], y: &mut [i8], cols: &mut [i16]) -> bool {
-        use crate::nn::conv2d::{TAP_TABLE, Taps, fill_phases};
+        use crate::nn::conv2d::{TAP_TABLE, Taps, fill_phases, keep_valid};
         let (c, _, _) = self.input;
         let (co, ho, wo) = self.output;
         let g = self.spec.phases(self.input);
@@ -482,13 +482,8 @@ impl<'w> QConv2d<'w> {
                 }
             }
         }
-        // Keep the valid columns of each staged row.
-        let staging: &[i16] = staging;
-        for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(g.span)) {
-            for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(g.width)) {
-                yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = v as i8);
-            }
-        }
+        // The requantised values are in −128..=127.
+        keep_valid(staging, y, &g, (ho, wo), |v| v as i8);
         true
     }
 
