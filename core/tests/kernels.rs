@@ -32,18 +32,19 @@ proptest! {
 
     #[test]
     fn conv2d_matches_reference(
-        c in 1usize..4, h in 1usize..20, w in 1usize..23, oc in 1usize..6,
-        k in 1usize..6, stride in 1usize..4, pad in 0usize..3, seed in any::<u64>(),
+        c in 1usize..4, h in 1usize..20, w in 1usize..23, oc in 1usize..10,
+        k in 1usize..6, kw in 1usize..6, stride in 1usize..5, pad in 0usize..3, seed in any::<u64>(),
     ) {
-        prop_assume!(k <= h + 2 * pad && k <= w + 2 * pad);
-        let spec = ConvSpec { out_channels: oc, kernel_h: k, kernel_w: k, stride, padding: pad };
-        let wt = values(seed, oc * c * k * k, 1.0);
+        prop_assume!(k <= h + 2 * pad && kw <= w + 2 * pad);
+        let spec = ConvSpec { out_channels: oc, kernel_h: k, kernel_w: kw, stride, padding: pad };
+        let wt = values(seed, oc * c * k * kw, 1.0);
         let b = values(seed ^ 2, oc, 1.0);
         let x = values(seed ^ 3, c * h * w, 1.0);
         let conv = Conv2d::new(&wt, &b, spec, (c, h, w)).unwrap();
         let (co, ho, wo) = conv.output();
         let (mut got, mut want) = (vec![0.0; co * ho * wo], vec![0.0; co * ho * wo]);
-        let mut cols = vec![0.0; conv.scratch_len()];
+        // NaN scratch: an element read before it is written would show in the output.
+        let mut cols = vec![f32::NAN; conv.scratch_len()];
         conv.forward(&x, &mut got, &mut cols).unwrap();
         reference::conv2d(&wt, &b, spec, (c, h, w), &x, &mut want);
         // Same accumulation order as the reference: equal up to the sign of zero.

@@ -123,7 +123,7 @@ pub(crate) fn requantize8(
 /// [`Taps::fits`] checks), and every `pairs[f]` must hold `⌈taps / 2⌉` pairs.
 #[target_feature(enable = "avx2")]
 pub(crate) unsafe fn conv_block4(
-    pairs: [&[i32]; 4],
+    pairs: [&[[i16; 2]]; 4],
     planes: &[i16],
     taps: &Taps<'_>,
     p0: usize,
@@ -131,7 +131,8 @@ pub(crate) unsafe fn conv_block4(
     let z = _mm256_setzero_si256();
     let mut acc = [[z; 2]; 4];
     let base = planes.as_ptr();
-    let [q0, q1, q2, q3] = pairs.map(<[i32]>::as_ptr);
+    // Each pair is read as one (possibly unaligned) int32: low half 2j, high half 2j + 1.
+    let [q0, q1, q2, q3] = pairs.map(|p| p.as_ptr().cast::<i32>());
     let mut step = |o0: usize, o1: usize, j: usize| {
         // SAFETY: both runs are inside `planes` and `j` is a valid pair, by the contract; the
         // pairs may be unaligned.

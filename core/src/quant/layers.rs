@@ -459,14 +459,6 @@ impl<'w> QConv2d<'w> {
             .chunks_exact_mut(4 * g.span)
             .zip(pairs.collect_groups4().zip(filters.collect_groups4()));
         for (out, (pp, fs)) in groups.by_ref() {
-            let pp = pp.map(|p| {
-                // SAFETY: `[[i16; 2]]` and `[i32]` have the same size; the kernel reads each
-                // pair with an unaligned load.
-                #[allow(unsafe_code)]
-                unsafe {
-                    core::slice::from_raw_parts(p.as_ptr().cast::<i32>(), p.len())
-                }
-            });
             for p0 in (0..g.span).step_by(CONV_BLOCK) {
                 #[allow(unsafe_code)]
                 // SAFETY: AVX2 was detected by the caller; `fits` checked every run and the
