@@ -90,9 +90,14 @@ impl<'w> Conv2d<'w> {
         let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g, table: &[] };
         let taps = taps.tabulated(bytemuck::cast_slice_mut(table));
 
-        // Filters in groups (4 with AVX, else 2), then one at a time.
+        // Filters in groups (4 with AVX, else 2), then one at a time. The AVX kernel reads
+        // unchecked, so its bounds are checked here, once per call.
         let k_len = taps.len();
-        let group = if crate::cpu::avx2() { 4 } else { 2 };
+        #[cfg(target_arch = "x86_64")]
+        let avx = crate::cpu::avx2() && taps.fits([k_len; 4], planes.len());
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx = false;
+        let group = if avx { 4 } else { 2 };
         let mut outs = staging.chunks_exact_mut(g.span);
         let mut filters = self.weight.chunks_exact(k_len).zip(self.bias);
         let mut left = co;
@@ -108,7 +113,7 @@ impl<'w> Conv2d<'w> {
                 else {
                     break;
                 };
-                run_filters([o0, o1, o2, o3], [f0, f1, f2, f3], planes, &taps);
+                run_filters([o0, o1, o2, o3], [f0, f1, f2, f3], planes, &taps, avx);
                 left -= 4;
             } else if left >= 2 {
                 let (Some(o0), Some(o1), Some(f0), Some(f1)) =
@@ -116,11 +121,11 @@ impl<'w> Conv2d<'w> {
                 else {
                     break;
                 };
-                run_filters([o0, o1], [f0, f1], planes, &taps);
+                run_filters([o0, o1], [f0, f1], planes, &taps, avx);
                 left -= 2;
             } else {
                 let (Some(o0), Some(f0)) = (outs.next(), filters.next()) else { break };
-                run_filters([o0], [f0], planes, &taps);
+                run_filters([o0], [f0], planes, &taps, avx);
                 left -= 1;
             }
         }
@@ -401,18 +406,20 @@ impl<'t> Taps<'t> {
     }
 }
 
-/// The staged outputs of `F` filters: every block of [`CONV_BLOCK`] flattened positions.
+/// The staged outputs of `F` filters: every block of [`CONV_BLOCK`] flattened positions. `avx`:
+/// the AVX kernel may run (see [`block`]).
 #[inline(always)]
 fn run_filters<const F: usize>(
     mut outs: [&mut [f32]; F],
     filters: [(&[f32], &f32); F],
     planes: &[f32],
     taps: &Taps<'_>,
+    avx: bool,
 ) {
     let w = filters.map(|(f, _)| f);
     let b = filters.map(|(_, &b)| b);
     for p0 in (0..taps.grid.span).step_by(CONV_BLOCK) {
-        let acc = block(w, b, planes, taps, p0);
+        let acc = block(w, b, planes, taps, p0, avx);
         for (o, a) in outs.iter_mut().zip(acc) {
             if let Some(d) = o.get_mut(p0..p0 + CONV_BLOCK) {
                 d.copy_from_slice(&a);
@@ -422,6 +429,10 @@ fn run_filters<const F: usize>(
 }
 
 /// One block: `acc[f][j] = b_f + Σ_k W_f[k] · planes[offset_k + p0 + j]`, `k` ascending.
+///
+/// `avx` is true only when [`Conv2d::forward`] found AVX2 and checked, with [`Taps::fits`],
+/// that filters of `taps.len()` and `planes` hold every run the taps read: the AVX kernel's
+/// precondition, checked once per call instead of once per block.
 #[inline(always)]
 fn block<const F: usize>(
     w: [&[f32]; F],
@@ -429,24 +440,24 @@ fn block<const F: usize>(
     planes: &[f32],
     taps: &Taps<'_>,
     p0: usize,
+    avx: bool,
 ) -> [[f32; CONV_BLOCK]; F] {
     #[cfg(target_arch = "x86_64")]
-    if F == 4 && crate::cpu::avx2() {
+    if F == 4 && avx {
         let (Ok(w4), Ok(b4)) = (<[&[f32]; 4]>::try_from(&w[..]), <[f32; 4]>::try_from(&b[..]))
         else {
             return [[0.0; CONV_BLOCK]; F];
         };
-        if !taps.fits(w4.map(<[f32]>::len), planes.len()) {
-            return [[0.0; CONV_BLOCK]; F];
-        }
         #[allow(unsafe_code)]
-        // SAFETY: `avx2()` said the processor and OS support AVX (implied by AVX2), and `fits`
-        // checked the filter lengths and that every run is inside `planes`.
+        // SAFETY: `avx` means the processor and OS support AVX (implied by AVX2) and `fits`
+        // held for these filters (each `taps.len()` long, from `chunks_exact`) and `planes`.
         let acc = unsafe { avx::block4(w4, b4, planes, taps, p0) };
         let mut out = [[0.0; CONV_BLOCK]; F];
         out.iter_mut().zip(acc).for_each(|(o, a)| *o = a);
         return out;
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = avx;
     block_portable(w, b, planes, taps, p0)
 }
 

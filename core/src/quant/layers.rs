@@ -163,9 +163,10 @@ fn row_dots<O>(
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::avx2() {
         let mut outs = outs;
-        let mut rows = rows;
+        let mut a = rows.clone();
+        let mut done = 0;
         while let (Some(r0), Some(r1), Some(r2), Some(r3)) =
-            (rows.next(), rows.next(), rows.next(), rows.next())
+            (a.next(), a.next(), a.next(), a.next())
         {
             #[allow(unsafe_code)]
             // SAFETY: AVX2 detected just above.
@@ -174,10 +175,10 @@ fn row_dots<O>(
                 let Some(o) = outs.next() else { return };
                 f(o, d);
             }
+            done += 4;
         }
-        // The last rows (fewer than four): `rows` is exhausted past them, so redo them singly.
-        let done = w.len() / cols.max(1) / 4 * 4;
-        for (o, row) in outs.zip(w.chunks_exact(cols.max(1)).skip(done)) {
+        // The last rows (fewer than four), which the loop's `next`s consumed, one at a time.
+        for (o, row) in outs.zip(rows.skip(done)) {
             f(o, dot_i8_i16(row, x));
         }
         return;
@@ -221,6 +222,7 @@ fn row_dots2<O>(
             }
             done += 4;
         }
+        // The last rows (fewer than four), which the loop's `next`s consumed, one at a time.
         for ((o, r1), r2) in outs.zip(rows1.skip(done)).zip(rows2.skip(done)) {
             f(o, dot_i8_i16(r1, x1), dot_i8_i16(r2, x2));
         }
