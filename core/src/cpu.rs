@@ -1,42 +1,98 @@
 //! Run-time selection of the host's vector kernels.
 //!
 //! The builds target each architecture's baseline (SSE2 on x86-64), so that one binary runs on
-//! any machine. On x86-64 the hot kernels also have AVX2 versions, chosen at run time when the
-//! processor and the operating system support AVX2. Every AVX2 kernel performs the same
-//! floating-point operations, in the same order, as its portable counterpart (separate multiply
-//! and add, never fused), or exact integer arithmetic, so the choice never changes a result:
-//! host and Cortex-M stay bit-identical. The choice depends on the machine only, never on data.
+//! any machine. On x86-64 the hot kernels also have AVX2 versions, and the int8 kernels
+//! AVX-512 versions with the VNNI dot-product instruction, chosen at run time when the
+//! processor and the operating system support them ([`level`]). Every AVX2 kernel performs the
+//! same floating-point operations, in the same order, as its portable counterpart (separate
+//! multiply and add, never fused), and the integer kernels are exact, so the choice never
+//! changes a result: host and Cortex-M stay bit-identical. The choice depends on the machine
+//! (and [`limit`]) only, never on data.
 
 #[cfg(target_arch = "x86_64")]
 use core::sync::atomic::{AtomicU8, Ordering};
 
-/// Whether the AVX2 kernels run: detected once (CPUID and the OS's saved register state) and
-/// cached. Always `false` off x86-64.
-#[inline]
-pub fn avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // 0: not yet detected, 1: no, 2: yes.
-        static STATE: AtomicU8 = AtomicU8::new(0);
-        match STATE.load(Ordering::Relaxed) {
-            1 => false,
-            2 => true,
-            _ => {
-                let yes = detect_avx2();
-                STATE.store(if yes { 2 } else { 1 }, Ordering::Relaxed);
-                yes
-            }
+/// The kernel families, in order of preference.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Level {
+    /// The build's baseline: SSE2 on x86-64, the portable kernels elsewhere.
+    Baseline = 1,
+    /// AVX and AVX2 (256-bit registers).
+    Avx2 = 2,
+    /// AVX-512 F/BW/VL with VBMI and VNNI (the int8 kernels only; f32 stays on AVX2).
+    Avx512Vnni = 3,
+}
+
+impl Level {
+    fn from_u8(v: u8) -> Self {
+        match v {
+            3 => Self::Avx512Vnni,
+            2 => Self::Avx2,
+            _ => Self::Baseline,
         }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+    /// Short name, for benchmark reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Avx2 => "avx2",
+            Self::Avx512Vnni => "avx512-vnni",
+        }
     }
 }
 
-/// CPUID leaf 1 (AVX, OSXSAVE), XCR0 (the OS saves the XMM and YMM state), leaf 7 (AVX2).
 #[cfg(target_arch = "x86_64")]
-fn detect_avx2() -> bool {
+static DETECTED: AtomicU8 = AtomicU8::new(0);
+#[cfg(target_arch = "x86_64")]
+static CAP: AtomicU8 = AtomicU8::new(Level::Avx512Vnni as u8);
+
+/// What the processor supports (detected once: CPUID and the OS's saved register state),
+/// capped by [`limit`]. Always [`Level::Baseline`] off x86-64.
+#[inline]
+pub fn level() -> Level {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let d = match DETECTED.load(Ordering::Relaxed) {
+            0 => {
+                let d = detect() as u8;
+                DETECTED.store(d, Ordering::Relaxed);
+                d
+            }
+            d => d,
+        };
+        Level::from_u8(d.min(CAP.load(Ordering::Relaxed)))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        Level::Baseline
+    }
+}
+
+/// Caps the kernels chosen from now on at `max`, for every thread (benchmarks compare the
+/// kernel families of one machine with it). Results do not change, only speed.
+pub fn limit(max: Level) {
+    #[cfg(target_arch = "x86_64")]
+    CAP.store(max as u8, Ordering::Relaxed);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = max;
+}
+
+/// Whether the AVX2 kernels run.
+#[inline]
+pub fn avx2() -> bool {
+    level() >= Level::Avx2
+}
+
+/// Whether the AVX-512 VNNI int8 kernels run.
+#[inline]
+pub fn vnni() -> bool {
+    level() >= Level::Avx512Vnni
+}
+
+/// CPUID leaf 1 (AVX, OSXSAVE), XCR0 (the OS saves the XMM and YMM state, and for AVX-512 the
+/// opmask and ZMM state), leaf 7 (AVX2; AVX-512 F, BW, VL, VBMI, VNNI).
+#[cfg(target_arch = "x86_64")]
+fn detect() -> Level {
     use core::arch::x86_64::__cpuid_count;
     #[allow(unused_unsafe, unsafe_code)]
     // SAFETY: CPUID exists on every x86-64 processor; leaves 0, 1 and 7 are read only after
@@ -44,17 +100,26 @@ fn detect_avx2() -> bool {
     let (max_leaf, l1, l7) = unsafe {
         let max_leaf = __cpuid_count(0, 0).eax;
         let l1 = __cpuid_count(1, 0);
-        let l7 = if max_leaf >= 7 { __cpuid_count(7, 0).ebx } else { 0 };
+        let l7 = if max_leaf >= 7 { Some(__cpuid_count(7, 0)) } else { None };
         (max_leaf, l1, l7)
     };
     let (osxsave, avx) = (l1.ecx & (1 << 27) != 0, l1.ecx & (1 << 28) != 0);
-    if max_leaf < 7 || !osxsave || !avx {
-        return false;
-    }
+    let Some(l7) = l7.filter(|_| max_leaf >= 7 && osxsave && avx) else {
+        return Level::Baseline;
+    };
     #[allow(unsafe_code)]
     // SAFETY: OSXSAVE is set, so XGETBV is available and XCR0 readable.
     let xcr0 = unsafe { xcr0() };
-    xcr0 & 0b110 == 0b110 && l7 & (1 << 5) != 0
+    if xcr0 & 0b110 != 0b110 || l7.ebx & (1 << 5) == 0 {
+        return Level::Baseline;
+    }
+    let bits = |r: u32, b: &[u32]| b.iter().all(|&i| r & (1 << i) != 0);
+    // EBX: F 16, BW 30, VL 31; ECX: VBMI 1, VNNI 11; XCR0: opmask 5, ZMM_Hi256 6, Hi16_ZMM 7.
+    if bits(l7.ebx, &[16, 30, 31]) && bits(l7.ecx, &[1, 11]) && xcr0 & 0xe0 == 0xe0 {
+        Level::Avx512Vnni
+    } else {
+        Level::Avx2
+    }
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -3,6 +3,7 @@
 
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
+use ramm_core::cpu::Level;
 use ramm_core::quant::layers::{CellParams, QConv2d, QLinear, QLstm, Requant, Table};
 use ramm_core::quant::{
     multiply_by_quantized_multiplier, quantize_f32, quantize_multiplier, reference,
@@ -74,7 +75,8 @@ fn rq(n: usize) -> impl Strategy<Value = (Vec<i32>, Vec<i32>, Vec<i32>)> {
 type Rq = (Vec<i32>, Vec<i32>, Vec<i32>);
 
 fn linear_case() -> impl Strategy<Value = (usize, usize, Vec<i8>, Vec<i8>, Rq, i32)> {
-    (1usize..40, 1usize..12)
+    // Inputs past two 64-byte chunks; row counts that leave a partial group of four.
+    (1usize..150, 1usize..12)
         .prop_flat_map(|(n, m)| (Just(n), Just(m), i8s(n * m), i8s(n), rq(m), -128i32..=127))
 }
 
@@ -104,7 +106,9 @@ struct ConvCase {
 }
 
 fn conv_case() -> impl Strategy<Value = ConvCase> {
-    (1usize..4, 3usize..12, 3usize..12, 1usize..5, 1usize..5, 1usize..4, 0usize..2, 1usize..9)
+    // Widths past 16 output pixels and up to 21 filters, so that the AVX-512 kernel's
+    // 16-pixel chunks and its 16/8/4-filter tiles all occur.
+    (1usize..4, 3usize..12, 3usize..48, 1usize..6, 1usize..6, 1usize..5, 0usize..2, 1usize..22)
         .prop_filter("kernel fits", |&(_, h, w, kh, kw, _, p, _)| {
             kh <= h + 2 * p && kw <= w + 2 * p
         })
@@ -145,10 +149,15 @@ proptest! {
         let mut cols = vec![0x5a5ai16; conv.cols_len()];
         let mut filter = vec![-1i16; ramm_core::quant::layers::padded(conv.taps())];
         let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
-        conv.forward(&k.x, &mut y, &mut cols, &mut filter).unwrap();
         reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
-        prop_assert_eq!(&y, &want);
-        // The portable path (what a Cortex-M runs; `forward` may have taken the AVX2 one).
+        // Every kernel family this processor has, then the portable path (what a Cortex-M
+        // runs, also what the baseline level takes).
+        for level in [Level::Avx512Vnni, Level::Avx2, Level::Baseline] {
+            cols.fill(0x5a5a);
+            y.fill(0);
+            conv.forward_with(level, &k.x, &mut y, &mut cols, &mut filter).unwrap();
+            prop_assert_eq!(&y, &want, "level {}", level.name());
+        }
         cols.fill(0x5a5a);
         y.fill(0);
         conv.forward_portable(&k.x, &mut y, &mut cols, &mut filter).unwrap();

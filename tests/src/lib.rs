@@ -239,3 +239,40 @@ impl ShippedStudent {
         ControlLoop::new(policy, config, &mut self.obs).expect("the buffers fit the student")
     }
 }
+
+/// The commands of the embedded student `bytes` (f32 or int8) on the reference input sequence
+/// of the golden traces (`ramm_weights::reference`).
+pub fn golden_commands(bytes: &'static [u8]) -> Vec<ramm_core::control::Command> {
+    use ramm_weights::reference;
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
+    let mut depth = vec![0.0; ramm_core::obs::DEPTH_LEN];
+    (0..reference::STEPS)
+        .map(|step| {
+            reference::depth(step, &mut depth);
+            let frame = reference::sensor_frame(step, &depth);
+            ctl.tick(reference::now(step), &frame, reference::BETA[step])
+        })
+        .collect()
+}
+
+/// [`golden_commands`] as the lines of a golden trace file.
+pub fn golden_trace(bytes: &'static [u8]) -> String {
+    let mut out = String::new();
+    for (step, cmd) in golden_commands(bytes).iter().enumerate() {
+        ramm_weights::reference::write_golden_line(step, cmd, NAV_STUDENT_CPU.actions, &mut out)
+            .expect("writing to a String");
+        out.push('\n');
+    }
+    out
+}
+
+/// The golden trace file `file` (in `tests/golden/`); with `RAMM_BLESS` set, `got` is written
+/// to it first.
+pub fn golden_file(got: &str, file: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(file);
+    if std::env::var_os("RAMM_BLESS").is_some() {
+        std::fs::write(&path, got).expect("writing the golden file");
+    }
+    std::fs::read_to_string(&path).expect("golden file; RAMM_BLESS=1 to create it")
+}

@@ -7,45 +7,15 @@
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-tests --test golden`.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::Command;
-use ramm_core::obs::DEPTH_LEN;
-use ramm_tests::ShippedStudent;
+use ramm_tests::{golden_commands as commands, golden_file, golden_trace as trace_of};
 use ramm_weights::reference;
-
-/// The commands of the embedded student `bytes` on the reference input sequence.
-fn commands(bytes: &'static [u8]) -> Vec<Command> {
-    let mut student = ShippedStudent::default();
-    let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
-    let mut depth = vec![0.0; DEPTH_LEN];
-    (0..reference::STEPS)
-        .map(|step| {
-            reference::depth(step, &mut depth);
-            let frame = reference::sensor_frame(step, &depth);
-            ctl.tick(reference::now(step), &frame, reference::BETA[step])
-        })
-        .collect()
-}
-
-fn trace_of(bytes: &'static [u8]) -> String {
-    let mut out = String::new();
-    for (step, cmd) in commands(bytes).iter().enumerate() {
-        reference::write_golden_line(step, cmd, NAV_STUDENT_CPU.actions, &mut out).unwrap();
-        out.push('\n');
-    }
-    out
-}
 
 fn trace() -> String {
     trace_of(ramm_weights::NAV_STUDENT_CPU)
 }
 
 fn check(got: &str, file: &str) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(file);
-    if std::env::var_os("RAMM_BLESS").is_some() {
-        std::fs::write(&path, got).unwrap();
-    }
-    let want = std::fs::read_to_string(&path).expect("golden file; RAMM_BLESS=1 to create it");
-    assert_eq!(got, want, "control step differs from {}", path.display());
+    assert_eq!(got, golden_file(got, file), "control step differs from tests/golden/{file}");
 }
 
 #[test]

@@ -150,16 +150,43 @@ mod sse2 {
 }
 
 /// `f(out, Σ_i W[r, i]·x[i])` for each row `r` of the row-major `W` (`cols` wide) and the
-/// matching item of `outs`: four rows at a time with AVX2 on x86-64, else one at a time.
+/// matching item of `outs`: four rows at a time with AVX-512 VNNI or AVX2 on x86-64, else one
+/// at a time. `xw` is int16 scratch of `x.len()` for the kernels that read the input widened.
 #[inline(always)]
 fn row_dots<O>(
     w: &[i8],
     cols: usize,
-    x: &[i16],
+    x: &[i8],
+    xw: &mut [i16],
     outs: impl Iterator<Item = O>,
     mut f: impl FnMut(O, i32),
 ) {
     let rows = w.chunks_exact(cols.max(1));
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::vnni() {
+        let mut outs = outs;
+        let mut a = rows;
+        while let Some(r0) = a.next() {
+            // The last group may have fewer than four rows: the missing ones repeat `r0` and
+            // their dots are dropped.
+            let (r1, r2, r3) = (a.next(), a.next(), a.next());
+            let n = 1
+                + usize::from(r1.is_some())
+                + usize::from(r2.is_some())
+                + usize::from(r3.is_some());
+            let four = [r0, r1.unwrap_or(r0), r2.unwrap_or(r0), r3.unwrap_or(r0)];
+            #[allow(unsafe_code)]
+            // SAFETY: AVX-512 VNNI detected just above.
+            let d = unsafe { super::avx512::dot4_i8(four, x) };
+            for d in d.into_iter().take(n) {
+                let Some(o) = outs.next() else { return };
+                f(o, d);
+            }
+        }
+        return;
+    }
+    widen(x, xw);
+    let x: &[i16] = xw.get(..x.len()).unwrap_or_default();
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::avx2() {
         let mut outs = outs;
@@ -189,17 +216,47 @@ fn row_dots<O>(
 }
 
 /// [`row_dots`] of two matrices with the same number of rows at once:
-/// `f(out, W₁[r]·x₁, W₂[r]·x₂)`.
+/// `f(out, W₁[r]·x₁, W₂[r]·x₂)`; `xw` is int16 scratch of `x₁.len() + x₂.len()`.
 #[inline(always)]
 fn row_dots2<O>(
     (w1, c1): (&[i8], usize),
-    x1: &[i16],
+    x1: &[i8],
     (w2, c2): (&[i8], usize),
-    x2: &[i16],
+    x2: &[i8],
+    xw: &mut [i16],
     outs: impl Iterator<Item = O>,
     mut f: impl FnMut(O, i32, i32),
 ) {
     let (rows1, rows2) = (w1.chunks_exact(c1.max(1)), w2.chunks_exact(c2.max(1)));
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::vnni() {
+        let mut outs = outs;
+        let (mut a, mut b) = (rows1, rows2);
+        while let (Some(a0), Some(b0)) = (a.next(), b.next()) {
+            let (a1, a2, a3) = (a.next(), a.next(), a.next());
+            let (b1, b2, b3) = (b.next(), b.next(), b.next());
+            let n = 1
+                + usize::from(a1.is_some())
+                + usize::from(a2.is_some())
+                + usize::from(a3.is_some());
+            let fa = [a0, a1.unwrap_or(a0), a2.unwrap_or(a0), a3.unwrap_or(a0)];
+            let fb = [b0, b1.unwrap_or(b0), b2.unwrap_or(b0), b3.unwrap_or(b0)];
+            #[allow(unsafe_code)]
+            // SAFETY: AVX-512 VNNI detected just above.
+            let (d1, d2) =
+                unsafe { (super::avx512::dot4_i8(fa, x1), super::avx512::dot4_i8(fb, x2)) };
+            for (d1, d2) in d1.into_iter().zip(d2).take(n) {
+                let Some(o) = outs.next() else { return };
+                f(o, d1, d2);
+            }
+        }
+        return;
+    }
+    let (xw1, xw2) = xw.split_at_mut_checked(x1.len()).unwrap_or_default();
+    widen(x1, xw1);
+    widen(x2, xw2);
+    let x1: &[i16] = xw1;
+    let x2: &[i16] = xw2.get(..x2.len()).unwrap_or_default();
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::avx2() {
         let mut outs = outs;
@@ -306,11 +363,9 @@ impl<'w> QLinear<'w> {
             expected: self.inputs,
             found: have,
         })?;
-        widen(x, xw);
-        let xw: &[i16] = xw;
         let rq = self.rq.multiplier.iter().zip(self.rq.shift);
         let outs = y.iter_mut().zip(self.bias).zip(rq);
-        row_dots(self.weight, self.inputs, xw, outs, |((yo, &b), (&m, &s)), d| {
+        row_dots(self.weight, self.inputs, x, xw, outs, |((yo, &b), (&m, &s)), d| {
             *yo = requantize(b.wrapping_add(d), m, s, self.out_zp);
         });
         Ok(())
@@ -398,8 +453,47 @@ impl<'w> QConv2d<'w> {
         cols: &mut [i16],
         filter: &mut [i16],
     ) -> Result<(), ShapeError> {
+        self.forward_with(crate::cpu::level(), x, y, cols, filter)
+    }
+
+    /// [`QConv2d::forward`] with the kernels of at most `level` (the lower of it and what the
+    /// processor has): with [`Level::Avx512Vnni`](crate::cpu::Level) the AVX-512 VNNI
+    /// convolution straight from the CHW input, for the geometries it handles (no padding,
+    /// `kw ≥ 2`, `15·stride + kw ≤ 64`, filters a multiple of 4); with
+    /// [`Level::Avx2`](crate::cpu::Level) the phase planes; else the portable path. All equal
+    /// [`super::reference::conv2d`] exactly.
+    ///
+    /// # Errors
+    /// [`ShapeError`] on a length mismatch (checked before any work).
+    pub fn forward_with(
+        &self,
+        level: crate::cpu::Level,
+        x: &[i8],
+        y: &mut [i8],
+        cols: &mut [i16],
+        filter: &mut [i16],
+    ) -> Result<(), ShapeError> {
+        use crate::cpu::Level;
+        let level = level.min(crate::cpu::level());
         #[cfg(target_arch = "x86_64")]
-        if crate::cpu::avx2()
+        if level >= Level::Avx512Vnni && self.spec.padding == 0 {
+            let ((c, h, w), (co, ho, wo)) = (self.input, self.output);
+            let (kh, kw, s) = (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride);
+            let g = super::avx512::ConvGeom { c, h, w, co, kh, kw, s, ho, wo };
+            let rq = super::avx512::ConvRequant {
+                bias: self.bias,
+                multiplier: self.rq.multiplier,
+                shift: self.rq.shift,
+                zero_point: self.out_zp,
+            };
+            #[allow(unsafe_code)]
+            // SAFETY: the level is at most what the processor has.
+            if unsafe { super::avx512::conv2d(x, y, self.weight, rq, &g) } {
+                return Ok(());
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if level >= Level::Avx2
             && self.output.0.is_multiple_of(4)
             && (-128..=127).contains(&self.out_zp)
         {
@@ -629,6 +723,15 @@ impl Table<'_> {
     /// `x ← table[x + 128]` for every element.
     #[inline]
     pub fn apply(&self, xs: &mut [i8]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::vnni() {
+            #[allow(unsafe_code)]
+            // SAFETY: AVX-512 VBMI detected just above.
+            unsafe {
+                super::avx512::table_apply(self.0, xs)
+            };
+            return;
+        }
         for x in xs {
             *x = self.0.get(usize::from((*x as u8) ^ 0x80)).copied().unwrap_or(0);
         }
@@ -730,19 +833,24 @@ impl<'w> QLstm<'w> {
             expected: self.inputs + hn,
             found: have,
         })?;
-        let (xs, hs) = xw.split_at_mut(self.inputs);
-        widen(x, xs);
-        widen(h, hs);
-        let (xs, hs): (&[i16], &[i16]) = (xs, hs);
         let rq_ih = self.rq_ih.multiplier.iter().zip(self.rq_ih.shift);
         let rq_hh = self.rq_hh.multiplier.iter().zip(self.rq_hh.shift);
         let outs = gates.iter_mut().zip(self.b_ih.iter().zip(self.b_hh)).zip(rq_ih).zip(rq_hh);
         let (wi, wh) = ((self.w_ih, self.inputs), (self.w_hh, hn));
-        row_dots2(wi, xs, wh, hs, outs, |(((z, (&bi, &bh)), (&mi, &si)), (&mh, &shh)), di, dh| {
-            let a = multiply_wide(bi.wrapping_add(di), mi, si);
-            let b = multiply_wide(bh.wrapping_add(dh), mh, shh);
-            *z = clamp_i64(a + b, -32768, 32767) as i16;
-        });
+        let hv: &[i8] = h;
+        row_dots2(
+            wi,
+            x,
+            wh,
+            hv,
+            xw,
+            outs,
+            |(((z, (&bi, &bh)), (&mi, &si)), (&mh, &shh)), di, dh| {
+                let a = multiply_wide(bi.wrapping_add(di), mi, si);
+                let b = multiply_wide(bh.wrapping_add(dh), mh, shh);
+                *z = clamp_i64(a + b, -32768, 32767) as i16;
+            },
+        );
         let gates: &[i16] = gates;
         let (zi, rest) = gates.split_at_checked(hn).unwrap_or_default();
         let (zf, rest) = rest.split_at_checked(hn).unwrap_or_default();

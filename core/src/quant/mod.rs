@@ -32,6 +32,8 @@
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 pub mod layers;
 pub mod lut;
 pub mod net;

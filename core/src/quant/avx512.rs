@@ -1,0 +1,432 @@
+//! AVX-512 versions of the int8 kernels with the VNNI dot product `vpdpbusd` (four u8 × i8
+//! products summed into each int32 lane) and the VBMI byte permutes (x86-64, chosen at run time
+//! by [`crate::cpu::vnni`]).
+//!
+//! `vpdpbusd` multiplies an *unsigned* byte by a signed one, so one operand is moved to u8 by
+//! flipping its sign bit (`q ⊕ 0x80 = q + 128`) and the surplus `128·Σ` of the other operand
+//! subtracted: for the dense layers the weights are flipped (the surplus `128·Σx` is one sum per
+//! input vector), for the convolutions the activations (the surplus `128·Σ_k W_f[k]` is one sum
+//! per filter). Integer arithmetic is exact, so these equal the portable kernels and the
+//! reference element for element (`core/tests/quant.rs`, and the unit tests below).
+//!
+//! - [`dot4_i8`]: four int8 rows against one int8 input, 64 products per instruction.
+//! - [`conv2d`]: the convolution straight from the CHW input: every group of four consecutive
+//!   taps (weight order) of 16 output pixels gathered by one `vpermt2b` from the two input
+//!   rows it touches, then one `vpdpbusd` per filter with the group's weights broadcast; the
+//!   outputs requantised in registers and stored in CHW. No im2col, phase planes or staging.
+//! - [`table_apply`]: a 256-entry int8 table, 64 bytes per pair of `vpermt2b`.
+//!
+//! Every loop bound and branch depends on shapes only.
+#![allow(unsafe_code)]
+
+use core::arch::x86_64::{
+    __m128i, __m512i, _mm_cvtsi32_si128, _mm_mask_storeu_epi8, _mm512_add_epi8, _mm512_add_epi32,
+    _mm512_add_epi64, _mm512_cvtepi32_epi8, _mm512_dpbusd_epi32, _mm512_loadu_si512,
+    _mm512_mask_blend_epi8, _mm512_mask_blend_epi32, _mm512_mask_storeu_epi8,
+    _mm512_maskz_loadu_epi8, _mm512_max_epi64, _mm512_min_epi64, _mm512_movepi8_mask,
+    _mm512_mul_epi32, _mm512_permutex2var_epi8, _mm512_reduce_add_epi32, _mm512_set1_epi8,
+    _mm512_set1_epi32, _mm512_set1_epi64, _mm512_setzero_si512, _mm512_slli_epi64,
+    _mm512_sra_epi64, _mm512_srli_epi64, _mm512_xor_si512,
+};
+
+/// The mask of the first `n` of 64 bytes.
+#[inline(always)]
+fn first(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
+}
+
+/// `s[off..off + 64]`, the bytes past `min(end, s.len())` read as 0.
+#[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
+fn load(s: &[i8], off: usize, end: usize) -> __m512i {
+    let n = end.min(s.len()).saturating_sub(off);
+    if n == 0 {
+        return _mm512_setzero_si512();
+    }
+    // SAFETY: `off < s.len()`, and the mask lets the load touch only the `n ≤ len − off`
+    // bytes from `off`.
+    unsafe { _mm512_maskz_loadu_epi8(first(n), s.as_ptr().add(off).cast()) }
+}
+
+/// `Σ_i rows[r][i]·x[i]` for four rows over `min(len)` elements.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+pub(crate) fn dot4_i8(rows: [&[i8]; 4], x: &[i8]) -> [i32; 4] {
+    let n = rows.iter().fold(x.len(), |n, r| n.min(r.len()));
+    let (flip, ones, z) = (_mm512_set1_epi8(-128), _mm512_set1_epi8(1), _mm512_setzero_si512());
+    let (mut acc, mut sx) = ([z; 4], z);
+    for off in (0..n).step_by(64) {
+        let xv = load(x, off, n);
+        sx = _mm512_dpbusd_epi32(sx, ones, xv);
+        for (a, r) in acc.iter_mut().zip(rows) {
+            // Σ (w + 128)·x = Σ w·x + 128·Σ x; the zeros past `n` add 128·0.
+            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(load(r, off, n), flip), xv);
+        }
+    }
+    let surplus = _mm512_reduce_add_epi32(sx).wrapping_mul(128);
+    acc.map(|a| _mm512_reduce_add_epi32(a).wrapping_sub(surplus))
+}
+
+/// `Σ s[i]` of an int8 slice.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+fn sum_i8(s: &[i8]) -> i32 {
+    let mut acc = _mm512_setzero_si512();
+    for off in (0..s.len()).step_by(64) {
+        acc = _mm512_dpbusd_epi32(acc, _mm512_set1_epi8(1), load(s, off, s.len()));
+    }
+    _mm512_reduce_add_epi32(acc)
+}
+
+/// [`super::requantize`] of `acc + bias` for 16 accumulators of one channel, as bytes.
+/// `zero_point` must be in `−128..=127` (then saturating to int32 first, as the scalar code
+/// does, cannot change the int8 result).
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+#[inline]
+pub(crate) fn requantize16(
+    acc: __m512i,
+    bias: i32,
+    multiplier: i32,
+    shift: i32,
+    zero_point: i32,
+) -> __m128i {
+    let x = _mm512_add_epi32(acc, _mm512_set1_epi32(bias));
+    let m = _mm512_set1_epi32(multiplier);
+    // Products of the even and the odd lanes, 64-bit: |x·m| ≤ 2⁶².
+    let even = _mm512_mul_epi32(x, m);
+    let odd = _mm512_mul_epi32(_mm512_srli_epi64::<32>(x), m);
+    let e = (31 - shift.clamp(-31, 30)).clamp(0, 62);
+    let half = _mm512_set1_epi64((1i64 << e) >> 1);
+    let count = _mm_cvtsi32_si128(e);
+    let lo = _mm512_set1_epi64(-128 - i64::from(zero_point));
+    let hi = _mm512_set1_epi64(127 - i64::from(zero_point));
+    let round_clamp = |p: __m512i| -> __m512i {
+        let r = _mm512_sra_epi64(_mm512_add_epi64(p, half), count);
+        _mm512_min_epi64(_mm512_max_epi64(r, lo), hi)
+    };
+    let (even, odd) = (round_clamp(even), round_clamp(odd));
+    let both = _mm512_mask_blend_epi32(0xaaaa, even, _mm512_slli_epi64::<32>(odd));
+    _mm512_cvtepi32_epi8(_mm512_add_epi32(both, _mm512_set1_epi32(zero_point)))
+}
+
+/// The geometry of a convolution [`conv2d`] runs: CHW input `(c, h, w)`, `co` filters of
+/// `kh × kw`, stride `s`, no padding, output `(ho, wo)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ConvGeom {
+    pub c: usize,
+    pub h: usize,
+    pub w: usize,
+    pub co: usize,
+    pub kh: usize,
+    pub kw: usize,
+    pub s: usize,
+    pub ho: usize,
+    pub wo: usize,
+}
+
+impl ConvGeom {
+    /// Whether [`conv2d`] handles it: every group of four taps within two kernel rows
+    /// (`kw ≥ 2`), 16 pixels' taps of a row within 64 bytes (`15·s + kw ≤ 64`), whole tiles of
+    /// four filters, and the output inside the input.
+    pub fn fits(&self) -> bool {
+        self.kw >= 2
+            && self.s >= 1
+            && 15 * self.s + self.kw <= 64
+            && self.co.is_multiple_of(4)
+            && self.ho > 0
+            && self.wo > 0
+            && (self.ho - 1) * self.s + self.kh <= self.h
+            && (self.wo - 1) * self.s + self.kw <= self.w
+    }
+    fn taps(&self) -> usize {
+        self.c * self.kh * self.kw
+    }
+}
+
+/// The requantisation of one convolution: per filter bias (input zero point folded in), Q31
+/// multiplier and shift; the output zero point.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ConvRequant<'a> {
+    pub bias: &'a [i32],
+    pub multiplier: &'a [i32],
+    pub shift: &'a [i32],
+    pub zero_point: i32,
+}
+
+/// `y = requant(b' + conv(x))`, CHW in and out, for a geometry that [`ConvGeom::fits`]
+/// (`false`, nothing written, otherwise or on a length mismatch).
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi,avx512vnni")]
+pub(crate) fn conv2d(
+    x: &[i8],
+    y: &mut [i8],
+    weight: &[i8],
+    rq: ConvRequant<'_>,
+    g: &ConvGeom,
+) -> bool {
+    let k = g.taps();
+    let co = g.co;
+    if !g.fits()
+        || x.len() != g.c * g.h * g.w
+        || y.len() != co * g.ho * g.wo
+        || weight.len() != co * k
+        || rq.bias.len() != co
+        || rq.multiplier.len() != co
+        || rq.shift.len() != co
+        || !(-128..=127).contains(&rq.zero_point)
+    {
+        return false;
+    }
+    // Lane 4p + j reads byte `p·s` of its rows' window (plus the tap's column, added per group).
+    let pixel: [u8; 64] = core::array::from_fn(|l| ((l / 4) * g.s) as u8);
+    // SAFETY: 64 bytes read from a 64-byte array.
+    let pixel = unsafe { _mm512_loadu_si512(pixel.as_ptr().cast()) };
+    let mut f0 = 0;
+    while f0 < co {
+        let left = co - f0;
+        if left >= 16 {
+            tile::<16>(x, y, weight, rq, g, pixel, f0);
+            f0 += 16;
+        } else if left >= 8 {
+            tile::<8>(x, y, weight, rq, g, pixel, f0);
+            f0 += 8;
+        } else {
+            tile::<4>(x, y, weight, rq, g, pixel, f0);
+            f0 += 4;
+        }
+    }
+    true
+}
+
+/// Filters `f0..f0 + T` of [`conv2d`].
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vbmi,avx512vnni")]
+fn tile<const T: usize>(
+    x: &[i8],
+    y: &mut [i8],
+    weight: &[i8],
+    rq: ConvRequant<'_>,
+    g: &ConvGeom,
+    pixel: __m512i,
+    f0: usize,
+) {
+    let k = g.taps();
+    let groups = k.div_ceil(4);
+    // Weights of the tile's filters, and the surplus 128·Σ_k W_f[k] of the flipped inputs.
+    let filters: [&[i8]; T] =
+        core::array::from_fn(|f| weight.get((f0 + f) * k..(f0 + f + 1) * k).unwrap_or_default());
+    let bias: [i32; T] = core::array::from_fn(|f| {
+        let b = rq.bias.get(f0 + f).copied().unwrap_or(0);
+        b.wrapping_sub(sum_i8(filters[f]).wrapping_mul(128))
+    });
+    let flip = _mm512_set1_epi8(-128);
+    let plane = g.h * g.w;
+    for oy in 0..g.ho {
+        for ox0 in (0..g.wo).step_by(16) {
+            let mut acc = [_mm512_setzero_si512(); T];
+            // Group q covers taps 4q..4q + 4: they start at column `col` of flattened kernel
+            // row `r` (r = ic·kh + ky) and end in row r or r + 1.
+            let (mut r, mut col) = (0usize, 0usize);
+            for q in 0..groups {
+                let row_at = |r: usize| {
+                    let (ic, ky) = (r / g.kh, r % g.kh);
+                    ic * plane + (oy * g.s + ky) * g.w + ox0 * g.s
+                };
+                let (a, b) = (row_at(r), row_at(r + 1));
+                let (wa, wb) = (load(x, a, x.len()), load(x, b, x.len()));
+                // Tap j of the group: column col + j of row r (bytes 0..64), or past the row's
+                // end, column col + j − kw of row r + 1 (bytes 64..128).
+                let cols: [u8; 4] = core::array::from_fn(|j| {
+                    let t = col + j;
+                    if t < g.kw { t as u8 } else { (64 + t - g.kw) as u8 }
+                });
+                let idx = _mm512_add_epi8(pixel, _mm512_set1_epi32(i32::from_le_bytes(cols)));
+                let u = _mm512_xor_si512(_mm512_permutex2var_epi8(wa, idx, wb), flip);
+                for (acc, w) in acc.iter_mut().zip(filters) {
+                    let word = match w.get(4 * q..4 * q + 4) {
+                        Some(&[a, b, c, d]) => i32::from_le_bytes([a, b, c, d].map(|v| v as u8)),
+                        // The last group of a filter whose taps are not a multiple of 4: the
+                        // taps past k have weight 0.
+                        _ => {
+                            let b: [u8; 4] =
+                                core::array::from_fn(|j| w.get(4 * q + j).map_or(0, |&v| v as u8));
+                            i32::from_le_bytes(b)
+                        }
+                    };
+                    *acc = _mm512_dpbusd_epi32(*acc, u, _mm512_set1_epi32(word));
+                }
+                col += 4;
+                while col >= g.kw {
+                    col -= g.kw;
+                    r += 1;
+                }
+            }
+            let n = (g.wo - ox0).min(16);
+            for (f, a) in acc.into_iter().enumerate() {
+                let c = f0 + f;
+                let (m, s) = (
+                    rq.multiplier.get(c).copied().unwrap_or(0),
+                    rq.shift.get(c).copied().unwrap_or(0),
+                );
+                let v = requantize16(a, bias[f], m, s, rq.zero_point);
+                let at = (c * g.ho + oy) * g.wo + ox0;
+                if let Some(dst) = y.get_mut(at..at + n) {
+                    // SAFETY: the mask stores only the `n = dst.len()` bytes of `dst`.
+                    unsafe { _mm_mask_storeu_epi8(dst.as_mut_ptr().cast(), first(n) as u16, v) };
+                }
+            }
+        }
+    }
+}
+
+/// `x ← table[x + 128]` for every byte (the ELU tables).
+#[target_feature(enable = "avx512f,avx512bw,avx512vbmi")]
+pub(crate) fn table_apply(table: &[i8; 256], xs: &mut [i8]) {
+    let part = |o: usize| load(table, o, 256);
+    let (t0, t1, t2, t3) = (part(0), part(64), part(128), part(192));
+    let flip = _mm512_set1_epi8(-128);
+    for chunk in xs.chunks_mut(64) {
+        let v = load(chunk, 0, 64);
+        let u = _mm512_xor_si512(v, flip); // the index x + 128
+        let lo = _mm512_permutex2var_epi8(t0, u, t1);
+        let hi = _mm512_permutex2var_epi8(t2, u, t3);
+        let r = _mm512_mask_blend_epi8(_mm512_movepi8_mask(u), lo, hi);
+        // SAFETY: the mask stores only the `chunk.len()` bytes of `chunk`.
+        unsafe { _mm512_mask_storeu_epi8(chunk.as_mut_ptr().cast(), first(chunk.len()), r) };
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+    use crate::quant::requantize;
+    extern crate std;
+    use std::{vec, vec::Vec};
+
+    fn rng(mut seed: u32) -> impl FnMut() -> u32 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        }
+    }
+
+    #[test]
+    fn vector_requantisation_equals_the_scalar_one() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x1357_9bdf);
+        let edges = [i32::MIN, i32::MIN + 1, -1, 0, 1, i32::MAX - 1, i32::MAX];
+        for round in 0..4000 {
+            let acc: [i32; 16] = core::array::from_fn(|j| match round % 4 {
+                0 => edges[(j + round) % edges.len()],
+                1 => next() as i32,
+                _ => (next() as i32) >> (next() % 31),
+            });
+            let bias = if round % 3 == 0 { 0 } else { (next() as i32) >> (next() % 31) };
+            let multiplier = if round % 5 == 0 { next() as i32 } else { (next() >> 1) as i32 };
+            let shift = (next() % 80) as i32 - 40;
+            let zp = (next() % 256) as i32 - 128;
+            // SAFETY: AVX-512 detected above.
+            let got: [i8; 16] = bytemuck::cast(unsafe {
+                requantize16(_mm512_loadu_si512(acc.as_ptr().cast()), bias, multiplier, shift, zp)
+            });
+            let want = acc.map(|a| requantize(a.wrapping_add(bias), multiplier, shift, zp));
+            assert_eq!(got, want, "acc {acc:?} bias {bias} m {multiplier} s {shift} zp {zp}");
+        }
+    }
+
+    #[test]
+    fn four_row_dot_equals_the_baseline() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x2468_1357);
+        for n in [0usize, 1, 15, 63, 64, 65, 109, 128, 200] {
+            let rows: [[i8; 200]; 4] =
+                core::array::from_fn(|_| core::array::from_fn(|_| next() as i8));
+            let mut x: [i8; 200] = core::array::from_fn(|_| next() as i8);
+            x[0] = -128;
+            let r = rows.each_ref().map(|r| &r[..n]);
+            // SAFETY: AVX-512 VNNI detected above.
+            let got = unsafe { dot4_i8(r, &x[..n]) };
+            let want = r.map(|r| {
+                r.iter().zip(&x[..n]).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum::<i32>()
+            });
+            assert_eq!(got, want, "n = {n}");
+        }
+    }
+
+    /// The convolution kernel itself (no fallback) on the shipped student's three layers and
+    /// on odd shapes: tails of 16 pixels, a last tap group past the filter, 16 + 8 + 4 tiles.
+    #[test]
+    fn convolution_equals_the_reference() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x5eed_0001);
+        // (c, h, w, co, kh, kw, s)
+        let shapes = [
+            (1, 58, 87, 8, 5, 5, 3),
+            (8, 18, 28, 16, 3, 3, 2),
+            (16, 8, 13, 16, 3, 3, 2),
+            (3, 9, 40, 28, 2, 2, 1),
+            (2, 7, 33, 4, 4, 7, 3),
+            (5, 6, 70, 12, 3, 3, 1),
+        ];
+        for (c, h, w, co, kh, kw, s) in shapes {
+            let spec = crate::arch::ConvSpec {
+                out_channels: co,
+                kernel_h: kh,
+                kernel_w: kw,
+                stride: s,
+                padding: 0,
+            };
+            let (ho, wo) = spec.out_dims(h, w);
+            let g = ConvGeom { c, h, w, co, kh, kw, s, ho, wo };
+            let k = c * kh * kw;
+            let x: Vec<i8> = (0..c * h * w).map(|_| next() as i8).collect();
+            let wt: Vec<i8> = (0..co * k).map(|_| next() as i8).collect();
+            let bias: Vec<i32> = (0..co).map(|_| (next() as i32) >> 12).collect();
+            let mult: Vec<i32> = (0..co).map(|_| (next() >> 1) as i32 | 1 << 30).collect();
+            let shift: Vec<i32> = (0..co).map(|_| -((next() % 12) as i32)).collect();
+            let zp = (next() % 256) as i32 - 128;
+            let in_zp = (next() % 256) as i32 - 128;
+            let rq = ConvRequant { bias: &bias, multiplier: &mult, shift: &shift, zero_point: zp };
+            let mut got = vec![0i8; co * ho * wo];
+            // SAFETY: AVX-512 VNNI and VBMI detected above.
+            assert!(unsafe { conv2d(&x, &mut got, &wt, rq, &g) }, "{g:?} fits");
+            let mut want = vec![0i8; co * ho * wo];
+            crate::quant::reference::conv2d(
+                &wt,
+                &bias,
+                &mult,
+                &shift,
+                spec,
+                (c, h, w),
+                &x,
+                in_zp as i8,
+                zp,
+                &mut want,
+            );
+            assert_eq!(got, want, "{g:?}");
+        }
+    }
+
+    #[test]
+    fn table_lookup_equals_the_scalar_one() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x0bad_cafe);
+        let table: [i8; 256] = core::array::from_fn(|_| next() as i8);
+        for n in [0usize, 1, 63, 64, 65, 300] {
+            let xs: Vec<i8> =
+                (0..n).map(|i| if i < 256 { (i as u8) as i8 } else { next() as i8 }).collect();
+            let mut got = xs.clone();
+            // SAFETY: AVX-512 VBMI detected above.
+            unsafe { table_apply(&table, &mut got) };
+            let want: Vec<i8> = xs.iter().map(|&x| table[usize::from((x as u8) ^ 0x80)]).collect();
+            assert_eq!(got, want, "n = {n}");
+        }
+    }
+}
