@@ -9,6 +9,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::cpu::{self, Level};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
 use ramm_sim_host::onnx;
@@ -23,10 +24,15 @@ fn engines(c: &mut Criterion) {
     g.throughput(Throughput::Elements(spec.macs() as u64));
     let id = spec.name();
 
-    for (name, bytes) in [
-        ("ramm-core-f32", ramm_weights::NAV_STUDENT_CPU),
-        ("ramm-core-int8", ramm_weights::NAV_STUDENT_CPU_INT8),
+    // `ramm-core` int8 on this processor's best kernels, and capped at AVX2 (what a processor
+    // without AVX-512 VNNI runs; the same bits).
+    let best = cpu::level();
+    for (name, bytes, level) in [
+        ("ramm-core-f32", ramm_weights::NAV_STUDENT_CPU, best),
+        ("ramm-core-int8", ramm_weights::NAV_STUDENT_CPU_INT8, best),
+        ("ramm-core-int8-avx2", ramm_weights::NAV_STUDENT_CPU_INT8, best.min(Level::Avx2)),
     ] {
+        cpu::limit(level);
         let blob = Blob::parse(bytes).unwrap();
         let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
         let mut p = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap();
@@ -37,6 +43,7 @@ fn engines(c: &mut Criterion) {
                 p.step(black_box(&obs), &mut a).unwrap()
             })
         });
+        cpu::limit(best);
     }
 
     let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();

@@ -26,7 +26,7 @@ use core::arch::x86_64::{
     _mm512_maskz_loadu_epi8, _mm512_max_epi64, _mm512_min_epi64, _mm512_movepi8_mask,
     _mm512_mul_epi32, _mm512_permutex2var_epi8, _mm512_reduce_add_epi32, _mm512_set1_epi8,
     _mm512_set1_epi32, _mm512_set1_epi64, _mm512_setzero_si512, _mm512_slli_epi64,
-    _mm512_sra_epi64, _mm512_srli_epi64, _mm512_xor_si512,
+    _mm512_sra_epi64, _mm512_srli_epi64, _mm512_storeu_si512, _mm512_sub_epi32, _mm512_xor_si512,
 };
 
 /// The mask of the first `n` of 64 bytes.
@@ -64,6 +64,66 @@ pub(crate) fn dot4_i8(rows: [&[i8]; 4], x: &[i8]) -> [i32; 4] {
     }
     let surplus = _mm512_reduce_add_epi32(sx).wrapping_mul(128);
     acc.map(|a| _mm512_reduce_add_epi32(a).wrapping_sub(surplus))
+}
+
+/// The 16 totals of 16 accumulators: lane `j` the sum of `a[j]`'s lanes.
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn totals16(a: [__m512i; 16]) -> __m512i {
+    use core::arch::x86_64::{
+        _mm512_shuffle_i32x4, _mm512_unpackhi_epi32, _mm512_unpackhi_epi64, _mm512_unpacklo_epi32,
+        _mm512_unpacklo_epi64,
+    };
+    // Per 128-bit lane L: [a₂ᵢ(0+2), a₂ᵢ₊₁(0+2), a₂ᵢ(1+3), a₂ᵢ₊₁(1+3)].
+    let l1: [__m512i; 8] = core::array::from_fn(|i| {
+        let (p, q) = (a[2 * i], a[2 * i + 1]);
+        _mm512_add_epi32(_mm512_unpacklo_epi32(p, q), _mm512_unpackhi_epi32(p, q))
+    });
+    // Per lane L, dword j: row 4i + j's sum over lane L.
+    let l2: [__m512i; 4] = core::array::from_fn(|i| {
+        let (p, q) = (l1[2 * i], l1[2 * i + 1]);
+        _mm512_add_epi32(_mm512_unpacklo_epi64(p, q), _mm512_unpackhi_epi64(p, q))
+    });
+    // Lanes (0, 2 | 0, 2) and (1, 3 | 1, 3) of two vectors, added: halves of the lane sums.
+    let fold = |p: __m512i, q: __m512i| {
+        _mm512_add_epi32(_mm512_shuffle_i32x4::<0x88>(p, q), _mm512_shuffle_i32x4::<0xdd>(p, q))
+    };
+    // Lane k of the result: l2[k]'s four lanes summed, rows 4k..4k + 4.
+    fold(fold(l2[0], l2[1]), fold(l2[2], l2[3]))
+}
+
+/// `Σ_i W[j][i]·x[i]` for the 16 rows `j` of the row-major block `w` (`16 × cols`, else
+/// `None`), `x` at least `cols` long; `surplus` is `128·Σ_{i<cols} x[i]` ([`surplus`]).
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+pub(crate) fn dot16_i8(w: &[i8], cols: usize, x: &[i8], surplus: i32) -> Option<[i32; 16]> {
+    if w.len() != 16 * cols || x.len() < cols {
+        return None;
+    }
+    let flip = _mm512_set1_epi8(-128);
+    let mut acc = [_mm512_setzero_si512(); 16];
+    for off in (0..cols).step_by(64) {
+        let m = first(cols - off);
+        // SAFETY: `off < cols ≤ x.len()`, and the mask reads the `min(64, cols − off)` bytes
+        // from `off`; for row j the same bytes from `j·cols + off`, inside `w`.
+        let xv = unsafe { _mm512_maskz_loadu_epi8(m, x.as_ptr().add(off).cast()) };
+        for (j, a) in acc.iter_mut().enumerate() {
+            // SAFETY: as above.
+            let wv = unsafe { _mm512_maskz_loadu_epi8(m, w.as_ptr().add(j * cols + off).cast()) };
+            // Σ (w + 128)·x = Σ w·x + 128·Σ x; the masked zeros add 128·0.
+            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(wv, flip), xv);
+        }
+    }
+    let t = _mm512_sub_epi32(totals16(acc), _mm512_set1_epi32(surplus));
+    let mut out = [0i32; 16];
+    // SAFETY: 64 bytes into a 64-byte array.
+    unsafe { _mm512_storeu_si512(out.as_mut_ptr().cast(), t) };
+    Some(out)
+}
+
+/// `128·Σ x[i]`: what flipping the weights of [`dot16_i8`] adds to every dot with `x`.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+pub(crate) fn surplus(x: &[i8]) -> i32 {
+    sum_i8(x).wrapping_mul(128)
 }
 
 /// `Σ s[i]` of an int8 slice.
@@ -107,6 +167,9 @@ pub(crate) fn requantize16(
     _mm512_cvtepi32_epi8(_mm512_add_epi32(both, _mm512_set1_epi32(zero_point)))
 }
 
+/// Most groups of four taps per filter [`conv2d`] takes (`in·kh·kw ≤ 1024`).
+const MAX_GROUPS: usize = 256;
+
 /// The geometry of a convolution [`conv2d`] runs: CHW input `(c, h, w)`, `co` filters of
 /// `kh × kw`, stride `s`, no padding, output `(ho, wo)`.
 #[derive(Clone, Copy, Debug)]
@@ -125,12 +188,13 @@ pub(crate) struct ConvGeom {
 impl ConvGeom {
     /// Whether [`conv2d`] handles it: every group of four taps within two kernel rows
     /// (`kw ≥ 2`), 16 pixels' taps of a row within 64 bytes (`15·s + kw ≤ 64`), whole tiles of
-    /// four filters, and the output inside the input.
+    /// four filters, at most [`MAX_GROUPS`] groups, and the output inside the input.
     pub fn fits(&self) -> bool {
         self.kw >= 2
             && self.s >= 1
             && 15 * self.s + self.kw <= 64
             && self.co.is_multiple_of(4)
+            && self.taps() <= 4 * MAX_GROUPS
             && self.ho > 0
             && self.wo > 0
             && (self.ho - 1) * self.s + self.kh <= self.h
@@ -208,27 +272,38 @@ fn tile<const T: usize>(
 ) {
     let k = g.taps();
     let groups = k.div_ceil(4);
-    // Weights of the tile's filters, and the surplus 128·Σ_k W_f[k] of the flipped inputs.
-    let filters: [&[i8]; T] =
-        core::array::from_fn(|f| weight.get((f0 + f) * k..(f0 + f + 1) * k).unwrap_or_default());
-    let bias: [i32; T] = core::array::from_fn(|f| {
-        let b = rq.bias.get(f0 + f).copied().unwrap_or(0);
-        b.wrapping_sub(sum_i8(filters[f]).wrapping_mul(128))
-    });
+    // The tile's weights by group of four taps, one int32 per filter (zeros past the last
+    // tap), and the surplus 128·Σ_k W_f[k] of the flipped inputs.
+    let mut words = [[0i32; T]; MAX_GROUPS];
+    let mut bias = [0i32; T];
+    for (f, b) in bias.iter_mut().enumerate() {
+        let w = weight.get((f0 + f) * k..(f0 + f + 1) * k).unwrap_or_default();
+        let (quads, rest) = w.as_chunks::<4>();
+        for (word, quad) in words.iter_mut().zip(quads) {
+            word[f] = i32::from_le_bytes(quad.map(|v| v as u8));
+        }
+        if let Some(word) = words.get_mut(quads.len()).filter(|_| !rest.is_empty()) {
+            let last: [u8; 4] = core::array::from_fn(|j| rest.get(j).map_or(0, |&v| v as u8));
+            word[f] = i32::from_le_bytes(last);
+        }
+        *b = rq.bias.get(f0 + f).copied().unwrap_or(0).wrapping_sub(sum_i8(w).wrapping_mul(128));
+    }
+    let words = words.get(..groups).unwrap_or_default();
     let flip = _mm512_set1_epi8(-128);
     let plane = g.h * g.w;
     for oy in 0..g.ho {
         for ox0 in (0..g.wo).step_by(16) {
             let mut acc = [_mm512_setzero_si512(); T];
-            // Group q covers taps 4q..4q + 4: they start at column `col` of flattened kernel
-            // row `r` (r = ic·kh + ky) and end in row r or r + 1.
-            let (mut r, mut col) = (0usize, 0usize);
-            for q in 0..groups {
-                let row_at = |r: usize| {
-                    let (ic, ky) = (r / g.kh, r % g.kh);
-                    ic * plane + (oy * g.s + ky) * g.w + ox0 * g.s
-                };
-                let (a, b) = (row_at(r), row_at(r + 1));
+            // Group q covers taps 4q..4q + 4: they start at column `col` of kernel row
+            // (ic, ky) and end in it or in the next one. Tracked incrementally (no division).
+            let base = oy * g.s * g.w + ox0 * g.s;
+            let at = |(ic, ky): (usize, usize)| ic * plane + ky * g.w + base;
+            let next = |(ic, ky): (usize, usize)| {
+                if ky + 1 == g.kh { (ic + 1, 0) } else { (ic, ky + 1) }
+            };
+            let (mut row, mut col) = ((0usize, 0usize), 0usize);
+            for wq in words {
+                let (a, b) = (at(row), at(next(row)));
                 let (wa, wb) = (load(x, a, x.len()), load(x, b, x.len()));
                 // Tap j of the group: column col + j of row r (bytes 0..64), or past the row's
                 // end, column col + j − kw of row r + 1 (bytes 64..128).
@@ -238,23 +313,13 @@ fn tile<const T: usize>(
                 });
                 let idx = _mm512_add_epi8(pixel, _mm512_set1_epi32(i32::from_le_bytes(cols)));
                 let u = _mm512_xor_si512(_mm512_permutex2var_epi8(wa, idx, wb), flip);
-                for (acc, w) in acc.iter_mut().zip(filters) {
-                    let word = match w.get(4 * q..4 * q + 4) {
-                        Some(&[a, b, c, d]) => i32::from_le_bytes([a, b, c, d].map(|v| v as u8)),
-                        // The last group of a filter whose taps are not a multiple of 4: the
-                        // taps past k have weight 0.
-                        _ => {
-                            let b: [u8; 4] =
-                                core::array::from_fn(|j| w.get(4 * q + j).map_or(0, |&v| v as u8));
-                            i32::from_le_bytes(b)
-                        }
-                    };
-                    *acc = _mm512_dpbusd_epi32(*acc, u, _mm512_set1_epi32(word));
+                for (acc, &w) in acc.iter_mut().zip(wq) {
+                    *acc = _mm512_dpbusd_epi32(*acc, u, _mm512_set1_epi32(w));
                 }
                 col += 4;
                 while col >= g.kw {
                     col -= g.kw;
-                    r += 1;
+                    row = next(row);
                 }
             }
             let n = (g.wo - ox0).min(16);
@@ -289,6 +354,50 @@ pub(crate) fn table_apply(table: &[i8; 256], xs: &mut [i8]) {
         let r = _mm512_mask_blend_epi8(_mm512_movepi8_mask(u), lo, hi);
         // SAFETY: the mask stores only the `chunk.len()` bytes of `chunk`.
         unsafe { _mm512_mask_storeu_epi8(chunk.as_mut_ptr().cast(), first(chunk.len()), r) };
+    }
+}
+
+/// [`super::quantize_slice`]: [`super::quantize_f32`]'s steps on 16 lanes (NaN → 0, clamp to
+/// ±1024, `+ 0.5`, truncate and correct to the floor, add the zero point, saturate), the tail
+/// masked.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+pub(crate) fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_point: i32) {
+    use core::arch::x86_64::{
+        _CMP_GT_OQ, _CMP_ORD_Q, _mm512_add_ps, _mm512_cmp_ps_mask, _mm512_cvtepi32_ps,
+        _mm512_cvttps_epi32, _mm512_mask_sub_epi32, _mm512_maskz_loadu_ps, _mm512_maskz_mov_ps,
+        _mm512_max_epi32, _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps,
+        _mm512_set1_ps,
+    };
+    let n = xs.len().min(out.len());
+    let (inv, lo, hi, half) = (
+        _mm512_set1_ps(inv_scale),
+        _mm512_set1_ps(-1024.0),
+        _mm512_set1_ps(1024.0),
+        _mm512_set1_ps(0.5),
+    );
+    let (zp, qlo, qhi, one) = (
+        _mm512_set1_epi32(zero_point),
+        _mm512_set1_epi32(-128),
+        _mm512_set1_epi32(127),
+        _mm512_set1_epi32(1),
+    );
+    for off in (0..n).step_by(16) {
+        let m = first(n - off) as u16;
+        // SAFETY: `off < n ≤ xs.len()`; the mask reads only the `min(16, n − off)` elements
+        // from `off`.
+        let x = unsafe { _mm512_maskz_loadu_ps(m, xs.as_ptr().add(off)) };
+        let v = _mm512_mul_ps(x, inv);
+        let v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask::<_CMP_ORD_Q>(v, v), v); // NaN → +0
+        let t = _mm512_add_ps(_mm512_min_ps(_mm512_max_ps(v, lo), hi), half);
+        let i = _mm512_cvttps_epi32(t);
+        // Minus one where the truncation went up.
+        let up = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(_mm512_cvtepi32_ps(i), t);
+        let q = _mm512_add_epi32(_mm512_mask_sub_epi32(i, up, i, one), zp);
+        let q = _mm512_cvtepi32_epi8(_mm512_min_epi32(_mm512_max_epi32(q, qlo), qhi));
+        if let Some(dst) = out.get_mut(off..n) {
+            // SAFETY: the mask stores only the `min(16, n − off) ≤ dst.len()` bytes.
+            unsafe { _mm_mask_storeu_epi8(dst.as_mut_ptr().cast(), m, q) };
+        }
     }
 }
 
@@ -409,6 +518,48 @@ mod tests {
                 &mut want,
             );
             assert_eq!(got, want, "{g:?}");
+        }
+    }
+
+    #[test]
+    fn vector_input_quantisation_equals_the_scalar_one() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x0f0f_1234);
+        let mut xs: [f32; 203] =
+            core::array::from_fn(|_| f32::from_bits(next()) % 3000.0 * (next() % 3) as f32);
+        let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 0.5, -0.5, 1.5, -2.5];
+        xs[..specials.len()].copy_from_slice(&specials);
+        for (inv, zp) in [(1.0, 0), (0.37, -128), (12.5, 127), (1e-3, 5), (3e4, -7)] {
+            for n in [0, 1, 16, 17, 203] {
+                let mut got = [0i8; 203];
+                // SAFETY: AVX-512 detected above.
+                unsafe { quantize_slice(&xs[..n], &mut got[..n], inv, zp) };
+                let want = xs.map(|x| crate::quant::quantize_f32(x, inv, zp));
+                assert_eq!(got[..n], want[..n], "inv {inv} zp {zp} n {n}");
+                assert!(got[n..].iter().all(|&v| v == 0), "nothing past n written");
+            }
+        }
+    }
+
+    #[test]
+    fn sixteen_row_dot_equals_the_scalar_one() {
+        if !crate::cpu::vnni() {
+            return;
+        }
+        let mut next = rng(0x7777_1234);
+        for cols in [1usize, 63, 64, 65, 109, 128, 288] {
+            let w: Vec<i8> = (0..16 * cols).map(|_| next() as i8).collect();
+            let mut x: Vec<i8> = (0..cols + 3).map(|_| next() as i8).collect();
+            x[0] = -128;
+            // SAFETY: AVX-512 VNNI detected above.
+            let got = unsafe { dot16_i8(&w, cols, &x, surplus(&x[..cols])) }.unwrap();
+            let want: [i32; 16] = core::array::from_fn(|j| {
+                let r = &w[j * cols..(j + 1) * cols];
+                r.iter().zip(&x).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum()
+            });
+            assert_eq!(got, want, "cols = {cols}");
         }
     }
 

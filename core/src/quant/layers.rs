@@ -165,7 +165,24 @@ fn row_dots<O>(
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::vnni() {
         let mut outs = outs;
-        let mut a = rows;
+        let x = x.get(..cols).unwrap_or_default();
+        #[allow(unsafe_code)]
+        // SAFETY: AVX-512 VNNI detected just above.
+        let surplus = unsafe { super::avx512::surplus(x) };
+        let blocks = w.chunks_exact(16 * cols.max(1));
+        let rest = blocks.remainder();
+        for block in blocks {
+            #[allow(unsafe_code)]
+            // SAFETY: as above.
+            let Some(d) = (unsafe { super::avx512::dot16_i8(block, cols, x, surplus) }) else {
+                return;
+            };
+            for d in d {
+                let Some(o) = outs.next() else { return };
+                f(o, d);
+            }
+        }
+        let mut a = rest.chunks_exact(cols.max(1));
         while let Some(r0) = a.next() {
             // The last group may have fewer than four rows: the missing ones repeat `r0` and
             // their dots are dropped.
@@ -230,8 +247,28 @@ fn row_dots2<O>(
     let (rows1, rows2) = (w1.chunks_exact(c1.max(1)), w2.chunks_exact(c2.max(1)));
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::vnni() {
+        use super::avx512::{dot16_i8, surplus};
         let mut outs = outs;
-        let (mut a, mut b) = (rows1, rows2);
+        let (x1, x2) = (x1.get(..c1).unwrap_or_default(), x2.get(..c2).unwrap_or_default());
+        #[allow(unsafe_code)]
+        // SAFETY: AVX-512 VNNI detected just above.
+        let (s1, s2) = unsafe { (surplus(x1), surplus(x2)) };
+        let (blocks1, blocks2) = (w1.chunks_exact(16 * c1.max(1)), w2.chunks_exact(16 * c2.max(1)));
+        let (rest1, rest2) = (blocks1.remainder(), blocks2.remainder());
+        for (b1, b2) in blocks1.zip(blocks2) {
+            #[allow(unsafe_code)]
+            // SAFETY: as above.
+            let (Some(d1), Some(d2)) =
+                (unsafe { (dot16_i8(b1, c1, x1, s1), dot16_i8(b2, c2, x2, s2)) })
+            else {
+                return;
+            };
+            for (d1, d2) in d1.into_iter().zip(d2) {
+                let Some(o) = outs.next() else { return };
+                f(o, d1, d2);
+            }
+        }
+        let (mut a, mut b) = (rest1.chunks_exact(c1.max(1)), rest2.chunks_exact(c2.max(1)));
         while let (Some(a0), Some(b0)) = (a.next(), b.next()) {
             let (a1, a2, a3) = (a.next(), a.next(), a.next());
             let (b1, b2, b3) = (b.next(), b.next(), b.next());

@@ -157,9 +157,19 @@ pub fn quantize_f32(x: f32, inv_scale: f32, zero_point: i32) -> i8 {
     clamp_i32(floor + zero_point, -128, 127) as i8
 }
 
-/// `out[i] = quantize_f32(xs[i], inv_scale, zero_point)` for every pair of elements: 8 at a
-/// time with AVX2 on x86-64 (the same operations, so the same values), else one by one.
+/// `out[i] = quantize_f32(xs[i], inv_scale, zero_point)` for every pair of elements: 16 at a
+/// time with AVX-512 or 8 with AVX2 on x86-64 (the same operations, so the same values), else
+/// one by one.
 pub fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_point: i32) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::vnni() {
+        #[allow(unsafe_code)]
+        // SAFETY: AVX-512 detected just above.
+        unsafe {
+            avx512::quantize_slice(xs, out, inv_scale, zero_point)
+        };
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::avx2() {
         #[allow(unsafe_code)]
