@@ -24,6 +24,7 @@ pub enum Level {
 }
 
 impl Level {
+    #[cfg(target_arch = "x86_64")]
     fn from_u8(v: u8) -> Self {
         match v {
             3 => Self::Avx512Vnni,

@@ -74,22 +74,27 @@ fn totals16(a: [__m512i; 16]) -> __m512i {
         _mm512_shuffle_i32x4, _mm512_unpackhi_epi32, _mm512_unpackhi_epi64, _mm512_unpacklo_epi32,
         _mm512_unpacklo_epi64,
     };
+    let z = _mm512_setzero_si512();
     // Per 128-bit lane L: [a₂ᵢ(0+2), a₂ᵢ₊₁(0+2), a₂ᵢ(1+3), a₂ᵢ₊₁(1+3)].
+    let (pairs, _) = a.as_chunks::<2>();
     let l1: [__m512i; 8] = core::array::from_fn(|i| {
-        let (p, q) = (a[2 * i], a[2 * i + 1]);
-        _mm512_add_epi32(_mm512_unpacklo_epi32(p, q), _mm512_unpackhi_epi32(p, q))
+        pairs.get(i).map_or(z, |&[p, q]| {
+            _mm512_add_epi32(_mm512_unpacklo_epi32(p, q), _mm512_unpackhi_epi32(p, q))
+        })
     });
     // Per lane L, dword j: row 4i + j's sum over lane L.
-    let l2: [__m512i; 4] = core::array::from_fn(|i| {
-        let (p, q) = (l1[2 * i], l1[2 * i + 1]);
-        _mm512_add_epi32(_mm512_unpacklo_epi64(p, q), _mm512_unpackhi_epi64(p, q))
+    let (pairs, _) = l1.as_chunks::<2>();
+    let [t0, t1, t2, t3]: [__m512i; 4] = core::array::from_fn(|i| {
+        pairs.get(i).map_or(z, |&[p, q]| {
+            _mm512_add_epi32(_mm512_unpacklo_epi64(p, q), _mm512_unpackhi_epi64(p, q))
+        })
     });
     // Lanes (0, 2 | 0, 2) and (1, 3 | 1, 3) of two vectors, added: halves of the lane sums.
     let fold = |p: __m512i, q: __m512i| {
         _mm512_add_epi32(_mm512_shuffle_i32x4::<0x88>(p, q), _mm512_shuffle_i32x4::<0xdd>(p, q))
     };
     // Lane k of the result: l2[k]'s four lanes summed, rows 4k..4k + 4.
-    fold(fold(l2[0], l2[1]), fold(l2[2], l2[3]))
+    fold(fold(t0, t1), fold(t2, t3))
 }
 
 /// `Σ_i W[j][i]·x[i]` for the 16 rows `j` of the row-major block `w` (`16 × cols`, else
@@ -280,11 +285,13 @@ fn tile<const T: usize>(
         let w = weight.get((f0 + f) * k..(f0 + f + 1) * k).unwrap_or_default();
         let (quads, rest) = w.as_chunks::<4>();
         for (word, quad) in words.iter_mut().zip(quads) {
-            word[f] = i32::from_le_bytes(quad.map(|v| v as u8));
+            if let Some(d) = word.get_mut(f) {
+                *d = i32::from_le_bytes(quad.map(|v| v as u8));
+            }
         }
-        if let Some(word) = words.get_mut(quads.len()).filter(|_| !rest.is_empty()) {
+        if let Some(d) = words.get_mut(quads.len()).and_then(|w| w.get_mut(f)) {
             let last: [u8; 4] = core::array::from_fn(|j| rest.get(j).map_or(0, |&v| v as u8));
-            word[f] = i32::from_le_bytes(last);
+            *d = if rest.is_empty() { 0 } else { i32::from_le_bytes(last) };
         }
         *b = rq.bias.get(f0 + f).copied().unwrap_or(0).wrapping_sub(sum_i8(w).wrapping_mul(128));
     }
@@ -323,13 +330,13 @@ fn tile<const T: usize>(
                 }
             }
             let n = (g.wo - ox0).min(16);
-            for (f, a) in acc.into_iter().enumerate() {
+            for (f, (a, b)) in acc.into_iter().zip(bias).enumerate() {
                 let c = f0 + f;
                 let (m, s) = (
                     rq.multiplier.get(c).copied().unwrap_or(0),
                     rq.shift.get(c).copied().unwrap_or(0),
                 );
-                let v = requantize16(a, bias[f], m, s, rq.zero_point);
+                let v = requantize16(a, b, m, s, rq.zero_point);
                 let at = (c * g.ho + oy) * g.wo + ox0;
                 if let Some(dst) = y.get_mut(at..at + n) {
                     // SAFETY: the mask stores only the `n = dst.len()` bytes of `dst`.
@@ -402,7 +409,7 @@ pub(crate) fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_po
 }
 
 #[cfg(test)]
-#[allow(clippy::indexing_slicing)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::quant::requantize;

@@ -510,8 +510,11 @@ impl<'w> QConv2d<'w> {
         cols: &mut [i16],
         filter: &mut [i16],
     ) -> Result<(), ShapeError> {
+        #[cfg(target_arch = "x86_64")]
         use crate::cpu::Level;
         let level = level.min(crate::cpu::level());
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = level;
         #[cfg(target_arch = "x86_64")]
         if level >= Level::Avx512Vnni && self.spec.padding == 0 {
             let ((c, h, w), (co, ho, wo)) = (self.input, self.output);
