@@ -411,9 +411,10 @@ impl<'w> QLinear<'w> {
 
 /// A quantised 2-D convolution (PyTorch cross-correlation, CHW), `W [out, in, kh, kw]`.
 ///
-/// The input is unfolded pixel-major into a caller-owned int16 matrix
+/// The portable path unfolds the input pixel-major into a caller-owned int16 matrix
 /// `cols [h'·w', padded(in·kh·kw)]` (padding taps hold the input zero point, real 0; the row
-/// tails zeros), then each output is one [`dot_i16`] of a widened filter with a pixel's column.
+/// tails zeros), then each output is one [`dot_i16`] of a widened filter with a pixel's column;
+/// the x86-64 paths are in [`QConv2d::forward`].
 #[derive(Clone, Copy, Debug)]
 pub struct QConv2d<'w> {
     weight: &'w [i8],
@@ -476,10 +477,11 @@ impl<'w> QConv2d<'w> {
     /// `y = requant(b' + conv(x))`. `cols` (≥ [`QConv2d::cols_len`]) and `filter`
     /// (≥ [`padded`]`(taps)`) are int16 scratch.
     ///
-    /// On x86-64 with AVX2 ([`crate::cpu`]) the convolution runs over int16 phase planes
-    /// ([`crate::arch::PhaseGrid`]), 16 pixels × 4 filters per block with vector
-    /// requantisation; elsewhere it is [`QConv2d::forward_portable`]. Both equal
-    /// [`super::reference::conv2d`] exactly.
+    /// On x86-64 ([`crate::cpu`]) with AVX-512 VNNI the convolution gathers groups of four taps
+    /// straight from the CHW input into `vpdpbusd` (no scratch); with AVX2 it runs over int16
+    /// phase planes ([`crate::arch::PhaseGrid`]), 16 pixels × 4 filters per block with vector
+    /// requantisation; elsewhere it is [`QConv2d::forward_portable`]. See
+    /// [`QConv2d::forward_with`]. All equal [`super::reference::conv2d`] exactly.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
