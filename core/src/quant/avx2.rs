@@ -220,32 +220,14 @@ mod tests {
     use super::*;
     use crate::quant::requantize;
 
-    fn rng(mut seed: u32) -> impl FnMut() -> u32 {
-        move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            seed
-        }
-    }
+    use crate::quant::cases::{QUANT_PARAMS, quantisation_inputs, requant_cases, rng};
 
     #[test]
     fn vector_requantisation_equals_the_scalar_one() {
         if !crate::cpu::avx2() {
             return;
         }
-        let mut next = rng(0x1357_9bdf);
-        let edges = [i32::MIN, i32::MIN + 1, -1, 0, 1, i32::MAX - 1, i32::MAX];
-        for round in 0..4000 {
-            let acc: [i32; 8] = core::array::from_fn(|j| match round % 4 {
-                0 => edges[(j + round) % edges.len()],
-                1 => next() as i32,
-                _ => (next() as i32) >> (next() % 31),
-            });
-            let bias = if round % 3 == 0 { 0 } else { (next() as i32) >> (next() % 31) };
-            let multiplier = if round % 5 == 0 { next() as i32 } else { (next() >> 1) as i32 };
-            let shift = (next() % 80) as i32 - 40;
-            let zp = (next() % 256) as i32 - 128;
+        for (acc, bias, multiplier, shift, zp) in requant_cases::<8>() {
             #[allow(unsafe_code)]
             // SAFETY: AVX2 detected above.
             let got: [i32; 8] = bytemuck::cast(unsafe {
@@ -262,12 +244,8 @@ mod tests {
         if !crate::cpu::avx2() {
             return;
         }
-        let mut next = rng(0x0f0f_1234);
-        let mut xs: [f32; 203] =
-            core::array::from_fn(|_| f32::from_bits(next()) % 3000.0 * (next() % 3) as f32);
-        let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 0.5, -0.5, 1.5, -2.5];
-        xs[..specials.len()].copy_from_slice(&specials);
-        for (inv, zp) in [(1.0, 0), (0.37, -128), (12.5, 127), (1e-3, 5), (3e4, -7)] {
+        let xs = quantisation_inputs();
+        for (inv, zp) in QUANT_PARAMS {
             let mut got = [0i8; 203];
             #[allow(unsafe_code)]
             // SAFETY: AVX2 detected above.

@@ -34,6 +34,8 @@
 mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
+#[cfg(all(test, target_arch = "x86_64"))]
+mod cases;
 pub mod layers;
 pub mod lut;
 pub mod net;
