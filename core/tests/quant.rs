@@ -161,7 +161,13 @@ proptest! {
         cols.fill(0x5a5a);
         y.fill(0);
         conv.forward_portable(&k.x, &mut y, &mut cols, &mut filter).unwrap();
-        prop_assert_eq!(y, want);
+        prop_assert_eq!(&y, &want);
+        // Short scratch is an error on every level, even one whose kernel needs none.
+        let short = conv.cols_len() - 1;
+        for level in [Level::Avx512Vnni, Level::Avx2, Level::Baseline] {
+            let r = conv.forward_with(level, &k.x, &mut y, &mut cols[..short], &mut filter);
+            prop_assert!(r.is_err(), "level {}", level.name());
+        }
     }
 
     #[test]

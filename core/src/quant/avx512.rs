@@ -196,7 +196,7 @@ impl ConvGeom {
     /// four filters, at most [`MAX_GROUPS`] groups, and the output inside the input.
     pub fn fits(&self) -> bool {
         self.kw >= 2
-            && self.s >= 1
+            && (1..=4).contains(&self.s)
             && 15 * self.s + self.kw <= 64
             && self.co.is_multiple_of(4)
             && self.taps() <= 4 * MAX_GROUPS

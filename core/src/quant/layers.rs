@@ -162,8 +162,10 @@ fn row_dots<O>(
     mut f: impl FnMut(O, i32),
 ) {
     let rows = w.chunks_exact(cols.max(1));
+    // (An input shorter than the rows, which the layers' checks rule out, takes the portable
+    // path's partial dots.)
     #[cfg(target_arch = "x86_64")]
-    if crate::cpu::vnni() {
+    if crate::cpu::vnni() && x.len() >= cols {
         let mut outs = outs;
         let x = x.get(..cols).unwrap_or_default();
         #[allow(unsafe_code)]
@@ -246,10 +248,14 @@ fn row_dots2<O>(
 ) {
     let (rows1, rows2) = (w1.chunks_exact(c1.max(1)), w2.chunks_exact(c2.max(1)));
     #[cfg(target_arch = "x86_64")]
-    if crate::cpu::vnni() {
+    if crate::cpu::vnni() && x1.len() >= c1 && x2.len() >= c2 {
         use super::avx512::{dot16_i8, surplus};
         let mut outs = outs;
         let (x1, x2) = (x1.get(..c1).unwrap_or_default(), x2.get(..c2).unwrap_or_default());
+        // The rows both matrices have, as the portable zip takes them.
+        let n = rows1.len().min(rows2.len());
+        let w1 = w1.get(..n * c1).unwrap_or_default();
+        let w2 = w2.get(..n * c2).unwrap_or_default();
         #[allow(unsafe_code)]
         // SAFETY: AVX-512 VNNI detected just above.
         let (s1, s2) = unsafe { (surplus(x1), surplus(x2)) };
@@ -515,6 +521,17 @@ impl<'w> QConv2d<'w> {
         #[cfg(target_arch = "x86_64")]
         use crate::cpu::Level;
         let level = level.min(crate::cpu::level());
+        // The scratch every path may need, checked whichever runs, so that the outcome does
+        // not depend on the processor.
+        let need = (self.cols_len(), padded(self.taps()));
+        if cols.len() < need.0 || filter.len() < need.1 {
+            let (what, expected, found) = if cols.len() < need.0 {
+                ("qconv cols", need.0, cols.len())
+            } else {
+                ("qconv filter", need.1, filter.len())
+            };
+            return Err(ShapeError { what, expected, found });
+        }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = level;
         #[cfg(target_arch = "x86_64")]
