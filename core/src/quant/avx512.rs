@@ -9,7 +9,8 @@
 //! per filter). Integer arithmetic is exact, so these equal the portable kernels and the
 //! reference element for element (`core/tests/quant.rs`, and the unit tests below).
 //!
-//! - [`dot4_i8`]: four int8 rows against one int8 input, 64 products per instruction.
+//! - [`row_blocks`]: the rows of an int8 matrix against one int8 input, 16 rows per kernel
+//!   call, 64 products per instruction, one transposed reduction.
 //! - [`conv2d`]: the convolution straight from the CHW input: every group of four consecutive
 //!   taps (weight order) of 16 output pixels gathered by one `vpermt2b` from the two input
 //!   rows it touches, then one `vpdpbusd` per filter with the group's weights broadcast; the
@@ -48,24 +49,6 @@ fn load(s: &[i8], off: usize, end: usize) -> __m512i {
     unsafe { _mm512_maskz_loadu_epi8(first(n), s.as_ptr().add(off).cast()) }
 }
 
-/// `Σ_i rows[r][i]·x[i]` for four rows over `min(len)` elements.
-#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
-pub(crate) fn dot4_i8(rows: [&[i8]; 4], x: &[i8]) -> [i32; 4] {
-    let n = rows.iter().fold(x.len(), |n, r| n.min(r.len()));
-    let (flip, ones, z) = (_mm512_set1_epi8(-128), _mm512_set1_epi8(1), _mm512_setzero_si512());
-    let (mut acc, mut sx) = ([z; 4], z);
-    for off in (0..n).step_by(64) {
-        let xv = load(x, off, n);
-        sx = _mm512_dpbusd_epi32(sx, ones, xv);
-        for (a, r) in acc.iter_mut().zip(rows) {
-            // Σ (w + 128)·x = Σ w·x + 128·Σ x; the zeros past `n` add 128·0.
-            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(load(r, off, n), flip), xv);
-        }
-    }
-    let surplus = _mm512_reduce_add_epi32(sx).wrapping_mul(128);
-    acc.map(|a| _mm512_reduce_add_epi32(a).wrapping_sub(surplus))
-}
-
 /// The 16 totals of 16 accumulators: lane `j` the sum of `a[j]`'s lanes.
 #[target_feature(enable = "avx512f")]
 #[inline]
@@ -97,27 +80,17 @@ fn totals16(a: [__m512i; 16]) -> __m512i {
     fold(fold(t0, t1), fold(t2, t3))
 }
 
-/// `Σ_i W[j][i]·x[i]` for the 16 rows `j` of the row-major block `w` (`16 × cols`, else
-/// `None`), `x` at least `cols` long; `surplus` is `128·Σ_{i<cols} x[i]` ([`surplus`]).
+/// `Σ_i W[j][i]·x[i]` for the rows `j` of the row-major block `w` (`r × cols`, `1 ≤ r ≤ 16`,
+/// else `None`; lanes past `r` repeat row `r − 1`), `x` at least `cols` long; `surplus` is
+/// `128·Σ_{i<cols} x[i]` ([`surplus`]).
 #[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
-pub(crate) fn dot16_i8(w: &[i8], cols: usize, x: &[i8], surplus: i32) -> Option<[i32; 16]> {
-    if w.len() != 16 * cols || x.len() < cols {
+fn dot16_i8(w: &[i8], cols: usize, x: &[i8], surplus: i32) -> Option<[i32; 16]> {
+    let r = w.len() / cols.max(1);
+    if cols == 0 || r == 0 || r > 16 || w.len() != r * cols || x.len() < cols {
         return None;
     }
-    let flip = _mm512_set1_epi8(-128);
-    let mut acc = [_mm512_setzero_si512(); 16];
-    for off in (0..cols).step_by(64) {
-        let m = first(cols - off);
-        // SAFETY: `off < cols ≤ x.len()`, and the mask reads the `min(64, cols − off)` bytes
-        // from `off`; for row j the same bytes from `j·cols + off`, inside `w`.
-        let xv = unsafe { _mm512_maskz_loadu_epi8(m, x.as_ptr().add(off).cast()) };
-        for (j, a) in acc.iter_mut().enumerate() {
-            // SAFETY: as above.
-            let wv = unsafe { _mm512_maskz_loadu_epi8(m, w.as_ptr().add(j * cols + off).cast()) };
-            // Σ (w + 128)·x = Σ w·x + 128·Σ x; the masked zeros add 128·0.
-            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(wv, flip), xv);
-        }
-    }
+    // A whole block reads row j in lane j; a last, shorter one repeats its last row.
+    let acc = if r == 16 { dots16::<true>(w, cols, x, r) } else { dots16::<false>(w, cols, x, r) };
     let t = _mm512_sub_epi32(totals16(acc), _mm512_set1_epi32(surplus));
     let mut out = [0i32; 16];
     // SAFETY: 64 bytes into a 64-byte array.
@@ -125,9 +98,55 @@ pub(crate) fn dot16_i8(w: &[i8], cols: usize, x: &[i8], surplus: i32) -> Option<
     Some(out)
 }
 
-/// `128·Σ x[i]`: what flipping the weights of [`dot16_i8`] adds to every dot with `x`.
+/// The 16 accumulators of [`dot16_i8`] (its checks done): lane j reads row `j` (`FULL`) or
+/// `min(j, r − 1)`.
 #[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
-pub(crate) fn surplus(x: &[i8]) -> i32 {
+#[inline]
+fn dots16<const FULL: bool>(w: &[i8], cols: usize, x: &[i8], r: usize) -> [__m512i; 16] {
+    let flip = _mm512_set1_epi8(-128);
+    let mut acc = [_mm512_setzero_si512(); 16];
+    for off in (0..cols).step_by(64) {
+        let m = first(cols - off);
+        // SAFETY: `off < cols ≤ x.len()` (checked by `dot16_i8`), and the mask reads the
+        // `min(64, cols − off)` bytes from `off`; for row `j < r` the same bytes from
+        // `j·cols + off`, inside `w` (`r·cols` long).
+        let xv = unsafe { _mm512_maskz_loadu_epi8(m, x.as_ptr().add(off).cast()) };
+        for (j, a) in acc.iter_mut().enumerate() {
+            let j = if FULL { j } else { j.min(r - 1) };
+            // SAFETY: as above.
+            let wv = unsafe { _mm512_maskz_loadu_epi8(m, w.as_ptr().add(j * cols + off).cast()) };
+            // Σ (w + 128)·x = Σ w·x + 128·Σ x; the masked zeros add 128·0.
+            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(wv, flip), xv);
+        }
+    }
+    acc
+}
+
+/// `W[r]·x` for the whole rows `r` of the row-major `w` (`cols` wide), in row order, by
+/// blocks of 16 rows ([`dot16_i8`]): each item is a block's dots and how many of them are rows
+/// (16, or fewer in the last block). Nothing if `x` is shorter than a row.
+///
+/// # Safety
+/// The processor must have AVX-512 F, BW and VNNI ([`crate::cpu::vnni`]).
+pub(crate) unsafe fn row_blocks<'a>(
+    w: &'a [i8],
+    cols: usize,
+    x: &'a [i8],
+) -> impl Iterator<Item = ([i32; 16], usize)> + 'a {
+    let rows = if cols == 0 || x.len() < cols { 0 } else { w.len() / cols };
+    let (w, x) = (w.get(..rows * cols).unwrap_or_default(), x.get(..cols).unwrap_or_default());
+    // SAFETY: the caller guarantees the features.
+    let surplus = unsafe { surplus(x) };
+    w.chunks(16 * cols.max(1)).map_while(move |block| {
+        // SAFETY: as above.
+        let dots = unsafe { dot16_i8(block, cols, x, surplus) }?;
+        Some((dots, block.len() / cols.max(1)))
+    })
+}
+
+/// `128·Σ x[i]`: what flipping one operand of `vpdpbusd` adds to every dot with `x`.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+fn surplus(x: &[i8]) -> i32 {
     sum_i8(x).wrapping_mul(128)
 }
 
@@ -293,7 +312,7 @@ fn tile<const T: usize>(
             let last: [u8; 4] = core::array::from_fn(|j| rest.get(j).map_or(0, |&v| v as u8));
             *d = if rest.is_empty() { 0 } else { i32::from_le_bytes(last) };
         }
-        *b = rq.bias.get(f0 + f).copied().unwrap_or(0).wrapping_sub(sum_i8(w).wrapping_mul(128));
+        *b = rq.bias.get(f0 + f).copied().unwrap_or(0).wrapping_sub(surplus(w));
     }
     let words = words.get(..groups).unwrap_or_default();
     let flip = _mm512_set1_epi8(-128);
@@ -433,27 +452,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn four_row_dot_equals_the_baseline() {
-        if !crate::cpu::vnni() {
-            return;
-        }
-        let mut next = rng(0x2468_1357);
-        for n in [0usize, 1, 15, 63, 64, 65, 109, 128, 200] {
-            let rows: [[i8; 200]; 4] =
-                core::array::from_fn(|_| core::array::from_fn(|_| next() as i8));
-            let mut x: [i8; 200] = core::array::from_fn(|_| next() as i8);
-            x[0] = -128;
-            let r = rows.each_ref().map(|r| &r[..n]);
-            // SAFETY: AVX-512 VNNI detected above.
-            let got = unsafe { dot4_i8(r, &x[..n]) };
-            let want = r.map(|r| {
-                r.iter().zip(&x[..n]).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum::<i32>()
-            });
-            assert_eq!(got, want, "n = {n}");
-        }
-    }
-
     /// The convolution kernel itself (no fallback) on the shipped student's three layers and
     /// on odd shapes: tails of 16 pixels, a last tap group past the filter, 16 + 8 + 4 tiles.
     #[test]
@@ -528,24 +526,32 @@ mod tests {
         }
     }
 
+    /// Whole blocks of 16 rows, a last partial block, and an input longer than the rows.
     #[test]
-    fn sixteen_row_dot_equals_the_scalar_one() {
+    fn row_blocks_equal_the_scalar_dots() {
         if !crate::cpu::vnni() {
             return;
         }
         let mut next = rng(0x7777_1234);
-        for cols in [1usize, 63, 64, 65, 109, 128, 288] {
-            let w: Vec<i8> = (0..16 * cols).map(|_| next() as i8).collect();
-            let mut x: Vec<i8> = (0..cols + 3).map(|_| next() as i8).collect();
-            x[0] = -128;
-            // SAFETY: AVX-512 VNNI detected above.
-            let got = unsafe { dot16_i8(&w, cols, &x, surplus(&x[..cols])) }.unwrap();
-            let want: [i32; 16] = core::array::from_fn(|j| {
-                let r = &w[j * cols..(j + 1) * cols];
-                r.iter().zip(&x).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum()
-            });
-            assert_eq!(got, want, "cols = {cols}");
+        for cols in [1usize, 15, 63, 64, 65, 109, 128, 288] {
+            for rows in [1usize, 3, 15, 16, 17, 36, 64] {
+                let w: Vec<i8> = (0..rows * cols).map(|_| next() as i8).collect();
+                let mut x: Vec<i8> = (0..cols + 3).map(|_| next() as i8).collect();
+                x[0] = -128;
+                // SAFETY: AVX-512 VNNI detected above.
+                let got: Vec<i32> = unsafe { row_blocks(&w, cols, &x) }
+                    .flat_map(|(d, n)| d.into_iter().take(n))
+                    .collect();
+                let want: Vec<i32> = w
+                    .chunks_exact(cols)
+                    .map(|r| r.iter().zip(&x).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum())
+                    .collect();
+                assert_eq!(got, want, "rows = {rows}, cols = {cols}");
+            }
         }
+        // An input shorter than the rows gives nothing.
+        // SAFETY: as above.
+        assert_eq!(unsafe { row_blocks(&[1i8; 8], 4, &[1i8; 3]) }.count(), 0);
     }
 
     #[test]

@@ -150,8 +150,8 @@ mod sse2 {
 }
 
 /// `f(out, Σ_i W[r, i]·x[i])` for each row `r` of the row-major `W` (`cols` wide) and the
-/// matching item of `outs`: four rows at a time with AVX-512 VNNI or AVX2 on x86-64, else one
-/// at a time. `xw` is int16 scratch of `x.len()` for the kernels that read the input widened.
+/// matching item of `outs`: sixteen rows at a time with AVX-512 VNNI, four with AVX2 on x86-64,
+/// else one at a time. `xw` is int16 scratch of `x.len()` for the kernels that read the input widened.
 #[inline(always)]
 fn row_dots<O>(
     w: &[i8],
@@ -166,38 +166,12 @@ fn row_dots<O>(
     // path's partial dots.)
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::vnni() && x.len() >= cols {
-        let mut outs = outs;
-        let x = x.get(..cols).unwrap_or_default();
         #[allow(unsafe_code)]
         // SAFETY: AVX-512 VNNI detected just above.
-        let surplus = unsafe { super::avx512::surplus(x) };
-        let blocks = w.chunks_exact(16 * cols.max(1));
-        let rest = blocks.remainder();
-        for block in blocks {
-            #[allow(unsafe_code)]
-            // SAFETY: as above.
-            let Some(d) = (unsafe { super::avx512::dot16_i8(block, cols, x, surplus) }) else {
-                return;
-            };
-            for d in d {
-                let Some(o) = outs.next() else { return };
-                f(o, d);
-            }
-        }
-        let mut a = rest.chunks_exact(cols.max(1));
-        while let Some(r0) = a.next() {
-            // The last group may have fewer than four rows: the missing ones repeat `r0` and
-            // their dots are dropped.
-            let (r1, r2, r3) = (a.next(), a.next(), a.next());
-            let n = 1
-                + usize::from(r1.is_some())
-                + usize::from(r2.is_some())
-                + usize::from(r3.is_some());
-            let four = [r0, r1.unwrap_or(r0), r2.unwrap_or(r0), r3.unwrap_or(r0)];
-            #[allow(unsafe_code)]
-            // SAFETY: AVX-512 VNNI detected just above.
-            let d = unsafe { super::avx512::dot4_i8(four, x) };
-            for d in d.into_iter().take(n) {
+        let blocks = unsafe { super::avx512::row_blocks(w, cols, x) };
+        let mut outs = outs;
+        for (dots, n) in blocks {
+            for d in dots.into_iter().take(n) {
                 let Some(o) = outs.next() else { return };
                 f(o, d);
             }
@@ -249,46 +223,14 @@ fn row_dots2<O>(
     let (rows1, rows2) = (w1.chunks_exact(c1.max(1)), w2.chunks_exact(c2.max(1)));
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::vnni() && x1.len() >= c1 && x2.len() >= c2 {
-        use super::avx512::{dot16_i8, surplus};
-        let mut outs = outs;
-        let (x1, x2) = (x1.get(..c1).unwrap_or_default(), x2.get(..c2).unwrap_or_default());
-        // The rows both matrices have, as the portable zip takes them.
-        let n = rows1.len().min(rows2.len());
-        let w1 = w1.get(..n * c1).unwrap_or_default();
-        let w2 = w2.get(..n * c2).unwrap_or_default();
+        use super::avx512::row_blocks;
         #[allow(unsafe_code)]
         // SAFETY: AVX-512 VNNI detected just above.
-        let (s1, s2) = unsafe { (surplus(x1), surplus(x2)) };
-        let (blocks1, blocks2) = (w1.chunks_exact(16 * c1.max(1)), w2.chunks_exact(16 * c2.max(1)));
-        let (rest1, rest2) = (blocks1.remainder(), blocks2.remainder());
-        for (b1, b2) in blocks1.zip(blocks2) {
-            #[allow(unsafe_code)]
-            // SAFETY: as above.
-            let (Some(d1), Some(d2)) =
-                (unsafe { (dot16_i8(b1, c1, x1, s1), dot16_i8(b2, c2, x2, s2)) })
-            else {
-                return;
-            };
-            for (d1, d2) in d1.into_iter().zip(d2) {
-                let Some(o) = outs.next() else { return };
-                f(o, d1, d2);
-            }
-        }
-        let (mut a, mut b) = (rest1.chunks_exact(c1.max(1)), rest2.chunks_exact(c2.max(1)));
-        while let (Some(a0), Some(b0)) = (a.next(), b.next()) {
-            let (a1, a2, a3) = (a.next(), a.next(), a.next());
-            let (b1, b2, b3) = (b.next(), b.next(), b.next());
-            let n = 1
-                + usize::from(a1.is_some())
-                + usize::from(a2.is_some())
-                + usize::from(a3.is_some());
-            let fa = [a0, a1.unwrap_or(a0), a2.unwrap_or(a0), a3.unwrap_or(a0)];
-            let fb = [b0, b1.unwrap_or(b0), b2.unwrap_or(b0), b3.unwrap_or(b0)];
-            #[allow(unsafe_code)]
-            // SAFETY: AVX-512 VNNI detected just above.
-            let (d1, d2) =
-                unsafe { (super::avx512::dot4_i8(fa, x1), super::avx512::dot4_i8(fb, x2)) };
-            for (d1, d2) in d1.into_iter().zip(d2).take(n) {
+        let (b1, b2) = unsafe { (row_blocks(w1, c1, x1), row_blocks(w2, c2, x2)) };
+        let mut outs = outs;
+        // The rows both matrices have, as the portable zip takes them.
+        for ((d1, n1), (d2, n2)) in b1.zip(b2) {
+            for (d1, d2) in d1.into_iter().zip(d2).take(n1.min(n2)) {
                 let Some(o) = outs.next() else { return };
                 f(o, d1, d2);
             }
