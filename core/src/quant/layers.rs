@@ -474,11 +474,14 @@ impl<'w> QConv2d<'w> {
             };
             return Err(ShapeError { what, expected, found });
         }
+        let (c, h, w) = self.input;
+        let (co, ho, wo) = self.output;
+        check("qconv input", c * h * w, x.len())?;
+        check("qconv output", co * ho * wo, y.len())?;
         #[cfg(not(target_arch = "x86_64"))]
         let _ = level;
         #[cfg(target_arch = "x86_64")]
         if level >= Level::Avx512Vnni && self.spec.padding == 0 {
-            let ((c, h, w), (co, ho, wo)) = (self.input, self.output);
             let (kh, kw, s) = (self.spec.kernel_h, self.spec.kernel_w, self.spec.stride);
             let g = super::avx512::ConvGeom { c, h, w, co, kh, kw, s, ho, wo };
             let rq = super::avx512::ConvRequant {
@@ -498,17 +501,7 @@ impl<'w> QConv2d<'w> {
             && self.output.0.is_multiple_of(4)
             && (-128..=127).contains(&self.out_zp)
         {
-            let (c, h, w) = self.input;
-            let (co, ho, wo) = self.output;
-            check("qconv input", c * h * w, x.len())?;
-            check("qconv output", co * ho * wo, y.len())?;
-            let n = phase_scratch(&self.spec, self.input);
-            let have = cols.len();
-            let cols = cols.get_mut(..n).ok_or(ShapeError {
-                what: "qconv cols",
-                expected: n,
-                found: have,
-            })?;
+            // `cols` holds the phase scratch: `cols_len` covers it.
             if self.forward_phases(x, y, cols) {
                 return Ok(());
             }
