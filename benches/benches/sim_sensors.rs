@@ -1,7 +1,7 @@
 //! The simulator's sensors: 87×58 depth images per second (tile-culled at 8/12/16 px against the
 //! unculled reference) and 11×11 height scans per second (AABB-culled against the scene-wide
 //! cast), on a 20-primitive room: 4 walls, 8 yawed boxes, 8 vertical cylinders, plus the floor.
-//! The camera is the HSR head of `shared/hsr/hsr_facts.yaml` (0.978 m up, 30° down), cycled over
+//! The camera is the HSR head of `sim-host/assets/hsr/hsr_facts.yaml` (0.978 m up, 30° down), cycled over
 //! 64 base poses. Throughput: one image (scan) per element.
 //!
 //! `cargo bench -p ramm-benches --bench sim_sensors`

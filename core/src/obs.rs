@@ -262,7 +262,7 @@ pub const fn obs_len(task: Task, role: Role) -> usize {
 mod tests {
     use super::*;
 
-    /// The sizes the paper's dimensions imply (DESIGN.md): 45/168/5091 and 48/170/5094.
+    /// The sizes the paper's observation table implies: 45/168/5091 and 48/170/5094.
     #[test]
     fn layout_sizes_match_the_paper() {
         assert_eq!(proprio_len(Task::Navigation, Role::Student), 45);

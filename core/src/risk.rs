@@ -174,7 +174,7 @@ mod tests {
         }
     }
 
-    /// rl-spec §1.5 table: Wang β = ±1 weights on the lowest / highest atoms.
+    /// docs/reference/rl-spec.md §1.5 table: Wang β = ±1 weights on the lowest / highest atoms.
     #[test]
     fn wang_weights_match_the_reference_table() {
         let mut r = RiskWeights::<N>::new(Distortion::Wang);
@@ -240,8 +240,8 @@ mod tests {
         }
     }
 
-    /// rl-spec §7: for a fixed bimodal distribution Wang V_β strictly decreases in β, CVaR V_β
-    /// increases in β towards the mean.
+    /// docs/reference/rl-spec.md §7: for a fixed bimodal distribution Wang V_β strictly decreases
+    /// in β, CVaR V_β increases in β towards the mean.
     #[test]
     fn risk_ordering_on_a_bimodal_distribution() {
         let q: [f32; N] =

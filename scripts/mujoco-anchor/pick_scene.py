@@ -1,6 +1,6 @@
 """The pick scene of `sim-host/src/env/pick/world.rs` rebuilt in MuJoCo: a speed anchor.
 
-simulation.md §2.2a compares rapier's steps/s on the pick scene with MuJoCo's on the same
+docs/reference/simulation.md §2.2a compares rapier's steps/s on the pick scene with MuJoCo's on the same
 scene. This script builds that scene as MJCF, runs the scripted grasp episode on it, checks that
 the grasp holds (slip and penetration, as the Rust pick tests report them) and times the
 stepping. Run it through `run.sh`, which makes the venv and installs `requirements.txt`.
@@ -39,7 +39,7 @@ Where MuJoCo differs by necessity:
   kinematic` (the default) is MuJoCo's way to prescribe a body's motion: a 10 t carrier whose
   joint positions and velocities are written before every step, to the last target and to
   (target - last target) / dt, exactly rapier's kinematic semantics. `--carrier pd` is the kind
-  of carrier simulation.md §2.2a's MuJoCo anchor describes (slide joints with PD position
+  of carrier docs/reference/simulation.md §2.2a's MuJoCo anchor describes (slide joints with PD position
   actuators; the gains are this script's): a 10 kg carrier, kp 1e5 N/m, kv 2000 N s/m (critically
   damped at 100 rad/s), with velocity feedforward (`ctrl = q_ref + v_ref kv / kp`). Under
   `implicitfast` the constraint forces are solved for the explicit dynamics and the actuator
@@ -54,7 +54,7 @@ Where MuJoCo differs by necessity:
 - Contact softness: rapier's 60 Hz contact natural frequency and 1 mm allowed error
   (`contact_hz`, `allowed_linear_error`, 4 solver iterations) have no MuJoCo counterpart. MuJoCo
   uses its default soft contacts here (solref 0.02 s / 1, solimp 0.9 0.95 0.001) and its default
-  Newton solver. Settings follow simulation.md §2.2a's MuJoCo anchor: `implicitfast`, elliptic
+  Newton solver. Settings follow docs/reference/simulation.md §2.2a's MuJoCo anchor: `implicitfast`, elliptic
   friction cone, impratio 10, condim 3 (sliding friction only, like rapier).
 
 Episode (600 steps, 5 s): `grasp_lift_hold_carry` of `sim-host/tests/pick.rs`. The palm has the
@@ -151,7 +151,7 @@ T_CHECK = 3.0  # hold starts; slip reference
 T_CARRY, CARRY_ACCEL, CARRY_SPEED = 4.0, 1.6, 0.5  # carry +y from 4 s
 EPISODE_STEPS = 600
 
-# The grasp rule (config::GraspRule defaults); the bars of tests/pick.rs (simulation.md §4 test 1).
+# The grasp rule (config::GraspRule defaults); the bars of tests/pick.rs (docs/reference/simulation.md §4 test 1).
 MIN_FORCE, MAX_ANGLE_DEG = 0.5, 85.0
 SLIP_BAR, PENETRATION_BAR = 0.002, 0.006  # m
 FORCE_BAR = (0.5 * GRIP_FORCE, 1.6 * GRIP_FORCE)  # every finger force within (N)

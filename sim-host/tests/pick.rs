@@ -97,8 +97,8 @@ fn grasp_lift_hold_carry(physics: &PickPhysics, top: f32) -> Carry {
     out
 }
 
-/// simulation.md §4 test 1: the grasp holds through lift, hold and a 0.5 m/s carry with the
-/// default contact tuning, at a low and a high table.
+/// docs/reference/simulation.md §4 test 1: the grasp holds through lift, hold and a 0.5 m/s carry
+/// with the default contact tuning, at a low and a high table.
 #[test]
 fn scripted_grasp_lift_hold_carry_holds() {
     let physics = PickPhysics::default();

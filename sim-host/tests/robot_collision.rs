@@ -57,7 +57,7 @@ fn the_list_is_the_documented_one() {
         | Shape::Sphere { radius } => radius,
         Shape::Cuboid { .. } => f32::NAN,
     };
-    // simulation.md §1's list (rounded there).
+    // docs/reference/simulation.md §1's list (rounded there).
     for (name, r) in [
         ("base", 0.22),
         ("torso", 0.111),

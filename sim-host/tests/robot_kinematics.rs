@@ -1,6 +1,6 @@
 //! The hard-coded HSR forward kinematics against an independent one built, in f64, from the URDF
-//! itself (`shared/hsr/hsrb4s.urdf`, parsed with roxmltree), and against the check values in
-//! `hsr_facts.yaml`.
+//! itself (`sim-host/assets/hsr/hsrb4s.urdf`, parsed with roxmltree), and against the check values
+//! in `sim-host/assets/hsr/hsr_facts.yaml`.
 
 use std::collections::HashMap;
 
@@ -19,7 +19,7 @@ const URDF_TOL_RAD: f64 = 1e-5;
 const FACTS_TOL: f32 = 1.5e-4;
 
 fn urdf_path() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/hsr/hsrb4s.urdf")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hsr/hsrb4s.urdf")
 }
 
 #[derive(Clone, Debug)]

@@ -4,8 +4,9 @@
 //! - the [`ControlLoop`] is a `#[local]` resource, so it is `Send` (it holds `&'static` weights
 //!   and `&'static mut` buffers, no interior mutability);
 //! - its buffers (LSTM memory, scratch, observation, depth frame) are `#[init(local = [...])]`
-//!   statics handed over as `&'static mut`, never moved by value (a 20 KB array returned by value
-//!   through `init` overflows the stack: see docs/reference/embedded.md, A6-0);
+//!   statics handed over as `&'static mut`, never moved by value (a 20 KB depth array returned
+//!   by value in `init`'s `Shared` struct overflowed the stack into `.bss` on a 64 KB part and the
+//!   app hung silently: cortex-m-rt has no stack guard);
 //! - the task is periodic with `Mono::delay_until(next).await; next += PERIOD`, and `tick` gets
 //!   the time as an input (`Mono::now()` in µs).
 //!

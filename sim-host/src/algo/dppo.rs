@@ -1,8 +1,9 @@
-//! Distributional PPO (rl-spec §1): SR(λ) quantile targets and the quantile-L1 critic loss.
+//! Distributional PPO (docs/reference/rl-spec.md §1): SR(λ) quantile targets and the quantile-L1
+//! critic loss.
 //!
 //! Buffers are time-major with the quantile axis innermost: quantiles `q[(t·E + e)·N + i]`.
 
-/// SR(λ) targets (rl-spec §1.4): each atom's target is an n-step return with
+/// SR(λ) targets (docs/reference/rl-spec.md §1.4): each atom's target is an n-step return with
 /// `n ~ Geometric(1 − λ)`, truncated at the rollout end and at terminals, bootstrapped from the
 /// critic's own (risk-neutral, collection-time) quantile at the state where it stops.
 ///
@@ -88,8 +89,8 @@ pub fn tau_hat(i: usize, n: usize) -> f32 {
     (2 * i + 1) as f32 / (2 * n) as f32
 }
 
-/// The quantile-L1 (pinball) loss, naive O(B·N²) reference (rl-spec §1.3): the mean over all
-/// `B·N·N` pairs of `|(τ̂_i − 1{δ < 0}) · δ|`, `δ = target[b, j] − pred[b, i]`.
+/// The quantile-L1 (pinball) loss, naive O(B·N²) reference (docs/reference/rl-spec.md §1.3): the
+/// mean over all `B·N·N` pairs of `|(τ̂_i − 1{δ < 0}) · δ|`, `δ = target[b, j] − pred[b, i]`.
 pub fn quantile_l1_naive(pred: &[f32], target: &[f32], n: usize) -> f64 {
     let b = pred.len() / n;
     let mut s = 0.0f64;
@@ -148,10 +149,11 @@ mod tests {
 
     const G: f32 = 0.99;
 
-    /// rl-spec §7 / rsl_rl's `tests/test_dppo.py`: γ = 0.99, rewards [0.6, 1.0, 0, 0.6, 0.1, −0.2],
-    /// dones [1, 0, 0, 0, 1, 0], one env, one atom. With λ = 1 the target at step 1 is
-    /// `1.0 + γ·0 + γ²·0.6 + γ³·φ(s_4) = 1.58806 + γ³ φ(s_4)` (the reward at the done step 4 is
-    /// excluded); step 0 and step 4 are Diracs of their rewards; step 5 bootstraps from φ(s_T).
+    /// docs/reference/rl-spec.md §7 / rsl_rl's `tests/test_dppo.py`: γ = 0.99, rewards [0.6, 1.0,
+    /// 0, 0.6, 0.1, −0.2], dones [1, 0, 0, 0, 1, 0], one env, one atom. With λ = 1 the target at
+    /// step 1 is `1.0 + γ·0 + γ²·0.6 + γ³·φ(s_4) = 1.58806 + γ³ φ(s_4)` (the reward at the done
+    /// step 4 is excluded); step 0 and step 4 are Diracs of their rewards; step 5 bootstraps from
+    /// φ(s_T).
     #[test]
     fn sr_lambda_reference_values() {
         let r = [0.6, 1.0, 0.0, 0.6, 0.1, -0.2];

@@ -1,8 +1,8 @@
 //! Generalised advantage estimation with separate terminations and time-outs.
 //!
-//! Conventions (rsl_rl / rl-spec §1.4): `dones` include time-outs; a time-out step's reward is
-//! bootstrapped with `γ · v_timeout` (the value of the true final state when the env kept it,
-//! else the rsl_rl fallback `V(s_t)`), then
+//! Conventions (rsl_rl / docs/reference/rl-spec.md §1.4): `dones` include time-outs; a time-out
+//! step's reward is bootstrapped with `γ · v_timeout` (the value of the true final state when the
+//! env kept it, else the rsl_rl fallback `V(s_t)`), then
 //!
 //! ```text
 //! δ_t = r_t + γ (1 − d_t) V(s_{t+1}) − V(s_t)

@@ -1,4 +1,4 @@
-//! The KL divergence of the adaptive learning rate (rl-spec §2).
+//! The KL divergence of the adaptive learning rate (docs/reference/rl-spec.md §2).
 
 /// `KL(π_old ‖ π_new)` of two diagonal Gaussians, summed over action dimensions, exactly as
 /// rsl_rl computes it: `Σ log(σ_new/σ_old + 1e-5) + (σ_old² + (μ_old − μ_new)²) / (2σ_new²) − ½`.

@@ -1,4 +1,4 @@
-//! Evaluation statistics with rliable's semantics (`rl-spec.md` §5).
+//! Evaluation statistics with rliable's semantics (`docs/reference/rl-spec.md` §5).
 //!
 //! - **Layout.** Scores come as *strata*: one `Vec` per task (an evaluation environment, a
 //!   table height), holding that task's runs (its rollouts).

@@ -1,7 +1,7 @@
 //! The arm: five position servos with a first-order lag toward their targets.
 //!
 //! Per joint, each substep: `q̇ = clamp((q* − q)/τ, ±v_max)`, `q ← clamp(q + q̇·dt, lo, hi)`
-//! (simulation.md §4), with `τ` = [`hsr::ARM_TAU`] and `v_max`, `lo`, `hi` from
+//! (docs/reference/simulation.md §4), with `τ` = [`hsr::ARM_TAU`] and `v_max`, `lo`, `hi` from
 //! [`ramm_core::action::HSR`]. The proportional step is capped at the remaining error, so the
 //! servo never overshoots whatever `dt` is. The torso follows the lift through its mimic, and the
 //! observed joint velocity is the realised `Δq/dt` of the last substep.

@@ -2,7 +2,7 @@
 //!
 //! The real base is an omnidirectional twin-caster drive (`hsr_facts.yaml: base.kinematic_model`);
 //! for the RL simulator the commanded body twist `(vx, vy, wz)` is integrated directly
-//! (simulation.md §4). Each substep the twist moves toward the command by at most
+//! (docs/reference/simulation.md §4). Each substep the twist moves toward the command by at most
 //! `base_accel · dt` per component, clamped to `±base_scale`, both from
 //! [`ramm_core::action::HSR`] so the simulator and the action post-processing agree; the pose
 //! then follows the new twist exactly (the SE(2) exponential, so a constant twist traces an exact

@@ -1,9 +1,10 @@
 //! Every Toyota HSR (hsrb4s) number the robot model uses, in one place.
 //!
-//! Each constant names its source as `src: <hsr_facts.yaml key>`; `shared/hsr/hsr_facts.yaml`
-//! in turn names the upstream file and commit (the URDF is hsr-project/hsrb_description
-//! `robots/hsrb4s.urdf` @ 90d003ff, copied to `shared/hsr/hsrb4s.urdf`; collision fits come from
-//! the authors' IsaacLab USD, `shared/hsr/isaaclab_hsr_usd_collision.json`).
+//! Each constant names its source as `src: <hsr_facts.yaml key>`;
+//! `sim-host/assets/hsr/hsr_facts.yaml` in turn names the upstream file and commit (the URDF is
+//! hsr-project/hsrb_description `robots/hsrb4s.urdf` @ 90d003ff, copied to
+//! `sim-host/assets/hsr/hsrb4s.urdf`; collision fits come from the authors' IsaacLab USD,
+//! `sim-host/assets/hsr/isaaclab_hsr_usd_collision.json`).
 //!
 //! Joint limits, joint velocity limits, base command scales and base acceleration limits are
 //! **not** repeated here: they live in [`ramm_core::action::HSR`], which the policy's action
@@ -97,7 +98,8 @@ pub const HAND_L_PROXIMAL_ORIGIN: Pose = at(-0.01675, -0.0245, -0.0175);
 /// src: `joints.hand_r_proximal_joint`.
 pub const HAND_R_PROXIMAL_ORIGIN: Pose = at(-0.01675, 0.0245, -0.0175);
 /// `hand_{l,r}_mimic_distal_joint` origin in the spring-proximal link (the passive spring joint
-/// before it has an identity origin and is held at 0 here). src: `joints.hand_l_mimic_distal_joint`.
+/// before it has an identity origin and is held at 0 here). src:
+/// `joints.hand_l_mimic_distal_joint`.
 pub const HAND_DISTAL_ORIGIN: Pose = at(0.0, 0.0, 0.07);
 /// `hand_{l,r}_distal_joint` mimic: `q = −hand_motor + HAND_DISTAL_OFFSET` (pads stay at a
 /// constant −0.087 rad to the palm). src: `joints.hand_l_distal_joint.mimic`.
@@ -129,11 +131,11 @@ pub const CAMERA_AXIS: [f32; 3] = [0.866, 0.0, -0.5];
 
 /// First-order servo lag of the arm joints (s), lift, flex, roll, wrist flex, wrist roll.
 ///
-/// A documented choice, not a measured one: simulation.md §4 suggests 0.05–0.1 s. The authors'
-/// IsaacLab PD gains (`authors_isaaclab_arm_pd`) give damping/stiffness ratios of 0.11, 0.01,
-/// 0.001, 0.11 and 0 s, so no single fit exists; 0.05 s leaves about half of a step change after
-/// one 30 Hz control period, and tracks a velocity-limited ramp (what `ramm_core`'s rate limiter
-/// produces) with a constant lag of `v_max·τ`.
+/// A documented choice, not a measured one: docs/reference/simulation.md §4 suggests 0.05–0.1 s.
+/// The authors' IsaacLab PD gains (`authors_isaaclab_arm_pd`) give damping/stiffness ratios of
+/// 0.11, 0.01, 0.001, 0.11 and 0 s, so no single fit exists; 0.05 s leaves about half of a step
+/// change after one 30 Hz control period, and tracks a velocity-limited ramp (what `ramm_core`'s
+/// rate limiter produces) with a constant lag of `v_max·τ`.
 pub const ARM_TAU: [f32; ramm_core::obs::ARM_JOINTS] = [0.05; ramm_core::obs::ARM_JOINTS];
 /// First-order lag of the hand motor (s), the same choice as [`ARM_TAU`]; the closing speed is
 /// bounded by [`HAND_MOTOR_VELOCITY`], so open ↔ close takes about 2 s.

@@ -3,7 +3,7 @@
 //!
 //! **Camera model.** Pinhole, intrinsics [`Intrinsics::HSR_HEAD`] (the authors' IsaacLab
 //! TiledCamera: focal 24 mm over a 58 mm aperture at 87 px, so fx = fy = 36 px, cx = 43.5,
-//! cy = 29; `shared/hsr/hsr_facts.yaml`, `head_camera.authors_tiled_depth_camera`). Pixel
+//! cy = 29; `sim-host/assets/hsr/hsr_facts.yaml`, `head_camera.authors_tiled_depth_camera`). Pixel
 //! `(col, row)` has its centre at `(col + 0.5, row + 0.5)` and looks along
 //! `((col + 0.5 − cx)/fx, (row + 0.5 − cy)/fy, 1)` in the optical frame (z forward, x right,
 //! y down). The pose passed to [`DepthCamera::render`] is the optical frame's pose in the world.

@@ -1,6 +1,6 @@
 //! The teacher's height scan: an 11×11 grid of vertical rays ahead of the base.
 //!
-//! Follows the authors' IsaacLab `RayCaster` (`shared/hsr/hsr_facts.yaml`,
+//! Follows the authors' IsaacLab `RayCaster` (`sim-host/assets/hsr/hsr_facts.yaml`,
 //! `teacher_height_scan`): a `SCAN_SIDE × SCAN_SIDE` grid with `SCAN_SPACING` between rays,
 //! centred `SCAN_AHEAD` ahead of the base, yaw-aligned (the grid turns with the base's heading,
 //! not with its pitch or roll), rays cast straight down from `SCAN_HEIGHT` = 20 m above the base.

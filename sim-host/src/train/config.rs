@@ -1,14 +1,14 @@
 //! Typed training configuration (TOML), with two profiles of defaults.
 //!
-//! [`TrainConfig::preset`] gives the paper's hyperparameter table (rl-spec §1.8) for
-//! [`SizeProfile::Paper`] and a version sized for a 2-core CPU for [`SizeProfile::Cpu`]; a TOML file
-//! overrides any field, and unknown fields are errors. The resolved config is saved with every
+//! [`TrainConfig::preset`] gives the paper's hyperparameter table (docs/reference/rl-spec.md §1.8)
+//! for [`SizeProfile::Paper`] and a version sized for a 2-core CPU for [`SizeProfile::Cpu`]; a TOML
+//! file overrides any field, and unknown fields are errors. The resolved config is saved with every
 //! run (`config.toml` in the run directory) and is what a resumed run reads back.
 //!
 //! Sign convention of the entropy term, spelled out because the paper's table is ambiguous
-//! (rl-spec §2): the loss is `L = L_surr + value_loss_coef · L_V − entropy_coef · mean(H)`,
-//! rsl_rl's form, so a negative `entropy_coef` (the paper's −1e-3 read literally) *penalises*
-//! entropy.
+//! (docs/reference/rl-spec.md §2): the loss is `L = L_surr + value_loss_coef · L_V − entropy_coef ·
+//! mean(H)`, rsl_rl's form, so a negative `entropy_coef` (the paper's −1e-3 read literally)
+//! *penalises* entropy.
 
 use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::pick::config::PickConfig;
@@ -141,8 +141,8 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     /// The defaults for a task, algorithm, distortion and profile: the paper's table
-    /// (rl-spec §1.8) for `Paper`; for `Cpu` the same hyperparameters with 256 envs and 4
-    /// minibatches of 64 trajectories.
+    /// (docs/reference/rl-spec.md §1.8) for `Paper`; for `Cpu` the same hyperparameters with 256
+    /// envs and 4 minibatches of 64 trajectories.
     pub fn preset(
         task: TaskKind,
         algorithm: Algorithm,

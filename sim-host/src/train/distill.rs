@@ -1,4 +1,4 @@
-//! DAgger distillation of a teacher into the depth student (rl-spec §3).
+//! DAgger distillation of a teacher into the depth student (docs/reference/rl-spec.md §3).
 //!
 //! - **Student** = a new depth encoder + the teacher's LSTM and MLP, initialised from the
 //!   teacher: the LSTM input weights of the shared inputs (encoder features and the student's

@@ -10,10 +10,10 @@ pub fn tau_hat(n: i64) -> Tensor {
     (Tensor::arange(n, (Kind::Float, tch::Device::Cpu)) * 2.0 + 1.0) / (2 * n) as f64
 }
 
-/// Quantile-L1 loss (rl-spec §1.3) in O(B·N log N): the mean over all `B·N·N` pairs of
-/// `ρ_τ̂ᵢ(target_j − pred_i)`. Per sample, with the targets sorted, `k` of them below θᵢ and
-/// prefix sums `S_<`, `S_≥`: `Σⱼ ρ = τ̂ (S_≥ − (N − k) θ) + (1 − τ̂)(k θ − S_<)`. `k` and the sums
-/// are constants of the targets, so the gradient is exact (`(1 − τ̂) k − τ̂ (N − k)`, over
+/// Quantile-L1 loss (docs/reference/rl-spec.md §1.3) in O(B·N log N): the mean over all `B·N·N`
+/// pairs of `ρ_τ̂ᵢ(target_j − pred_i)`. Per sample, with the targets sorted, `k` of them below θᵢ
+/// and prefix sums `S_<`, `S_≥`: `Σⱼ ρ = τ̂ (S_≥ − (N − k) θ) + (1 − τ̂)(k θ − S_<)`. `k` and the
+/// sums are constants of the targets, so the gradient is exact (`(1 − τ̂) k − τ̂ (N − k)`, over
 /// `B·N·N`). `pred` `[B, N]` carries the gradient; `target` `[B, N]` does not.
 pub fn quantile_l1(pred: &Tensor, target: &Tensor) -> Tensor {
     let (sorted, prefix) = sort_targets(target);

@@ -1,4 +1,4 @@
-//! Teacher training: PPO and distributional PPO on the simulator (rl-spec §1–2).
+//! Teacher training: PPO and distributional PPO on the simulator (docs/reference/rl-spec.md §1–2).
 //!
 //! The configuration, the recurrent minibatch plan and the observation normaliser are plain
 //! Rust and always built; the networks, losses, optimiser and runner use libtorch and are built

@@ -1,4 +1,5 @@
-//! Running observation normalisation (rsl_rl's `EmpiricalNormalization`, rl-spec §2).
+//! Running observation normalisation (rsl_rl's `EmpiricalNormalization`, docs/reference/rl-spec.md
+//! §2).
 //!
 //! Mean and variance over every sample seen, updated batch by batch with
 //! `rate = n_batch / count`:

@@ -1,4 +1,4 @@
-//! One learner: rollout collection and the PPO / DPPO update (rl-spec §1–2).
+//! One learner: rollout collection and the PPO / DPPO update (docs/reference/rl-spec.md §1–2).
 //!
 //! Per iteration:
 //! 1. **Collect** `T` steps of `E` envs. Before each step the actor's hidden state is stored;

@@ -1,5 +1,5 @@
-//! Recurrent minibatches: a rollout's env sequences split at dones into zero-padded
-//! trajectories, each re-run from the hidden state stored at its first step (rl-spec §2).
+//! Recurrent minibatches: a rollout's env sequences split at dones into zero-padded trajectories,
+//! each re-run from the hidden state stored at its first step (docs/reference/rl-spec.md §2).
 //!
 //! The plan is pure index arithmetic over the time-major rollout (`x[t·E + e]`), so the
 //! trainer gathers every tensor with one `index_select` and the edge cases are tested here

@@ -115,7 +115,7 @@ impl Default for GraspRule {
     }
 }
 
-/// The rapier3d scene's physical parameters (simulation.md §2.2a, §4).
+/// The rapier3d scene's physical parameters (docs/reference/simulation.md §2.2a, §4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PickPhysics {

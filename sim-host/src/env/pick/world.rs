@@ -1,4 +1,5 @@
-//! The pick task's rapier3d world: one small physics scene per env (simulation.md §2.2a, §4).
+//! The pick task's rapier3d world: one small physics scene per env (docs/reference/simulation.md
+//! §2.2a, §4).
 //!
 //! | body | kind | collides with |
 //! |---|---|---|
