@@ -72,6 +72,14 @@ fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
     x.max(lo).min(hi)
 }
 
+/// Stage 1 of post-processing for one raw action entry: NaN → 0, then clamped to `[−1, 1]`.
+/// Everything the robot does with an action depends on it only through this value, so it is
+/// also what an imitation label is clipped to.
+#[inline]
+pub fn sanitise(x: f32) -> f32 {
+    clamp(x, -1.0, 1.0)
+}
+
 /// Stateful post-processor (it remembers the previous command for the rate limits).
 #[derive(Clone, Copy, Debug)]
 pub struct Postprocessor {
@@ -107,7 +115,7 @@ impl Postprocessor {
     /// ignored. `joint_pos` must be finite (the control loop guarantees it).
     pub fn apply(&mut self, raw: &[f32], joint_pos: &[f32; ARM_JOINTS], dt: f32) -> Setpoint {
         let l = &self.limits;
-        let r = |i: usize| clamp(raw.get(i).copied().unwrap_or(0.0), -1.0, 1.0);
+        let r = |i: usize| sanitise(raw.get(i).copied().unwrap_or(0.0));
         let prev_twist = self.prev.map_or([0.0; BASE_ACTIONS], |p| p.base_twist);
         let prev_targets = self.prev.map_or(*joint_pos, |p| p.arm_targets);
         let mut twist = [0.0; BASE_ACTIONS];

@@ -288,7 +288,14 @@ proptest! {
             dtype: ramm_core::weights::DType::F32,
             risk: RiskInfo { distortion, beta_min: beta.0, beta_max: beta.1 },
             normaliser: NormaliserInfo { eps: NORM_EPS, samples },
-            provenance: Provenance { trained, source: "proptest", run: &run, commit: "abc", config: "" },
+            provenance: Provenance {
+                trained,
+                source: "proptest",
+                run: &run,
+                commit: "abc",
+                config: "",
+                reward_env_steps: evaluated.then_some(4_915_200),
+            },
             evaluation: evaluated.then_some(Evaluation {
                 summary: "weights/eval/x.json",
                 episodes: 800,
@@ -323,7 +330,14 @@ fn manifest_against_a_real_blob() {
         &blob,
         RiskInfo { distortion: Distortion::Wang, beta_min: -1.0, beta_max: 1.0 },
         NormaliserInfo { eps: NORM_EPS, samples: 1 },
-        Provenance { trained: false, source: "test", run: "r", commit: "c", config: "k" },
+        Provenance {
+            trained: false,
+            source: "test",
+            run: "r",
+            commit: "c",
+            config: "k",
+            reward_env_steps: None,
+        },
     )
     .unwrap();
     let mut out = [0u8; 1024];

@@ -9,7 +9,6 @@ use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
 use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, EvalTask, Protocol};
 use std::path::PathBuf;
-use std::sync::Arc;
 
 /// The paper's β grids.
 const WANG_GRID: [f32; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
@@ -53,6 +52,11 @@ pub struct Args {
     /// Task config (TOML); defaults to the paper's settings.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Score every policy with the reward its task's schedule has reached at this many training
+    /// env-steps, instead of the point its manifest records (`provenance.reward_env_steps`; a
+    /// manifest without one needs this flag).
+    #[arg(long)]
+    reward_env_steps: Option<u64>,
     /// Output directory.
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
@@ -114,10 +118,18 @@ pub fn main(a: &Args) -> Result<()> {
     if level >= levels {
         bail!("--level {level} is beyond the {levels} curriculum levels");
     }
-    let configs = Configs {
-        nav: Arc::new(eval::final_nav_config(&nav)),
-        pick: Arc::new(eval::final_pick_config(&pick)),
-    };
+    let points = policies
+        .iter()
+        .map(|p| {
+            a.reward_env_steps.or(p.reward_env_steps).with_context(|| {
+                format!(
+                    "{}: its manifest records no provenance.reward_env_steps (the reward it was \
+                     trained on); pass --reward-env-steps",
+                    p.path
+                )
+            })
+        })
+        .collect::<Result<Vec<u64>>>()?;
     let protocol = Protocol { task, instances, rollouts, seed: a.seed, level, hard: a.hard };
     std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
     eprintln!(
@@ -126,7 +138,8 @@ pub fn main(a: &Args) -> Result<()> {
     let mut csv = String::new();
     let mut reports = Vec::new();
     let mut played = Vec::new();
-    for p in &policies {
+    for (p, &at) in policies.iter().zip(&points) {
+        let configs = Configs::at(&nav, &pick, at);
         let mut results = Vec::new();
         let mut per_beta = Vec::new();
         let mut cache: Vec<(f32, Vec<eval::Rollout>)> = Vec::new();
@@ -152,10 +165,23 @@ pub fn main(a: &Args) -> Result<()> {
             results.push(r);
             per_beta.push((beta, rs));
         }
-        reports.push(PolicyReport::new(p, results));
+        reports.push(PolicyReport::new(p, at, results));
         played.push(per_beta);
     }
     let pairs = pairs(a, &policies)?;
+    for &(t, s) in &pairs {
+        if points[t] != points[s] {
+            bail!(
+                "{} and {} were trained on rewards of different schedule points ({} and {} \
+                 env-steps): their term differences would compare two rewards; pass \
+                 --reward-env-steps",
+                policies[t].label,
+                policies[s].label,
+                points[t],
+                points[s]
+            );
+        }
+    }
     let mut differences = Vec::new();
     for (t, s) in pairs {
         let by_beta = played[t]

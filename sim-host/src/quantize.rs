@@ -90,11 +90,12 @@ pub struct Recording {
 
 impl Recording {
     /// `episodes` episodes of `seed` at the top curriculum level of the default navigation task
-    /// with its final reward weights (the evaluation's task, other seeds).
+    /// (the evaluation's task, other seeds; the reward weights of its schedule's start, which
+    /// calibration does not read).
     pub fn top_level(seed: u64, episodes: u64, beta_range: (f32, f32)) -> Self {
         let base = NavConfig::default();
         Self {
-            cfg: Arc::new(crate::eval::final_nav_config(&base)),
+            cfg: Arc::new(crate::eval::nav_config_at(&base, 0)),
             level: base.levels - 1,
             seed,
             episodes,

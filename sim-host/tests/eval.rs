@@ -17,10 +17,7 @@ fn shipped(name: &str) -> PathBuf {
 }
 
 fn configs() -> Configs {
-    Configs {
-        nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
-        pick: Arc::new(eval::final_pick_config(&PickConfig::default())),
-    }
+    Configs::at(&NavConfig::default(), &PickConfig::default(), 0)
 }
 
 fn protocol(instances: u32, rollouts: u32) -> Protocol {
@@ -96,7 +93,7 @@ fn a_report_of_the_shipped_student() {
         protocol: p,
         bootstrap_reps: 100,
         confidence: report::CONFIDENCE,
-        policies: vec![report::PolicyReport::new(&student, vec![r])],
+        policies: vec![report::PolicyReport::new(&student, 0, vec![r])],
         differences: Vec::new(),
     };
     let dir = std::env::temp_dir().join(format!("ramm-eval-test-{}", std::process::id()));
@@ -166,4 +163,37 @@ fn record_writes_the_evaluation_into_the_manifest() {
     let policy = EvalPolicy::load("t", &dir.join("nav-teacher-cpu.rmw")).unwrap();
     assert_eq!(policy.risk.distortion, ramm_core::risk::Distortion::Wang);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The reward an evaluation scores is the one in force where training stopped (the manifest's
+/// schedule point), not the end of the paper's schedule. The shipped pick Wang teacher was
+/// trained past the paper's arm-velocity change (−0.03 → −0.1): scored at its point and at 0
+/// env-steps, the same rollouts differ in return only through the scheduled terms.
+#[test]
+fn the_reward_is_the_one_at_the_manifests_schedule_point() {
+    let teacher = EvalPolicy::load("teacher", &shipped("pick-teacher-cpu-wang.rmw")).unwrap();
+    let at = teacher.reward_env_steps.expect("the shipped teacher records its schedule point");
+    let (nav, pick) = (NavConfig::default(), PickConfig::default());
+    assert_eq!((pick.weights_at(0).arm_vel, pick.weights_at(at).arm_vel), (-0.03, -0.1));
+    let p = Protocol {
+        task: EvalTask::Pick,
+        instances: 2,
+        rollouts: 1,
+        seed: 77,
+        level: 19,
+        hard: false,
+    };
+    let late = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, at), 0.0).unwrap();
+    let early = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, 0), 0.0).unwrap();
+    let metric = |name: &str| EvalTask::Pick.metric_names().iter().position(|n| *n == name);
+    let (ret, fixed) = (metric("return").unwrap(), metric("return_unscheduled").unwrap());
+    let arm = EvalTask::Pick.term_names().iter().position(|n| *n == "arm_vel").unwrap();
+    for (l, e) in late.iter().zip(&early) {
+        assert_eq!(l.outcome, e.outcome, "the reward does not change what happens");
+        assert!(e.terms[arm] < 0.0, "the arm moved");
+        assert!((l.terms[arm] / e.terms[arm] - 0.1 / 0.03).abs() < 1e-4);
+        assert!(l.metrics[ret] < e.metrics[ret], "the heavier arm-velocity weight costs return");
+        let d = l.metrics[fixed] - e.metrics[fixed];
+        assert!(d.abs() < 1e-4 * e.metrics[fixed].abs().max(1.0), "unscheduled return: {d}");
+    }
 }

@@ -270,11 +270,16 @@ fn each_reward_term_on_hand_built_states() {
 #[test]
 fn reward_schedule_follows_the_paper() {
     let c = PickConfig::default();
-    assert_eq!((c.weights_at(299).arm_vel, c.weights_at(300).arm_vel), (-0.03, -0.1));
-    assert_eq!((c.weights_at(3499).action_rate, c.weights_at(3500).action_rate), (-1e-4, -1.0));
-    assert_eq!(c.weights_at(10_000).arm_vel, -0.1);
+    // The paper's iterations are of 4096 envs × 48 steps; the schedule counts env-steps.
+    let it = |n: u64| n * 4096 * 48;
+    assert_eq!((c.weights_at(it(300) - 1).arm_vel, c.weights_at(it(300)).arm_vel), (-0.03, -0.1));
+    assert_eq!(
+        (c.weights_at(it(3500) - 1).action_rate, c.weights_at(it(3500)).action_rate),
+        (-1e-4, -1.0)
+    );
+    assert_eq!(c.weights_at(it(10_000)).arm_vel, -0.1);
     let mut t = PickTask::new(Arc::new(c));
-    t.set_iteration(3500);
+    t.set_env_steps(it(3500));
     t.reset(&mut Rng::for_episode(0, 0, 0));
     let a = [1.0; PICK_ACTIONS];
     t.step(&a, &mut Rng::for_episode(0, 0, 0));
@@ -371,8 +376,13 @@ fn malformed_pick_configs_give_clear_errors() {
     assert!(err("[physics]\nsolver_iterations = 0").contains("solver_iterations"));
     assert!(err("success_radius = \"far\"").contains("success_radius"));
     assert!(
-        err("[[schedule]]\niteration = 1\nterm = \"arm_velocity\"\nweight = 1.0")
+        err("[[schedule]]\nenv_steps = 1\nterm = \"arm_velocity\"\nweight = 1.0")
             .contains("arm_velocity")
+    );
+    // Schedules count env-steps; a schedule written in iterations is refused by name.
+    assert!(
+        err("[[schedule]]\niteration = 300\nterm = \"arm_vel\"\nweight = -0.1")
+            .contains("iteration")
     );
     assert!(err("[beta]\ndistortion = \"cvar\"\nmin = 0.0\nmax = 1.0").contains("CVaR"));
     let c = PickConfig::from_toml("episode_steps = 150\n[reward]\ngrasp = 2.0").unwrap();

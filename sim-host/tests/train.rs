@@ -353,3 +353,49 @@ fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
         assert!(after < 0.6 * before, "phase B {phase_b}: {before} → {after}");
     }
 }
+
+/// DAgger's rollout (a regression test of the first version, whose student acted with its mean
+/// and whose labels were the teacher's raw outputs): labels are clipped to `[−1, 1]`, which is
+/// all post-processing keeps of an action; a student with action noise steps the envs
+/// differently from the same student acting with its mean, and the noise is reproducible.
+#[test]
+fn dagger_labels_are_clipped_and_the_acting_student_samples() {
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::train::distill::{DistillConfig, Distiller};
+    tch::set_num_threads(1);
+    tch::manual_seed(4);
+    // A teacher whose outputs reach well beyond ±1.
+    let vs = nn::VarStore::new(tch::Device::Cpu);
+    let _t = Actor::new(&(vs.root() / "actor"), NAV_TEACHER_CPU, 1.0, [-20.0, 4.0]);
+    tch::no_grad(|| {
+        for (name, mut t) in vs.variables() {
+            if name.starts_with("actor.mlp.2") {
+                t.copy_(&(Tensor::randn_like(&t) * 5.0));
+            }
+        }
+    });
+    let bytes = export::blob_bytes(&vs.variables(), "actor", &NAV_TEACHER_CPU).unwrap();
+    let aligned = export::AlignedBlob::new(&bytes);
+    let blob = Blob::parse(aligned.bytes()).unwrap();
+    let rollout = |noise: f32| {
+        let cfg = DistillConfig {
+            envs: 3,
+            steps_per_env: 6,
+            student_noise_std: noise,
+            ..DistillConfig::default()
+        };
+        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 5, Groups::DISTILL);
+        let mut d = Distiller::new(cfg, &blob, env).unwrap();
+        d.collect(true)
+    };
+    let mean = rollout(0.0);
+    let labels = mean.labels();
+    assert!(labels.iter().all(|a| (-1.0..=1.0).contains(a)), "labels are clipped");
+    let saturated = labels.iter().filter(|a| a.abs() == 1.0).count();
+    assert!(saturated > labels.len() / 4, "the teacher saturates: {saturated} of {}", labels.len());
+    let noisy = rollout(0.1);
+    let row = mean.obs().len() / 6;
+    assert_eq!(mean.obs()[..row], noisy.obs()[..row], "the same first observation");
+    assert_ne!(mean.obs()[row..], noisy.obs()[row..], "noise moves the robot elsewhere");
+    assert_eq!(noisy.obs(), rollout(0.1).obs(), "the noise is reproducible");
+}

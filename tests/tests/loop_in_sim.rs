@@ -78,10 +78,8 @@ const INT8: Student =
 fn replay(student: Student, protocol: &Protocol, beta: f32) -> (f64, f64) {
     let student = EvalPolicy::from_bytes("student", "ramm-weights", student.0, student.1)
         .expect("the shipped student loads");
-    let configs = Configs {
-        nav: Arc::new(eval::final_nav_config(&NavConfig::default())),
-        pick: Arc::new(PickConfig::default()),
-    };
+    let at = student.reward_env_steps.expect("the shipped student records its reward point");
+    let configs = Configs::at(&NavConfig::default(), &PickConfig::default(), at);
     let rs = eval::rollouts(&student, protocol, &configs, beta).expect("rollouts");
     let names = EvalTask::Nav.metric_names();
     let rate = |m: &str| {

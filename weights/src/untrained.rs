@@ -97,7 +97,14 @@ pub fn manifest<'a>(
         blob,
         RiskInfo { distortion: Distortion::Wang, beta_min: -1.0, beta_max: 1.0 },
         NormaliserInfo { eps: ramm_core::obs::NORM_EPS, samples: 0 },
-        Provenance { trained: false, source, run: "none", commit: "none", config: "none" },
+        Provenance {
+            trained: false,
+            source,
+            run: "none",
+            commit: "none",
+            config: "none",
+            reward_env_steps: None,
+        },
     )
 }
 

@@ -7,10 +7,11 @@
 //!  "risk":{"distortion":"wang","beta_min":-1.0,"beta_max":1.0},
 //!  "normaliser":{"eps":0.01,"samples":2000000},
 //!  "provenance":{"trained":true,"source":"sim-host","run":"run-7","commit":"88a11ca",
-//!                "config":"configs/nav.json"}}
+//!                "config":"configs/nav.json","reward_env_steps":4915200}}
 //! ```
 //!
-//! Every object denies unknown fields and every field is required, except `evaluation`: what an
+//! Every object denies unknown fields and every field is required, except
+//! `provenance.reward_env_steps` (see [`Provenance::reward_env_steps`]) and `evaluation`: what an
 //! evaluation of the policy measured (`ramm eval`), absent for weights never evaluated:
 //!
 //! ```json
@@ -143,6 +144,11 @@ pub struct Provenance<'a> {
     pub commit: &'a str,
     /// Path of the training config saved with the run.
     pub config: &'a str,
+    /// The env-steps of teacher training at which the reward schedule stood when these weights
+    /// were written (a student carries its teacher's): an evaluation scores the reward in force
+    /// there. Absent where it was not recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward_env_steps: Option<u64>,
 }
 
 impl<'a> Manifest<'a> {
@@ -371,6 +377,7 @@ mod tests {
                 run: "run-1",
                 commit: "88a11ca",
                 config: "configs/nav.json",
+                reward_env_steps: Some(12_345_678),
             },
         )
         .unwrap()

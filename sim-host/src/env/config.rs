@@ -32,10 +32,24 @@ impl BetaSampling {
     }
 }
 
-/// The entries of a reward-weight `schedule` due by training `iteration`, in the order they
-/// apply (by iteration; entries of one iteration in file order). `at` reads an entry's iteration.
-pub(crate) fn due<C>(schedule: &[C], iteration: u32, at: impl Fn(&C) -> u32) -> Vec<&C> {
-    let mut changes: Vec<&C> = schedule.iter().filter(|c| at(c) <= iteration).collect();
+/// The paper's env count: its schedule's iteration numbers count iterations of this many envs.
+pub const PAPER_ENVS: u64 = 4096;
+
+/// The env-steps the paper's `iteration` of `steps_per_env`-step rollouts over [`PAPER_ENVS`]
+/// envs stands for.
+pub const fn paper_env_steps(iteration: u64, steps_per_env: u64) -> u64 {
+    iteration * PAPER_ENVS * steps_per_env
+}
+
+/// The entries of a reward-weight `schedule` due once training has collected `env_steps`
+/// samples, in the order they apply (by env-steps; entries of one point in file order). `at`
+/// reads an entry's env-steps.
+///
+/// Schedules are keyed on env-steps, not iterations: the paper's iteration counts assume 4096
+/// envs, so at 256 envs an iteration-keyed change would come after 16× fewer samples than the
+/// paper's.
+pub(crate) fn due<C>(schedule: &[C], env_steps: u64, at: impl Fn(&C) -> u64) -> Vec<&C> {
+    let mut changes: Vec<&C> = schedule.iter().filter(|c| at(c) <= env_steps).collect();
     changes.sort_by_key(|c| at(c));
     changes
 }
@@ -94,19 +108,20 @@ impl Default for NavRewardWeights {
     }
 }
 
-/// A reward-weight change at a training iteration (the paper's reward curriculum).
+/// A reward-weight change after a number of training env-steps (the paper's reward curriculum).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WeightChange {
-    /// Training iteration from which the new weight applies.
-    pub iteration: u32,
+    /// Training env-steps (samples collected over all envs) from which the new weight applies.
+    pub env_steps: u64,
     /// Which term.
     pub term: NavTerm,
     /// The new weight.
     pub weight: f32,
 }
 
-/// Names of the navigation reward terms.
+/// Names of the navigation reward terms, in the order of
+/// [`NAV_TERM_NAMES`](crate::env::reward::NAV_TERM_NAMES).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NavTerm {
@@ -134,14 +149,27 @@ pub enum NavTerm {
     EeAcc,
 }
 
+impl NavTerm {
+    /// The term's index in [`NAV_TERM_NAMES`](crate::env::reward::NAV_TERM_NAMES) and the
+    /// per-term reward sums.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// The paper's rollout length for navigation (its "steps per episode").
+pub const PAPER_NAV_STEPS_PER_ENV: u64 = 96;
+
 /// The paper's navigation reward schedule: action rate → −1e-4, arm vel → −2.5e-3 and base vel →
-/// −5e-3 at iteration 400; EE acceleration → −2.5e-3 at iteration 800.
+/// −5e-3 at iteration 400; EE acceleration → −2.5e-3 at iteration 800 — iterations of 4096 envs ×
+/// 96 steps, so 157.3 M and 314.6 M env-steps.
 pub fn paper_nav_schedule() -> Vec<WeightChange> {
+    let at = |iteration| paper_env_steps(iteration, PAPER_NAV_STEPS_PER_ENV);
     vec![
-        WeightChange { iteration: 400, term: NavTerm::ActionRate, weight: -1e-4 },
-        WeightChange { iteration: 400, term: NavTerm::ArmVel, weight: -2.5e-3 },
-        WeightChange { iteration: 400, term: NavTerm::BaseVel, weight: -5e-3 },
-        WeightChange { iteration: 800, term: NavTerm::EeAcc, weight: -2.5e-3 },
+        WeightChange { env_steps: at(400), term: NavTerm::ActionRate, weight: -1e-4 },
+        WeightChange { env_steps: at(400), term: NavTerm::ArmVel, weight: -2.5e-3 },
+        WeightChange { env_steps: at(400), term: NavTerm::BaseVel, weight: -5e-3 },
+        WeightChange { env_steps: at(800), term: NavTerm::EeAcc, weight: -2.5e-3 },
     ]
 }
 
@@ -153,7 +181,7 @@ pub struct NavConfig {
     pub episode_steps: u32,
     /// Reward weights at iteration 0.
     pub reward: NavRewardWeights,
-    /// Reward-weight changes by training iteration.
+    /// Reward-weight changes by training env-steps.
     pub schedule: Vec<WeightChange>,
     /// Multiply rewards by the control period (1/30 s, IsaacLab's `step_dt`) if true, by the
     /// paper's stated 1/120 s if false.
@@ -303,10 +331,10 @@ impl NavConfig {
         self.beta.validate()
     }
 
-    /// The reward weights in force at training iteration `iteration`.
-    pub fn weights_at(&self, iteration: u32) -> NavRewardWeights {
+    /// The reward weights in force once training has collected `env_steps` samples.
+    pub fn weights_at(&self, env_steps: u64) -> NavRewardWeights {
         let mut w = self.reward;
-        for c in due(&self.schedule, iteration, |c| c.iteration) {
+        for c in due(&self.schedule, env_steps, |c| c.env_steps) {
             let slot = match c.term {
                 NavTerm::EeGoal => &mut w.ee_goal,
                 NavTerm::EeShaped => &mut w.ee_shaped,
@@ -348,15 +376,28 @@ mod tests {
     }
 
     #[test]
-    fn schedule_applies_by_iteration() {
+    fn term_indices_follow_the_term_names() {
+        use crate::env::reward::NAV_TERM_NAMES;
+        for (k, name) in NAV_TERM_NAMES.iter().enumerate() {
+            let term: NavTerm = serde_json::from_value(serde_json::json!(name)).unwrap();
+            assert_eq!(term.index(), k, "{name}");
+        }
+    }
+
+    #[test]
+    fn schedule_applies_by_env_steps() {
         let c = NavConfig::default();
-        assert_eq!(c.weights_at(399).action_rate, -5e-5);
-        let w = c.weights_at(400);
+        // The paper's iteration 400 of 4096 envs × 96 steps.
+        let at400 = 400 * 4096 * 96;
+        assert_eq!(c.weights_at(at400 - 1).action_rate, -5e-5);
+        let w = c.weights_at(at400);
         assert_eq!(
             (w.action_rate, w.arm_vel, w.base_vel, w.ee_acc),
             (-1e-4, -2.5e-3, -5e-3, -5e-4)
         );
-        assert_eq!(c.weights_at(800).ee_acc, -2.5e-3);
+        assert_eq!(c.weights_at(2 * at400).ee_acc, -2.5e-3);
+        // Iteration 400 of a 256-env run has collected 16× fewer samples: nothing changed yet.
+        assert_eq!(c.weights_at(400 * 256 * 96), c.reward);
     }
 
     #[test]

@@ -182,10 +182,7 @@ impl NavTask {
     }
     /// Forces the curriculum level (evaluation at a fixed level; distillation at the top).
     pub fn set_level(&mut self, level: u32) {
-        self.curriculum = Curriculum::new(self.cfg.levels);
-        for _ in 0..level.min(self.cfg.levels - 1) {
-            self.curriculum.update(true, &mut Rng::for_episode(0, 0, 0));
-        }
+        self.curriculum = Curriculum::at_level(self.cfg.levels, level);
     }
 
     fn refresh_kinematics(&mut self) {
@@ -478,8 +475,16 @@ impl Task for NavTask {
         NavTask::set_level(self, level);
     }
 
-    fn set_iteration(&mut self, iteration: u32) {
-        self.weights = self.cfg.weights_at(iteration);
+    fn set_env_steps(&mut self, env_steps: u64) {
+        self.weights = self.cfg.weights_at(env_steps);
+    }
+
+    fn episode_steps(&self) -> u32 {
+        self.cfg.episode_steps
+    }
+
+    fn set_elapsed(&mut self, elapsed: u32) {
+        self.t = elapsed.min(self.cfg.episode_steps.saturating_sub(1));
     }
 }
 

@@ -62,11 +62,31 @@ impl Rng {
         }
         ((u64::from(self.next_u32()) * u64::from(n)) >> 32) as u32
     }
+
+    /// Standard normal (Box–Muller on two uniforms; `1 − u` keeps the logarithm finite).
+    pub fn gaussian(&mut self) -> f32 {
+        let (u, v) = (1.0 - self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gaussian_has_unit_moments() {
+        let mut r = Rng::for_episode(4, 0, 0);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|_| f64::from(r.gaussian())).collect();
+        let mean = xs.iter().sum::<f64>() / f64::from(n);
+        let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / f64::from(n);
+        assert!(xs.iter().all(|x| x.is_finite()));
+        // Standard errors: 1/√n ≈ 0.0022 for the mean, √(2/n) ≈ 0.0032 for the variance.
+        assert!(mean.abs() < 0.012 && (var - 1.0).abs() < 0.016, "mean {mean}, var {var}");
+        let tail = xs.iter().filter(|x| x.abs() > 1.96).count() as f64 / f64::from(n);
+        assert!((tail - 0.05).abs() < 0.004, "two-sided 5 % tail {tail}");
+    }
 
     #[test]
     fn streams_are_reproducible_and_distinct() {

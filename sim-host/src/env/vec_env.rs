@@ -114,8 +114,15 @@ pub trait Task: Send {
     fn beta(&self) -> f32;
     /// Curriculum level of the current episode.
     fn level(&self) -> u32;
-    /// Sets the training iteration (reward schedules).
-    fn set_iteration(&mut self, _iteration: u32) {}
+    /// Sets the env-steps training has collected so far (reward schedules).
+    fn set_env_steps(&mut self, _env_steps: u64) {}
+    /// The episode's time limit in control steps (0: none).
+    fn episode_steps(&self) -> u32 {
+        0
+    }
+    /// Moves the current episode's step counter to `elapsed` (< [`Task::episode_steps`]), so
+    /// that it times out `elapsed` steps early; nothing else of the state changes.
+    fn set_elapsed(&mut self, _elapsed: u32) {}
     /// Forces the curriculum level from the next episode on (a resumed run restores its
     /// levels).
     fn set_level(&mut self, _level: u32) {}
@@ -361,9 +368,24 @@ impl<T: Task> VecEnv<T> {
     pub fn levels(&self) -> Vec<u32> {
         self.slots.iter().map(|s| s.task.level()).collect()
     }
-    /// Sets the training iteration on every env (reward schedules).
-    pub fn set_iteration(&mut self, iteration: u32) {
-        self.slots.iter_mut().for_each(|s| s.task.set_iteration(iteration));
+    /// Sets the env-steps training has collected on every env (reward schedules).
+    pub fn set_env_steps(&mut self, env_steps: u64) {
+        self.slots.iter_mut().for_each(|s| s.task.set_env_steps(env_steps));
+    }
+    /// Spreads the current episodes uniformly over the episode phase: env `i`'s step counter
+    /// jumps to a draw from `[0, time limit)`, so its first episode times out early by that
+    /// much (rsl_rl's `init_at_random_ep_len`). Without it every env starts at step 0 and, in a
+    /// task whose episodes mostly run to the time-out, each rollout sees the same slice of the
+    /// episode in every env, and time-outs and curriculum updates come in bursts. Deterministic:
+    /// the draws come from a stream of their own per env and episode.
+    pub fn stagger_episodes(&mut self) {
+        for (i, s) in self.slots.iter_mut().enumerate() {
+            let limit = s.task.episode_steps();
+            if limit > 1 {
+                let mut rng = Rng::for_episode(self.seed ^ STAGGER_STREAM, i as u64, s.episode);
+                s.task.set_elapsed(rng.below(limit));
+            }
+        }
     }
     /// Forces every env's curriculum level from its next episode on, then resets all envs so
     /// that the levels take effect now.
@@ -378,6 +400,9 @@ impl<T: Task> VecEnv<T> {
         self.slots.get(i).map(|s| &s.task)
     }
 }
+
+/// Seed offset of [`VecEnv::stagger_episodes`]' draws.
+const STAGGER_STREAM: u64 = 0x5354_4147;
 
 /// `len`-sized mutable rows of `buf` as a parallel iterator. An un-requested group has
 /// `len == 0` and a placeholder buffer of one float per env, which yields empty rows so that it
@@ -413,6 +438,12 @@ mod tests {
             self.t += 1;
             let success = self.x.abs() > 1.0;
             StepResult { reward: self.x, terminated: success, truncated: self.t >= 5, success }
+        }
+        fn episode_steps(&self) -> u32 {
+            5
+        }
+        fn set_elapsed(&mut self, elapsed: u32) {
+            self.t = elapsed;
         }
         fn observe(
             &mut self,
@@ -508,6 +539,39 @@ mod tests {
         let v = VecEnv::new(walks(3), 1, Groups::STUDENT);
         assert!(v.actor_obs().is_empty() && v.critic_obs().is_empty());
         assert_eq!(v.student_obs().len(), 9);
+    }
+
+    /// The phase of a fresh VecEnv: every env at step 0 (all time out together) unless
+    /// staggered; staggered, the first time-outs spread over the whole limit, flat within a
+    /// bound, and the same seed staggers the same way.
+    #[test]
+    fn staggered_episodes_time_out_spread_over_the_limit() {
+        let first_timeouts = |stagger: bool| {
+            let n = 2000;
+            let mut v = VecEnv::new(walks(n), 9, Groups::TEACHER);
+            if stagger {
+                v.stagger_episodes();
+            }
+            let mut at = vec![0usize; 5];
+            let mut seen = vec![false; n];
+            for count in &mut at {
+                // Zero action and tiny noise: no env reaches |x| > 1, all run to the time-out.
+                v.step(&vec![0.0; n]);
+                for (i, &t) in v.truncated().iter().enumerate() {
+                    if t && !seen[i] {
+                        seen[i] = true;
+                        *count += 1;
+                    }
+                }
+            }
+            at
+        };
+        assert_eq!(first_timeouts(false), vec![0, 0, 0, 0, 2000], "lock-step without it");
+        let at = first_timeouts(true);
+        assert_eq!(at.iter().sum::<usize>(), 2000);
+        // Uniform over 5 phases: 400 each, ±5 σ (σ = √(2000·0.2·0.8) ≈ 18).
+        assert!(at.iter().all(|&c| (310..=490).contains(&c)), "{at:?}");
+        assert_eq!(at, first_timeouts(true), "deterministic");
     }
 
     #[test]

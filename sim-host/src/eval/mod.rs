@@ -15,7 +15,10 @@
 //!   (privileged observations: no HAL) and the pick student step the task directly on
 //!   `ramm-core`'s f32 policy. β is clamped to the manifest's trained range, as the control
 //!   loop does; a single-point range is evaluated once and reported at every requested β.
-//! - **Rewards** are the final weights of the reward schedule (the ones training ended with).
+//! - **Rewards** are the weights in force where the policy's training ended: its manifest's
+//!   `provenance.reward_env_steps` on the task's schedule ([`Configs::at`]); a student carries
+//!   its teacher's. `return_unscheduled` is the return without the terms the schedule changes
+//!   (the part of the return every schedule point agrees on).
 //! - **Statistics** ([`stats`]): per β and metric the mean and the IQM, each with a 95 %
 //!   stratified-bootstrap interval (strata = instances), the 20 % CVaR of return, and the
 //!   per-term reward sums; teacher − student term differences are paired by (instance,
@@ -69,6 +72,7 @@ impl EvalTask {
                 "hit_obstacle",
                 "time_out",
                 "return",
+                "return_unscheduled",
                 "time_to_success_s",
                 "time_to_failure_s",
             ],
@@ -81,6 +85,7 @@ impl EvalTask {
                 "cube_dropped",
                 "cube_displaced",
                 "return",
+                "return_unscheduled",
                 "time_to_grasp_s",
                 "time_to_success_s",
                 "time_at_goal_s",
@@ -143,6 +148,8 @@ pub struct EvalPolicy {
     pub risk: RiskInfo,
     /// Provenance: trained, source, run, commit.
     pub provenance: [String; 4],
+    /// The schedule point of the reward it was trained on (manifest), if recorded.
+    pub reward_env_steps: Option<u64>,
     blob: AlignedBlob,
 }
 
@@ -180,6 +187,7 @@ impl EvalPolicy {
             spec,
             risk: manifest.risk,
             provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
+            reward_env_steps: p.reward_env_steps,
             blob,
         })
     }
@@ -219,14 +227,15 @@ pub struct Rollout {
     pub terms: Vec<f64>,
 }
 
-/// The task config an evaluation plays: `base` with the final reward weights of its schedule.
-pub fn final_nav_config(base: &NavConfig) -> NavConfig {
-    NavConfig { reward: base.weights_at(u32::MAX), schedule: Vec::new(), ..base.clone() }
+/// The navigation config an evaluation plays: `base` with the reward weights its schedule has
+/// reached at `env_steps`, and no schedule.
+pub fn nav_config_at(base: &NavConfig, env_steps: u64) -> NavConfig {
+    NavConfig { reward: base.weights_at(env_steps), schedule: Vec::new(), ..base.clone() }
 }
 
-/// The pick config with the final weights of its schedule.
-pub fn final_pick_config(base: &PickConfig) -> PickConfig {
-    PickConfig { reward: base.weights_at(u32::MAX), schedule: Vec::new(), ..base.clone() }
+/// The pick config with the weights its schedule has reached at `env_steps`, and no schedule.
+pub fn pick_config_at(base: &PickConfig, env_steps: u64) -> PickConfig {
+    PickConfig { reward: base.weights_at(env_steps), schedule: Vec::new(), ..base.clone() }
 }
 
 /// The hard pick instance: one table (top 0.6 m, 0.6 × 0.8 m), the cube square to the robot
@@ -254,6 +263,36 @@ pub struct Configs {
     pub nav: Arc<NavConfig>,
     /// Pick (the hard instance's when the protocol asks for it).
     pub pick: Arc<PickConfig>,
+    /// Indices into [`EvalTask::term_names`] of the terms the navigation schedule changes.
+    nav_scheduled: Vec<usize>,
+    /// The same for pick.
+    pick_scheduled: Vec<usize>,
+}
+
+impl Configs {
+    /// The configs for a policy whose training reward stood at `env_steps` of the schedules of
+    /// `nav` and `pick`: those weights, schedules removed ([`nav_config_at`], [`pick_config_at`]).
+    pub fn at(nav: &NavConfig, pick: &PickConfig, env_steps: u64) -> Self {
+        let mut nav_scheduled: Vec<usize> = nav.schedule.iter().map(|c| c.term.index()).collect();
+        let mut pick_scheduled: Vec<usize> = pick.schedule.iter().map(|c| c.term.index()).collect();
+        for v in [&mut nav_scheduled, &mut pick_scheduled] {
+            v.sort_unstable();
+            v.dedup();
+        }
+        Self {
+            nav: Arc::new(nav_config_at(nav, env_steps)),
+            pick: Arc::new(pick_config_at(pick, env_steps)),
+            nav_scheduled,
+            pick_scheduled,
+        }
+    }
+
+    fn scheduled(&self, task: EvalTask) -> &[usize] {
+        match task {
+            EvalTask::Nav => &self.nav_scheduled,
+            EvalTask::Pick => &self.pick_scheduled,
+        }
+    }
 }
 
 /// Plays `protocol` at `beta` with `policy` (episodes in parallel; the result does not depend
@@ -279,7 +318,7 @@ pub fn rollouts(
         .map_init(
             || StudentBuffers::new(policy.spec),
             |buffers, &(i, r)| {
-                let (metrics, terms, outcome) = match protocol.task {
+                let (mut metrics, terms, outcome) = match protocol.task {
                     EvalTask::Nav => {
                         nav_rollout(policy, &blob, protocol, &configs.nav, beta, (i, r), buffers)?
                     }
@@ -287,6 +326,11 @@ pub fn rollouts(
                         pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r))?
                     }
                 };
+                let at = protocol.task.metric_names().iter().position(|n| *n == "return");
+                let at = at.expect("every task has a return");
+                let scheduled: f64 =
+                    configs.scheduled(protocol.task).iter().map(|&k| terms[k]).sum();
+                metrics.insert(at + 1, metrics[at] - scheduled);
                 Ok(Rollout { instance: i, rollout: r, outcome, metrics, terms })
             },
         )

@@ -150,13 +150,15 @@ pub struct PolicyReport {
     pub beta_range: [f32; 2],
     /// trained, source, run, commit.
     pub provenance: [String; 4],
+    /// The schedule point (training env-steps) whose reward weights scored the rollouts.
+    pub reward_env_steps: u64,
     /// Results by β.
     pub results: Vec<BetaResult>,
 }
 
 impl PolicyReport {
-    /// The report of `p` with `results`.
-    pub fn new(p: &EvalPolicy, results: Vec<BetaResult>) -> Self {
+    /// The report of `p`, scored with the reward at `reward_env_steps`, with `results`.
+    pub fn new(p: &EvalPolicy, reward_env_steps: u64, results: Vec<BetaResult>) -> Self {
         Self {
             label: p.label.clone(),
             path: p.path.clone(),
@@ -164,6 +166,7 @@ impl PolicyReport {
             distortion: format!("{:?}", p.risk.distortion).to_lowercase(),
             beta_range: [p.risk.beta_min, p.risk.beta_max],
             provenance: p.provenance.clone(),
+            reward_env_steps,
             results,
         }
     }

@@ -85,6 +85,10 @@ pub struct TrainConfig {
     pub envs: usize,
     /// Rollout horizon per iteration (the paper's "steps per episode").
     pub steps_per_env: usize,
+    /// Spread the first episodes over the episode phase (rsl_rl's `init_at_random_ep_len`; see
+    /// [`VecEnv::stagger_episodes`](crate::env::vec_env::VecEnv::stagger_episodes)), at the
+    /// start and on every resume.
+    pub random_episode_start: bool,
     /// Learning iterations.
     pub iterations: u32,
     /// Passes over each rollout.
@@ -160,6 +164,7 @@ impl TrainConfig {
             seed: 1,
             envs: if paper { 4096 } else { 256 },
             steps_per_env: if nav { 96 } else { 48 },
+            random_episode_start: true,
             iterations: if paper { 1500 } else { 300 },
             epochs: 5,
             minibatches: match (paper, nav) {

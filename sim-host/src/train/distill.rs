@@ -6,13 +6,14 @@
 //!   columns dropped; the normaliser is the teacher's (frozen).
 //! - **Phase A** (`phase_a_iterations`): the env is stepped with the teacher's actions and
 //!   only the depth encoder learns (the LSTM and MLP get no gradient).
-//! - **Phase B**: everything learns and the env is stepped with the student's actions (DAgger).
+//! - **Phase B**: everything learns and the env is stepped with the student's actions (DAgger):
+//!   its mean plus Gaussian noise of `student_noise_std` (rsl_rl's student samples too).
 //! - **Loss**: L2 between the student's and the teacher's deterministic actions (same β, the
-//!   env's); each rollout is replayed in time order from the student's state at its start, with
+//!   env's), the teacher's clipped to `[−1, 1]` as post-processing clips it; each rollout is replayed in time order from the student's state at its start, with
 //!   an optimiser step every `gradient_length` steps (truncated BPTT), the last, shorter chunk
 //!   included.
-//! - Curriculum at the top level (levels then sampled uniformly), domain randomisation and depth
-//!   noise as in training.
+//! - Curriculum from the top level (the curriculum's rule from there), episodes staggered over
+//!   their phase, domain randomisation and depth noise as in training.
 
 use super::adam::Adam;
 use super::checkpoint;
@@ -25,8 +26,10 @@ use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::nav::NavTask;
 use crate::env::pick::config::PickConfig;
 use crate::env::pick::task::PickTask;
+use crate::env::rng::Rng;
 use crate::env::vec_env::{Groups, Task, VecEnv};
 use anyhow::{Context, Result, ensure};
+use ramm_core::action::sanitise;
 use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task as CoreTask};
 use ramm_core::weights::{Blob, Manifest};
@@ -36,6 +39,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tch::nn::{self, LSTMState};
 use tch::{Kind, Tensor};
+
+/// Seed offset of the student's action noise.
+const NOISE_STREAM: u64 = 0x4e4f_4953;
 
 /// Distillation settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,6 +61,12 @@ pub struct DistillConfig {
     pub iterations: u32,
     /// Iterations of phase A (teacher acts, only the encoder learns; the paper: 600).
     pub phase_a_iterations: u32,
+    /// Standard deviation of the Gaussian noise on the student's actions when it acts (phase
+    /// B; rsl_rl's student samples with its `init_noise_std`, 0.1 in its distillation configs;
+    /// 0: the mean).
+    pub student_noise_std: f32,
+    /// Spread the first episodes over the episode phase (as in teacher training).
+    pub random_episode_start: bool,
     /// Truncated-BPTT length (rsl_rl: 15).
     pub gradient_length: usize,
     /// Replays of each rollout.
@@ -83,6 +95,8 @@ impl Default for DistillConfig {
             steps_per_env: 96,
             iterations: 300,
             phase_a_iterations: 100,
+            student_noise_std: 0.1,
+            random_episode_start: true,
             gradient_length: 15,
             epochs: 1,
             learning_rate: 1e-3,
@@ -125,6 +139,9 @@ impl DistillConfig {
             && self.max_grad_norm >= 0.0)
         {
             return Err(ConfigError("learning_rate must be > 0 and max_grad_norm ≥ 0".into()));
+        }
+        if !(self.student_noise_std.is_finite() && self.student_noise_std >= 0.0) {
+            return Err(ConfigError("student_noise_std must be finite and ≥ 0".into()));
         }
         if self.checkpoint_every == 0 {
             return Err(ConfigError("checkpoint_every must be > 0".into()));
@@ -191,6 +208,17 @@ pub struct Rollout {
     /// Episodes that ended during it.
     pub episodes: Vec<crate::env::vec_env::EpisodeInfo>,
     sim_s: f64,
+}
+
+impl Rollout {
+    /// The student observations, `T × E × student` (time-major).
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+    /// The teacher's labels, `T × E × actions`.
+    pub fn labels(&self) -> &[f32] {
+        &self.labels
+    }
 }
 
 /// Metrics of one distillation iteration.
@@ -274,7 +302,9 @@ impl<T: Task> Distiller<T> {
     }
 
     /// Steps the envs for one rollout (with the student's actions if `student_acts`, else the
-    /// teacher's), labelling every step with the teacher's deterministic action.
+    /// teacher's), labelling every step with the teacher's deterministic action clipped to what
+    /// post-processing keeps of it ([`sanitise`]). The student acts with its mean plus Gaussian
+    /// noise of `student_noise_std`, drawn from a stream of its own per iteration and step.
     pub fn collect(&mut self, student_acts: bool) -> Rollout {
         let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
         let dims = self.env.dims();
@@ -287,16 +317,30 @@ impl<T: Task> Distiller<T> {
             episodes: Vec::new(),
             sim_s: 0.0,
         };
+        let sigma = self.cfg.student_noise_std;
         tch::no_grad(|| {
-            for _ in 0..t_len {
+            for k in 0..t_len {
                 let (ta, tnext) =
                     self.teacher.step(&rows(self.env.actor_obs(), dims.actor), &self.t_hidden);
                 let so = rows(self.env.student_obs(), dims.student);
                 let (sa, snext) = self.student.step(&so, &self.s_hidden);
                 ro.obs.extend_from_slice(self.env.student_obs());
-                let teacher_actions = to_vec(&ta);
+                let teacher_actions: Vec<f32> = to_vec(&ta).into_iter().map(sanitise).collect();
                 ro.labels.extend_from_slice(&teacher_actions);
-                let act = if student_acts { to_vec(&sa) } else { teacher_actions };
+                let act = if student_acts {
+                    let mut a = to_vec(&sa);
+                    if sigma > 0.0 {
+                        let mut rng = Rng::for_episode(
+                            self.cfg.seed ^ NOISE_STREAM,
+                            u64::from(self.iteration),
+                            k as u64,
+                        );
+                        a.iter_mut().for_each(|x| *x += sigma * rng.gaussian());
+                    }
+                    a
+                } else {
+                    teacher_actions
+                };
                 let s0 = Instant::now();
                 self.env.step(&act);
                 ro.sim_s += s0.elapsed().as_secs_f64();
@@ -530,6 +574,9 @@ fn run<T: Task>(
         std::fs::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
         std::fs::write(&logp, format!("{LOG_HEADER}\n"))?;
     }
+    if cfg.random_episode_start {
+        d.env.stagger_episodes();
+    }
     let commit = crate::git_commit();
     let t0 = Instant::now();
     let per = (cfg.envs * cfg.steps_per_env) as u64;
@@ -603,6 +650,7 @@ fn run<T: Task>(
         commit,
         config: "config.toml".into(),
         samples: teacher.normaliser.samples,
+        reward_env_steps: teacher.provenance.reward_env_steps.unwrap_or(0),
         risk: teacher.risk,
     };
     export::write(&d.vs.variables(), "student", &sspec, &origin, &opts.dir)

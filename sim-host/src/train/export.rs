@@ -23,6 +23,8 @@ pub struct Origin {
     pub config: String,
     /// Observations the normaliser saw.
     pub samples: u64,
+    /// Env-steps of teacher training the reward schedule stood at (a student: its teacher's).
+    pub reward_env_steps: u64,
     /// The risk settings trained for.
     pub risk: RiskInfo,
 }
@@ -79,6 +81,7 @@ pub fn write(
             run: &origin.run,
             commit: &origin.commit,
             config: &origin.config,
+            reward_env_steps: Some(origin.reward_env_steps),
         },
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -13,7 +13,7 @@ use super::ppo::risk_weights;
 use super::runner::load_critic;
 use crate::env::pick::task::PickTask;
 use crate::env::vec_env::{Groups, Task};
-use crate::eval::{EvalPolicy, final_pick_config, hard_pick_config};
+use crate::eval::{EvalPolicy, hard_pick_config, pick_config_at};
 use crate::hal_sim::rollout_streams;
 use crate::render::chart::{PALETTE, Panel, Point, Series, figure};
 use anyhow::{Context, Result, ensure};
@@ -78,7 +78,10 @@ pub fn critic_traces(
         "{}: a PPO critic predicts no distribution",
         run_dir.display()
     );
-    let pick = final_pick_config(&cfg.pick);
+    let at = teacher
+        .reward_env_steps
+        .with_context(|| format!("{}: the manifest records no reward_env_steps", teacher.path))?;
+    let pick = pick_config_at(&cfg.pick, at);
     let pick = Arc::new(if hard { hard_pick_config(&pick) } else { pick });
     let spec = teacher.spec;
     let blob = ramm_core::weights::Blob::parse(teacher.blob_bytes())?;

@@ -217,10 +217,15 @@ impl<T: Task> Learner<T> {
         }
     }
 
+    /// Env-steps collected by the completed iterations (what the reward schedule is keyed on).
+    pub fn env_steps(&self) -> u64 {
+        u64::from(self.iteration) * (self.cfg.envs * self.cfg.steps_per_env) as u64
+    }
+
     /// Runs one iteration: collect, targets, update. Returns its metrics.
     pub fn iterate(&mut self) -> IterStats {
         let mut stats = IterStats::default();
-        self.env.set_iteration(self.iteration);
+        self.env.set_env_steps(self.env_steps());
         let ro = self.collect(&mut stats);
         let t0 = std::time::Instant::now();
         self.update(&ro, &mut stats);

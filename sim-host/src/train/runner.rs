@@ -142,6 +142,9 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
         std::fs::write(opts.dir.join(CONFIG), cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?)?;
         log::create(&opts.dir.join(LOG))?;
     }
+    if cfg.random_episode_start {
+        learner.env.stagger_episodes();
+    }
     let commit = crate::git_commit();
     let t0 = Instant::now();
     let tty = std::io::stderr().is_terminal();
@@ -197,6 +200,8 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
         commit,
         config: CONFIG.into(),
         samples: learner.actor_norm.count,
+        // The schedule point the last iteration collected its rollout at.
+        reward_env_steps: u64::from(learner.iteration.saturating_sub(1)) * per_iter,
         risk: RiskInfo { distortion: cfg.distortion, beta_min: lo, beta_max: hi },
     };
     let blob = export::write(&learner.vs.variables(), "actor", &spec, &origin, &opts.dir)?;

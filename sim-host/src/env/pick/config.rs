@@ -11,7 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 pub use crate::env::config::{BetaSampling, ConfigError};
-use crate::env::config::{due, non_negative, ordered, positive};
+use crate::env::config::{due, non_negative, ordered, paper_env_steps, positive};
 
 /// Weights of the pick reward terms (the paper's reward table, pick column).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -77,24 +77,36 @@ pub enum PickTerm {
     BaseVel,
 }
 
-/// A pick reward-weight change at a training iteration.
+impl PickTerm {
+    /// The term's index in [`PICK_TERM_NAMES`](crate::env::pick::reward::PICK_TERM_NAMES) and
+    /// the per-term reward sums.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// A pick reward-weight change after a number of training env-steps.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PickWeightChange {
-    /// Training iteration from which the new weight applies.
-    pub iteration: u32,
+    /// Training env-steps (samples collected over all envs) from which the new weight applies.
+    pub env_steps: u64,
     /// Which term.
     pub term: PickTerm,
     /// The new weight.
     pub weight: f32,
 }
 
+/// The paper's rollout length for pick (its "steps per episode").
+pub const PAPER_PICK_STEPS_PER_ENV: u64 = 48;
+
 /// The paper's pick reward schedule: arm velocity → −0.1 at iteration 300, action rate → −1 at
-/// iteration 3500.
+/// iteration 3500 — iterations of 4096 envs × 48 steps, so 59.0 M and 688.1 M env-steps.
 pub fn paper_pick_schedule() -> Vec<PickWeightChange> {
+    let at = |iteration| paper_env_steps(iteration, PAPER_PICK_STEPS_PER_ENV);
     vec![
-        PickWeightChange { iteration: 300, term: PickTerm::ArmVel, weight: -0.1 },
-        PickWeightChange { iteration: 3500, term: PickTerm::ActionRate, weight: -1.0 },
+        PickWeightChange { env_steps: at(300), term: PickTerm::ArmVel, weight: -0.1 },
+        PickWeightChange { env_steps: at(3500), term: PickTerm::ActionRate, weight: -1.0 },
     ]
 }
 
@@ -413,10 +425,10 @@ impl PickConfig {
         self.beta.validate()
     }
 
-    /// The reward weights in force at training iteration `iteration`.
-    pub fn weights_at(&self, iteration: u32) -> PickRewardWeights {
+    /// The reward weights in force once training has collected `env_steps` samples.
+    pub fn weights_at(&self, env_steps: u64) -> PickRewardWeights {
         let mut w = self.reward;
-        for c in due(&self.schedule, iteration, |c| c.iteration) {
+        for c in due(&self.schedule, env_steps, |c| c.env_steps) {
             let slot = match c.term {
                 PickTerm::EeObject => &mut w.ee_object,
                 PickTerm::Grasp => &mut w.grasp,
@@ -447,6 +459,27 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         PickConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn term_indices_follow_the_term_names() {
+        use crate::env::pick::reward::PICK_TERM_NAMES;
+        for (k, name) in PICK_TERM_NAMES.iter().enumerate() {
+            let term: PickTerm = serde_json::from_value(serde_json::json!(name)).unwrap();
+            assert_eq!(term.index(), k, "{name}");
+        }
+    }
+
+    #[test]
+    fn schedule_applies_by_env_steps() {
+        let c = PickConfig::default();
+        let at300 = 300 * 4096 * 48;
+        assert_eq!(c.weights_at(at300 - 1), c.reward);
+        assert_eq!(c.weights_at(at300).arm_vel, -0.1);
+        assert_eq!(c.weights_at(at300).action_rate, c.reward.action_rate);
+        assert_eq!(c.weights_at(3500 * 4096 * 48).action_rate, -1.0);
+        // 300 iterations of a 256-env run: 16× fewer samples than the paper's 300.
+        assert_eq!(c.weights_at(300 * 256 * 48), c.reward);
     }
 
     #[test]
