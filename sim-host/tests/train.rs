@@ -268,6 +268,22 @@ fn dppo_wang_learns_a_trivial_task() {
     assert!(last > first + 2.0 && last > -2.0, "return {first:.3} → {last:.3}");
 }
 
+/// An untrained navigation teacher whose output layer is redrawn as N(0, `scale`²): its variables
+/// and its exported blob.
+fn teacher(scale: f64) -> (nn::VarStore, export::AlignedBlob) {
+    let vs = nn::VarStore::new(tch::Device::Cpu);
+    let _t = Actor::new(&(vs.root() / "actor"), NAV_TEACHER_CPU, 1.0, [-20.0, 4.0]);
+    tch::no_grad(|| {
+        for (name, mut t) in vs.variables() {
+            if name.starts_with("actor.mlp.2") {
+                t.copy_(&(Tensor::randn_like(&t) * scale));
+            }
+        }
+    });
+    let bytes = export::blob_bytes(&vs.variables(), "actor", &NAV_TEACHER_CPU).unwrap();
+    (vs, export::AlignedBlob::new(&bytes))
+}
+
 /// Distillation: the student's head starts as the teacher's (shared LSTM columns, MLP,
 /// normaliser); phase A steps with the teacher and trains only the encoder; phase B trains all;
 /// every rollout step gets a gradient (no dropped remainder); the imitation loss falls.
@@ -279,17 +295,7 @@ fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
     tch::set_num_threads(1);
     tch::manual_seed(3);
     // A teacher blob: an untrained actor with a large output layer.
-    let vs = nn::VarStore::new(tch::Device::Cpu);
-    let _t = Actor::new(&(vs.root() / "actor"), NAV_TEACHER_CPU, 1.0, [-20.0, 4.0]);
-    tch::no_grad(|| {
-        for (name, mut t) in vs.variables() {
-            if name.starts_with("actor.mlp.2") {
-                t.copy_(&(Tensor::randn_like(&t) * 0.3));
-            }
-        }
-    });
-    let bytes = export::blob_bytes(&vs.variables(), "actor", &NAV_TEACHER_CPU).unwrap();
-    let aligned = export::AlignedBlob::new(&bytes);
+    let (vs, aligned) = teacher(0.3);
     let blob = Blob::parse(aligned.bytes()).unwrap();
     let cfg = DistillConfig {
         envs: 4,
@@ -365,17 +371,7 @@ fn dagger_labels_are_clipped_and_the_acting_student_samples() {
     tch::set_num_threads(1);
     tch::manual_seed(4);
     // A teacher whose outputs reach well beyond ±1.
-    let vs = nn::VarStore::new(tch::Device::Cpu);
-    let _t = Actor::new(&(vs.root() / "actor"), NAV_TEACHER_CPU, 1.0, [-20.0, 4.0]);
-    tch::no_grad(|| {
-        for (name, mut t) in vs.variables() {
-            if name.starts_with("actor.mlp.2") {
-                t.copy_(&(Tensor::randn_like(&t) * 5.0));
-            }
-        }
-    });
-    let bytes = export::blob_bytes(&vs.variables(), "actor", &NAV_TEACHER_CPU).unwrap();
-    let aligned = export::AlignedBlob::new(&bytes);
+    let (_, aligned) = teacher(5.0);
     let blob = Blob::parse(aligned.bytes()).unwrap();
     let rollout = |noise: f32| {
         let cfg = DistillConfig {
