@@ -60,6 +60,11 @@ scripts/firmware.sh
 
 stage "constant-time step"
 scripts/constant-time.sh
+# Negative control: a callgrind toggle that matches no function must fail the check.
+if RAMM_CT_TOGGLE='*no_such_function*' scripts/constant-time.sh >/dev/null 2>&1; then
+    echo "constant-time: the check passed with a toggle that matches nothing" >&2
+    exit 1
+fi
 
 stage "SocketCAN in a VM"
 scripts/vm-can-test.sh
@@ -67,6 +72,11 @@ scripts/vm-can-test.sh
 if [ "${RAMM_SKIP_FUZZ:-0}" != 1 ]; then
     stage "fuzz smoke"
     scripts/fuzz.sh "${RAMM_FUZZ_SECONDS:-20}"
+    # Negative control: a target that does not exist must fail the fuzz step.
+    if RAMM_FUZZ_TARGETS=no_such_target scripts/fuzz.sh 1 >/dev/null 2>&1; then
+        echo "fuzz: the fuzz step passed with a target that does not exist" >&2
+        exit 1
+    fi
 fi
 
 stage "all checks passed"
