@@ -7,12 +7,19 @@ Usage: python onnx-check.py MODEL.onnx CHECK.json [--tol 1e-4] [--bench N]
 """
 import argparse
 import json
+import math
 import statistics
 import sys
 import time
 
 import numpy as np
 import onnxruntime as ort
+
+
+def worse(worst, err):
+    """The larger error, NaN once either is NaN (Python's max(0.0, nan) is 0.0)."""
+    err = float(err)
+    return math.nan if math.isnan(worst) or math.isnan(err) else max(worst, err)
 
 
 def main() -> int:
@@ -34,9 +41,9 @@ def main() -> int:
     for k, obs in enumerate(ref["obs"]):
         x = np.asarray(obs, np.float32)[None, :]
         action, h, c = s.run(None, {"obs": x, "h": h, "c": c})
-        worst_a = max(worst_a, float(np.abs(action[0] - np.asarray(ref["action"][k])).max()))
-        worst_s = max(worst_s, float(np.abs(h.ravel() - np.asarray(ref["h"][k])).max()))
-        worst_s = max(worst_s, float(np.abs(c.ravel() - np.asarray(ref["c"][k])).max()))
+        worst_a = worse(worst_a, np.abs(action[0] - np.asarray(ref["action"][k])).max())
+        worst_s = worse(worst_s, np.abs(h.ravel() - np.asarray(ref["h"][k])).max())
+        worst_s = worse(worst_s, np.abs(c.ravel() - np.asarray(ref["c"][k])).max())
     print(f"onnxruntime {ort.__version__} vs ramm-core over {len(ref['obs'])} steps: "
           f"action {worst_a:.2e}, state {worst_s:.2e} (tolerance {a.tol:g})")
     if a.bench:

@@ -171,6 +171,8 @@ mod tests {
         for x in sweep(EXP_MIN, EXP_MAX, 200_000) {
             let want = libm::exp(f64::from(x));
             let got = f64::from(exp(x));
+            // `max` drops a NaN: a NaN output must fail here, not vanish from the bound.
+            assert!(got.is_finite(), "exp({x}) = {got}");
             worst = worst.max(((got - want) / want).abs());
         }
         assert!(worst <= 3e-7, "worst relative error {worst}");
@@ -188,6 +190,8 @@ mod tests {
     fn activations_match_libm() {
         let (mut s, mut t, mut e) = (0.0f32, 0.0f32, 0.0f32);
         for x in sweep(-30.0, 30.0, 200_000) {
+            // `max` drops a NaN: a NaN output must fail here, not vanish from the bounds.
+            assert!(sigmoid(x).is_finite() && tanh(x).is_finite() && elu(x).is_finite(), "at {x}");
             s = s.max((sigmoid(x) - 1.0 / (1.0 + libm::expf(-x))).abs());
             t = t.max((tanh(x) - libm::tanhf(x)).abs());
             let want = if x > 0.0 { x } else { libm::expm1f(x) };

@@ -76,9 +76,6 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", cfg.run_name(), cfg.seed)));
-    if !a.run.quiet {
-        eprintln!("ramm train: {} → {}", runner::describe(&cfg), dir.display());
-    }
     let opts = runner::Options {
         dir,
         resume: a.run.resume,

@@ -46,15 +46,23 @@ fn exported_student_runs_in_tract_like_ramm_core() {
         let h_ref: Vec<f32> = serde_json::from_value(want["h"][k].clone()).unwrap();
         let c_ref: Vec<f32> = serde_json::from_value(want["c"][k].clone()).unwrap();
         assert_eq!(action.len(), spec.actions);
-        for (x, y) in action.iter().zip(&a_ref) {
-            worst_a = worst_a.max((x - y).abs());
-        }
-        for (x, y) in h.iter().zip(&h_ref).chain(c.iter().zip(&c_ref)) {
-            worst_state = worst_state.max((x - y).abs());
-        }
+        worst_a = worse(worst_a, max_abs_diff(action.iter().zip(&a_ref)));
+        worst_state =
+            worse(worst_state, max_abs_diff(h.iter().zip(&h_ref).chain(c.iter().zip(&c_ref))));
     }
     println!("tract vs ramm-core over 8 steps: action {worst_a:.2e}, state {worst_state:.2e}");
     // Different summation orders and exp/tanh implementations: agreement to f32 rounding.
     assert!(worst_a < 1e-4, "action differs by {worst_a}");
     assert!(worst_state < 1e-4, "state differs by {worst_state}");
+}
+
+/// The largest `|a − b|`, NaN if any difference is NaN (`f32::max` drops a NaN, so an engine
+/// that outputs NaN would pass a bound on it).
+fn max_abs_diff<'a>(pairs: impl IntoIterator<Item = (&'a f32, &'a f32)>) -> f32 {
+    pairs.into_iter().map(|(a, b)| (a - b).abs()).fold(0.0, worse)
+}
+
+/// The larger of two errors, NaN once either is NaN.
+fn worse(worst: f32, err: f32) -> f32 {
+    if worst.is_nan() || err.is_nan() { f32::NAN } else { worst.max(err) }
 }

@@ -178,9 +178,7 @@ fn export_parity_with_the_core_over_60_steps_with_resets() {
         let (mu, next) =
             tch::no_grad(|| actor.step(&Tensor::from_slice(&obs).view([1, -1]), &state));
         state = next;
-        for (a, b) in vec(&mu).iter().zip(&out) {
-            worst = worst.max((a - b).abs());
-        }
+        worst = worse(worst, max_abs_diff(vec(&mu).iter().zip(&out)));
         assert!(out.iter().any(|a| a.abs() > 1e-3), "actions must not be trivially small");
     }
     eprintln!("export parity: max abs action difference {worst:e}");
@@ -394,4 +392,15 @@ fn dagger_labels_are_clipped_and_the_acting_student_samples() {
     assert_eq!(mean.obs()[..row], noisy.obs()[..row], "the same first observation");
     assert_ne!(mean.obs()[row..], noisy.obs()[row..], "noise moves the robot elsewhere");
     assert_eq!(noisy.obs(), rollout(0.1).obs(), "the noise is reproducible");
+}
+
+/// The largest `|a − b|`, NaN if any difference is NaN (`f32::max` drops a NaN, so an engine
+/// that outputs NaN would pass a bound on it).
+fn max_abs_diff<'a>(pairs: impl IntoIterator<Item = (&'a f32, &'a f32)>) -> f32 {
+    pairs.into_iter().map(|(a, b)| (a - b).abs()).fold(0.0, worse)
+}
+
+/// The larger of two errors, NaN once either is NaN.
+fn worse(worst: f32, err: f32) -> f32 {
+    if worst.is_nan() || err.is_nan() { f32::NAN } else { worst.max(err) }
 }

@@ -21,7 +21,6 @@
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
-use std::sync::Arc;
 
 /// How far below the recorded success rate a replay may fall (the replay is deterministic;
 /// the margin leaves room for benign floating-point changes).

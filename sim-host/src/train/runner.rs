@@ -101,6 +101,10 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
         cfg
     };
+    if !opts.quiet {
+        // The config that runs: on resume the saved one, whatever the command line said.
+        eprintln!("ramm train: {} → {}", describe(&cfg), opts.dir.display());
+    }
     if cfg.threads > 0 {
         tch::set_num_threads(cfg.threads as i32);
         let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
