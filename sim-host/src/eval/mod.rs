@@ -312,6 +312,10 @@ pub fn rollouts(
     let beta = policy.applied_beta(beta);
     // Parsed once: parsing verifies the blob's CRC-32 over every byte.
     let blob = policy.blob();
+    // `return_unscheduled` goes right after `return`: the return less the scheduled terms' sums.
+    let at = protocol.task.metric_names().iter().position(|n| *n == "return");
+    let at = at.expect("every task has a return");
+    let scheduled = configs.scheduled(protocol.task);
     let jobs: Vec<(u32, u32)> =
         (0..protocol.instances).flat_map(|i| (0..protocol.rollouts).map(move |r| (i, r))).collect();
     jobs.par_iter()
@@ -326,11 +330,8 @@ pub fn rollouts(
                         pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r))?
                     }
                 };
-                let at = protocol.task.metric_names().iter().position(|n| *n == "return");
-                let at = at.expect("every task has a return");
-                let scheduled: f64 =
-                    configs.scheduled(protocol.task).iter().map(|&k| terms[k]).sum();
-                metrics.insert(at + 1, metrics[at] - scheduled);
+                let unscheduled = metrics[at] - scheduled.iter().map(|&k| terms[k]).sum::<f64>();
+                metrics.insert(at + 1, unscheduled);
                 Ok(Rollout { instance: i, rollout: r, outcome, metrics, terms })
             },
         )

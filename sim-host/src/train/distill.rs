@@ -9,9 +9,9 @@
 //! - **Phase B**: everything learns and the env is stepped with the student's actions (DAgger):
 //!   its mean plus Gaussian noise of `student_noise_std` (rsl_rl's student samples too).
 //! - **Loss**: L2 between the student's and the teacher's deterministic actions (same β, the
-//!   env's), the teacher's clipped to `[−1, 1]` as post-processing clips it; each rollout is replayed in time order from the student's state at its start, with
-//!   an optimiser step every `gradient_length` steps (truncated BPTT), the last, shorter chunk
-//!   included.
+//!   env's), the teacher's clipped to `[−1, 1]` as post-processing clips it; each rollout is
+//!   replayed in time order from the student's state at its start, with an optimiser step every
+//!   `gradient_length` steps (truncated BPTT), the last, shorter chunk included.
 //! - Curriculum from the top level (the curriculum's rule from there), episodes staggered over
 //!   their phase, domain randomisation and depth noise as in training.
 
