@@ -182,21 +182,29 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     use ramm_sim_host::env::vec_env::{Groups, VecEnv};
     use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
     use ramm_sim_host::train::{ppo::Learner, runner};
+    ramm_sim_host::train::keep_freed_memory();
+    anyhow::ensure!(repeats >= 1, "--repeats must be at least 1 (the warm-up is not counted)");
     tch::set_num_threads(threads);
     let (a, d) = runner::parse_algo(algo)?;
     let mut cfg = TrainConfig::preset(TaskKind::Nav, a, d, SizeProfile::Cpu);
     cfg.envs = envs;
     cfg.steps_per_env = steps;
     cfg.schedule = ramm_sim_host::train::config::LrSchedule::Fixed;
+    cfg.threads = usize::try_from(threads).context("--threads must be ≥ 0")?;
+    cfg.validate()?;
     let spec = runner::teacher_spec(&cfg);
     let env = VecEnv::new(NavTask::many(&cfg.nav, envs), 1, Groups::TEACHER);
     let (epochs, mbs) = (cfg.epochs, cfg.minibatches);
     let mut l = Learner::new(cfg, spec, env);
     let mut times = Vec::new();
+    let mut phases = [0.0f64; 8];
     for k in 0..=repeats {
         let s = l.synthetic_update(k as u64);
         if k > 0 {
             times.push(s.update_s);
+            for (acc, (_, v)) in phases.iter_mut().zip(s.phases.named()) {
+                *acc += v / repeats as f64;
+            }
         }
     }
     times.sort_by(f64::total_cmp);
@@ -207,6 +215,11 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
          median {med:.3} s per update ({:.0} sample-passes/s), runs {times:.3?}",
         samples / med
     );
+    let total: f64 = phases.iter().sum();
+    let names = ramm_sim_host::train::ppo::UpdatePhases::default().named();
+    for ((name, _), v) in names.iter().zip(phases) {
+        println!("  {name:<16} {v:>7.3} s  {:>5.1} %", 100.0 * v / total.max(1e-12));
+    }
     Ok(())
 }
 

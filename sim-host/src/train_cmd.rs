@@ -46,6 +46,7 @@ pub struct Args {
 
 #[cfg(feature = "train")]
 pub fn main(a: &Args) -> anyhow::Result<()> {
+    ramm_sim_host::train::keep_freed_memory();
     use anyhow::{Context, bail};
     use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
     use ramm_sim_host::train::runner;
@@ -128,6 +129,7 @@ pub struct DistillArgs {
 
 #[cfg(feature = "train")]
 pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
+    ramm_sim_host::train::keep_freed_memory();
     use anyhow::{Context, bail};
     use ramm_sim_host::train::config::TaskKind;
     use ramm_sim_host::train::distill::{self, DistillConfig};
@@ -198,6 +200,7 @@ pub struct CriticArgs {
 
 #[cfg(feature = "train")]
 pub fn critic(a: &CriticArgs) -> anyhow::Result<()> {
+    ramm_sim_host::train::keep_freed_memory();
     use anyhow::Context;
     use ramm_sim_host::eval::EvalPolicy;
     use ramm_sim_host::train::inspect;

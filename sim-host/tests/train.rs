@@ -28,7 +28,7 @@ fn vec(t: &Tensor) -> Vec<f32> {
 }
 
 #[test]
-fn quantile_l1_fast_equals_naive_and_the_reference_with_gradients() {
+fn quantile_l1_fast_and_fused_equal_naive_and_the_reference_with_gradients() {
     tch::set_num_threads(1);
     let mut s = 11;
     for (b, n) in [(1, 1), (3, 7), (5, 200)] {
@@ -47,6 +47,15 @@ fn quantile_l1_fast_equals_naive_and_the_reference_with_gradients() {
         let reference = dppo::quantile_l1_naive(&p, &t, n);
         let mut g_ref = vec![0.0; b * n];
         let _ = dppo::quantile_l1_fast(&p, &t, n, &mut g_ref);
+        // The trainer's one-pass form, reading the target rows in reverse order.
+        let sorted = loss::SortedTargets::new(&target);
+        let rows: Vec<i64> = (0..b as i64).rev().collect();
+        let pred_rev = pred.detach().flip([0]).set_requires_grad(true);
+        let fused = sorted.loss(&pred_rev, &rows);
+        fused.backward();
+        let g_fused = vec(&pred_rev.grad().flip([0]));
+        let fu = fused.double_value(&[]);
+        assert!((fu - reference).abs() < 1e-5 * reference.max(1.0), "fused {fu} ref {reference}");
         let (f, nv) = (fast.double_value(&[]), naive.double_value(&[]));
         assert!(
             (f - reference).abs() < 1e-5 * reference.max(1.0),
@@ -57,6 +66,7 @@ fn quantile_l1_fast_equals_naive_and_the_reference_with_gradients() {
         for k in 1..b * n {
             assert!((g_fast[k] - g_ref[k]).abs() < 1e-7, "grad {k}: {} vs {}", g_fast[k], g_ref[k]);
             assert!((g_naive[k] - g_ref[k]).abs() < 1e-7, "naive grad {k}");
+            assert!((g_fused[k] - g_ref[k]).abs() < 1e-7, "fused grad {k}");
         }
     }
 }

@@ -143,6 +143,25 @@ impl Default for TrainConfig {
     }
 }
 
+/// Most env-steps one iteration may collect (`envs × steps_per_env`): ten times the paper's
+/// 4096 × 96.
+pub const MAX_ROLLOUT: usize = 10 * 4096 * 96;
+
+/// `threads` (0: all cores) against this machine's cores.
+///
+/// # Errors
+/// More threads than the machine has cores: libtorch and the simulator would time-share them and
+/// every iteration would run slower than with the cores alone.
+pub fn check_threads(threads: usize) -> Result<(), ConfigError> {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    if threads > cores {
+        return Err(ConfigError(format!(
+            "threads {threads} exceeds this machine's {cores} cores (0 uses all of them)"
+        )));
+    }
+    Ok(())
+}
+
 impl TrainConfig {
     /// The defaults for a task, algorithm, distortion and profile: the paper's table
     /// (docs/reference/rl-spec.md §1.8) for `Paper`; for `Cpu` the same hyperparameters with 256
@@ -249,6 +268,22 @@ impl TrainConfig {
                 self.minibatches, self.envs
             ));
         }
+        if !self.envs.is_multiple_of(self.minibatches) {
+            return fail(format!(
+                "envs {} must divide into {} minibatches of equal size ({} envs left over)",
+                self.envs,
+                self.minibatches,
+                self.envs % self.minibatches
+            ));
+        }
+        if self.envs.saturating_mul(self.steps_per_env) > MAX_ROLLOUT {
+            return fail(format!(
+                "envs × steps_per_env = {} × {} exceeds {MAX_ROLLOUT} env-steps per iteration \
+                 (ten times the paper's 4096 × 96; the rollout alone would need gigabytes)",
+                self.envs, self.steps_per_env
+            ));
+        }
+        check_threads(self.threads)?;
         if self.algorithm == Algorithm::Ppo && self.distortion != Distortion::Neutral {
             return fail(
                 "PPO has no return distribution to distort: use distortion = \"neutral\"".into(),
@@ -378,6 +413,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn sizes_and_threads_the_run_cannot_use_are_refused_up_front() {
+        let base = TrainConfig::default();
+        let err = |toml: &str| base.overlay(toml).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(err("envs = 10\nminibatches = 4").contains("2 envs left over"));
+        assert!(base.overlay("envs = 12\nminibatches = 4").is_ok());
+        assert!(err("envs = 65536\nsteps_per_env = 100").contains("exceeds 3932160"));
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+        assert!(err(&format!("threads = {}", cores + 1)).contains("exceeds this machine's"));
+        assert!(base.overlay(&format!("threads = {cores}")).is_ok());
     }
 
     #[test]

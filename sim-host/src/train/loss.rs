@@ -1,6 +1,7 @@
 //! The losses and distribution maths of PPO and DPPO in libtorch, each the tensor form of a
 //! reference in [`crate::algo`] (tested against it).
 
+use rayon::prelude::*;
 use tch::{Kind, Tensor};
 
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -42,6 +43,76 @@ pub fn quantile_l1_sorted(pred: &Tensor, sorted: &Tensor, prefix: &Tensor) -> Te
     let above_count = -&kf + n as f64;
     let l = &tau * (&total - &below - &above_count * pred) + (-&tau + 1.0) * (&kf * pred - &below);
     l.sum(Kind::Float) / (b * n * n) as f64
+}
+
+/// A rollout's quantile targets, sorted per row with their prefix sums, as plain memory: the
+/// trainer's quantile-L1 loss ([`SortedTargets::loss`]) reads them once per minibatch row.
+#[derive(Debug)]
+pub struct SortedTargets {
+    n: usize,
+    sorted: Vec<f32>,
+    prefix: Vec<f32>,
+}
+
+impl SortedTargets {
+    /// The targets `[B, N]`, sorted and summed by libtorch ([`sort_targets`]).
+    pub fn new(target: &Tensor) -> Self {
+        let n = target.size().get(1).copied().unwrap_or(0) as usize;
+        let (sorted, prefix) = sort_targets(target);
+        Self { n, sorted: flat(&sorted), prefix: flat(&prefix) }
+    }
+
+    /// [`quantile_l1_sorted`] of `pred` `[b, N]` against the target rows `rows` (`b` of them),
+    /// computed in one pass: per prediction, a binary search for `k` (targets below it), the
+    /// loss term from the prefix sums and its exact gradient `((1 − τ̂) k − τ̂ (N − k)) / (b·N·N)`.
+    /// The returned scalar has the loss as its value and that gradient with respect to `pred`
+    /// (`pred · g − sg(pred · g) + L`): libtorch's form reads and writes `[b, N]` tensors about
+    /// ten times (searchsorted, gather, the arithmetic, and the same again backwards); this reads
+    /// `pred` once and writes the gradient once.
+    ///
+    /// # Panics
+    /// If `pred` is not `[rows.len(), N]` or a row is out of range.
+    pub fn loss(&self, pred: &Tensor, rows: &[i64]) -> Tensor {
+        let n = self.n;
+        let b = rows.len();
+        assert_eq!(pred.size(), [b as i64, n as i64], "pred must be [rows, N]");
+        let p = flat(&pred.detach());
+        let norm = (b * n * n) as f64;
+        let mut grad = vec![0.0f32; b * n];
+        let nf = n as f32;
+        // Rows in parallel, each row's loss kept apart and summed in order: the same bits for
+        // any thread count.
+        let mut row_loss = vec![0.0f64; b];
+        grad.par_chunks_mut(n.max(1))
+            .zip(p.par_chunks(n.max(1)))
+            .zip(row_loss.par_iter_mut().zip(rows.par_iter()))
+            .for_each(|((gr, pr), (lr, &row))| {
+                let r = usize::try_from(row).expect("row index");
+                let sorted = &self.sorted[r * n..(r + 1) * n];
+                let prefix = &self.prefix[r * (n + 1)..(r + 1) * (n + 1)];
+                let sum = prefix[n];
+                let mut acc = 0.0f64;
+                for (i, (&th, g)) in pr.iter().zip(gr).enumerate() {
+                    let tau = (2 * i + 1) as f32 / (2 * n) as f32;
+                    let k = sorted.partition_point(|&t| t < th);
+                    let (kf, below) = (k as f32, prefix[k]);
+                    let l = tau * (sum - below - (nf - kf) * th) + (1.0 - tau) * (kf * th - below);
+                    acc += f64::from(l);
+                    *g = ((f64::from((1.0 - tau) * kf - tau * (nf - kf))) / norm) as f32;
+                }
+                *lr = acc;
+            });
+        let total: f64 = row_loss.iter().sum();
+        let g = Tensor::from_slice(&grad).view([b as i64, n as i64]);
+        let linear = (pred * g).sum(Kind::Float);
+        &linear - linear.detach() + total / norm
+    }
+}
+
+/// A tensor's values as a flat `Vec<f32>`.
+fn flat(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.detach().to_kind(Kind::Float).contiguous().view([-1]))
+        .unwrap_or_default()
 }
 
 /// The naive O(B·N²) quantile-L1 loss (the reference's all-pairs form).

@@ -129,6 +129,57 @@ pub struct IterStats {
     pub infer_s: f64,
     /// Seconds spent computing targets and updating.
     pub update_s: f64,
+    /// The update's seconds by phase.
+    pub phases: UpdatePhases,
+}
+
+/// Where an update's time goes, in seconds (wall clock; libtorch's CPU ops are synchronous, so
+/// each phase's ops have finished when its clock stops).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdatePhases {
+    /// GAE, SR(λ) targets, the bootstrap critic pass.
+    pub targets: f64,
+    /// The rollout's copies into tensors and the targets' sort.
+    pub tensors: f64,
+    /// Minibatch plans and gathers.
+    pub gather: f64,
+    /// Actor forward (encoder, LSTM, head) and the policy losses.
+    pub actor_forward: f64,
+    /// Critic forward and the value loss.
+    pub critic_forward: f64,
+    /// Backward through the actor's graph.
+    pub actor_backward: f64,
+    /// Backward through the critic's graph.
+    pub critic_backward: f64,
+    /// Gradient clip, Adam step, scalar read-outs.
+    pub optimiser: f64,
+}
+
+impl UpdatePhases {
+    /// `(name, seconds)` of every phase, in update order.
+    pub fn named(&self) -> [(&'static str, f64); 8] {
+        [
+            ("targets", self.targets),
+            ("tensors", self.tensors),
+            ("gather", self.gather),
+            ("actor forward", self.actor_forward),
+            ("critic forward", self.critic_forward),
+            ("actor backward", self.actor_backward),
+            ("critic backward", self.critic_backward),
+            ("optimiser", self.optimiser),
+        ]
+    }
+}
+
+/// A stopwatch that adds each lap to a phase.
+struct Laps(std::time::Instant);
+
+impl Laps {
+    fn lap(&mut self, phase: &mut f64) {
+        let now = std::time::Instant::now();
+        *phase += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
 }
 
 /// The networks, optimiser and normalisers of a run, and its env.
@@ -309,6 +360,8 @@ impl<T: Task> Learner<T> {
         let (t_len, e) = (cfg.steps_per_env, self.env.len());
         let n = self.cfg.critic_outputs();
         let dims = self.env.dims();
+        let mut ph = UpdatePhases::default();
+        let mut laps = Laps(std::time::Instant::now());
         let (last_out, last_v) = self.bootstrap();
         let (mut adv, returns) = gae::gae(
             &ro.rewards,
@@ -342,6 +395,7 @@ impl<T: Task> Learner<T> {
             }
             Algorithm::Ppo => returns,
         };
+        laps.lap(&mut ph.targets);
         let a_len = self.actor.spec.actions;
         let hid = self.actor.spec.hidden as i64;
         let obs = rows(&ro.actor_obs, dims.actor);
@@ -352,10 +406,14 @@ impl<T: Task> Learner<T> {
         let old_v = Tensor::from_slice(&ro.values);
         let adv_t = Tensor::from_slice(&adv);
         let tgt = rows(&targets, n);
-        let (tgt_sorted, tgt_prefix) = loss::sort_targets(&tgt);
+        let quantile_targets = match cfg.algorithm {
+            Algorithm::Dppo => Some(loss::SortedTargets::new(&tgt)),
+            Algorithm::Ppo => None,
+        };
         let h_all = rows(&ro.h, hid as usize);
         let c_all = rows(&ro.c, hid as usize);
         let old_sigma = self.actor.log_std().exp().detach();
+        laps.lap(&mut ph.tensors);
         let mut rng = Rng::for_episode(cfg.seed ^ 0x4d42_4154, u64::from(self.iteration), 0);
         let (mut sum_s, mut sum_v, mut sum_e, mut sum_g, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
         let mut kl_last = 0.0;
@@ -381,6 +439,14 @@ impl<T: Task> Learner<T> {
                 let x = obs.index_select(0, &pad).view([l, m, dims.actor as i64]);
                 let h0 = h_all.index_select(0, &start).unsqueeze(0);
                 let c0 = c_all.index_select(0, &start).unsqueeze(0);
+                let (mb_actions, mb_old_mu, mb_old_logp, mb_adv, mb_cobs) = (
+                    actions.index_select(0, &src),
+                    old_mu.index_select(0, &src),
+                    old_logp.index_select(0, &src),
+                    adv_t.index_select(0, &src),
+                    cobs.index_select(0, &src),
+                );
+                laps.lap(&mut ph.gather);
                 let mu = self
                     .actor
                     .sequence(&x, &LSTMState((h0, c0)))
@@ -389,7 +455,7 @@ impl<T: Task> Learner<T> {
                 let log_std = self.actor.log_std();
                 let sigma = log_std.exp();
                 let kl_mb = tch::no_grad(|| {
-                    loss::gaussian_kl(&old_mu.index_select(0, &src), &old_sigma, &mu, &sigma)
+                    loss::gaussian_kl(&mb_old_mu, &old_sigma, &mu, &sigma)
                         .mean(Kind::Float)
                         .double_value(&[])
                 });
@@ -402,37 +468,35 @@ impl<T: Task> Learner<T> {
                         cfg.desired_kl as f32,
                     ));
                 }
-                let logp = loss::log_prob(&actions.index_select(0, &src), &mu, &log_std);
-                let surr = loss::surrogate(
-                    &logp,
-                    &old_logp.index_select(0, &src),
-                    &adv_t.index_select(0, &src),
-                    cfg.clip,
-                );
-                let out = self.critic.forward(&cobs.index_select(0, &src));
-                let vloss = match cfg.algorithm {
-                    Algorithm::Dppo => loss::quantile_l1_sorted(
-                        &out,
-                        &tgt_sorted.index_select(0, &src),
-                        &tgt_prefix.index_select(0, &src),
-                    ),
-                    Algorithm::Ppo => loss::clipped_value_loss(
+                let logp = loss::log_prob(&mb_actions, &mu, &log_std);
+                let surr = loss::surrogate(&logp, &mb_old_logp, &mb_adv, cfg.clip);
+                let ent = loss::entropy(&log_std);
+                laps.lap(&mut ph.actor_forward);
+                let out = self.critic.forward(&mb_cobs);
+                let vloss = match &quantile_targets {
+                    Some(q) => q.loss(&out, &plan.valid_src),
+                    None => loss::clipped_value_loss(
                         &out.squeeze_dim(-1),
                         &old_v.index_select(0, &src),
                         &tgt.index_select(0, &src).squeeze_dim(-1),
                         cfg.clip,
                     ),
                 };
-                let ent = loss::entropy(&log_std);
-                let total = &surr + &vloss * cfg.value_loss_coef - &ent * cfg.entropy_coef;
+                laps.lap(&mut ph.critic_forward);
+                // `L = L_surr − c_e H + c_v L_V`: the actor's and the critic's graphs share no
+                // node, so two backward passes write the same gradients as one through the sum.
                 self.adam.zero_grad();
-                total.backward();
+                (&surr - &ent * cfg.entropy_coef).backward();
+                laps.lap(&mut ph.actor_backward);
+                (&vloss * cfg.value_loss_coef).backward();
+                laps.lap(&mut ph.critic_backward);
                 sum_g += self.adam.clip_grad_norm(cfg.max_grad_norm);
                 self.adam.step();
                 sum_s += surr.double_value(&[]);
                 sum_v += vloss.double_value(&[]);
                 sum_e += ent.double_value(&[]);
                 count += 1;
+                laps.lap(&mut ph.optimiser);
             }
             kl_last = kl_sum / kl_n.max(1) as f64;
         }
@@ -445,6 +509,7 @@ impl<T: Task> Learner<T> {
         stats.lr = self.adam.lr;
         stats.action_std =
             tch::no_grad(|| self.actor.log_std().exp().mean(Kind::Float).double_value(&[]));
+        stats.phases = ph;
     }
 
     /// One update on a synthetic rollout of the configured size (random observations, no
