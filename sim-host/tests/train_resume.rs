@@ -1,5 +1,6 @@
-//! `ramm train` killed with SIGKILL resumes from its checkpoint losing at most one iteration;
-//! a corrupt or truncated checkpoint is a clear error. Built with the `train` feature only.
+//! `ramm train` killed with SIGKILL resumes from its checkpoint losing at most one iteration; a
+//! restored learner equals the one that saved it bit for bit; a corrupt or truncated checkpoint
+//! is a clear error. Built with the `train` feature only.
 #![cfg(feature = "train")]
 
 use std::path::Path;
@@ -96,5 +97,80 @@ fn a_corrupt_checkpoint_is_a_clear_error() {
     std::fs::write(&path, &good).unwrap();
     let out = ramm(&dir, &["--iterations", "2"]).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every tensor of `vs` by name, as raw values.
+fn variables(vs: &tch::nn::VarStore) -> Vec<(String, Vec<f32>)> {
+    let mut v: Vec<(String, Vec<f32>)> = vs
+        .variables()
+        .into_iter()
+        .map(|(k, t)| (k, Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// The names of the variables whose bits differ between `a` and `b` (all of them if the names
+/// differ).
+fn differing(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> Vec<String> {
+    let (va, vb) = (variables(a), variables(b));
+    let same_bits = |x: &[f32], y: &[f32]| {
+        x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())
+    };
+    if va.iter().map(|v| &v.0).ne(vb.iter().map(|v| &v.0)) {
+        return va.into_iter().map(|v| v.0).collect();
+    }
+    va.iter().zip(&vb).filter(|(x, y)| !same_bits(&x.1, &y.1)).map(|(x, _)| x.0.clone()).collect()
+}
+
+/// What a resume must restore, compared bit for bit with the learner that wrote the checkpoint:
+/// the variables, the Adam moments (through the update they drive), the step count, the
+/// learning rate, the normalisers, the curriculum and the iteration. Then both learners run the
+/// same update on the same synthetic rollout and must end with the same bits: a moment, a
+/// step count (Adam's bias correction) or a normaliser (the networks' inputs) left out of the
+/// checkpoint makes the two diverge here.
+///
+/// A resumed *run* is not the same bits as an uninterrupted one, by design: the envs start
+/// fresh episodes (their mid-episode physics state is not in the checkpoint) and libtorch's
+/// generator for the action noise starts again from the seed. What must be equal is the
+/// learner, and it is.
+#[test]
+fn a_restored_learner_equals_the_one_that_saved_it_bit_for_bit() {
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
+    use ramm_sim_host::train::config::TrainConfig;
+    use ramm_sim_host::train::ppo::Learner;
+    use ramm_sim_host::train::runner;
+    tch::set_num_threads(1);
+    let cfg = TrainConfig::default().overlay(TINY).unwrap();
+    let spec = runner::teacher_spec(&cfg);
+    let learner = || {
+        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
+        Learner::new(cfg.clone(), spec, env)
+    };
+    let mut a = learner();
+    for _ in 0..3 {
+        a.iterate();
+    }
+    // Levels a fresh learner does not have (the tiny run stays at level 0 on its own).
+    a.env.restore_levels(&[3, 1, 4, 1]);
+    assert_ne!(a.env.levels(), learner().env.levels());
+    let dir = temp_dir("restore");
+    let path = dir.join("checkpoint.ckpt");
+    runner::save(&a, &path, 1.0, 96).unwrap();
+    let mut b = learner();
+    assert!(!differing(&a.vs, &b.vs).is_empty(), "a fresh learner differs");
+    runner::load(&mut b, &path).unwrap();
+    assert_eq!(differing(&a.vs, &b.vs), Vec::<String>::new(), "variables restored");
+    assert_eq!((b.iteration, b.adam.steps), (a.iteration, a.adam.steps));
+    assert_eq!(b.adam.lr.to_bits(), a.adam.lr.to_bits(), "learning rate");
+    assert_eq!((&b.actor_norm, &b.critic_norm), (&a.actor_norm, &a.critic_norm), "normalisers");
+    assert_eq!(b.env.levels(), a.env.levels(), "curriculum levels");
+    let sa = a.synthetic_update(7);
+    let sb = b.synthetic_update(7);
+    assert_eq!(differing(&a.vs, &b.vs), Vec::<String>::new(), "after one more update");
+    assert_eq!(sa.value_loss.to_bits(), sb.value_loss.to_bits());
+    assert_eq!(b.adam.lr.to_bits(), a.adam.lr.to_bits(), "adapted learning rate");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -54,7 +54,7 @@ pub struct Options {
 
 /// The scalar state of a run, saved in every checkpoint.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-struct RunState {
+pub struct RunState {
     iteration: u32,
     lr: f64,
     adam_steps: i64,
@@ -246,7 +246,13 @@ fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
     let _ = e.flush();
 }
 
-fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {
+/// Writes `l`'s checkpoint to `path`: every variable, the Adam moments and step count, the
+/// learning rate, the normalisers, the curriculum levels and the iteration (`wall_s` and
+/// `samples` are the run's totals so far).
+///
+/// # Errors
+/// Serialisation or I/O.
+pub fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {
     let st = RunState {
         iteration: l.iteration,
         lr: l.adam.lr,
@@ -266,7 +272,11 @@ fn peek_iteration(path: &Path) -> Result<u32> {
     Ok(checkpoint::read::<RunState>(path)?.1.iteration)
 }
 
-fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
+/// Restores into `l` everything [`save`] wrote to `path`.
+///
+/// # Errors
+/// A missing, corrupt or mismatched checkpoint (other variables, shapes or env count).
+pub fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
     let (map, st) = checkpoint::read::<RunState>(path)?;
     checkpoint::restore(&l.vs, &map, path)?;
     l.adam.load_state(&map, st.adam_steps)?;
