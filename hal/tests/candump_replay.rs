@@ -42,7 +42,7 @@ fn session(ticks: usize) -> (String, Vec<Stamped<JointState>>) {
 fn recorded_session_matches_the_golden_log() {
     let (log, _) = session(6);
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/session.log");
-    if std::env::var_os("RAMM_BLESS").is_some() {
+    if std::env::var("RAMM_BLESS").as_deref() == Ok("1") {
         std::fs::write(&path, &log).unwrap();
     }
     let want = std::fs::read_to_string(&path).expect("golden log; RAMM_BLESS=1 to write it");
@@ -144,7 +144,10 @@ garbage
 #[test]
 fn the_golden_log_parses_with_socketcan() {
     use embedded_can::Frame;
-    let (log, _) = session(6);
+    // The committed file, not a fresh recording.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/session.log");
+    let log = std::fs::read_to_string(&path).expect("the golden log");
+    assert!(log.lines().count() > 10, "the golden log has {} lines", log.lines().count());
     let theirs: Vec<_> = socketcan::dump::Reader::from_reader(log.as_bytes())
         .map(|r| r.expect("socketcan parses the record"))
         .collect();

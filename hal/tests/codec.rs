@@ -345,7 +345,7 @@ fn render_dbc() -> String {
 fn dbc_file_matches_the_codec_tables() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("ramm.dbc");
     let got = render_dbc();
-    if std::env::var_os("RAMM_BLESS").is_some() {
+    if std::env::var("RAMM_BLESS").as_deref() == Ok("1") {
         std::fs::write(&path, &got).unwrap();
     }
     let want = std::fs::read_to_string(&path).expect("hal/ramm.dbc; RAMM_BLESS=1 to write it");

@@ -6,11 +6,21 @@
 use ramm_hal::socketcan::{SocketCanLink, is_unavailable};
 use std::time::Duration;
 
+/// `RAMM_EXPECT_VCAN=1` requires vcan0 to open, `=0` requires "not available here"; unset,
+/// either passes and the outcome is printed.
 #[test]
 fn opening_vcan0_either_works_or_is_reported_as_unavailable() {
+    let expect = std::env::var("RAMM_EXPECT_VCAN").ok();
     match SocketCanLink::open("vcan0", Duration::ZERO) {
-        Ok(_) => eprintln!("this kernel has vcan0"),
-        Err(e) => assert!(is_unavailable(&e), "unexpected error: {e} ({:?})", e.raw_os_error()),
+        Ok(_) => {
+            eprintln!("socketcan_host: this kernel has vcan0");
+            assert_ne!(expect.as_deref(), Some("0"), "vcan0 opened; RAMM_EXPECT_VCAN=0");
+        }
+        Err(e) => {
+            assert!(is_unavailable(&e), "unexpected error: {e} ({:?})", e.raw_os_error());
+            eprintln!("socketcan_host: vcan0 not available here ({e})");
+            assert_ne!(expect.as_deref(), Some("1"), "vcan0 did not open: {e}");
+        }
     }
 }
 

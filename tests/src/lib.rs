@@ -267,11 +267,11 @@ pub fn golden_trace(bytes: &'static [u8]) -> String {
     out
 }
 
-/// The golden trace file `file` (in `tests/golden/`); with `RAMM_BLESS` set, `got` is written
-/// to it first.
+/// The golden trace file `file` (in `tests/golden/`); with `RAMM_BLESS=1` (that value only:
+/// `0` or an empty value compare as usual), `got` is written to it first.
 pub fn golden_file(got: &str, file: &str) -> String {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(file);
-    if std::env::var_os("RAMM_BLESS").is_some() {
+    if std::env::var("RAMM_BLESS").as_deref() == Ok("1") {
         std::fs::write(&path, got).expect("writing the golden file");
     }
     std::fs::read_to_string(&path).expect("golden file; RAMM_BLESS=1 to create it")

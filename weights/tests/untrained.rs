@@ -35,7 +35,7 @@ fn bytemuck_bytes(store: &mut [u128]) -> &mut [u8] {
 fn committed_untrained_blob_matches_the_generator() {
     let (blob, json) = generate();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("blobs/untrained");
-    if std::env::var_os("RAMM_BLESS").is_some() {
+    if std::env::var("RAMM_BLESS").as_deref() == Ok("1") {
         std::fs::write(dir.join("nav-student-cpu.rmw"), &blob).unwrap();
         std::fs::write(dir.join("nav-student-cpu.json"), &json).unwrap();
     }
