@@ -46,7 +46,14 @@ cargo clippy -p ramm-sim-host --features train --all-targets --locked -- -D warn
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-sim-host --features train --no-deps --locked
 
 stage "host tests"
+# The processor and the kernel levels the kernel tests run at. RAMM_EXPECT_LEVEL (baseline,
+# avx2, avx512-vnni; default: what this processor offers) makes them fail unless that level
+# ran; a level the processor lacks is reported SKIPPED (QEMU's TCG, the one x86 emulator here,
+# does not implement AVX-512, so there is no emulated run of the VNNI kernels).
+grep -m1 'model name' /proc/cpuinfo || true
 cargo test --workspace --locked
+cargo test -p ramm-tests --locked --test kernel_levels -- --nocapture 2>&1 | grep -E 'kernel_levels|test result'
+cargo test -p ramm-core --locked --test quant the_kernel_levels -- --nocapture 2>&1 | grep -E 'quant: |test result'
 cargo test -p ramm-hal --features socketcan --locked
 cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic
 cargo test --release -p ramm-tests --locked --test loop_in_sim

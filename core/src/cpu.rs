@@ -32,6 +32,14 @@ impl Level {
             _ => Self::Baseline,
         }
     }
+    /// Every level, in order of preference (lowest first).
+    pub const ALL: [Level; 3] = [Level::Baseline, Level::Avx2, Level::Avx512Vnni];
+
+    /// The level of a [`Level::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == name)
+    }
+
     /// Short name, for benchmark reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -67,6 +75,52 @@ pub fn level() -> Level {
     {
         Level::Baseline
     }
+}
+
+/// What this processor and operating system offer, whatever the cap of [`limit`].
+pub fn detected() -> Level {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let cap = CAP.swap(Level::Avx512Vnni as u8, Ordering::Relaxed);
+        let l = level();
+        CAP.store(cap, Ordering::Relaxed);
+        l
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        Level::Baseline
+    }
+}
+
+/// For the kernel tests: `true` when this machine cannot run the `need` kernels, after saying
+/// so (`SKIPPED <test>: …` on stderr, shown with `--nocapture`). Panics when the environment's
+/// `RAMM_EXPECT_LEVEL` (`baseline`, `avx2`, `avx512-vnni`; unset: what this processor offers)
+/// asks for the level the test needs: a machine expected to run a kernel must run it, never
+/// pass by skipping it.
+#[cfg(test)]
+#[allow(clippy::panic)]
+pub(crate) fn skip_test(need: Level, test: &str) -> bool {
+    extern crate std;
+    let have = detected();
+    if have >= need {
+        return false;
+    }
+    let expect = std::env::var("RAMM_EXPECT_LEVEL").ok();
+    let expect = expect.as_deref().map(|v| {
+        Level::from_name(v).unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: not a kernel level"))
+    });
+    assert!(
+        expect.is_none_or(|e| e < need),
+        "{test}: RAMM_EXPECT_LEVEL asks for {} but this processor offers {}",
+        need.name(),
+        have.name()
+    );
+    std::eprintln!(
+        "SKIPPED {test}: needs the {} kernels, this processor offers {}",
+        need.name(),
+        have.name()
+    );
+    true
 }
 
 /// Caps the kernels chosen from now on at `max`, for every thread (benchmarks compare the

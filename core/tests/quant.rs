@@ -138,6 +138,31 @@ fn conv_case() -> impl Strategy<Value = ConvCase> {
         })
 }
 
+/// The kernel levels this processor runs, highest first.
+fn levels_here() -> impl Iterator<Item = Level> {
+    Level::ALL.into_iter().rev().filter(|&l| l <= ramm_core::cpu::detected())
+}
+
+/// Which levels the property tests below exercise here, printed (`--nocapture`); fails when
+/// `RAMM_EXPECT_LEVEL` names a level this processor does not run, so that a machine expected to
+/// test the VNNI kernels cannot pass having tested AVX2 only.
+#[test]
+fn the_kernel_levels_exercised_here_include_the_expected_one() {
+    let have = ramm_core::cpu::detected();
+    let ran: Vec<&str> = levels_here().map(Level::name).collect();
+    let skipped: Vec<&str> =
+        Level::ALL.into_iter().filter(|&l| l > have).map(Level::name).collect();
+    eprintln!(
+        "quant: kernel levels run {ran:?}, SKIPPED {skipped:?} (this processor: {})",
+        have.name()
+    );
+    if let Ok(v) = std::env::var("RAMM_EXPECT_LEVEL") {
+        let want =
+            Level::from_name(&v).unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: no such level"));
+        assert!(want <= have, "RAMM_EXPECT_LEVEL={v}, this processor offers {}", have.name());
+    }
+}
+
 proptest! {
     /// Padding taps read the input zero point in both.
     #[test]
@@ -150,9 +175,10 @@ proptest! {
         let mut filter = vec![-1i16; ramm_core::quant::layers::padded(conv.taps())];
         let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
         reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
-        // Every kernel family this processor has, then the portable path (what a Cortex-M
-        // runs, also what the baseline level takes).
-        for level in [Level::Avx512Vnni, Level::Avx2, Level::Baseline] {
+        // Every kernel family this processor has (only those: `forward_with` would run a
+        // lower one under a higher name), then the portable path (what a Cortex-M runs, also
+        // what the baseline level takes).
+        for level in levels_here() {
             cols.fill(0x5a5a);
             y.fill(0);
             conv.forward_with(level, &k.x, &mut y, &mut cols, &mut filter).unwrap();
@@ -164,7 +190,7 @@ proptest! {
         prop_assert_eq!(&y, &want);
         // Short scratch is an error on every level, even one whose kernel needs none.
         let short = conv.cols_len() - 1;
-        for level in [Level::Avx512Vnni, Level::Avx2, Level::Baseline] {
+        for level in levels_here() {
             let r = conv.forward_with(level, &k.x, &mut y, &mut cols[..short], &mut filter);
             prop_assert!(r.is_err(), "level {}", level.name());
         }

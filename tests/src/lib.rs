@@ -276,3 +276,25 @@ pub fn golden_file(got: &str, file: &str) -> String {
     }
     std::fs::read_to_string(&path).expect("golden file; RAMM_BLESS=1 to create it")
 }
+
+/// The kernel level this test run must exercise: `RAMM_EXPECT_LEVEL` (`baseline`, `avx2`,
+/// `avx512-vnni`), or, unset, what this processor offers.
+///
+/// # Panics
+/// On a value that names no level, or a level above what this processor offers (the kernels it
+/// names cannot run here, and a test must not pass by skipping them).
+pub fn expected_level() -> ramm_core::cpu::Level {
+    let have = ramm_core::cpu::detected();
+    let Ok(v) = std::env::var("RAMM_EXPECT_LEVEL") else {
+        return have;
+    };
+    let want = ramm_core::cpu::Level::from_name(&v)
+        .unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: not a kernel level"));
+    assert!(
+        want <= have,
+        "RAMM_EXPECT_LEVEL={v}, but this processor offers {} (no emulator here runs AVX-512: \
+         QEMU's TCG does not implement it)",
+        have.name()
+    );
+    want
+}

@@ -1,16 +1,30 @@
 //! Every kernel family of this machine (`ramm_core::cpu::Level`: the SSE2 baseline, AVX2 and,
 //! where the processor has it, AVX-512 VNNI) reproduces the golden traces of the shipped
 //! student, f32 and int8, bit for bit. One test in its own binary: the cap it sets is global.
+//! It prints the levels it ran and the ones it skipped (`--nocapture`), and fails when the level
+//! `RAMM_EXPECT_LEVEL` names (default: what this processor offers) did not run.
 
 use ramm_core::cpu::{self, Level};
 use ramm_tests::{golden_file, golden_trace};
 
 #[test]
 fn every_kernel_level_reproduces_the_golden_traces() {
-    let have = cpu::level();
-    for level in [Level::Baseline, Level::Avx2, Level::Avx512Vnni] {
+    let have = cpu::detected();
+    let expect = ramm_tests::expected_level();
+    let mut ran = Vec::new();
+    for level in Level::ALL {
+        if level > have {
+            // Lowering the request would re-run a lower level under this one's name.
+            eprintln!(
+                "kernel_levels: {} SKIPPED: this processor offers {} (QEMU's TCG, the one \
+                 emulator here, has no AVX-512)",
+                level.name(),
+                have.name()
+            );
+            continue;
+        }
         cpu::limit(level);
-        assert_eq!(cpu::level(), level.min(have), "the cap is applied");
+        assert_eq!(cpu::level(), level, "the cap is applied");
         for (bytes, file) in [
             (ramm_weights::NAV_STUDENT_CPU, "nav-student-cpu.actions"),
             (ramm_weights::NAV_STUDENT_CPU_INT8, "nav-student-cpu-int8.actions"),
@@ -18,6 +32,9 @@ fn every_kernel_level_reproduces_the_golden_traces() {
             let got = golden_trace(bytes);
             assert_eq!(got, golden_file(&got, file), "{file} at level {}", level.name());
         }
+        ran.push(level.name());
     }
     cpu::limit(Level::Avx512Vnni);
+    eprintln!("kernel_levels: ran {}", ran.join(", "));
+    assert!(ran.contains(&expect.name()), "expected level {} not exercised", expect.name());
 }

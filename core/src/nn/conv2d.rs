@@ -537,7 +537,10 @@ mod tests {
     /// The AVX block (where the CPU has it) and the portable one give the same bits.
     #[test]
     fn avx_and_portable_blocks_are_bit_identical() {
-        if !crate::cpu::avx2() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx2,
+            concat!(module_path!(), "::avx_and_portable_blocks_are_bit_identical"),
+        ) {
             return;
         }
         let mut seed = 0x2468_ace1u32;

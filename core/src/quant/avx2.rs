@@ -224,7 +224,10 @@ mod tests {
 
     #[test]
     fn vector_requantisation_equals_the_scalar_one() {
-        if !crate::cpu::avx2() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx2,
+            concat!(module_path!(), "::vector_requantisation_equals_the_scalar_one"),
+        ) {
             return;
         }
         for (acc, bias, multiplier, shift, zp) in requant_cases::<8>() {
@@ -241,7 +244,10 @@ mod tests {
 
     #[test]
     fn vector_input_quantisation_equals_the_scalar_one() {
-        if !crate::cpu::avx2() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx2,
+            concat!(module_path!(), "::vector_input_quantisation_equals_the_scalar_one"),
+        ) {
             return;
         }
         let xs = quantisation_inputs();
@@ -259,7 +265,10 @@ mod tests {
 
     #[test]
     fn four_row_dot_equals_the_baseline() {
-        if !crate::cpu::avx2() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx2,
+            concat!(module_path!(), "::four_row_dot_equals_the_baseline"),
+        ) {
             return;
         }
         let mut next = rng(0x2468_1357);

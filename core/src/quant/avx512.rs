@@ -439,7 +439,10 @@ mod tests {
 
     #[test]
     fn vector_requantisation_equals_the_scalar_one() {
-        if !crate::cpu::vnni() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx512Vnni,
+            concat!(module_path!(), "::vector_requantisation_equals_the_scalar_one"),
+        ) {
             return;
         }
         for (acc, bias, multiplier, shift, zp) in requant_cases::<16>() {
@@ -456,7 +459,10 @@ mod tests {
     /// on odd shapes: tails of 16 pixels, a last tap group past the filter, 16 + 8 + 4 tiles.
     #[test]
     fn convolution_equals_the_reference() {
-        if !crate::cpu::vnni() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx512Vnni,
+            concat!(module_path!(), "::convolution_equals_the_reference"),
+        ) {
             return;
         }
         let mut next = rng(0x5eed_0001);
@@ -510,7 +516,10 @@ mod tests {
 
     #[test]
     fn vector_input_quantisation_equals_the_scalar_one() {
-        if !crate::cpu::vnni() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx512Vnni,
+            concat!(module_path!(), "::vector_input_quantisation_equals_the_scalar_one"),
+        ) {
             return;
         }
         let xs = quantisation_inputs();
@@ -529,7 +538,10 @@ mod tests {
     /// Whole blocks of 16 rows, a last partial block, and an input longer than the rows.
     #[test]
     fn row_blocks_equal_the_scalar_dots() {
-        if !crate::cpu::vnni() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx512Vnni,
+            concat!(module_path!(), "::row_blocks_equal_the_scalar_dots"),
+        ) {
             return;
         }
         let mut next = rng(0x7777_1234);
@@ -556,7 +568,10 @@ mod tests {
 
     #[test]
     fn table_lookup_equals_the_scalar_one() {
-        if !crate::cpu::vnni() {
+        if crate::cpu::skip_test(
+            crate::cpu::Level::Avx512Vnni,
+            concat!(module_path!(), "::table_lookup_equals_the_scalar_one"),
+        ) {
             return;
         }
         let mut next = rng(0x0bad_cafe);
