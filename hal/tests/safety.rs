@@ -183,3 +183,172 @@ proptest! {
         }
     }
 }
+
+/// How old the measured state is at a tick.
+#[derive(Clone, Copy, Debug)]
+enum Age {
+    Fresh(u64),
+    Stale(u64),
+    Future(u64),
+    Missing,
+}
+
+fn age() -> impl Strategy<Value = Age> {
+    prop_oneof![
+        16 => (0u64..=100_000).prop_map(Age::Fresh),
+        2 => (100_001u64..400_000).prop_map(Age::Stale),
+        1 => (1u64..50_000).prop_map(Age::Future),
+        1 => Just(Age::Missing),
+    ]
+}
+
+/// One tick: the command (its twist new or the previous tick's, arm targets, present or not),
+/// the measured joints (a fraction of the way from 0.05 below the lower limit to 0.05 above the
+/// upper, or the previous tick's), their age, and the extra time before the tick.
+type Tick = (([f32; 3], bool, [f32; 5], bool), ([f32; 5], bool), Age, u64);
+
+fn tick() -> impl Strategy<Value = Tick> {
+    (
+        (
+            proptest::array::uniform3(finite_or_not()),
+            prop::bool::weighted(0.6),
+            proptest::array::uniform5(finite_or_not()),
+            prop::bool::weighted(0.9),
+        ),
+        (proptest::array::uniform5(0.0f32..=1.0), prop::bool::weighted(0.3)),
+        age(),
+        prop_oneof![6 => Just(0u64), 2 => 0u64..5_000, 1 => 30_000u64..80_000],
+    )
+}
+
+fn error_kind() -> impl Strategy<Value = ErrorKind> {
+    prop::sample::select(vec![
+        ErrorKind::Timeout,
+        ErrorKind::BusOff,
+        ErrorKind::Bus,
+        ErrorKind::LimitViolation,
+        ErrorKind::EStop,
+        ErrorKind::Protocol,
+        ErrorKind::Stale,
+        ErrorKind::Fault,
+        ErrorKind::Unsupported,
+        ErrorKind::Other,
+    ])
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+    /// Every rule over random measured states (inside and up to 5 cm / 0.05 rad outside the
+    /// joint limits, jumping or steady), their staleness (fresh, stale, from the future,
+    /// missing), time steps (on time, late, gaps of up to 2.4 periods) and fault kinds:
+    /// - the base speed limit, and the acceleration limit from the previous output unless
+    ///   slowing down;
+    /// - arm targets inside the joint limits (each target asked outside them counted), within the rate limit of the previous target (the
+    ///   measured position clamped into the limits when there is none), and within the lead of the measured position
+    ///   unless they are moving toward it at the full rate;
+    /// - a stale, future or missing state stops the base; a latching fault kind stops
+    ///   everything from its tick on with that reason, the others are only counted.
+    /// - a missing command within the timeout repeats the previous output unchanged.
+    /// The stop hold itself (measured position where the stop began) is checked by
+    /// `outputs_stay_in_the_envelope`; a hold outside the joint limits is not bounded here.
+    #[test]
+    fn every_rule_holds_over_random_states_ages_steps_and_faults(
+        ticks in proptest::collection::vec(tick(), 1..80),
+        fault in (0usize..100, error_kind()),
+    ) {
+        const EPS: f32 = 1e-5;
+        let cfg = SafetyConfig::HSR;
+        let mut s = Safety::new(cfg);
+        let (lo, hi) = (HSR.joint_lower.to_array(), HSR.joint_upper.to_array());
+        let (vel, lead) = (HSR.joint_velocity.to_array(), HSR.arm_lead.to_array());
+        let (speed, accel) = (HSR.base_speed.to_array(), HSR.base_accel);
+        let mut now = Instant::from_micros(10_000_000);
+        let mut q = Q0;
+        // The previous output (time, twist, arm targets), as the layer keeps it.
+        let mut prev: Option<(Instant, [f32; 3], Option<[f32; 5]>)> = None;
+        let mut latched: Option<ErrorKind> = None;
+        let mut asked = [0.0f32; 3];
+        for (i, ((twist, same_twist, arm, present), (frac, steady), age, extra)) in
+            ticks.iter().enumerate()
+        {
+            if !same_twist {
+                asked = *twist;
+            }
+            if i == fault.0 {
+                s.report(fault.1);
+                if fault.1.latches() || fault.1 == ErrorKind::EStop {
+                    latched = Some(fault.1);
+                }
+            }
+            if !steady {
+                for j in 0..5 {
+                    q[j] = (lo[j] - 0.05) + frac[j] * (hi[j] - lo[j] + 0.1);
+                }
+            }
+            let m = match *age {
+                Age::Fresh(us) => Some(state(Instant::from_micros(now.as_micros() - us), q)),
+                Age::Stale(us) => Some(state(Instant::from_micros(now.as_micros() - us), q)),
+                Age::Future(us) => Some(state(now + Duration::from_micros(us), q)),
+                Age::Missing => None,
+            };
+            let c = sp(asked, *arm);
+            let clamps_before = s.stats().position_clamps;
+            let v = s.gate(now, present.then_some(&c), m.as_ref());
+            let tw = v.twist.to_array();
+            for k in 0..3 {
+                prop_assert!(tw[k].is_finite() && tw[k].abs() <= speed[k] + EPS, "speed {k}: {tw:?}");
+            }
+            match latched {
+                Some(ErrorKind::EStop) => prop_assert_eq!(v.stop, Some(StopReason::EStop)),
+                Some(kind) => prop_assert_eq!(v.stop, Some(StopReason::Fault(kind))),
+                None if !matches!(age, Age::Fresh(_)) => {
+                    let want = if m.is_some() { StopReason::StaleState } else { StopReason::NoState };
+                    prop_assert_eq!(v.stop, Some(want), "age {:?}", age);
+                }
+                None => {}
+            }
+            if v.stop.is_some() {
+                prop_assert!(v.base_stopped());
+            } else if !present {
+                // Within the command timeout a missing command repeats the last output as it
+                // was (it is not limited again against a measurement that moved since).
+                let (_, pt, pa) = prev.expect("a repeat follows an output");
+                prop_assert_eq!((tw, v.arm.map(|p| p.to_array())), (pt, pa));
+            } else {
+                let dt = prev.map_or(cfg.period, |(t, ..)| now.saturating_since(t))
+                    .min(cfg.period.saturating_mul(2))
+                    .as_secs_f32();
+                let prev_tw = prev.map_or([0.0; 3], |p| p.1);
+                for k in 0..3 {
+                    let slowing = tw[k] * prev_tw[k] >= 0.0 && tw[k].abs() <= prev_tw[k].abs();
+                    if !slowing {
+                        let step = accel[k] * dt * 1.05 + 1e-6;
+                        prop_assert!((tw[k] - prev_tw[k]).abs() <= step + EPS,
+                            "acceleration {k}: {} → {} in {dt} s", prev_tw[k], tw[k]);
+                    }
+                }
+                let a = v.arm.expect("a passing verdict sends arm targets").to_array();
+                let outside = (0..5).filter(|&j| arm[j] < lo[j] || arm[j] > hi[j]).count() as u64;
+                prop_assert_eq!(s.stats().position_clamps - clamps_before, outside, "counted");
+                // With no previous target the rate counts from the measured position, clamped
+                // into the limits (the limit wins over the rate for a reading outside them).
+                let prev_arm = prev.and_then(|p| p.2).unwrap_or(q);
+                let from: Vec<f32> = (0..5).map(|j| prev_arm[j].clamp(lo[j], hi[j])).collect();
+                for j in 0..5 {
+                    prop_assert!(a[j] >= lo[j] - EPS && a[j] <= hi[j] + EPS, "limit {j}: {a:?}");
+                    let step = vel[j] * dt * 1.05 + 1e-6;
+                    prop_assert!((a[j] - from[j]).abs() <= step + EPS,
+                        "rate {j}: {} → {} in {dt} s", from[j], a[j]);
+                    let off = a[j] - q[j];
+                    let toward_at_full_rate = (a[j] - prev_arm[j]).abs() >= step - EPS
+                        && (a[j] - prev_arm[j]) * (q[j] - prev_arm[j]) > 0.0;
+                    let at_limit = a[j] <= lo[j] + EPS || a[j] >= hi[j] - EPS;
+                    prop_assert!(off.abs() <= lead[j] + EPS || toward_at_full_rate || at_limit,
+                        "lead {j}: target {} measured {} previous {}", a[j], q[j], prev_arm[j]);
+                }
+            }
+            prev = Some((now, tw, v.arm.map(|p| p.to_array())));
+            now += PERIOD + Duration::from_micros(*extra);
+        }
+    }
+}
