@@ -130,8 +130,9 @@ proptest! {
         prop_assert!(Blob::parse(buf.bytes()).is_err());
     }
 
-    /// (d) random overwrites never panic; those of the header and table are also resealed, so
-    /// that the structural checks (not the checksum) see them.
+    /// (d) random overwrites never panic, and one left unsealed is always an error (the
+    /// checksum); resealed ones reach the structural checks, which may accept an overwrite of
+    /// tensor values (a valid checksum over new values is a new blob, not a corruption).
     #[test]
     fn overwrites_never_panic(
         seed in any::<u64>(),
@@ -140,6 +141,7 @@ proptest! {
         seal in any::<bool>(),
     ) {
         let (mut buf, _) = build(seed, SPEC.fingerprint());
+        let original = buf.bytes().to_vec();
         for &(at, v) in edits.iter().chain(&far) {
             buf.bytes_mut()[at] = v;
         }
@@ -147,6 +149,9 @@ proptest! {
             reseal(buf.bytes_mut());
         }
         exercise(buf.bytes());
+        if !seal && buf.bytes() != original.as_slice() {
+            prop_assert!(Blob::parse(buf.bytes()).is_err(), "an unsealed overwrite was accepted");
+        }
     }
 
     /// (e) a blob written for another architecture is `WrongArchitecture`.
@@ -224,7 +229,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(1024))]
 
     /// (d) garbage never panics, raw or with a plausible header (magic, version, lengths, a
-    /// valid checksum) so that it reaches the table checks.
+    /// valid checksum) so that it reaches the table checks; raw garbage is an error, and
+    /// plausible garbage is refused by the parser or by the check against the architecture.
     #[test]
     fn garbage_never_panics(
         mut bytes in prop::collection::vec(any::<u8>(), 0..1024),
@@ -245,7 +251,14 @@ proptest! {
             let crc = crc32(&[&b[..28], &b[32..]].concat());
             bytes[28..32].copy_from_slice(&crc.to_le_bytes());
         }
-        exercise(AlignedBuf::from_bytes(&bytes).bytes());
+        let buf = AlignedBuf::from_bytes(&bytes);
+        exercise(buf.bytes());
+        let parsed = Blob::parse(buf.bytes());
+        if plausible && bytes.len() >= HEADER_LEN {
+            prop_assert!(parsed.is_err() || parsed.is_ok_and(|b| b.check_spec(&SPEC).is_err()));
+        } else {
+            prop_assert!(parsed.is_err(), "raw garbage parsed");
+        }
     }
 
     /// Mutated manifests never panic.
