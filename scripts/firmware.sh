@@ -133,6 +133,27 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8" "paper-int8-st
     done
 done
 
+# --- the paper profile without a golden trace: the same bits on every machine, every tick -------
+# No trained paper student exists, so there is no host trace to compare with; the int8 path is
+# integer arithmetic, so the M4F and the M7 must print the same actions, as many ticks as the
+# reference input has, and every action finite.
+step_lines() { grep -E '^step [0-9]+ action ' "$1" || true; }
+want_ticks="$(step_lines "$GOLDEN_INT8" | wc -l)"
+first="$OUT/paper-int8-step-${MACHINES[0]%% *}.out"
+for m in "${MACHINES[@]}"; do
+    o="$OUT/paper-int8-step-${m%% *}.out"
+    got="$(step_lines "$o" | wc -l)"
+    [ "$got" -eq "$want_ticks" ] || fail "paper-int8-step: $got ticks in $o, the reference input has $want_ticks"
+    diff -u <(step_lines "$first") <(step_lines "$o") > "$OUT/paper-int8-step.diff" \
+        || { cat "$OUT/paper-int8-step.diff" >&2; fail "paper-int8-step: $o differs from $first"; }
+done
+while read -r _ _ _ a0 a1 a2 a3 a4 a5 a6 a7 _; do
+    for h in $a0 $a1 $a2 $a3 $a4 $a5 $a6 $a7; do
+        [ $((16#$h & 0x7f800000)) -ne $((0x7f800000)) ] || fail "paper-int8-step: non-finite action $h"
+    done
+done < <(step_lines "$first")
+echo "firmware: paper-int8-step: $want_ticks ticks, the same bits on ${#MACHINES[@]} machines, all finite"
+
 # --- RTIC app on the Cortex-M4F ------------------------------------------------------------------
 # sleep=off: while the core sleeps in WFI, virtual time jumps to the next timer event instead of
 # following the host clock, so the run (and every printed time) is deterministic.

@@ -114,16 +114,10 @@ fn driving_into_a_wall_terminates_with_a_collision() {
             break;
         }
     }
+    // In seed 3's room full speed ahead ends at the wall before the goal or the time limit; the
+    // collision, its termination and its penalty are asserted every time (the old form also
+    // accepted a success and then checked nothing).
     let r = ended.expect("the episode ends");
-    assert!(
-        matches!(
-            task.outcome(),
-            NavOutcome::HitEnvironment | NavOutcome::HitCylinder | NavOutcome::Success
-        ),
-        "{:?}",
-        task.outcome()
-    );
-    if task.outcome() != NavOutcome::Success {
-        assert!(r.terminated && !r.success && r.reward < 0.0, "{r:?}");
-    }
+    assert_eq!(task.outcome(), NavOutcome::HitEnvironment, "{r:?}");
+    assert!(r.terminated && !r.truncated && !r.success && r.reward < 0.0, "{r:?}");
 }

@@ -5,9 +5,9 @@
 //! It replays the recorded evaluation of the shipped student (`weights/eval/nav-wang.json`,
 //! written by `ramm eval --record`; `docs/RESULTS.md`) at β = −1, 0 and +1: the same protocol
 //! (seed, 32 rooms × 25 rollouts, top level), the same deployment path. The thresholds come from
-//! that file: success within [`SUCCESS_MARGIN`] of what was recorded at each β, and the risk
-//! ordering the evaluation resolved — fewer time-outs and more successes at β = +1 than at
-//! β = −1 — kept with at least half the recorded gap.
+//! that file: success and time-outs within [`SUCCESS_MARGIN`] of what was recorded at each β,
+//! either way, and the risk ordering the evaluation resolved — fewer time-outs and more
+//! successes at β = +1 than at β = −1 — kept with at least half the recorded gap.
 //!
 //! The int8 student (`ramm_weights::NAV_STUDENT_CPU_INT8`) replays its own recorded evaluation
 //! (`weights/eval/nav-int8.json`) the same way, and its success at each β must also stay within
@@ -22,8 +22,8 @@ use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
 
-/// How far below the recorded success rate a replay may fall (the replay is deterministic;
-/// the margin leaves room for benign floating-point changes).
+/// How far from the recorded success and time-out rates a replay may land, either way (the
+/// replay is deterministic; the margin leaves room for benign floating-point changes).
 const SUCCESS_MARGIN: f64 = 0.03;
 
 /// How far the int8 student's success may fall below the f32 student's recorded rate.
@@ -103,9 +103,16 @@ fn reproduce(student: Student, recorded_text: &str) -> Vec<f64> {
             100.0 * want,
             100.0 * time_out
         );
+        // Both ways: a replay that got easier (more successes, fewer time-outs) has drifted
+        // from the recorded protocol as much as one that got harder.
         assert!(
-            success >= want - SUCCESS_MARGIN,
-            "β {beta}: success {success:.3} below the recorded {want:.3} less {SUCCESS_MARGIN}"
+            (success - want).abs() <= SUCCESS_MARGIN,
+            "β {beta}: success {success:.3}, recorded {want:.3} ± {SUCCESS_MARGIN}"
+        );
+        let want_t = recorded(&v, "time_out", f64::from(beta));
+        assert!(
+            (time_out - want_t).abs() <= SUCCESS_MARGIN,
+            "β {beta}: time-outs {time_out:.3}, recorded {want_t:.3} ± {SUCCESS_MARGIN}"
         );
         at.push((success, time_out));
     }
