@@ -194,6 +194,13 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     cfg.validate()?;
     let spec = runner::teacher_spec(&cfg);
     let env = VecEnv::new(NavTask::many(&cfg.nav, envs), 1, Groups::TEACHER);
+    // Multiply-accumulates of one sample through the actor and the critic (forward).
+    let enc = ramm_sim_host::train::ppo::teacher_encoder(&spec);
+    let state = env.dims().critic - enc.image.len();
+    let [h0, h1, h2] = cfg.critic_hidden;
+    let critic_macs =
+        enc.macs() + (enc.out + state) * h0 + h0 * h1 + h1 * h2 + h2 * cfg.critic_outputs();
+    let sample_macs = spec.macs() + critic_macs;
     let (epochs, mbs) = (cfg.epochs, cfg.minibatches);
     let mut l = Learner::new(cfg, spec, env);
     let mut times = Vec::new();
@@ -214,6 +221,20 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
         "ramm (tch) {algo}: {envs} envs × {steps} steps, {epochs} epochs × {mbs} minibatches, {threads} threads: \
          median {med:.3} s per update ({:.0} sample-passes/s), runs {times:.3?}",
         samples / med
+    );
+    // A sample-pass is the forward and a backward of about twice its cost: 3 × 2 FLOP per MAC.
+    let flop = 6.0 * sample_macs as f64 * samples;
+    let peak = sgemm_gflops(1.0) * f64::from(threads.max(1));
+    println!(
+        "  {:.0} GFLOP per update (actor {} + critic {} MAC per sample, forward; backward 2×): \
+         {:.1} GFLOP/s, {:.0} % of this machine's sgemm peak ({peak:.0} GFLOP/s: \
+         matrixmultiply 256³ on one core × {threads}); at the peak: {:.2} s",
+        flop / 1e9,
+        spec.macs(),
+        critic_macs,
+        flop / med / 1e9,
+        100.0 * flop / med / 1e9 / peak,
+        flop / (peak * 1e9)
     );
     let total: f64 = phases.iter().sum();
     let names = ramm_sim_host::train::ppo::UpdatePhases::default().named();
