@@ -72,6 +72,10 @@ pub enum StopReason {
     NoState,
     /// The joint state is too old.
     StaleState,
+    /// The joint state holds a NaN or infinite position: no limit can be computed from it
+    /// (NaN drops out of `min`/`max`), so nothing moves until a finite state arrives, and the
+    /// arm is held at the last targets, never at the reading.
+    InvalidState,
     /// No setpoint for longer than the command timeout (or none ever).
     CommandTimeout,
     /// The setpoint had a NaN or infinite value.
@@ -130,6 +134,8 @@ pub struct SafetyStats {
     pub command_timeouts: u64,
     /// Ticks stopped for a missing or stale state.
     pub stale_states: u64,
+    /// Joint states with a non-finite position.
+    pub invalid_states: u64,
     /// Errors reported.
     pub reports: u64,
     /// Transitions into a latched e-stop.
@@ -156,6 +162,11 @@ fn clamp(x: f32, lo: f32, hi: f32) -> f32 {
     x.max(lo).min(hi)
 }
 
+/// Whether every measured joint position is finite.
+fn finite(m: &Stamped<JointState>) -> bool {
+    m.value.position.to_array().iter().all(|v| v.is_finite())
+}
+
 impl Safety {
     /// A layer with `cfg`, nothing latched.
     pub const fn new(cfg: SafetyConfig) -> Self {
@@ -180,6 +191,7 @@ impl Safety {
                 invalid_commands: 0,
                 command_timeouts: 0,
                 stale_states: 0,
+                invalid_states: 0,
                 reports: 0,
                 estops: 0,
                 faults: 0,
@@ -242,6 +254,16 @@ impl Safety {
         self.latched().is_some()
     }
 
+    /// `measured` if it is from the past and no older than the state timeout.
+    fn timely<'a>(
+        &self,
+        now: Instant,
+        measured: Option<&'a Stamped<JointState>>,
+    ) -> Option<&'a Stamped<JointState>> {
+        measured
+            .filter(|m| m.stamp <= now && now.saturating_since(m.stamp) <= self.cfg.state_timeout)
+    }
+
     fn hold_at(&self, measured: Option<&Stamped<JointState>>) -> Option<ArmPose> {
         self.hold
             .or(measured.map(|m| m.value.position))
@@ -275,8 +297,7 @@ impl Safety {
     pub fn hold(&mut self, now: Instant, measured: Option<&Stamped<JointState>>) -> Verdict {
         self.stats.gated += 1;
         self.last_command = Some(now);
-        let fresh = measured
-            .filter(|m| m.stamp <= now && now.saturating_since(m.stamp) <= self.cfg.state_timeout);
+        let fresh = self.timely(now, measured).filter(|m| finite(m));
         let reason = self.latched().unwrap_or(StopReason::Controller);
         self.stop(now, reason, fresh)
     }
@@ -290,15 +311,26 @@ impl Safety {
         measured: Option<&Stamped<JointState>>,
     ) -> Verdict {
         self.stats.gated += 1;
-        let fresh = measured
-            .filter(|m| m.stamp <= now && now.saturating_since(m.stamp) <= self.cfg.state_timeout);
+        let timely = self.timely(now, measured);
+        let fresh = timely.filter(|m| finite(m));
         if let Some(reason) = self.latched() {
             return self.stop(now, reason, fresh);
         }
         let Some(state) = fresh else {
-            self.stats.stale_states += 1;
-            let reason =
-                if measured.is_some() { StopReason::StaleState } else { StopReason::NoState };
+            let reason = match (measured, timely) {
+                (Some(_), Some(_)) => {
+                    self.stats.invalid_states += 1;
+                    StopReason::InvalidState
+                }
+                (Some(_), None) => {
+                    self.stats.stale_states += 1;
+                    StopReason::StaleState
+                }
+                (None, _) => {
+                    self.stats.stale_states += 1;
+                    StopReason::NoState
+                }
+            };
             return self.stop(now, reason, None);
         };
         let command = match command {

@@ -119,6 +119,37 @@ fn estop_and_faults_latch_until_reset() {
 }
 
 #[test]
+fn a_non_finite_joint_reading_stops_and_never_becomes_a_target() {
+    let mut s = Safety::new(SafetyConfig::HSR);
+    let c = sp([0.1, 0.0, 0.0], Q0);
+    let v = s.gate(t(0), Some(&c), Some(&state(t(0), Q0)));
+    let sent = v.arm.unwrap().to_array();
+    for (k, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY].into_iter().enumerate() {
+        let mut q = Q0;
+        q[k] = bad;
+        let k = k as u64 + 1;
+        let v = s.gate(
+            t(k),
+            Some(&sp([0.1, 0.0, 0.0], [0.69, -1.57, 0.0, 0.0, 0.0])),
+            Some(&state(t(k), q)),
+        );
+        assert_eq!(v.stop, Some(StopReason::InvalidState));
+        assert!(v.base_stopped());
+        assert_eq!(v.arm.unwrap().to_array(), sent, "held at the last targets, not the reading");
+    }
+    // The controller's own hold with a NaN reading holds there too.
+    let mut q = Q0;
+    q[0] = f32::NAN;
+    let v = s.hold(t(4), Some(&state(t(4), q)));
+    assert!(v.arm.unwrap().to_array().iter().all(|x| x.is_finite()), "{v:?}");
+    assert_eq!(s.stats().invalid_states, 3);
+    // A finite reading resumes, from rest.
+    let v = s.gate(t(5), Some(&c), Some(&state(t(5), Q0)));
+    assert_eq!(v.stop, None);
+    assert!(v.twist.vx.get() < 0.06);
+}
+
+#[test]
 fn the_hold_position_is_frozen_while_stopped() {
     let mut s = Safety::new(SafetyConfig::HSR);
     s.gate(t(0), Some(&sp([0.0; 3], Q0)), Some(&state(t(0), Q0)));
@@ -204,8 +235,9 @@ fn age() -> impl Strategy<Value = Age> {
 
 /// One tick: the command (its twist new or the previous tick's, arm targets, present or not),
 /// the measured joints (a fraction of the way from 0.05 below the lower limit to 0.05 above the
-/// upper, or the previous tick's), their age, and the extra time before the tick.
-type Tick = (([f32; 3], bool, [f32; 5], bool), ([f32; 5], bool), Age, u64);
+/// upper, or the previous tick's; sometimes one of them non-finite), their age, and the extra
+/// time before the tick.
+type Tick = (([f32; 3], bool, [f32; 5], bool), ([f32; 5], bool, bool), Age, u64);
 
 fn tick() -> impl Strategy<Value = Tick> {
     (
@@ -215,7 +247,11 @@ fn tick() -> impl Strategy<Value = Tick> {
             proptest::array::uniform5(finite_or_not()),
             prop::bool::weighted(0.9),
         ),
-        (proptest::array::uniform5(0.0f32..=1.0), prop::bool::weighted(0.3)),
+        (
+            proptest::array::uniform5(0.0f32..=1.0),
+            prop::bool::weighted(0.3),
+            prop::bool::weighted(0.05),
+        ),
         age(),
         prop_oneof![6 => Just(0u64), 2 => 0u64..5_000, 1 => 30_000u64..80_000],
     )
@@ -246,7 +282,8 @@ proptest! {
     /// - arm targets inside the joint limits (each target asked outside them counted), within the rate limit of the previous target (the
     ///   measured position clamped into the limits when there is none), and within the lead of the measured position
     ///   unless they are moving toward it at the full rate;
-    /// - a stale, future or missing state stops the base; a latching fault kind stops
+    /// - a stale, future or missing state stops the base, and so does a non-finite reading
+    ///   (`InvalidState`), whose value never reaches a target; a latching fault kind stops
     ///   everything from its tick on with that reason, the others are only counted.
     /// - a missing command within the timeout repeats the previous output unchanged.
     /// The stop hold itself (measured position where the stop began) is checked by
@@ -268,7 +305,7 @@ proptest! {
         let mut prev: Option<(Instant, [f32; 3], Option<[f32; 5]>)> = None;
         let mut latched: Option<ErrorKind> = None;
         let mut asked = [0.0f32; 3];
-        for (i, ((twist, same_twist, arm, present), (frac, steady), age, extra)) in
+        for (i, ((twist, same_twist, arm, present), (frac, steady, poison), age, extra)) in
             ticks.iter().enumerate()
         {
             if !same_twist {
@@ -285,10 +322,15 @@ proptest! {
                     q[j] = (lo[j] - 0.05) + frac[j] * (hi[j] - lo[j] + 0.1);
                 }
             }
+            // A non-finite reading of one joint, this tick only.
+            let mut read = q;
+            if *poison {
+                read[i % 5] = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][i % 3];
+            }
             let m = match *age {
-                Age::Fresh(us) => Some(state(Instant::from_micros(now.as_micros() - us), q)),
-                Age::Stale(us) => Some(state(Instant::from_micros(now.as_micros() - us), q)),
-                Age::Future(us) => Some(state(now + Duration::from_micros(us), q)),
+                Age::Fresh(us) => Some(state(Instant::from_micros(now.as_micros() - us), read)),
+                Age::Stale(us) => Some(state(Instant::from_micros(now.as_micros() - us), read)),
+                Age::Future(us) => Some(state(now + Duration::from_micros(us), read)),
                 Age::Missing => None,
             };
             let c = sp(asked, *arm);
@@ -305,7 +347,11 @@ proptest! {
                     let want = if m.is_some() { StopReason::StaleState } else { StopReason::NoState };
                     prop_assert_eq!(v.stop, Some(want), "age {:?}", age);
                 }
+                None if *poison => prop_assert_eq!(v.stop, Some(StopReason::InvalidState)),
                 None => {}
+            }
+            if let Some(a) = v.arm {
+                prop_assert!(a.to_array().iter().all(|x| x.is_finite()), "arm {a:?}");
             }
             if v.stop.is_some() {
                 prop_assert!(v.base_stopped());
