@@ -25,7 +25,7 @@ pub struct Args {
     policies: Vec<String>,
     /// β values (default: the paper's grid for the policies' distortion: Wang
     /// −1,−0.5,0,0.5,1; CVaR 0.05,0.15,0.25,0.5,1).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::finite_beta)]
     betas: Option<Vec<f32>>,
     /// Instances (navigation rooms, pick tables): the strata.
     #[arg(long, default_value_t = 32)]

@@ -60,6 +60,12 @@ enum Command {
     Distill(train_cmd::DistillArgs),
 }
 
+/// A β on the command line: a finite number (negative ones written as they are, `-1`).
+fn finite_beta(s: &str) -> Result<f32, String> {
+    let b: f32 = s.trim().parse().map_err(|e| format!("β {s:?}: {e}"))?;
+    if b.is_finite() { Ok(b) } else { Err(format!("β {s:?} is not a finite number")) }
+}
+
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Run(a) => run::main(&a),

@@ -91,7 +91,13 @@ pub struct Args {
     #[arg(long, default_value_t = 20)]
     episodes: u64,
     /// β values (Wang); each episode runs at one fixed β.
-    #[arg(long, value_delimiter = ',', default_values_t = [-1.0, 0.0, 1.0])]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        value_parser = crate::finite_beta,
+        default_values_t = [-1.0, 0.0, 1.0]
+    )]
     betas: Vec<f32>,
     /// Curriculum level (navigation 0..9, pick 0..19; default: the top level).
     #[arg(long)]
