@@ -61,19 +61,25 @@ static CAP: AtomicU8 = AtomicU8::new(Level::Avx512Vnni as u8);
 pub fn level() -> Level {
     #[cfg(target_arch = "x86_64")]
     {
-        let d = match DETECTED.load(Ordering::Relaxed) {
-            0 => {
-                let d = detect() as u8;
-                DETECTED.store(d, Ordering::Relaxed);
-                d
-            }
-            d => d,
-        };
-        Level::from_u8(d.min(CAP.load(Ordering::Relaxed)))
+        Level::from_u8(detected_u8().min(CAP.load(Ordering::Relaxed)))
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         Level::Baseline
+    }
+}
+
+/// The detected level as stored (detected on first use).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn detected_u8() -> u8 {
+    match DETECTED.load(Ordering::Relaxed) {
+        0 => {
+            let d = detect() as u8;
+            DETECTED.store(d, Ordering::Relaxed);
+            d
+        }
+        d => d,
     }
 }
 
@@ -81,10 +87,7 @@ pub fn level() -> Level {
 pub fn detected() -> Level {
     #[cfg(target_arch = "x86_64")]
     {
-        let cap = CAP.swap(Level::Avx512Vnni as u8, Ordering::Relaxed);
-        let l = level();
-        CAP.store(cap, Ordering::Relaxed);
-        l
+        Level::from_u8(detected_u8())
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -92,11 +95,53 @@ pub fn detected() -> Level {
     }
 }
 
+/// Why a requested kernel level cannot be the one a test run exercises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExpectedLevelError {
+    /// The value names no [`Level`].
+    Unknown,
+    /// The level is above what this processor offers.
+    Unavailable {
+        /// The level asked for.
+        want: Level,
+        /// What this processor offers.
+        have: Level,
+    },
+}
+
+impl core::fmt::Display for ExpectedLevelError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Unknown => f.write_str("not a kernel level (baseline, avx2, avx512-vnni)"),
+            Self::Unavailable { want, have } => {
+                write!(f, "asks for {} but this processor offers {}", want.name(), have.name())
+            }
+        }
+    }
+}
+
+/// The kernel level a test run must exercise, from the value of `RAMM_EXPECT_LEVEL`
+/// (`baseline`, `avx2`, `avx512-vnni`; `None`: what this processor offers).
+///
+/// # Errors
+/// A value that names no level, or a level this processor does not offer: its kernels cannot
+/// run here, and a test must not pass by skipping them.
+pub fn expected_level(value: Option<&str>) -> Result<Level, ExpectedLevelError> {
+    let have = detected();
+    let Some(v) = value else {
+        return Ok(have);
+    };
+    let want = Level::from_name(v).ok_or(ExpectedLevelError::Unknown)?;
+    if want > have {
+        return Err(ExpectedLevelError::Unavailable { want, have });
+    }
+    Ok(want)
+}
+
 /// For the kernel tests: `true` when this machine cannot run the `need` kernels, after saying
 /// so (`SKIPPED <test>: …` on stderr, shown with `--nocapture`). Panics when the environment's
-/// `RAMM_EXPECT_LEVEL` (`baseline`, `avx2`, `avx512-vnni`; unset: what this processor offers)
-/// asks for the level the test needs: a machine expected to run a kernel must run it, never
-/// pass by skipping it.
+/// `RAMM_EXPECT_LEVEL` is not a level this processor offers ([`expected_level`]): a machine
+/// expected to run a kernel must run it, never pass by skipping it.
 #[cfg(test)]
 #[allow(clippy::panic)]
 pub(crate) fn skip_test(need: Level, test: &str) -> bool {
@@ -105,16 +150,10 @@ pub(crate) fn skip_test(need: Level, test: &str) -> bool {
     if have >= need {
         return false;
     }
-    let expect = std::env::var("RAMM_EXPECT_LEVEL").ok();
-    let expect = expect.as_deref().map(|v| {
-        Level::from_name(v).unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: not a kernel level"))
-    });
-    assert!(
-        expect.is_none_or(|e| e < need),
-        "{test}: RAMM_EXPECT_LEVEL asks for {} but this processor offers {}",
-        need.name(),
-        have.name()
-    );
+    let value = std::env::var("RAMM_EXPECT_LEVEL").ok();
+    if let Err(e) = expected_level(value.as_deref()) {
+        panic!("{test}: RAMM_EXPECT_LEVEL={}: {e}", value.unwrap_or_default());
+    }
     std::eprintln!(
         "SKIPPED {test}: needs the {} kernels, this processor offers {}",
         need.name(),

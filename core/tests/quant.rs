@@ -156,10 +156,9 @@ fn the_kernel_levels_exercised_here_include_the_expected_one() {
         "quant: kernel levels run {ran:?}, SKIPPED {skipped:?} (this processor: {})",
         have.name()
     );
-    if let Ok(v) = std::env::var("RAMM_EXPECT_LEVEL") {
-        let want =
-            Level::from_name(&v).unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: no such level"));
-        assert!(want <= have, "RAMM_EXPECT_LEVEL={v}, this processor offers {}", have.name());
+    let value = std::env::var("RAMM_EXPECT_LEVEL").ok();
+    if let Err(e) = ramm_core::cpu::expected_level(value.as_deref()) {
+        panic!("RAMM_EXPECT_LEVEL={}: {e}", value.unwrap_or_default());
     }
 }
 

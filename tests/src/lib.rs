@@ -284,17 +284,12 @@ pub fn golden_file(got: &str, file: &str) -> String {
 /// On a value that names no level, or a level above what this processor offers (the kernels it
 /// names cannot run here, and a test must not pass by skipping them).
 pub fn expected_level() -> ramm_core::cpu::Level {
-    let have = ramm_core::cpu::detected();
-    let Ok(v) = std::env::var("RAMM_EXPECT_LEVEL") else {
-        return have;
-    };
-    let want = ramm_core::cpu::Level::from_name(&v)
-        .unwrap_or_else(|| panic!("RAMM_EXPECT_LEVEL={v}: not a kernel level"));
-    assert!(
-        want <= have,
-        "RAMM_EXPECT_LEVEL={v}, but this processor offers {} (no emulator here runs AVX-512: \
-         QEMU's TCG does not implement it)",
-        have.name()
-    );
-    want
+    let value = std::env::var("RAMM_EXPECT_LEVEL").ok();
+    ramm_core::cpu::expected_level(value.as_deref()).unwrap_or_else(|e| {
+        panic!(
+            "RAMM_EXPECT_LEVEL={}: {e} (no emulator here runs AVX-512: QEMU's TCG does not \
+             implement it)",
+            value.unwrap_or_default()
+        )
+    })
 }
