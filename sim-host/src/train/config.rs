@@ -147,6 +147,20 @@ impl Default for TrainConfig {
 /// 4096 × 96.
 pub const MAX_ROLLOUT: usize = 10 * 4096 * 96;
 
+/// `envs × steps_per_env` against [`MAX_ROLLOUT`].
+///
+/// # Errors
+/// A rollout larger than that: it alone would need gigabytes.
+pub fn check_rollout(envs: usize, steps_per_env: usize) -> Result<(), ConfigError> {
+    if envs.saturating_mul(steps_per_env) > MAX_ROLLOUT {
+        return Err(ConfigError(format!(
+            "envs × steps_per_env = {envs} × {steps_per_env} exceeds {MAX_ROLLOUT} env-steps per \
+             iteration (ten times the paper's 4096 × 96; the rollout alone would need gigabytes)"
+        )));
+    }
+    Ok(())
+}
+
 /// `threads` (0: all cores) against this machine's cores.
 ///
 /// # Errors
@@ -276,13 +290,7 @@ impl TrainConfig {
                 self.envs % self.minibatches
             ));
         }
-        if self.envs.saturating_mul(self.steps_per_env) > MAX_ROLLOUT {
-            return fail(format!(
-                "envs × steps_per_env = {} × {} exceeds {MAX_ROLLOUT} env-steps per iteration \
-                 (ten times the paper's 4096 × 96; the rollout alone would need gigabytes)",
-                self.envs, self.steps_per_env
-            ));
-        }
+        check_rollout(self.envs, self.steps_per_env)?;
         check_threads(self.threads)?;
         if self.algorithm == Algorithm::Ppo && self.distortion != Distortion::Neutral {
             return fail(

@@ -146,14 +146,7 @@ impl DistillConfig {
         if self.checkpoint_every == 0 {
             return Err(ConfigError("checkpoint_every must be > 0".into()));
         }
-        if self.envs.saturating_mul(self.steps_per_env) > super::config::MAX_ROLLOUT {
-            return Err(ConfigError(format!(
-                "envs × steps_per_env = {} × {} exceeds {} env-steps per iteration",
-                self.envs,
-                self.steps_per_env,
-                super::config::MAX_ROLLOUT
-            )));
-        }
+        super::config::check_rollout(self.envs, self.steps_per_env)?;
         super::config::check_threads(self.threads)?;
         self.nav.validate()?;
         self.pick.validate()

@@ -1,6 +1,7 @@
 //! The losses and distribution maths of PPO and DPPO in libtorch, each the tensor form of a
 //! reference in [`crate::algo`] (tested against it).
 
+use super::ppo::to_vec;
 use rayon::prelude::*;
 use tch::{Kind, Tensor};
 
@@ -59,7 +60,7 @@ impl SortedTargets {
     pub fn new(target: &Tensor) -> Self {
         let n = target.size().get(1).copied().unwrap_or(0) as usize;
         let (sorted, prefix) = sort_targets(target);
-        Self { n, sorted: flat(&sorted), prefix: flat(&prefix) }
+        Self { n, sorted: to_vec(&sorted), prefix: to_vec(&prefix) }
     }
 
     /// [`quantile_l1_sorted`] of `pred` `[b, N]` against the target rows `rows` (`b` of them),
@@ -76,7 +77,7 @@ impl SortedTargets {
         let n = self.n;
         let b = rows.len();
         assert_eq!(pred.size(), [b as i64, n as i64], "pred must be [rows, N]");
-        let p = flat(&pred.detach());
+        let p = to_vec(pred);
         let norm = (b * n * n) as f64;
         let mut grad = vec![0.0f32; b * n];
         let nf = n as f32;
@@ -107,12 +108,6 @@ impl SortedTargets {
         let linear = (pred * g).sum(Kind::Float);
         &linear - linear.detach() + total / norm
     }
-}
-
-/// A tensor's values as a flat `Vec<f32>`.
-fn flat(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.detach().to_kind(Kind::Float).contiguous().view([-1]))
-        .unwrap_or_default()
 }
 
 /// The naive O(B·N²) quantile-L1 loss (the reference's all-pairs form).
