@@ -1,6 +1,9 @@
 //! `ramm export --onnx`: the shipped student as ONNX, run in tract (an independent ONNX
 //! implementation), must give `ramm-core`'s f32 actions and recurrent state step after step.
 
+mod parity_support;
+
+use parity_support::{max_abs_diff, worse};
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::weights::Blob;
 use ramm_sim_host::onnx;
@@ -54,15 +57,4 @@ fn exported_student_runs_in_tract_like_ramm_core() {
     // Different summation orders and exp/tanh implementations: agreement to f32 rounding.
     assert!(worst_a < 1e-4, "action differs by {worst_a}");
     assert!(worst_state < 1e-4, "state differs by {worst_state}");
-}
-
-/// The largest `|a − b|`, NaN if any difference is NaN (`f32::max` drops a NaN, so an engine
-/// that outputs NaN would pass a bound on it).
-fn max_abs_diff<'a>(pairs: impl IntoIterator<Item = (&'a f32, &'a f32)>) -> f32 {
-    pairs.into_iter().map(|(a, b)| (a - b).abs()).fold(0.0, worse)
-}
-
-/// The larger of two errors, NaN once either is NaN.
-fn worse(worst: f32, err: f32) -> f32 {
-    if worst.is_nan() || err.is_nan() { f32::NAN } else { worst.max(err) }
 }

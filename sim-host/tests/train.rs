@@ -2,6 +2,9 @@
 //! with the core, learning on a trivial task. Built with the `train` feature only.
 #![cfg(feature = "train")]
 
+mod parity_support;
+
+use parity_support::{max_abs_diff, worse};
 use ramm_core::arch::NAV_TEACHER_CPU;
 use ramm_core::policy::Policy;
 use ramm_core::risk::{Distortion, RiskWeights};
@@ -402,15 +405,4 @@ fn dagger_labels_are_clipped_and_the_acting_student_samples() {
     assert_eq!(mean.obs()[..row], noisy.obs()[..row], "the same first observation");
     assert_ne!(mean.obs()[row..], noisy.obs()[row..], "noise moves the robot elsewhere");
     assert_eq!(noisy.obs(), rollout(0.1).obs(), "the noise is reproducible");
-}
-
-/// The largest `|a − b|`, NaN if any difference is NaN (`f32::max` drops a NaN, so an engine
-/// that outputs NaN would pass a bound on it).
-fn max_abs_diff<'a>(pairs: impl IntoIterator<Item = (&'a f32, &'a f32)>) -> f32 {
-    pairs.into_iter().map(|(a, b)| (a - b).abs()).fold(0.0, worse)
-}
-
-/// The larger of two errors, NaN once either is NaN.
-fn worse(worst: f32, err: f32) -> f32 {
-    if worst.is_nan() || err.is_nan() { f32::NAN } else { worst.max(err) }
 }
