@@ -198,8 +198,11 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     let enc = ramm_sim_host::train::ppo::teacher_encoder(&spec);
     let state = env.dims().critic - enc.image.len();
     let [h0, h1, h2] = cfg.critic_hidden;
-    let critic_macs =
-        enc.macs() + (enc.out + state) * h0 + h0 * h1 + h1 * h2 + h2 * cfg.critic_outputs();
+    let critic_macs = enc.macs()
+        + (enc.out + state + usize::from(cfg.critic_beta)) * h0
+        + h0 * h1
+        + h1 * h2
+        + h2 * cfg.critic_outputs();
     let sample_macs = spec.macs() + critic_macs;
     let (epochs, mbs) = (cfg.epochs, cfg.minibatches);
     let mut l = Learner::new(cfg, spec, env);

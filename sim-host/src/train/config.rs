@@ -125,6 +125,11 @@ pub struct TrainConfig {
     pub log_std_bounds: [f64; 2],
     /// Hidden widths of the critic's MLP.
     pub critic_hidden: [usize; 3],
+    /// Give the critic the episode's β as an input (beyond the paper, whose critic is β-blind).
+    /// A β-blind critic learns the return distribution of the mixture of the β-policies the
+    /// envs run; with β as an input it learns each β-policy's own, so the distortion in the
+    /// advantage acts on the distribution of the policy it shapes.
+    pub critic_beta: bool,
     /// Observation normalisation stops updating after this many samples (rsl_rl's `until`).
     pub normaliser_until: u64,
     /// libtorch and simulator threads (0: all cores).
@@ -220,6 +225,7 @@ impl TrainConfig {
             init_noise_std: 1.0,
             log_std_bounds: [-20.0, 4.0],
             critic_hidden: if paper { [512, 256, 256] } else { [256, 256, 256] },
+            critic_beta: false,
             normaliser_until: 100_000_000,
             threads: 0,
             checkpoint_every: 10,

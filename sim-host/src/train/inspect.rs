@@ -115,7 +115,10 @@ pub fn critic_traces(
         }
         let steps = (critic_obs.len() / dims.critic) as u32;
         let obs = Tensor::from_slice(&critic_obs).view([i64::from(steps), dims.critic as i64]);
-        let q = tch::no_grad(|| critic.forward(&obs)).sort(-1, false).0;
+        let b = critic.takes_beta().then(|| {
+            Tensor::full([i64::from(steps)], f64::from(beta), (tch::Kind::Float, tch::Device::Cpu))
+        });
+        let q = tch::no_grad(|| critic.forward(&obs, b.as_ref())).sort(-1, false).0;
         let q: Vec<f32> = Vec::<f32>::try_from(q.flatten(0, -1)).context("critic output")?;
         let e = *task.episode();
         let mut keys = vec![(0, "start")];

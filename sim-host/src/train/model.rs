@@ -276,23 +276,26 @@ pub struct Critic {
     out: nn::Linear,
     state_len: i64,
     scan_len: i64,
+    beta_input: bool,
     /// The state normaliser.
     pub norm: NormTensors,
 }
 
 impl Critic {
     /// Variables under `p`; the scan is the last `encoder.image.len()` values of an observation
-    /// of `obs_len`.
+    /// of `obs_len`. With `beta_input` the MLP also takes the episode's β (un-normalised, it
+    /// already lies in the distortion's range), beside the encoded scan and the state.
     pub fn new(
         p: &nn::Path,
         obs_len: usize,
         encoder: &EncoderSpec,
         hidden: [usize; 3],
         outputs: usize,
+        beta_input: bool,
     ) -> Self {
         let scan_len = encoder.image.len();
         let state_len = obs_len - scan_len;
-        let mut width = (encoder.out + state_len) as i64;
+        let mut width = (encoder.out + state_len + usize::from(beta_input)) as i64;
         let mut mlp = Vec::new();
         for (i, &h) in hidden.iter().enumerate() {
             mlp.push(linear_xavier(p / "mlp" / i.to_string(), width, h as i64, 0.5));
@@ -304,6 +307,7 @@ impl Critic {
             mlp,
             state_len: state_len as i64,
             scan_len: scan_len as i64,
+            beta_input,
             norm: NormTensors::new(&(p / "obs_norm"), state_len as i64),
         }
     }
@@ -313,11 +317,25 @@ impl Critic {
         self.state_len as usize
     }
 
-    /// `[N, obs_len]` → `[N, outputs]`.
-    pub fn forward(&self, obs: &Tensor) -> Tensor {
+    /// Whether β is an input.
+    pub fn takes_beta(&self) -> bool {
+        self.beta_input
+    }
+
+    /// `[N, obs_len]` and, for a critic that takes β, `[N]` betas → `[N, outputs]`.
+    ///
+    /// # Panics
+    /// If `betas` is given to a β-blind critic or missing for one that takes β.
+    pub fn forward(&self, obs: &Tensor, betas: Option<&Tensor>) -> Tensor {
         let state = self.norm.apply(&obs.narrow(1, 0, self.state_len));
         let scan = obs.narrow(1, self.state_len, self.scan_len);
-        let mut x = Tensor::cat(&[self.encoder.forward(&scan), state], 1);
+        let mut parts = vec![self.encoder.forward(&scan), state];
+        match (self.beta_input, betas) {
+            (true, Some(b)) => parts.push(b.view([-1, 1])),
+            (false, None) => {}
+            (want, _) => panic!("critic takes β: {want}, but betas given: {}", !want),
+        }
+        let mut x = Tensor::cat(&parts, 1);
         for l in &self.mlp {
             x = x.apply(l).elu();
         }

@@ -92,6 +92,8 @@ pub(crate) fn rows(v: &[f32], cols: usize) -> Tensor {
 struct Rollout {
     actor_obs: Vec<f32>,
     critic_obs: Vec<f32>,
+    /// β of each sample's episode (the critic's input when it takes β).
+    betas: Vec<f32>,
     actions: Vec<f32>,
     log_probs: Vec<f32>,
     mus: Vec<f32>,
@@ -233,6 +235,7 @@ impl<T: Task> Learner<T> {
             &teacher_encoder(&spec),
             cfg.critic_hidden,
             outputs,
+            cfg.critic_beta,
         );
         let mut params: Vec<(String, Tensor)> =
             vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
@@ -256,6 +259,13 @@ impl<T: Task> Learner<T> {
             iteration: 0,
             episodes: Vec::new(),
         }
+    }
+
+    /// The critic's outputs for rows `cobs` of episodes with `betas` (read only by a critic
+    /// that takes β).
+    fn critic_out(&self, cobs: &Tensor, betas: &[f32]) -> Tensor {
+        let b = self.critic.takes_beta().then(|| Tensor::from_slice(betas));
+        self.critic.forward(cobs, b.as_ref())
     }
 
     fn values_of(&mut self, out: &Tensor, betas: &[f32]) -> Tensor {
@@ -307,11 +317,12 @@ impl<T: Task> Learner<T> {
             let (mu, next) = self.actor.step(&obs, &self.hidden);
             let action = &mu + Tensor::randn_like(&mu) * &std;
             let logp = loss::log_prob(&action, &mu, &self.actor.log_std());
-            let out = self.critic.forward(&cobs);
             let betas = self.env.betas();
+            let out = self.critic_out(&cobs, &betas);
             let values = self.values_of(&out, &betas);
             ro.actor_obs.extend_from_slice(self.env.actor_obs());
             ro.critic_obs.extend_from_slice(self.env.critic_obs());
+            ro.betas.extend_from_slice(&betas);
             let actions = to_vec(&action);
             ro.actions.extend_from_slice(&actions);
             ro.log_probs.extend(to_vec(&logp));
@@ -327,7 +338,9 @@ impl<T: Task> Learner<T> {
             // Value the true final observations when an env timed out (the rows of the other
             // envs are stale and never read).
             if self.env.truncated().iter().any(|&t| t) {
-                let fout = self.critic.forward(&rows(self.env.final_critic_obs(), dims.critic));
+                // The final states belong to the episodes that just ended: their β is the one
+                // drawn before the step (a reset has drawn the next episode's since).
+                let fout = self.critic_out(&rows(self.env.final_critic_obs(), dims.critic), &betas);
                 let fval = self.values_of(&fout, &betas);
                 ro.final_outputs.extend(to_vec(&fout));
                 ro.final_values.extend(to_vec(&fval));
@@ -349,8 +362,8 @@ impl<T: Task> Learner<T> {
     /// The last-state bootstrap: critic outputs and values of the observation after the last step.
     fn bootstrap(&mut self) -> (Vec<f32>, Vec<f32>) {
         let _guard = tch::no_grad_guard();
-        let out = self.critic.forward(&rows(self.env.critic_obs(), self.env.dims().critic));
         let betas = self.env.betas();
+        let out = self.critic_out(&rows(self.env.critic_obs(), self.env.dims().critic), &betas);
         let v = self.values_of(&out, &betas);
         (to_vec(&out), to_vec(&v))
     }
@@ -400,6 +413,7 @@ impl<T: Task> Learner<T> {
         let hid = self.actor.spec.hidden as i64;
         let obs = rows(&ro.actor_obs, dims.actor);
         let cobs = rows(&ro.critic_obs, dims.critic);
+        let betas = self.critic.takes_beta().then(|| Tensor::from_slice(&ro.betas));
         let actions = rows(&ro.actions, a_len);
         let old_mu = rows(&ro.mus, a_len);
         let old_logp = Tensor::from_slice(&ro.log_probs);
@@ -446,6 +460,7 @@ impl<T: Task> Learner<T> {
                     adv_t.index_select(0, &src),
                     cobs.index_select(0, &src),
                 );
+                let mb_betas = betas.as_ref().map(|b| b.index_select(0, &src));
                 laps.lap(&mut ph.gather);
                 let mu = self
                     .actor
@@ -472,7 +487,7 @@ impl<T: Task> Learner<T> {
                 let surr = loss::surrogate(&logp, &mb_old_logp, &mb_adv, cfg.clip);
                 let ent = loss::entropy(&log_std);
                 laps.lap(&mut ph.actor_forward);
-                let out = self.critic.forward(&mb_cobs);
+                let out = self.critic.forward(&mb_cobs, mb_betas.as_ref());
                 let vloss = match &quantile_targets {
                     Some(q) => q.loss(&out, &plan.valid_src),
                     None => loss::clipped_value_loss(
@@ -525,6 +540,7 @@ impl<T: Task> Learner<T> {
         let ro = Rollout {
             actor_obs: r(te * dims.actor, 1.0),
             critic_obs: r(te * dims.critic, 1.0),
+            betas: r(te, 1.0),
             actions: r(te * a, 1.0),
             log_probs: r(te, 1.0).iter().map(|x| x - 8.0).collect(),
             mus: r(te * a, 0.1),

@@ -318,6 +318,7 @@ pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super:
         &super::ppo::teacher_encoder(&spec),
         cfg.critic_hidden,
         cfg.critic_outputs(),
+        cfg.critic_beta,
     );
     let path = dir.join(CHECKPOINT);
     let (map, st) = checkpoint::read::<RunState>(&path)?;
