@@ -52,8 +52,11 @@ fn control_tick(c: &mut Criterion) {
     let spec = &NAV_STUDENT_CPU;
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
-    let mut depth = vec![0.0; DEPTH_LEN];
-    reference::depth(1, &mut depth);
+    // Two frames in turn: every tick a new image, as a live camera's noise makes it (one image
+    // re-stamped would be a frozen camera, and the loop would stop for it).
+    let mut frames = [vec![0.0; DEPTH_LEN], vec![0.0; DEPTH_LEN]];
+    reference::depth(1, &mut frames[0]);
+    reference::depth(4, &mut frames[1]);
     let mut g = c.benchmark_group("control_tick");
     g.throughput(Throughput::Elements(spec.macs() as u64));
     let mut step = 1;
@@ -61,11 +64,13 @@ fn control_tick(c: &mut Criterion) {
         b.iter(|| {
             // Stamps advance with the tick so every tick is a valid policy tick.
             let now = reference::now(step);
-            let mut frame = reference::sensor_frame(1, &depth);
+            let mut frame = reference::sensor_frame(1, &frames[step % 2]);
             frame.proprio_stamp = now;
             frame.depth_stamp = now;
             step += 1;
-            black_box(ctl.tick(now, &frame, 0.5))
+            let cmd = ctl.tick(now, &frame, 0.5);
+            assert_eq!(cmd.mode, ramm_core::control::Mode::Policy, "a policy tick is timed");
+            black_box(cmd)
         })
     });
     g.finish();

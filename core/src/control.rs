@@ -11,11 +11,32 @@
 //! 3. **β.** NaN β keeps the last valid β (initially the neutral β of the manifest's distortion);
 //!    β outside the trained range is clamped to it; both are flagged in the command.
 //! 4. **Validity → safe command.** Any of these gives the safe command (zero twist, arm held at
-//!    the last finite measured joint positions, gripper held) and is counted: proprioception older than
-//!    [`ControlConfig::max_proprio_age_us`] or stamped in the future; a non-finite
-//!    proprioceptive or task value; a depth frame older than [`ControlConfig::max_depth_age_us`]
-//!    or stamped in the future; a depth buffer of the wrong size. The LSTM is not stepped on a
-//!    safe tick.
+//!    the last joint positions that passed the proprioception rules below, gripper held) and is
+//!    counted, with its
+//!    [`SafeReason`]:
+//!    - the clock: a tick earlier than the previous one (the schedule re-anchors there);
+//!    - proprioception older than [`ControlConfig::max_proprio_age_us`] or stamped in the
+//!      future; a non-finite proprioceptive or task value;
+//!    - implausible proprioception, against the previous accepted sample: the base moved
+//!      farther than [`Plausibility::max_base_speed`] allows in the time between the samples
+//!      (plus [`Plausibility::base_jump_m`]), a joint moved faster than 1.5× its velocity limit
+//!      (plus [`Plausibility::joint_jump`]), or a joint reads outside its limits by more than
+//!      [`Plausibility::joint_margin`];
+//!    - a depth frame older than [`ControlConfig::max_depth_age_us`] or stamped in the future;
+//!      a depth buffer of the wrong size;
+//!    - a **blind** camera: at least [`Plausibility::blind_fraction`] of the pixels give no
+//!      usable return (NaN, ±∞, ≤ 0, or nearer than [`Plausibility::near_m`]: unplugged,
+//!      covered or saturated);
+//!    - a **frozen** camera: the same image (by a hash of its bits) for longer than
+//!      [`ControlConfig::max_depth_age_us`] since it was first captured, whatever its newer
+//!      stamps say — a re-stamped unchanged frame is as stale as its first capture (a real
+//!      sensor's noise makes consecutive frames differ);
+//!    - the policy's raw action is non-finite or larger than [`Plausibility::max_raw_action`]
+//!      (corrupt but loadable weights).
+//!
+//!    The LSTM is not stepped on a safe tick (on an action fault it has been; its output is
+//!    discarded). Every rule is re-checked on every tick: the policy resumes on the first tick
+//!    whose inputs pass.
 //! 5. **Depth.** Pixels are sanitised into the loop's own observation buffer: NaN (no return) →
 //!    [`DEPTH_MAX`], ±∞ and out-of-range values clamped to `[DEPTH_MIN, DEPTH_MAX]`, and counted.
 //!    Depth arrives at 10 Hz; between frames the caller passes the last frame again (its stamp
@@ -47,8 +68,45 @@ pub struct ControlConfig {
     pub beta_range: (f32, f32),
     /// β used until the first valid β arrives.
     pub beta_default: f32,
-    /// Kinematic limits for post-processing.
+    /// Kinematic limits for post-processing (also the joint limits the plausibility rules use).
     pub limits: ActionLimits,
+    /// Sensor and action plausibility thresholds.
+    pub plausibility: Plausibility,
+}
+
+/// Thresholds of the plausibility rules (module docs, step 4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plausibility {
+    /// Fastest believable base speed between two odometry samples (m/s).
+    pub max_base_speed: f32,
+    /// Base position change allowed on top of `max_base_speed × Δt` (odometry noise), m.
+    pub base_jump_m: f32,
+    /// Joint change allowed on top of 1.5 × the velocity limit × Δt (encoder noise), m or rad.
+    pub joint_jump: f32,
+    /// How far outside its limits a joint may read (noise at a limit), m or rad.
+    pub joint_margin: f32,
+    /// Fraction of pixels without a usable return that makes the camera blind.
+    pub blind_fraction: f32,
+    /// Pixels nearer than this (m) count as no usable return.
+    pub near_m: f32,
+    /// Largest believable raw action (trained policies stay within a few units).
+    pub max_raw_action: f32,
+}
+
+impl Plausibility {
+    /// The HSR's: base 1 m/s (its commands reach 0.71 m/s) + 5 cm, joints + 0.05 and a 0.03
+    /// margin (3× the simulator's proprioceptive noise), blind at 95 % of the pixels without a
+    /// return or nearer than 0.2 m (DEPTH_MIN plus the camera's ±0.1 m noise), raw actions up to
+    /// 100.
+    pub const HSR: Self = Self {
+        max_base_speed: 1.0,
+        base_jump_m: 0.05,
+        joint_jump: 0.05,
+        joint_margin: 0.03,
+        blind_fraction: 0.95,
+        near_m: 0.2,
+        max_raw_action: 100.0,
+    };
 }
 
 impl ControlConfig {
@@ -61,6 +119,7 @@ impl ControlConfig {
             beta_range,
             beta_default,
             limits: crate::action::HSR,
+            plausibility: Plausibility::HSR,
         }
     }
 }
@@ -97,6 +156,18 @@ pub enum SafeReason {
     WrongTask,
     /// The policy returned an error (a shape inconsistency; not expected after loading).
     PolicyFault,
+    /// The tick's time is earlier than the previous tick's.
+    ClockBackwards,
+    /// The base moved farther between two odometry samples than it can.
+    OdometryJump,
+    /// A joint moved faster than it can, or reads outside its limits.
+    JointImplausible,
+    /// Too many pixels without a usable return.
+    DepthBlind,
+    /// The same image for longer than the depth age limit, whatever its stamps.
+    DepthFrozen,
+    /// The policy's raw action was non-finite or implausibly large.
+    ActionFault,
 }
 
 /// What produced a command.
@@ -142,6 +213,18 @@ pub struct Stats {
     pub depth_pixels_sanitised: u64,
     /// Ticks whose β was clamped or replaced.
     pub beta_adjusted: u64,
+    /// Ticks earlier than the tick before.
+    pub clock_backwards: u64,
+    /// Ticks with implausible odometry.
+    pub odometry_jumps: u64,
+    /// Ticks with implausible joint readings.
+    pub joint_implausible: u64,
+    /// Ticks with a blind camera.
+    pub depth_blind: u64,
+    /// Ticks with a frozen camera.
+    pub depth_frozen: u64,
+    /// Ticks whose raw action was non-finite or implausibly large.
+    pub action_faults: u64,
     /// Episode resets.
     pub resets: u64,
 }
@@ -157,13 +240,62 @@ pub struct ControlLoop<'w, 'm> {
     beta: f32,
     next_deadline: Option<Micros>,
     last_tick: Option<Micros>,
-    /// The last finite measured joint positions (where a safe stop holds the arm).
+    /// The last joint positions that passed the proprioception rules (where a safe stop holds
+    /// the arm).
     last_joints: Option<[f32; obs::ARM_JOINTS]>,
+    /// The last proprioceptive sample that passed the plausibility rules.
+    last_sample: Option<Sample>,
+    /// The hash of the last depth image checked and the capture stamp it was first seen with.
+    last_image: Option<(u64, Micros)>,
     stats: Stats,
+}
+
+/// What the plausibility rules compare a proprioceptive sample with.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    stamp: Micros,
+    position: [f32; 3],
+    joints: [f32; obs::ARM_JOINTS],
 }
 
 fn fresh(now: Micros, stamp: Micros, max_age: Micros) -> bool {
     stamp <= now && now - stamp <= max_age
+}
+
+/// What one pass over a depth image finds: pixels without a usable return and the image's
+/// FNV-1a hash over its bits.
+fn survey(depth: &[f32], near_m: f32) -> (usize, u64) {
+    let mut unusable = 0usize;
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    for &d in depth {
+        // False for NaN and ±∞ too.
+        let usable = d > near_m && d < f32::INFINITY;
+        unusable += usize::from(!usable);
+        hash = (hash ^ u64::from(d.to_bits())).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    (unusable, hash)
+}
+
+/// Whether `next` follows `prev` as the robot can move (module docs, step 4).
+fn plausible_motion(prev: &Sample, next: &Sample, p: &Plausibility, l: &ActionLimits) -> bool {
+    let dt = next.stamp.saturating_sub(prev.stamp) as f32 * 1e-6;
+    let d2: f32 = prev.position.iter().zip(&next.position).map(|(a, b)| (b - a) * (b - a)).sum();
+    let reach = p.max_base_speed * dt + p.base_jump_m;
+    // Inputs are finite here (checked before), so `d2` is too.
+    if d2 > reach * reach {
+        return false;
+    }
+    prev.joints
+        .iter()
+        .zip(&next.joints)
+        .zip(&l.joint_velocity)
+        .all(|((a, b), v)| (b - a).abs() <= 1.5 * v * dt + p.joint_jump)
+}
+
+fn within_limits(q: &[f32; obs::ARM_JOINTS], p: &Plausibility, l: &ActionLimits) -> bool {
+    q.iter()
+        .zip(l.joint_lower.iter().zip(&l.joint_upper))
+        .all(|(q, (lo, hi))| *q >= lo - p.joint_margin && *q <= hi + p.joint_margin)
 }
 
 impl<'w, 'm> ControlLoop<'w, 'm> {
@@ -195,6 +327,8 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             next_deadline: None,
             last_tick: None,
             last_joints: None,
+            last_sample: None,
+            last_image: None,
             stats: Stats::default(),
         })
     }
@@ -262,6 +396,12 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
     /// One control tick at time `now` (see the module docs for the rules).
     pub fn tick(&mut self, now: Micros, frame: &SensorFrame<'_>, beta: f32) -> Command {
         self.stats.ticks += 1;
+        if self.last_tick.is_some_and(|t| now < t) {
+            self.stats.clock_backwards += 1;
+            self.next_deadline = None;
+            self.last_tick = Some(now);
+            return self.safe(SafeReason::ClockBackwards, false);
+        }
         self.schedule(now);
         let dt = self.last_tick.map_or(self.config.period_us, |t| now.saturating_sub(t).max(1));
         self.last_tick = Some(now);
@@ -272,9 +412,6 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             self.post.reset();
             self.prev_raw = [0.0; PICK_ACTIONS];
             self.stats.resets += 1;
-        }
-        if frame.robot.joint_pos.iter().all(|q| q.is_finite()) {
-            self.last_joints = Some(frame.robot.joint_pos);
         }
         let beta_adjusted = self.resolve_beta(beta);
         if beta_adjusted {
@@ -293,12 +430,60 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             self.stats.nonfinite_proprio += 1;
             return self.safe(SafeReason::NonFiniteProprio, beta_adjusted);
         }
+        let (p, limits) = (self.config.plausibility, self.config.limits);
+        let pose = &frame.robot.base_pose;
+        let sample = Sample {
+            stamp: frame.proprio_stamp,
+            position: [pose[0], pose[1], pose[2]],
+            joints: frame.robot.joint_pos,
+        };
+        if !within_limits(&sample.joints, &p, &limits) {
+            self.stats.joint_implausible += 1;
+            return self.safe(SafeReason::JointImplausible, beta_adjusted);
+        }
+        if let Some(prev) = self.last_sample
+            && sample.stamp != prev.stamp
+        {
+            // The new sample becomes the reference either way: a jump to a new consistent state
+            // (odometry re-initialised) stops one tick; a one-sample glitch stops two (the
+            // jump away and the jump back).
+            self.last_sample = Some(sample);
+            if !plausible_motion(&prev, &sample, &p, &limits) {
+                let moved = prev.position != sample.position;
+                let base_ok =
+                    plausible_motion(&prev, &Sample { joints: prev.joints, ..sample }, &p, &limits);
+                if moved && !base_ok {
+                    self.stats.odometry_jumps += 1;
+                    return self.safe(SafeReason::OdometryJump, beta_adjusted);
+                }
+                self.stats.joint_implausible += 1;
+                return self.safe(SafeReason::JointImplausible, beta_adjusted);
+            }
+        } else if self.last_sample.is_none() {
+            self.last_sample = Some(sample);
+        }
+        // Only a fresh, finite, plausible reading becomes where a safe stop holds the arm.
+        self.last_joints = Some(frame.robot.joint_pos);
         if !fresh(now, frame.depth_stamp, self.config.max_depth_age_us) {
             self.stats.stale_depth += 1;
             return self.safe(SafeReason::StaleDepth, beta_adjusted);
         }
         if frame.depth.len() != DEPTH_LEN {
             return self.safe(SafeReason::BadDepthShape, beta_adjusted);
+        }
+        let (unusable, hash) = survey(frame.depth, p.near_m);
+        if unusable as f32 >= p.blind_fraction * DEPTH_LEN as f32 {
+            self.stats.depth_blind += 1;
+            return self.safe(SafeReason::DepthBlind, beta_adjusted);
+        }
+        let since = match self.last_image {
+            Some((h, since)) if h == hash => since,
+            _ => frame.depth_stamp,
+        };
+        self.last_image = Some((hash, since));
+        if !fresh(now, since, self.config.max_depth_age_us) {
+            self.stats.depth_frozen += 1;
+            return self.safe(SafeReason::DepthFrozen, beta_adjusted);
         }
 
         let (proprio, image) = match self.obs.split_at_mut_checked(spec.proprio) {
@@ -324,6 +509,10 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         };
         if self.policy.step(self.obs, out).is_err() {
             return self.safe(SafeReason::PolicyFault, beta_adjusted);
+        }
+        if !out.iter().all(|a| a.abs() <= p.max_raw_action) {
+            self.stats.action_faults += 1;
+            return self.safe(SafeReason::ActionFault, beta_adjusted);
         }
         let setpoint = self.post.apply(out, &frame.robot.joint_pos, dt);
         self.prev_raw = raw;

@@ -1,5 +1,7 @@
 //! The control loop's rules on a manual clock: schedule and overruns, β handling, stale and
-//! non-finite inputs → safe command, depth sanitisation, episode resets.
+//! non-finite inputs → safe command, depth sanitisation, episode resets, and the plausibility
+//! rules: a clock going back, odometry and joint jumps, joints outside their limits, a blind or
+//! frozen camera, and implausible raw actions from corrupt but loadable weights.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::control::{
@@ -8,7 +10,7 @@ use ramm_core::control::{
 use ramm_core::obs::{DEPTH_LEN, RobotState, TaskInput};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
-use ramm_tests::random_blob;
+use ramm_tests::{AlignedBuf, blob_for, random_blob};
 
 const P: Micros = PERIOD_30HZ_US;
 
@@ -34,8 +36,19 @@ fn frame<'a>(now: Micros, depth: &'a [f32]) -> SensorFrame<'a> {
 
 /// Runs `f` with a fresh loop around a random-weight student.
 fn with_loop(f: impl FnOnce(&mut ControlLoop<'_, '_>)) {
+    with_blob(random_blob(&NAV_STUDENT_CPU, 21), f);
+}
+
+/// A 2 m wall image with one pixel that tells frame `k` apart (a real sensor's noise does).
+fn image(k: u64) -> Vec<f32> {
+    let mut d = vec![2.0; DEPTH_LEN];
+    d[0] = 2.0 + k as f32 * 1e-3;
+    d
+}
+
+/// Runs `f` with a fresh loop around the student in `buf`.
+fn with_blob(buf: AlignedBuf, f: impl FnOnce(&mut ControlLoop<'_, '_>)) {
     let spec = &NAV_STUDENT_CPU;
-    let buf = random_blob(spec, 21);
     let blob = Blob::parse(buf.bytes()).unwrap();
     let (mut mem, mut scr, mut obs) =
         (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
@@ -121,7 +134,8 @@ fn stale_or_future_inputs_give_the_safe_command() {
         let s = ctl.stats();
         assert_eq!((s.stale_proprio, s.stale_depth, s.safe_ticks), (1, 2, 5));
         // Depth captured within 150 ms is fine (held 10 Hz frame).
-        let mut f = frame(now + 6 * P, &depth);
+        let next = image(1);
+        let mut f = frame(now + 6 * P, &next);
         f.depth_stamp = now + 6 * P - 100_000;
         assert_eq!(ctl.tick(now + 6 * P, &f, 0.0).mode, Mode::Policy);
     });
@@ -214,5 +228,166 @@ fn safe_command_before_any_policy_command_holds_the_measured_arm() {
         for (t, q) in c.setpoint.arm_targets.iter().zip(robot().joint_pos) {
             assert!((t - q).abs() <= 0.1 + 1e-6, "target {t} vs measured {q}");
         }
+    });
+}
+
+#[test]
+fn a_clock_going_back_stops_and_the_schedule_re_anchors() {
+    with_loop(|ctl| {
+        let t = 400 * P;
+        assert_eq!(ctl.tick(t, &frame(t, &image((t) / P)), 0.0).mode, Mode::Policy);
+        // Back by 10 s, with stamps that follow the clock.
+        let back = t - 300 * P;
+        let c = ctl.tick(back, &frame(back, &image((back) / P)), 0.0);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::ClockBackwards));
+        assert!(c.base_stopped());
+        assert_eq!(ctl.stats().clock_backwards, 1);
+        assert_eq!(
+            ctl.tick(back + P, &frame(back + P, &image((back + P) / P)), 0.0).mode,
+            Mode::Policy
+        );
+        assert_eq!(ctl.stats().overruns, 0, "re-anchored: no phantom overruns");
+    });
+}
+
+#[test]
+fn an_odometry_jump_stops_one_tick_and_real_motion_does_not() {
+    with_loop(|ctl| {
+        // Driving at 0.7 m/s diagonally (the HSR's commands reach 0.71 m/s): plausible.
+        for k in 0..4 {
+            let img = image((k * P) / P);
+            let mut f = frame(k * P, &img);
+            f.robot.base_pose[0] = 0.5 * (k * P) as f32 * 1e-6;
+            f.robot.base_pose[1] = 0.5 * (k * P) as f32 * 1e-6;
+            assert_eq!(ctl.tick(k * P, &f, 0.0).mode, Mode::Policy, "tick {k}");
+        }
+        let img = image((4 * P) / P);
+        let mut f = frame(4 * P, &img);
+        f.robot.base_pose[0] = 5.0;
+        let c = ctl.tick(4 * P, &f, 0.0);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::OdometryJump));
+        assert!(c.base_stopped());
+        assert_eq!(ctl.stats().odometry_jumps, 1);
+        // The jumped pose is the new reference: staying there is plausible again.
+        let img = image((5 * P) / P);
+        let mut f = frame(5 * P, &img);
+        f.robot.base_pose[0] = 5.0;
+        assert_eq!(ctl.tick(5 * P, &f, 0.0).mode, Mode::Policy);
+        // A repeated sample (same stamp) is not a motion.
+        let img = image((6 * P) / P);
+        let mut f = frame(6 * P, &img);
+        f.proprio_stamp = 5 * P;
+        f.robot.base_pose[0] = 5.0;
+        assert_eq!(ctl.tick(6 * P, &f, 0.0).mode, Mode::Policy);
+    });
+}
+
+#[test]
+fn joints_that_jump_or_read_outside_their_limits_stop_and_the_hold_is_the_last_plausible() {
+    // The lift at rest on its lower limit (0 m), measured as `lift`, the flex joint as `flex`.
+    let arm = |k: u64, lift: f32, flex: f32| {
+        let mut f = frame(k * P, &[]);
+        f.robot.joint_pos[0] = lift;
+        f.robot.joint_pos[1] = flex;
+        f
+    };
+    with_loop(|ctl| {
+        let mut tick = |k: u64, lift: f32, flex: f32| {
+            let img = image(k);
+            let f = SensorFrame { depth: &img, ..arm(k, lift, flex) };
+            ctl.tick(k * P, &f, 0.0)
+        };
+        assert_eq!(tick(0, 0.0, -1.57).mode, Mode::Policy);
+        // Noise at a limit (2 cm below it) is fine.
+        assert_eq!(tick(1, -0.02, -1.57).mode, Mode::Policy);
+        // 4 cm below it (inside a CAN encoding margin, outside the 3 cm one): a stop, holding
+        // the last plausible reading.
+        let c = tick(2, -0.04, -1.57);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::JointImplausible));
+        assert_eq!(&c.setpoint.arm_targets[..2], &[-0.02, -1.57]);
+        // The flex joint moving 1 rad in one tick (its limit: 1.2 rad/s, 0.04 rad per tick).
+        let c = tick(3, 0.0, -0.57);
+        assert_eq!(c.mode, Mode::Safe(SafeReason::JointImplausible));
+        assert_eq!(&c.setpoint.arm_targets[..2], &[-0.02, -1.57], "not at the jumped reading");
+        // At its limit speed it is fine again (from the jumped reading, now the reference).
+        assert_eq!(tick(4, 0.0, -0.57 + 0.04).mode, Mode::Policy);
+    });
+}
+
+#[test]
+fn a_blind_camera_stops_and_a_partly_empty_view_does_not() {
+    let mut near = vec![0.05; DEPTH_LEN];
+    near[..100].fill(2.0); // 98 % nearer than 0.2 m: covered lens
+    for (what, frame_of_blind) in [
+        ("all NaN", vec![f32::NAN; DEPTH_LEN]),
+        ("all zero", vec![0.0; DEPTH_LEN]),
+        ("all +inf", vec![f32::INFINITY; DEPTH_LEN]),
+        ("covered", near),
+    ] {
+        with_loop(|ctl| {
+            for k in 0..3 {
+                let c = ctl.tick(k * P, &frame(k * P, &frame_of_blind), 0.0);
+                assert_eq!(c.mode, Mode::Safe(SafeReason::DepthBlind), "{what}");
+                assert!(c.base_stopped(), "{what}");
+            }
+            assert_eq!(ctl.stats().depth_blind, 3, "{what}");
+        });
+    }
+    // 90 % without a return (open space beyond the range): the policy runs.
+    let mut far = vec![f32::NAN; DEPTH_LEN];
+    far[..DEPTH_LEN / 10 + 1].fill(1.5);
+    with_loop(|ctl| assert_eq!(ctl.tick(0, &frame(0, &far), 0.0).mode, Mode::Policy));
+}
+
+#[test]
+fn a_frozen_camera_stops_once_its_image_is_older_than_the_depth_limit() {
+    with_loop(|ctl| {
+        let frozen = image(0);
+        // Re-stamped every tick, unchanged: fine for 150 ms from its first capture.
+        for k in 0..=4 {
+            assert_eq!(ctl.tick(k * P, &frame(k * P, &frozen), 0.0).mode, Mode::Policy, "{k}");
+        }
+        for k in 5..300 {
+            let c = ctl.tick(k * P, &frame(k * P, &frozen), 0.0);
+            assert_eq!(c.mode, Mode::Safe(SafeReason::DepthFrozen), "tick {k}");
+        }
+        assert_eq!(ctl.stats().depth_frozen, 295);
+        // A new image: the policy resumes.
+        let live = image(1);
+        assert_eq!(ctl.tick(300 * P, &frame(300 * P, &live), 0.0).mode, Mode::Policy);
+    });
+    // A live camera: a new image every third tick, held in between, runs for ever.
+    with_loop(|ctl| {
+        for k in 0..300 {
+            let cam = image(k / 3);
+            let mut f = frame(k * P, &cam);
+            f.depth_stamp = (k - k % 3) * P;
+            assert_eq!(ctl.tick(k * P, &f, 0.0).mode, Mode::Policy, "tick {k}");
+        }
+    });
+}
+
+#[test]
+fn corrupt_but_loadable_weights_give_action_faults_not_motion() {
+    let spec = &NAV_STUDENT_CPU;
+    let good = random_blob(spec, 21);
+    let good = Blob::parse(good.bytes()).unwrap();
+    // One output bias at 3e38: the blob parses and the policy runs.
+    let bad = blob_for(spec, |_, name, n| {
+        let mut v = good.tensor(name).unwrap().as_f32().unwrap().to_vec();
+        assert_eq!(v.len(), n);
+        if name == "mlp.2.bias" {
+            v[0] = 3e38;
+        }
+        v
+    });
+    let depth = vec![2.0; DEPTH_LEN];
+    with_blob(bad, |ctl| {
+        for k in 0..3 {
+            let c = ctl.tick(k * P, &frame(k * P, &depth), 0.0);
+            assert_eq!(c.mode, Mode::Safe(SafeReason::ActionFault));
+            assert!(c.base_stopped() && c.raw_action.iter().all(|&a| a == 0.0));
+        }
+        assert_eq!(ctl.stats().action_faults, 3);
     });
 }

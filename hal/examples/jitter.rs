@@ -39,6 +39,8 @@ impl Periodic for Tick<'_, '_, '_> {
         let now = info.now;
         self.bus.set_time(now);
         self.node.step(now);
+        // A live camera's noise: every frame differs (an unchanged one would be frozen).
+        self.depth[0] = 3.0 + (info.index % 100) as f32 * 1e-3;
         let input = TickInput {
             task: TaskInput::Navigation { ee_target: [1.5, 0.5, 0.7] },
             depth: &self.depth,

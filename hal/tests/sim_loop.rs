@@ -20,7 +20,8 @@ use ramm_weights::reference;
 
 /// A kinematic HSR: the base follows the commanded twist under its acceleration limits, the arm
 /// reaches its targets at the joint velocity limits, the camera sees a flat floor; depth at
-/// 10 Hz.
+/// 10 Hz, each frame with its own sensor noise (one pixel; an unchanged image would be a frozen
+/// camera, which the control loop stops for).
 struct Floor {
     odom: Odometry,
     q: [f32; 5],
@@ -77,7 +78,11 @@ impl SimWorld for Floor {
         self.odom
     }
     fn depth(&mut self) -> Option<(&[f32], bool)> {
-        Some((&self.depth, self.steps.is_multiple_of(3)))
+        let new = self.steps.is_multiple_of(3);
+        if new {
+            self.depth[0] = 3.0 + (self.steps / 3 % 100) as f32 * 1e-3;
+        }
+        Some((&self.depth, new))
     }
 }
 
@@ -221,14 +226,15 @@ fn the_student_drives_the_virtual_robot_over_can() {
     let mut robot = HsrCan::new(bus.attach().unwrap());
     let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
-    let depth = vec![3.0; DEPTH_LEN];
+    let mut depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
     let mut moved = 0.0f32;
     for k in 0..90u64 {
         bus.set_time(now);
         node.step(now);
-        // The camera is not on the CAN bus: a fresh frame every third tick.
+        // The camera is not on the CAN bus: a fresh frame (with its own noise) every 100 ms.
         let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
+        depth[0] = 3.0 + (depth_stamp / 100_000 % 100) as f32 * 1e-3;
         let input = TickInput {
             task: TASK,
             depth: &depth,
