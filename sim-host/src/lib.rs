@@ -15,6 +15,7 @@
 //! share one definition of both.
 
 pub mod algo;
+pub mod atomic;
 pub mod blob_file;
 pub mod env;
 pub mod eval;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 /// What every run command shares: its length, directory and output.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Override the number of iterations.
+    /// Override the number of iterations (with --resume: the run's new length).
     #[arg(long)]
     iterations: Option<u32>,
     /// Stop after this many minutes of wall time (checkpoint and export at the stop).
@@ -82,6 +82,7 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         resume: a.run.resume,
         time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
         quiet: a.run.quiet,
+        iterations: a.run.iterations,
     };
     let s = runner::train(cfg, &opts)?;
     if let Some(k) = s.resumed_from {
@@ -159,6 +160,7 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
         resume: a.run.resume,
         time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
         quiet: a.run.quiet,
+        iterations: a.run.iterations,
     };
     let out = distill::distill(cfg, &opts)?;
     println!("student: {}", out.display());

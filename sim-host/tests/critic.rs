@@ -89,15 +89,15 @@ fn only_the_beta_conditioned_critic_learns_a_beta_dependent_return() {
     let fit = |beta_input: bool| {
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let critic = Critic::new(&vs.root(), obs_len, &enc, [32, 32, 32], 16, beta_input);
-        let params: Vec<_> = vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
+        let params: Vec<_> =
+            vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
         let mut adam = Adam::new(params, 3e-3);
         // One state for every row: what separates the rows is β alone.
         let obs = (Tensor::randn([1, obs_len as i64], (Kind::Float, tch::Device::Cpu)) * 0.1)
             .repeat([rows, 1]);
         let betas = Tensor::linspace(-1.0, 1.0, rows, (Kind::Float, tch::Device::Cpu));
         for _ in 0..300 {
-            let samples =
-                Tensor::randn([rows, quantiles], (Kind::Float, tch::Device::Cpu)) * 0.3;
+            let samples = Tensor::randn([rows, quantiles], (Kind::Float, tch::Device::Cpu)) * 0.3;
             let targets = samples + betas.view([-1, 1]) * 2.0;
             let out = critic.forward(&obs, beta_input.then_some(&betas));
             adam.zero_grad();

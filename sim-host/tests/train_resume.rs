@@ -72,6 +72,25 @@ fn a_run_killed_with_sigkill_resumes_losing_at_most_one_iteration() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A finished run continues with `--resume --iterations N` to N iterations, the new length is
+/// saved in its config, and a plain `--resume` afterwards has nothing left to do.
+#[test]
+fn a_finished_run_is_lengthened_by_resume_with_iterations() {
+    let dir = temp_dir("lengthen");
+    let out = ramm(&dir, &["--iterations", "2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(iterations_logged(&dir), [1, 2]);
+    let out = ramm(&dir, &["--resume", "--iterations", "4"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(iterations_logged(&dir), [1, 2, 3, 4]);
+    let saved = std::fs::read_to_string(dir.join("run/config.toml")).unwrap();
+    assert!(saved.contains("iterations = 4\n"), "{saved}");
+    let out = ramm(&dir, &["--resume"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(iterations_logged(&dir), [1, 2, 3, 4], "the saved length holds");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_corrupt_checkpoint_is_a_clear_error() {
     let dir = temp_dir("corrupt");

@@ -10,7 +10,6 @@ use anyhow::{Context, Result, bail, ensure};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::Path;
 use tch::{Kind, Tensor};
 
@@ -38,14 +37,7 @@ pub fn write(
     bytes.extend_from_slice(&ramm_core::weights::crc32::crc32(&payload).to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&payload);
-    let tmp = path.with_extension("ckpt.tmp");
-    {
-        let mut f = std::fs::File::create(&tmp).with_context(|| tmp.display().to_string())?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)?;
-    Ok(())
+    crate::atomic::write(path, &bytes)
 }
 
 /// Reads and verifies a checkpoint: its named tensors and its state.

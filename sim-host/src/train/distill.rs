@@ -485,6 +485,9 @@ pub struct Options {
     pub time_limit: Option<Duration>,
     /// Print only errors.
     pub quiet: bool,
+    /// On resume: the run's new length, replacing the saved config's `iterations` (and saved
+    /// into its `config.toml`); a fresh run takes its length from the config.
+    pub iterations: Option<u32>,
 }
 
 const LOG_HEADER: &str = "iteration,wall_s,samples,phase,loss,episodes,mean_return,success_rate,iter_s,sim_s,samples_per_s";
@@ -498,9 +501,14 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
         let p = opts.dir.join("config.toml");
         let text =
             std::fs::read_to_string(&p).with_context(|| format!("resume: {}", p.display()))?;
-        DistillConfig::default()
+        let mut cfg = DistillConfig::default()
             .overlay(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?
+            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
+            cfg.iterations = n;
+            crate::atomic::write(&p, toml::to_string(&cfg)?.as_bytes())?;
+        }
+        cfg
     } else {
         cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
         cfg

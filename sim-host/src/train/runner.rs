@@ -50,6 +50,9 @@ pub struct Options {
     pub time_limit: Option<Duration>,
     /// Print nothing but errors.
     pub quiet: bool,
+    /// On resume: the run's new length, replacing the saved config's `iterations` (and saved
+    /// into its `config.toml`); a fresh run takes its length from the config.
+    pub iterations: Option<u32>,
 }
 
 /// The scalar state of a run, saved in every checkpoint.
@@ -96,7 +99,14 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         let p = opts.dir.join(CONFIG);
         let text =
             std::fs::read_to_string(&p).with_context(|| format!("resume: {}", p.display()))?;
-        TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?
+        let mut cfg = TrainConfig::from_toml(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
+            cfg.iterations = n;
+            let text = cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?;
+            crate::atomic::write(&p, text.as_bytes())?;
+        }
+        cfg
     } else {
         cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
         cfg
