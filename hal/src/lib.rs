@@ -57,6 +57,7 @@ pub mod sim;
 pub mod types;
 pub mod units;
 pub mod vbus;
+pub mod watchdog;
 
 #[cfg(feature = "std")]
 pub mod mock;

@@ -251,12 +251,20 @@ pub struct Runner<T> {
     time: T,
     cfg: RunnerConfig,
     stop: StopHandle,
+    watchdog: Option<crate::watchdog::Kicker>,
 }
 
 impl<T: Clock + Sleeper> Runner<T> {
     /// A runner on `time` with `cfg`.
     pub fn new(time: T, cfg: RunnerConfig) -> Self {
-        Self { time, cfg, stop: StopHandle::default() }
+        Self { time, cfg, stop: StopHandle::default(), watchdog: None }
+    }
+
+    /// Kicks `kicker` after every finished tick (a [`crate::watchdog::spawn`]ed watchdog on
+    /// the same clock stops the robot when the ticks stop).
+    pub fn with_watchdog(mut self, kicker: crate::watchdog::Kicker) -> Self {
+        self.watchdog = Some(kicker);
+        self
     }
 
     /// A handle that stops the loop.
@@ -290,7 +298,11 @@ impl<T: Clock + Sleeper> Runner<T> {
                 skipped: schedule.skipped(),
             };
             let flow = task.tick(&info);
-            schedule.finish(self.time.now());
+            let done = self.time.now();
+            if let Some(k) = &self.watchdog {
+                k.kick(done);
+            }
+            schedule.finish(done);
             if flow.is_break() {
                 break StopCause::Task;
             }

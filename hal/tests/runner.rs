@@ -208,3 +208,59 @@ fn a_short_real_time_run() {
         report.lateness.max()
     );
 }
+
+/// On the machine's clock: a watchdog thread stays quiet while the loop ticks, trips once when a
+/// tick stalls for longer than its limit — from its own thread, while the loop is still stuck —
+/// and re-arms when the ticks resume.
+#[test]
+fn the_watchdog_trips_once_while_the_loop_is_stuck() {
+    use ramm_hal::device::Clock;
+    use ramm_hal::watchdog;
+    use std::sync::{Arc, Mutex};
+    let time = StdTime::new();
+    let trips: Arc<Mutex<Vec<Instant>>> = Arc::default();
+    let seen = trips.clone();
+    let dog =
+        watchdog::spawn(time, Duration::from_millis(300), Duration::from_millis(5), move |t| {
+            seen.lock().unwrap().push(t)
+        })
+        .unwrap();
+    struct Stalls(Vec<Instant>, StdTime);
+    impl Periodic for Stalls {
+        fn tick(&mut self, info: &TickInfo) -> ControlFlow<()> {
+            if info.index == 10 {
+                std::thread::sleep(std::time::Duration::from_millis(1500));
+            }
+            self.0.push(self.1.now());
+            ControlFlow::Continue(())
+        }
+        fn shutdown(&mut self, _: Instant) {}
+    }
+    let cfg = RunnerConfig {
+        period: PERIOD,
+        max_ticks: Some(20),
+        realtime: RtRequest { fifo_priority: None, lock_memory: false },
+    };
+    let mut task = Stalls(vec![], time);
+    let kicker = dog.kicker();
+    std::thread::spawn(move || {
+        Runner::new(time, cfg).with_watchdog(kicker).run(&mut task);
+        task
+    })
+    .join()
+    .map(|task| {
+        let trips = trips.lock().unwrap().clone();
+        assert_eq!(trips.len(), 1, "one trip for one stall: {trips:?}");
+        // It came while tick 10 was stuck: after the limit from tick 9's end, before tick 10 ended.
+        let (before, after) = (task.0[9], task.0[10]);
+        let t = trips[0];
+        assert!(t.saturating_since(before) >= Duration::from_millis(300), "{t:?} vs {before:?}");
+        assert!(
+            t < after,
+            "the trip at {t:?} came from its own thread, before the tick ended at {after:?}"
+        );
+    })
+    .unwrap();
+    assert_eq!(dog.trips(), 1);
+    dog.stop();
+}
