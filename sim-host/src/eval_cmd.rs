@@ -68,10 +68,43 @@ pub struct Args {
 }
 
 /// Runs `ramm eval`.
+/// Most bootstrap replicates and rollouts per β an evaluation may ask for (the paper's protocol
+/// is 2 000 replicates of 800 rollouts; these bounds keep a typo from asking for gigabytes).
+const MAX_REPS: usize = 100_000;
+const MAX_ROLLOUTS: u64 = 1_000_000;
+
+fn config_name(a: &Args) -> String {
+    a.config.as_ref().map_or_else(String::new, |p| p.display().to_string())
+}
+
 pub fn main(a: &Args) -> Result<()> {
+    if !(1..=MAX_REPS).contains(&a.reps) {
+        bail!("--reps {} must be in 1..={MAX_REPS}", a.reps);
+    }
+    let per_beta = u64::from(a.instances) * u64::from(a.rollouts);
+    if a.instances == 0 || a.rollouts == 0 || per_beta > MAX_ROLLOUTS {
+        bail!(
+            "--instances {} × --rollouts {} must be between 1 and {MAX_ROLLOUTS} rollouts per β",
+            a.instances,
+            a.rollouts
+        );
+    }
     let task = match a.task {
         crate::run::TaskKind::Nav => EvalTask::Nav,
         crate::run::TaskKind::Pick => EvalTask::Pick,
+    };
+    // The task config first: a bad one is refused before any policy file is read.
+    let text = match &a.config {
+        Some(p) => Some(std::fs::read_to_string(p).with_context(|| p.display().to_string())?),
+        None => None,
+    };
+    let nav = match (&text, task) {
+        (Some(t), EvalTask::Nav) => NavConfig::from_toml(t).with_context(|| config_name(a))?,
+        _ => NavConfig::default(),
+    };
+    let pick = match (&text, task) {
+        (Some(t), EvalTask::Pick) => PickConfig::from_toml(t).with_context(|| config_name(a))?,
+        _ => PickConfig::default(),
     };
     let mut policies = Vec::new();
     for p in &a.policies {
@@ -88,18 +121,6 @@ pub fn main(a: &Args) -> Result<()> {
     let betas = match &a.betas {
         Some(b) => b.clone(),
         None => default_grid(&policies)?,
-    };
-    let text = match &a.config {
-        Some(p) => Some(std::fs::read_to_string(p).with_context(|| p.display().to_string())?),
-        None => None,
-    };
-    let nav = match (&text, task) {
-        (Some(t), EvalTask::Nav) => NavConfig::from_toml(t)?,
-        _ => NavConfig::default(),
-    };
-    let pick = match (&text, task) {
-        (Some(t), EvalTask::Pick) => PickConfig::from_toml(t)?,
-        _ => PickConfig::default(),
     };
     let pick = if a.hard { eval::hard_pick_config(&pick) } else { pick };
     let (instances, rollouts) = if a.hard {

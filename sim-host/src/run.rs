@@ -29,7 +29,7 @@ pub enum TaskKind {
 pub enum Controller {
     /// The privileged, hand-written controller (shows the task is solvable).
     Scripted,
-    /// The shipped navigation student on `ramm-core` (untrained until training lands).
+    /// The shipped navigation student on `ramm-core`.
     Student,
     /// A trained navigation teacher (`--weights`) on `ramm-core`, fed the privileged
     /// observations directly (no HAL: the robot has no height scanner).

@@ -26,3 +26,41 @@ fn negative_betas_parse_and_non_finite_ones_are_refused() {
         }
     }
 }
+
+/// Counts that would allocate gigabytes or never finish, and non-finite config fields, are
+/// refused before any work, naming the flag or the field.
+#[test]
+fn sizes_and_non_finite_config_fields_are_refused_up_front() {
+    let policy = ["--policy", "no-such-manifest.json"];
+    for (args, says) in [
+        (vec!["--reps", "4294967295"], "--reps 4294967295 must be in 1..=100000"),
+        (vec!["--reps", "0"], "--reps 0"),
+        (vec!["--instances", "100000", "--rollouts", "100000"], "rollouts per β"),
+        (vec!["--rollouts", "0"], "rollouts per β"),
+    ] {
+        let mut all = vec!["eval"];
+        all.extend(&args);
+        all.extend(policy);
+        let t0 = std::time::Instant::now();
+        let (ok, err) = ramm(&all);
+        assert!(!ok && err.contains(says), "{args:?}: {err}");
+        assert!(t0.elapsed().as_secs() < 30, "{args:?} refused only after {:?}", t0.elapsed());
+    }
+    let dir = std::env::temp_dir().join(format!("ramm-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (task, text, says) in [
+        ("nav", "cylinder_z = inf\n", "cylinder_z = inf must be finite"),
+        ("nav", "[reward]\nalive = nan\n", "reward.alive = NaN must be finite"),
+        ("nav", "goal_z = [0.3, -inf]\n", "goal_z[1] = -inf must be finite"),
+        ("nav", "episode_steps = 4294967295\n", "episode_steps = 4294967295 must be in 1..="),
+        ("pick", "episode_steps = 4294967295\n", "episode_steps = 4294967295 must be in 1..="),
+        ("pick", "[physics]\nsolver_iterations = 4294967295\n", "physics.solver_iterations"),
+    ] {
+        let p = dir.join("cfg.toml");
+        std::fs::write(&p, text).unwrap();
+        let (ok, err) =
+            ramm(&["eval", "--task", task, "--config", p.to_str().unwrap(), "--policy", "x.json"]);
+        assert!(!ok && err.contains(says), "{task} {text:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -32,6 +32,11 @@ impl BetaSampling {
     }
 }
 
+/// Longest episode a config may ask for, in control steps (an hour at 30 Hz).
+pub const MAX_EPISODE_STEPS: u32 = 108_000;
+/// Most curriculum levels a config may ask for.
+pub const MAX_LEVELS: u32 = 1000;
+
 /// The paper's env count: its schedule's iteration numbers count iterations of this many envs.
 pub const PAPER_ENVS: u64 = 4096;
 
@@ -265,6 +270,39 @@ pub(crate) fn ordered(name: &str, r: [f32; 2]) -> Result<(), ConfigError> {
     }
 }
 
+/// `Ok` when every floating-point field of `cfg` (serialised, tables and arrays walked) is
+/// finite; the error names the first field that is not (`reward.alive`, `goal_z[1]`).
+///
+/// # Errors
+/// A NaN or infinite field.
+pub(crate) fn all_finite<T: Serialize>(cfg: &T) -> Result<(), ConfigError> {
+    fn walk(v: &toml::Value, path: &str) -> Result<(), ConfigError> {
+        match v {
+            toml::Value::Float(f) if !f.is_finite() => {
+                Err(ConfigError(format!("{path} = {f} must be finite")))
+            }
+            toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
+                walk(v, &if path.is_empty() { k.clone() } else { format!("{path}.{k}") })
+            }),
+            toml::Value::Array(a) => {
+                a.iter().enumerate().try_for_each(|(i, v)| walk(v, &format!("{path}[{i}]")))
+            }
+            _ => Ok(()),
+        }
+    }
+    let v = toml::Value::try_from(cfg).map_err(|e| ConfigError(e.to_string()))?;
+    walk(&v, "")
+}
+
+/// `Ok` when `1 <= v <= max` (counts that size loops: a larger one would never finish).
+pub(crate) fn count(name: &str, v: u32, max: u32) -> Result<(), ConfigError> {
+    if (1..=max).contains(&v) {
+        Ok(())
+    } else {
+        Err(ConfigError(format!("{name} = {v} must be in 1..={max}")))
+    }
+}
+
 /// `Ok` when `v` is finite and `> 0`.
 pub(crate) fn positive(name: &str, v: f32) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
@@ -300,12 +338,9 @@ impl NavConfig {
     /// # Errors
     /// [`ConfigError`] naming the first offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.episode_steps == 0 {
-            return Err(ConfigError("episode_steps must be > 0".into()));
-        }
-        if self.levels == 0 {
-            return Err(ConfigError("levels must be > 0".into()));
-        }
+        all_finite(self)?;
+        count("episode_steps", self.episode_steps, MAX_EPISODE_STEPS)?;
+        count("levels", self.levels, MAX_LEVELS)?;
         ordered("goal range", [self.goal_range_min, self.goal_range_max])?;
         ordered("goal_z", self.goal_z)?;
         ordered("room_size", self.room_size)?;

@@ -278,6 +278,7 @@ impl TrainConfig {
     /// # Errors
     /// [`ConfigError`] naming the first offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        crate::env::config::all_finite(self)?;
         let fail = |m: String| Err(ConfigError(m));
         if self.envs == 0 || self.steps_per_env == 0 || self.epochs == 0 {
             return fail("envs, steps_per_env and epochs must be > 0".into());

@@ -194,7 +194,7 @@ pub struct PickConfig {
     pub episode_steps: u32,
     /// Reward weights at iteration 0.
     pub reward: PickRewardWeights,
-    /// Reward-weight changes by training iteration.
+    /// Reward-weight changes by training env-steps.
     pub schedule: Vec<PickWeightChange>,
     /// Multiply rewards by the control period (1/30 s, IsaacLab's `step_dt`) if true, by the
     /// paper's stated 1/120 s if false.
@@ -325,12 +325,11 @@ impl PickConfig {
     /// # Errors
     /// [`ConfigError`] naming the first offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.episode_steps == 0 {
-            return Err(ConfigError("episode_steps must be > 0".into()));
-        }
-        if self.levels == 0 {
-            return Err(ConfigError("levels must be > 0".into()));
-        }
+        use crate::env::config::{MAX_EPISODE_STEPS, MAX_LEVELS, all_finite, count};
+        all_finite(self)?;
+        count("episode_steps", self.episode_steps, MAX_EPISODE_STEPS)?;
+        count("levels", self.levels, MAX_LEVELS)?;
+        count("physics.solver_iterations", self.physics.solver_iterations, 64)?;
         for (name, v) in [
             ("placed_static_radius", self.placed_static_radius),
             ("success_radius", self.success_radius),
@@ -375,9 +374,6 @@ impl PickConfig {
                 "grasp.max_angle_deg = {} must be in (0, 180]",
                 self.grasp.max_angle_deg
             )));
-        }
-        if self.physics.solver_iterations == 0 {
-            return Err(ConfigError("physics.solver_iterations must be > 0".into()));
         }
         ordered("table_top", self.table_top)?;
         ordered("table_depth", self.table_depth)?;
