@@ -12,7 +12,8 @@ use std::path::Path;
 ///
 /// # Errors
 /// I/O, naming the file; the old contents of `path` are then intact.
-pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+pub fn write(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> Result<()> {
+    let (path, bytes) = (path.as_ref(), bytes.as_ref());
     let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -37,6 +38,22 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.with_context(|| format!("writing {}", path.display()))
+}
+
+/// `Ok` unless one of `paths` exists and `force` is off: a command that writes outputs calls
+/// this before any work, so it never replaces a file (trained weights, a recorded evaluation)
+/// that its user did not mean to replace.
+///
+/// # Errors
+/// The first path that exists, with the flag that allows replacing it.
+pub fn refuse_existing<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
+    if force {
+        return Ok(());
+    }
+    match paths.iter().map(AsRef::as_ref).find(|p| p.exists()) {
+        Some(p) => anyhow::bail!("{} exists; pass --force to replace it", p.display()),
+        None => Ok(()),
+    }
 }
 
 #[cfg(test)]

@@ -260,7 +260,7 @@ fn save_episode(path: &std::path::Path) -> Result<()> {
     let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
     let episode = rec.record(&driver, 0)?;
     let bytes: Vec<u8> = episode.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-    std::fs::write(path, bytes).with_context(|| path.display().to_string())?;
+    ramm_sim_host::atomic::write(path, bytes)?;
     println!("wrote {} observations to {}", episode.len(), path.display());
     Ok(())
 }

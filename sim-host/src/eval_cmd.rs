@@ -65,6 +65,11 @@ pub struct Args {
     /// (needs the five-point grid).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Write into an `--out` directory that already holds files (they are replaced; files of an
+    /// earlier evaluation that this one does not write stay), and let `--record` replace a
+    /// manifest's evaluation with one of fewer episodes.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `ramm eval`.
@@ -152,6 +157,56 @@ pub fn main(a: &Args) -> Result<()> {
         })
         .collect::<Result<Vec<u64>>>()?;
     let protocol = Protocol { task, instances, rollouts, seed: a.seed, level, hard: a.hard };
+    // Everything that can be refused is refused before the rollouts.
+    let pairs = pairs(a, &policies)?;
+    for &(t, s) in &pairs {
+        if points[t] != points[s] {
+            bail!(
+                "{} and {} were trained on rewards of different schedule points ({} and {} \
+                 env-steps): their term differences would compare two rewards; pass \
+                 --reward-env-steps",
+                policies[t].label,
+                policies[s].label,
+                points[t],
+                points[s]
+            );
+        }
+    }
+    if let Some(dest) = &a.record {
+        if betas.len() != 5 {
+            bail!("--record needs the five-point β grid, not {} β", betas.len());
+        }
+        if dest.is_absolute() || dest.components().any(|c| c == std::path::Component::ParentDir) {
+            bail!(
+                "--record {}: the manifest records this path, so it must be relative and inside \
+                 the repository (e.g. weights/eval/<name>.json)",
+                dest.display()
+            );
+        }
+        // A manifest's headline results are not replaced by a smaller evaluation.
+        let episodes = instances * rollouts;
+        for p in &policies {
+            let path = PathBuf::from(&p.path).with_extension("json");
+            let text = std::fs::read(&path).with_context(|| path.display().to_string())?;
+            let m = ramm_core::weights::Manifest::parse(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            if let Some(e) = m.evaluation.filter(|e| e.episodes > episodes && !a.force) {
+                bail!(
+                    "--record: {} holds an evaluation of {} episodes per β; this one has {episodes} \
+                     (pass --force to replace it)",
+                    path.display(),
+                    e.episodes
+                );
+            }
+        }
+    }
+    if !a.force && std::fs::read_dir(&a.out).is_ok_and(|mut d| d.next().is_some()) {
+        bail!(
+            "--out {} already holds files (an earlier evaluation?); choose another directory or \
+             pass --force",
+            a.out.display()
+        );
+    }
     std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
     eprintln!(
         "ramm eval: {task:?}, {instances} instances × {rollouts} rollouts per β at level {level}, β {betas:?}"
@@ -189,20 +244,6 @@ pub fn main(a: &Args) -> Result<()> {
         reports.push(PolicyReport::new(p, at, results));
         played.push(per_beta);
     }
-    let pairs = pairs(a, &policies)?;
-    for &(t, s) in &pairs {
-        if points[t] != points[s] {
-            bail!(
-                "{} and {} were trained on rewards of different schedule points ({} and {} \
-                 env-steps): their term differences would compare two rewards; pass \
-                 --reward-env-steps",
-                policies[t].label,
-                policies[s].label,
-                points[t],
-                points[s]
-            );
-        }
-    }
     let mut differences = Vec::new();
     for (t, s) in pairs {
         let by_beta = played[t]
@@ -229,7 +270,7 @@ pub fn main(a: &Args) -> Result<()> {
     let summary = a.out.join("summary.json");
     report::write_json(&summary, &report)?;
     let rows = a.out.join("rollouts.csv");
-    std::fs::write(&rows, csv).with_context(|| rows.display().to_string())?;
+    ramm_sim_host::atomic::write(&rows, csv)?;
     let figures = report::figures(&a.out, &report)?;
     println!("wrote {}, {}", summary.display(), rows.display());
     for f in figures {
@@ -279,7 +320,7 @@ fn record(
     });
     let mut buf = vec![0u8; 4096];
     let n = m.write(&mut buf).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    std::fs::write(&path, &buf[..n]).with_context(|| path.display().to_string())?;
+    ramm_sim_host::atomic::write(&path, &buf[..n])?;
     Ok(path)
 }
 

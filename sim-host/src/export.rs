@@ -45,6 +45,9 @@ pub struct Args {
     /// Output directory; writes `<arch>.rmw` and `<arch>.json`.
     #[arg(long, default_value = ".")]
     pub(crate) out: PathBuf,
+    /// Replace output files that exist (without it they are refused before any work).
+    #[arg(long)]
+    pub(crate) force: bool,
 }
 
 fn find(name: &str) -> Result<&'static PolicySpec> {
@@ -68,6 +71,11 @@ pub fn main(args: &Args) -> Result<()> {
         );
     }
     let spec = find(&args.arch)?;
+    let (bp, jp) = (
+        args.out.join(format!("{}.rmw", spec.name())),
+        args.out.join(format!("{}.json", spec.name())),
+    );
+    ramm_sim_host::atomic::refuse_existing(&[&bp, &jp], args.force)?;
     let mut values = vec![0.0f32; untrained::largest_tensor(spec)];
     let len = f32_blob_len(spec);
     let mut store = vec![0u128; len.div_ceil(16)];
@@ -83,12 +91,8 @@ pub fn main(args: &Args) -> Result<()> {
     json.truncate(m);
     json.push(b'\n');
     std::fs::create_dir_all(&args.out)?;
-    let (bp, jp) = (
-        args.out.join(format!("{}.rmw", spec.name())),
-        args.out.join(format!("{}.json", spec.name())),
-    );
-    std::fs::write(&bp, &bytes[..n]).with_context(|| bp.display().to_string())?;
-    std::fs::write(&jp, &json).with_context(|| jp.display().to_string())?;
+    ramm_sim_host::atomic::write(&bp, &bytes[..n])?;
+    ramm_sim_host::atomic::write(&jp, &json)?;
     println!("wrote {} ({n} bytes, crc32 {:08x}) and {}", bp.display(), blob.crc32(), jp.display());
     Ok(())
 }
@@ -103,16 +107,17 @@ fn onnx(args: &Args) -> Result<()> {
     let path = args.weights.as_ref().context("--onnx needs --weights")?;
     let policy = ramm_sim_host::eval::EvalPolicy::load("onnx", path)?;
     let spec = policy.spec;
-    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let model = onnx::export(spec, &blob)?;
-    let check = onnx::check_data(spec, &blob, 8)?;
-    std::fs::create_dir_all(&args.out)?;
     let (mp, cp) = (
         args.out.join(format!("{}.onnx", spec.name())),
         args.out.join(format!("{}.onnx-check.json", spec.name())),
     );
-    std::fs::write(&mp, &model).with_context(|| mp.display().to_string())?;
-    std::fs::write(&cp, serde_json::to_string(&check)? + "\n")?;
+    ramm_sim_host::atomic::refuse_existing(&[&mp, &cp], args.force)?;
+    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let model = onnx::export(spec, &blob)?;
+    let check = onnx::check_data(spec, &blob, 8)?;
+    std::fs::create_dir_all(&args.out)?;
+    ramm_sim_host::atomic::write(&mp, &model)?;
+    ramm_sim_host::atomic::write(&cp, serde_json::to_string(&check)? + "\n")?;
     println!(
         "wrote {} ({} bytes, opset {}) and {}",
         mp.display(),

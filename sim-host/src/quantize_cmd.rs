@@ -24,6 +24,13 @@ pub fn main(a: &Args) -> Result<()> {
     if (spec.task, spec.role) != (Task::Navigation, Role::Student) {
         bail!("--int8 quantises navigation students; {} is not one", spec.name());
     }
+    let name = format!("{}-int8", spec.name());
+    let (bp, jp, rp) = (
+        a.out.join(format!("{name}.rmw")),
+        a.out.join(format!("{name}.json")),
+        a.out.join(format!("{name}-report.json")),
+    );
+    ramm_sim_host::atomic::refuse_existing(&[&bp, &jp, &rp], a.force)?;
     let blob = Blob::parse(bytes_in.bytes()).map_err(|e| anyhow!("{e}"))?;
     f32_manifest.check(&blob, spec).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
     // The calibration episodes are driven by the shipped student unless this is that student.
@@ -91,14 +98,8 @@ pub fn main(a: &Args) -> Result<()> {
     json.push(b'\n');
 
     std::fs::create_dir_all(&a.out)?;
-    let name = format!("{}-int8", spec.name());
-    let (bp, jp, rp) = (
-        a.out.join(format!("{name}.rmw")),
-        a.out.join(format!("{name}.json")),
-        a.out.join(format!("{name}-report.json")),
-    );
-    std::fs::write(&bp, &bytes).with_context(|| bp.display().to_string())?;
-    std::fs::write(&jp, &json).with_context(|| jp.display().to_string())?;
+    ramm_sim_host::atomic::write(&bp, &bytes)?;
+    ramm_sim_host::atomic::write(&jp, &json)?;
 
     // Report.
     let mut table = String::new();
@@ -154,7 +155,7 @@ pub fn main(a: &Args) -> Result<()> {
         "check": {"episodes": a.check_episodes, "seed": check.seed, "steps": errors.steps},
         "activations": taps, "actions": actions,
     });
-    std::fs::write(&rp, serde_json::to_string_pretty(&report)? + "\n")?;
+    ramm_sim_host::atomic::write(&rp, serde_json::to_string_pretty(&report)? + "\n")?;
     println!(
         "wrote {} ({} bytes, f32 {} bytes), {} and {}",
         bp.display(),

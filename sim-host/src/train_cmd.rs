@@ -238,7 +238,7 @@ pub fn critic(a: &CriticArgs) -> anyhow::Result<()> {
         std::fs::create_dir_all(d)?;
     }
     inspect::write_figure(&png, &traces)?;
-    std::fs::write(&json, serde_json::to_string_pretty(&traces)? + "\n")?;
+    ramm_sim_host::atomic::write(&json, serde_json::to_string_pretty(&traces)? + "\n")?;
     println!("wrote {}, {}", png.display(), json.display());
     Ok(())
 }

@@ -64,3 +64,27 @@ fn sizes_and_non_finite_config_fields_are_refused_up_front() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `ramm export` never replaces a file that exists unless `--force`: the untrained export into
+/// a directory of trained weights is refused before any work, and the old files stay.
+#[test]
+fn export_refuses_to_replace_files_without_force() {
+    let dir = std::env::temp_dir().join(format!("ramm-cli-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let d = dir.to_str().unwrap();
+    let args = ["export", "--untrained", "--arch", "nav-student-cpu", "--out", d];
+    let (ok, err) = ramm(&args);
+    assert!(ok, "{err}");
+    let blob = dir.join("nav-student-cpu.rmw");
+    std::fs::write(&blob, b"trained weights").unwrap();
+    let (ok, err) = ramm(&args);
+    assert!(!ok && err.contains("exists; pass --force"), "{err}");
+    assert_eq!(std::fs::read(&blob).unwrap(), b"trained weights", "the old file stays");
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let (ok, err) = ramm(&forced);
+    assert!(ok, "{err}");
+    assert_ne!(std::fs::read(&blob).unwrap(), b"trained weights");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -204,7 +204,7 @@ pub struct Report {
 /// I/O.
 pub fn write_json(path: &Path, report: &Report) -> Result<()> {
     let text = serde_json::to_string_pretty(report)?;
-    std::fs::write(path, text + "\n").with_context(|| path.display().to_string())
+    crate::atomic::write(path, text + "\n")
 }
 
 /// Appends the rows of one policy's rollouts at one β to the CSV text `out` (with the header

@@ -581,8 +581,8 @@ fn run<T: Task>(
             "{} already holds a run; pass --resume or choose another --out",
             opts.dir.display()
         );
-        std::fs::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
-        std::fs::write(&logp, format!("{LOG_HEADER}\n"))?;
+        crate::atomic::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
+        crate::atomic::write(&logp, format!("{LOG_HEADER}\n"))?;
     }
     if cfg.random_episode_start {
         d.env.stagger_episodes();

@@ -92,8 +92,8 @@ pub fn write(
     std::fs::create_dir_all(dir)?;
     let bp = dir.join(format!("{}.rmw", spec.name()));
     let jp = dir.join(format!("{}.json", spec.name()));
-    std::fs::write(&bp, &bytes).with_context(|| bp.display().to_string())?;
-    std::fs::write(&jp, &json).with_context(|| jp.display().to_string())?;
+    crate::atomic::write(&bp, &bytes)?;
+    crate::atomic::write(&jp, &json)?;
     Ok(bp)
 }
 

@@ -135,7 +135,7 @@ impl Row {
 /// # Errors
 /// I/O.
 pub fn create(path: &Path) -> Result<()> {
-    std::fs::write(path, format!("{HEADER}\n")).with_context(|| path.display().to_string())
+    crate::atomic::write(path, format!("{HEADER}\n"))
 }
 
 /// Appends a row.
@@ -171,7 +171,7 @@ pub fn truncate(path: &Path, iteration: u32) -> Result<()> {
             out.push('\n');
         }
     }
-    std::fs::write(path, out).with_context(|| path.display().to_string())
+    crate::atomic::write(path, out)
 }
 
 /// Reads a column of the log by name.

@@ -153,7 +153,10 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
             "{} already holds a run; pass --resume to continue it or choose another --out",
             opts.dir.display()
         );
-        std::fs::write(opts.dir.join(CONFIG), cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?)?;
+        crate::atomic::write(
+            opts.dir.join(CONFIG),
+            cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?,
+        )?;
         log::create(&opts.dir.join(LOG))?;
     }
     if cfg.random_episode_start {
