@@ -9,7 +9,9 @@
 //!    deadline advances by whole periods (`next += k·period`), so the schedule never drifts.
 //! 2. **Episode start.** `frame.episode_start` resets the LSTM state and the rate limiters.
 //! 3. **β.** NaN β keeps the last valid β (initially the neutral β of the manifest's distortion);
-//!    β outside the trained range is clamped to it; both are flagged in the command.
+//!    β outside the trained range is clamped to it; then [`ControlConfig::beta_rule`] decides
+//!    how fast it may change within an episode ([`BetaRule`]: free, rate-limited, or only at an
+//!    episode start). Each adjustment is flagged in the command and counted.
 //! 4. **Validity → safe command.** Any of these gives the safe command (zero twist, arm held at
 //!    the last joint positions that passed the proprioception rules below, gripper held) and is
 //!    counted, with its
@@ -68,10 +70,34 @@ pub struct ControlConfig {
     pub beta_range: (f32, f32),
     /// β used until the first valid β arrives.
     pub beta_default: f32,
+    /// How β may change within an episode.
+    pub beta_rule: BetaRule,
     /// Kinematic limits for post-processing (also the joint limits the plausibility rules use).
     pub limits: ActionLimits,
     /// Sensor and action plausibility thresholds.
     pub plausibility: Plausibility,
+}
+
+/// How the β the policy sees may follow the requested β within an episode (an episode start,
+/// and the loop's first tick, always take the requested β at once).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BetaRule {
+    /// Every tick takes the requested β.
+    Free,
+    /// β moves towards the requested value by at most this much per second.
+    RateLimited(f32),
+    /// β changes only at an episode start; requests in between wait for the next one.
+    EpisodeStart,
+}
+
+impl BetaRule {
+    /// The rule of [`ControlConfig::hsr`]: at most 1 per second, so the full Wang range takes
+    /// 2 s. Chosen by experiment (`docs/RESULTS.md`, "β changed within an episode"): a β
+    /// flapping between −1 and +1 every tick raised the commanded twist's change per tick by
+    /// 13–22 % under the free rule and left it at the constant-β level under this one, while a
+    /// switch still takes effect within 2 s (the episode-start rule ignores it for the rest of
+    /// the episode).
+    pub const HSR: Self = BetaRule::RateLimited(1.0);
 }
 
 /// Thresholds of the plausibility rules (module docs, step 4).
@@ -118,6 +144,7 @@ impl ControlConfig {
             max_depth_age_us: 150_000,
             beta_range,
             beta_default,
+            beta_rule: BetaRule::HSR,
             limits: crate::action::HSR,
             plausibility: Plausibility::HSR,
         }
@@ -368,12 +395,21 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         self.next_deadline = Some(next + p);
     }
 
-    fn resolve_beta(&mut self, beta: f32) -> bool {
+    fn resolve_beta(&mut self, beta: f32, dt: f32, episode_start: bool) -> bool {
         let (lo, hi) = self.config.beta_range;
         if beta.is_nan() {
             return true;
         }
-        let b = beta.max(lo).min(hi);
+        let want = beta.max(lo).min(hi);
+        let b = match self.config.beta_rule {
+            _ if episode_start => want,
+            BetaRule::Free => want,
+            BetaRule::RateLimited(rate) => {
+                let step = rate * dt;
+                want.max(self.beta - step).min(self.beta + step)
+            }
+            BetaRule::EpisodeStart => self.beta,
+        };
         self.beta = b;
         b.to_bits() != beta.to_bits()
     }
@@ -403,6 +439,8 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             return self.safe(SafeReason::ClockBackwards, false);
         }
         self.schedule(now);
+        // The loop's first tick starts its β as an episode start does.
+        let first = self.last_tick.is_none();
         let dt = self.last_tick.map_or(self.config.period_us, |t| now.saturating_sub(t).max(1));
         self.last_tick = Some(now);
         let dt = (dt as f32) * 1e-6;
@@ -413,7 +451,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             self.prev_raw = [0.0; PICK_ACTIONS];
             self.stats.resets += 1;
         }
-        let beta_adjusted = self.resolve_beta(beta);
+        let beta_adjusted = self.resolve_beta(beta, dt, frame.episode_start || first);
         if beta_adjusted {
             self.stats.beta_adjusted += 1;
         }

@@ -93,7 +93,10 @@ fn beta_is_clamped_and_nan_keeps_the_last_valid_beta() {
     with_loop(|ctl| {
         let c = ctl.tick(0, &frame(0, &depth), 3.0);
         assert_eq!((c.beta, c.beta_adjusted), (1.0, true));
-        let c = ctl.tick(P, &frame(P, &depth), -0.25);
+        // An episode start takes the requested β at once, whatever the rate rule.
+        let mut f = frame(P, &depth);
+        f.episode_start = true;
+        let c = ctl.tick(P, &f, -0.25);
         assert_eq!((c.beta, c.beta_adjusted), (-0.25, false));
         let c = ctl.tick(2 * P, &frame(2 * P, &depth), f32::NAN);
         assert_eq!((c.beta, c.beta_adjusted), (-0.25, true));
@@ -390,4 +393,51 @@ fn corrupt_but_loadable_weights_give_action_faults_not_motion() {
         }
         assert_eq!(ctl.stats().action_faults, 3);
     });
+}
+
+/// The β rules within an episode: the deployed one moves β by at most 1 per second towards the
+/// request (flagged while it lags), the free one follows at once, the episode-start one waits for
+/// the next episode; every rule takes the request at an episode start.
+#[test]
+fn beta_changes_within_an_episode_follow_the_rule() {
+    use ramm_core::control::BetaRule;
+    let run = |rule: BetaRule, requests: &[(f32, bool)]| {
+        let spec = &NAV_STUDENT_CPU;
+        let buf = random_blob(spec, 21);
+        let blob = Blob::parse(buf.bytes()).unwrap();
+        let (mut mem, mut scr, mut obs) = (
+            vec![0.0; spec.memory_len()],
+            vec![0.0; spec.scratch_len()],
+            vec![0.0; spec.obs_len()],
+        );
+        let policy = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap();
+        let cfg = ControlConfig { beta_rule: rule, ..ControlConfig::hsr((-1.0, 1.0), 0.0) };
+        let mut ctl = ControlLoop::new(policy, cfg, &mut obs).unwrap();
+        let mut seen = Vec::new();
+        for (k, &(beta, start)) in requests.iter().enumerate() {
+            let k = k as u64;
+            let img = image(k);
+            let mut f = frame(k * P, &img);
+            f.episode_start = start;
+            let c = ctl.tick(k * P, &f, beta);
+            assert_eq!(c.mode, Mode::Policy);
+            seen.push((c.beta, c.beta_adjusted));
+        }
+        seen
+    };
+    // −1 at the start, then +1 requested for 3 ticks, then a new episode at +1.
+    let requests = [(-1.0, true), (1.0, false), (1.0, false), (1.0, false), (1.0, true)];
+    let step = PERIOD_30HZ_US as f32 * 1e-6; // 1 per second × one period
+    let rated = run(BetaRule::HSR, &requests);
+    assert_eq!(BetaRule::HSR, BetaRule::RateLimited(1.0));
+    for (k, &(b, adjusted)) in rated.iter().enumerate().take(4).skip(1) {
+        let want = -1.0 + k as f32 * step;
+        assert!((b - want).abs() < 1e-6 && adjusted, "tick {k}: {b} vs {want}");
+    }
+    assert_eq!(rated[4], (1.0, false), "an episode start takes the request");
+    let free = run(BetaRule::Free, &requests);
+    assert!(free.iter().skip(1).all(|&(b, adj)| b == 1.0 && !adj), "{free:?}");
+    let start_only = run(BetaRule::EpisodeStart, &requests);
+    assert!(start_only[1..4].iter().all(|&(b, adj)| b == -1.0 && adj), "{start_only:?}");
+    assert_eq!(start_only[4], (1.0, false));
 }

@@ -320,6 +320,9 @@ pub struct DeployedEpisode {
     pub steps: u32,
     /// Per-term sums of the episode's reward ([`crate::env::reward::NAV_TERM_NAMES`]).
     pub terms: [f64; crate::env::reward::NAV_TERMS],
+    /// Sum over ticks of the commanded twist's change `|Δvx| + |Δvy| + |Δwz|` (bang-bang
+    /// driving shows here).
+    pub twist_change: f64,
     /// The task at the end (for pictures).
     pub task: NavTask,
 }
@@ -339,12 +342,48 @@ pub struct EpisodeId {
     /// `None`: the episode's own stream, as `ramm run` plays it; `Some(r)`: rollout `r` in the
     /// room of the episode ([`rollout_streams`]), as `ramm eval` plays it.
     pub rollout: Option<u64>,
+    /// The β requested from the control loop at each tick (from `beta`).
+    pub beta_plan: BetaPlan,
+    /// The control loop's β rule.
+    pub beta_rule: ramm_core::control::BetaRule,
+}
+
+/// The β a deployed episode requests at each tick, from its `beta`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BetaPlan {
+    /// `beta` throughout.
+    Constant,
+    /// `beta` until this tick, then `−beta`.
+    Switch(u32),
+    /// `beta` and `−beta` on alternate ticks.
+    Flap,
+}
+
+impl BetaPlan {
+    /// The β requested at tick `k` of an episode of `beta`.
+    pub fn at(self, k: u32, beta: f32) -> f32 {
+        match self {
+            BetaPlan::Constant => beta,
+            BetaPlan::Switch(at) if k >= at => -beta,
+            BetaPlan::Switch(_) => beta,
+            BetaPlan::Flap if k % 2 == 1 => -beta,
+            BetaPlan::Flap => beta,
+        }
+    }
 }
 
 impl EpisodeId {
     /// Episode `episode` of `seed` at `level`, played at `beta` from its own stream.
     pub fn new(level: u32, seed: u64, episode: u64, beta: f32) -> Self {
-        Self { level, seed, episode, beta, rollout: None }
+        Self {
+            level,
+            seed,
+            episode,
+            beta,
+            rollout: None,
+            beta_plan: BetaPlan::Constant,
+            beta_rule: ramm_core::control::BetaRule::HSR,
+        }
     }
 }
 
@@ -366,7 +405,7 @@ pub fn student_episode(
     mut trace: Option<&mut crate::render::EpisodeTrace>,
     mut on_obs: Option<&mut ObsHook<'_>>,
 ) -> anyhow::Result<DeployedEpisode> {
-    let EpisodeId { level, seed, episode: ep, beta, rollout } = id;
+    let EpisodeId { level, seed, episode: ep, beta, rollout, beta_plan, beta_rule } = id;
     use ramm_core::control::{ControlConfig, ControlLoop};
     use ramm_core::policy::Policy;
     use ramm_hal::cycle::{Cycle, TickInput};
@@ -383,7 +422,8 @@ pub fn student_episode(
     world.set_beta(beta);
     let policy = Policy::new(spec, blob, &mut b.memory, &mut b.scratch)
         .map_err(|e| anyhow::anyhow!("student: {e}"))?;
-    let mut ctl = ControlLoop::new(policy, ControlConfig::hsr(beta_range, 0.0), &mut b.obs)
+    let config = ControlConfig { beta_rule, ..ControlConfig::hsr(beta_range, 0.0) };
+    let mut ctl = ControlLoop::new(policy, config, &mut b.obs)
         .map_err(|e| anyhow::anyhow!("control loop: {e:?}"))?;
     let mut robot = SimBackend::new(&mut world);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
@@ -393,6 +433,7 @@ pub fn student_episode(
     let mut terms = [0.0f64; crate::env::reward::NAV_TERMS];
     robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
     let mut first = true;
+    let (mut tick, mut twist_change, mut last_twist) = (0u32, 0.0f64, [0.0f32; 3]);
     while !robot.world().done() {
         if let Some(t) = trace.as_deref_mut() {
             t.record(robot.world().task());
@@ -410,7 +451,14 @@ pub fn student_episode(
         };
         first = false;
         let stepped = ctl.stats().ticks - ctl.stats().safe_ticks;
-        cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, beta));
+        let requested = beta_plan.at(tick, beta);
+        tick += 1;
+        let r = cycle
+            .tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, requested));
+        let twist = r.verdict.twist.to_array();
+        twist_change +=
+            twist.iter().zip(&last_twist).map(|(a, b)| f64::from((a - b).abs())).sum::<f64>();
+        last_twist = twist;
         if let Some(f) = on_obs.as_deref_mut()
             && ctl.stats().ticks - ctl.stats().safe_ticks != stepped
         {
@@ -429,5 +477,5 @@ pub fn student_episode(
         t.record(robot.world().task());
     }
     let (steps, outcome) = (robot.world().steps(), robot.world().outcome());
-    Ok(DeployedEpisode { outcome, ret, steps, terms, task: world.into_task() })
+    Ok(DeployedEpisode { outcome, ret, steps, terms, twist_change, task: world.into_task() })
 }

@@ -74,6 +74,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         config: a.config.clone(),
         picture: Some(a.out.clone()),
         weights: a.weights.clone(),
+        beta_plan: BetaPlanArg::Constant,
+        beta_rule: None,
     })
 }
 
@@ -114,7 +116,40 @@ pub struct Args {
     /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// Student: how the requested β moves within an episode — `constant`, `switch` (to −β at
+    /// tick 30) or `flap` (β and −β on alternate ticks).
+    #[arg(long, value_enum, default_value_t = BetaPlanArg::Constant)]
+    beta_plan: BetaPlanArg,
+    /// Student: the control loop's β rule — `free`, `rate` (at most 1 per second) or `episode`
+    /// (β changes only at an episode start); default: the deployed rule.
+    #[arg(long, value_enum)]
+    beta_rule: Option<BetaRuleArg>,
 }
+
+/// `--beta-plan`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BetaPlanArg {
+    /// β throughout.
+    Constant,
+    /// β, then −β from tick 30.
+    Switch,
+    /// β and −β on alternate ticks.
+    Flap,
+}
+
+/// `--beta-rule`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BetaRuleArg {
+    /// Every tick takes the requested β.
+    Free,
+    /// β moves by at most 1 per second.
+    Rate,
+    /// β changes only at an episode start.
+    Episode,
+}
+
+/// The tick at which `--beta-plan switch` switches.
+const SWITCH_TICK: u32 = 30;
 
 /// Loads a navigation config from a TOML file, or the defaults.
 pub fn load_config(path: Option<&PathBuf>) -> Result<NavConfig> {
@@ -134,6 +169,8 @@ struct Tally {
     outcomes: [u32; 4],
     ret: f64,
     steps_to_success: f64,
+    steps: f64,
+    twist_change: f64,
 }
 
 /// Runs `ramm run`.
@@ -186,8 +223,16 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
     }
     println!();
     println!(
-        "{:>6} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>12}",
-        "β", "eps", "success", "cylinder", "obstacle", "time-out", "return", "steps→goal"
+        "{:>6} {:>5} {:>8} {:>9} {:>9} {:>9} {:>9} {:>12} {:>12}",
+        "β",
+        "eps",
+        "success",
+        "cylinder",
+        "obstacle",
+        "time-out",
+        "return",
+        "steps→goal",
+        "Δtwist/tick"
     );
     let mut policy_buffers = StudentBuffers::new(&NAV_STUDENT_CPU);
     for &beta in &args.betas {
@@ -201,7 +246,22 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                     teacher_episode(&cfg, level, args.seed, ep, b, &blob)?
                 }
                 Controller::Student => {
-                    let id = EpisodeId::new(level, args.seed, ep, beta);
+                    use ramm_core::control::BetaRule;
+                    use ramm_sim_host::hal_sim::BetaPlan;
+                    let id = EpisodeId {
+                        beta_plan: match args.beta_plan {
+                            BetaPlanArg::Constant => BetaPlan::Constant,
+                            BetaPlanArg::Switch => BetaPlan::Switch(SWITCH_TICK),
+                            BetaPlanArg::Flap => BetaPlan::Flap,
+                        },
+                        beta_rule: match args.beta_rule {
+                            None => BetaRule::HSR,
+                            Some(BetaRuleArg::Free) => BetaRule::Free,
+                            Some(BetaRuleArg::Rate) => BetaRule::RateLimited(1.0),
+                            Some(BetaRuleArg::Episode) => BetaRule::EpisodeStart,
+                        },
+                        ..EpisodeId::new(level, args.seed, ep, beta)
+                    };
                     let range = (risk.beta_min, risk.beta_max);
                     let mut trace = EpisodeTrace::default();
                     let e = student_episode(
@@ -213,6 +273,8 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                         Some(&mut trace),
                         None,
                     )?;
+                    t.twist_change += e.twist_change;
+                    t.steps += f64::from(e.steps);
                     (e.outcome, e.ret, e.steps, trace, e.task)
                 }
             };
@@ -244,8 +306,11 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
         } else {
             "-".into()
         };
+        // The commanded twist's mean change per tick (student: through the HAL; "-" otherwise).
+        let jerk =
+            if t.steps > 0.0 { format!("{:.4}", t.twist_change / t.steps) } else { "-".into() };
         println!(
-            "{:>6.2} {:>5} {:>7.0}% {:>8.0}% {:>8.0}% {:>8.0}% {:>9.2} {:>12}",
+            "{:>6.2} {:>5} {:>7.0}% {:>8.0}% {:>8.0}% {:>8.0}% {:>9.2} {:>12} {:>12}",
             beta,
             t.n,
             pct(0),
@@ -253,7 +318,8 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
             pct(2),
             pct(3),
             t.ret / f64::from(t.n.max(1)),
-            stg
+            stg,
+            jerk
         );
     }
     Ok(())

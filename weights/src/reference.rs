@@ -6,7 +6,7 @@
 //! plane with a moving box-shaped obstacle and a few invalid pixels, refreshed every third step
 //! (10 Hz depth under 30 Hz control) — so it exercises sanitisation and the held frame.
 
-use ramm_core::control::{ControlConfig, Micros, PERIOD_30HZ_US, SensorFrame};
+use ramm_core::control::{BetaRule, ControlConfig, Micros, PERIOD_30HZ_US, SensorFrame};
 use ramm_core::obs::{self, DEPTH_H, DEPTH_LEN, DEPTH_W};
 
 /// Steps in the golden trace.
@@ -79,7 +79,11 @@ pub fn sensor_frame(step: usize, depth: &[f32]) -> SensorFrame<'_> {
 }
 
 /// The control configuration the golden traces use (Wang, trained β ∈ [−1, 1]).
-pub const CONFIG: ControlConfig = ControlConfig::hsr((-1.0, 1.0), 0.0);
+/// The deployed configuration with the free β rule: the reference β sequence jumps (1 → −1
+/// between two ticks) to exercise clamping and the observation's β slot at every step; the rate
+/// rule of the deployed configuration has tests of its own (`core/tests/control.rs`).
+pub const CONFIG: ControlConfig =
+    ControlConfig { beta_rule: BetaRule::Free, ..ControlConfig::hsr((-1.0, 1.0), 0.0) };
 
 /// Writes the golden-trace line of one tick: the raw action, the bounded twist and arm targets as
 /// f32 bit patterns in hex, and the mode. Host tests and the firmware both print with this, so
