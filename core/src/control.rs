@@ -303,15 +303,22 @@ fn survey(depth: &[f32], near_m: f32) -> (usize, u64) {
     (unusable, hash)
 }
 
-/// Whether `next` follows `prev` as the robot can move (module docs, step 4).
-fn plausible_motion(prev: &Sample, next: &Sample, p: &Plausibility, l: &ActionLimits) -> bool {
-    let dt = next.stamp.saturating_sub(prev.stamp) as f32 * 1e-6;
+/// Seconds from `prev` to `next` (0 for samples out of order).
+fn seconds_between(prev: &Sample, next: &Sample) -> f32 {
+    next.stamp.saturating_sub(prev.stamp) as f32 * 1e-6
+}
+
+/// Whether the base can have moved from `prev` to `next` (module docs, step 4).
+fn plausible_base(prev: &Sample, next: &Sample, p: &Plausibility) -> bool {
     let d2: f32 = prev.position.iter().zip(&next.position).map(|(a, b)| (b - a) * (b - a)).sum();
-    let reach = p.max_base_speed * dt + p.base_jump_m;
+    let reach = p.max_base_speed * seconds_between(prev, next) + p.base_jump_m;
     // Inputs are finite here (checked before), so `d2` is too.
-    if d2 > reach * reach {
-        return false;
-    }
+    d2 <= reach * reach
+}
+
+/// Whether every joint can have moved from `prev` to `next` (module docs, step 4).
+fn plausible_joints(prev: &Sample, next: &Sample, p: &Plausibility, l: &ActionLimits) -> bool {
+    let dt = seconds_between(prev, next);
     prev.joints
         .iter()
         .zip(&next.joints)
@@ -486,14 +493,11 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             // (odometry re-initialised) stops one tick; a one-sample glitch stops two (the
             // jump away and the jump back).
             self.last_sample = Some(sample);
-            if !plausible_motion(&prev, &sample, &p, &limits) {
-                let moved = prev.position != sample.position;
-                let base_ok =
-                    plausible_motion(&prev, &Sample { joints: prev.joints, ..sample }, &p, &limits);
-                if moved && !base_ok {
-                    self.stats.odometry_jumps += 1;
-                    return self.safe(SafeReason::OdometryJump, beta_adjusted);
-                }
+            if !plausible_base(&prev, &sample, &p) {
+                self.stats.odometry_jumps += 1;
+                return self.safe(SafeReason::OdometryJump, beta_adjusted);
+            }
+            if !plausible_joints(&prev, &sample, &p, &limits) {
                 self.stats.joint_implausible += 1;
                 return self.safe(SafeReason::JointImplausible, beta_adjusted);
             }

@@ -72,7 +72,6 @@ pub struct Args {
     force: bool,
 }
 
-/// Runs `ramm eval`.
 /// Most bootstrap replicates and rollouts per β an evaluation may ask for (the paper's protocol
 /// is 2 000 replicates of 800 rollouts; these bounds keep a typo from asking for gigabytes).
 const MAX_REPS: usize = 100_000;
@@ -82,6 +81,7 @@ fn config_name(a: &Args) -> String {
     a.config.as_ref().map_or_else(String::new, |p| p.display().to_string())
 }
 
+/// Runs `ramm eval`.
 pub fn main(a: &Args) -> Result<()> {
     if !(1..=MAX_REPS).contains(&a.reps) {
         bail!("--reps {} must be in 1..={MAX_REPS}", a.reps);
@@ -186,16 +186,11 @@ pub fn main(a: &Args) -> Result<()> {
         // A manifest's headline results are not replaced by a smaller evaluation.
         let episodes = instances * rollouts;
         for p in &policies {
-            let path = PathBuf::from(&p.path).with_extension("json");
-            let text = std::fs::read(&path).with_context(|| path.display().to_string())?;
-            let m = ramm_core::weights::Manifest::parse(&text)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            if let Some(e) = m.evaluation.filter(|e| e.episodes > episodes && !a.force) {
+            if let Some(had) = p.recorded_episodes.filter(|&had| had > episodes && !a.force) {
                 bail!(
-                    "--record: {} holds an evaluation of {} episodes per β; this one has {episodes} \
-                     (pass --force to replace it)",
-                    path.display(),
-                    e.episodes
+                    "--record: {} holds an evaluation of {had} episodes per β; this one has \
+                     {episodes} (pass --force to replace it)",
+                    PathBuf::from(&p.path).with_extension("json").display()
                 );
             }
         }

@@ -433,7 +433,7 @@ pub fn student_episode(
     let mut terms = [0.0f64; crate::env::reward::NAV_TERMS];
     robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
     let mut first = true;
-    let (mut tick, mut twist_change, mut last_twist) = (0u32, 0.0f64, [0.0f32; 3]);
+    let (mut twist_change, mut last_twist) = (0.0f64, [0.0f32; 3]);
     while !robot.world().done() {
         if let Some(t) = trace.as_deref_mut() {
             t.record(robot.world().task());
@@ -451,8 +451,8 @@ pub fn student_episode(
         };
         first = false;
         let stepped = ctl.stats().ticks - ctl.stats().safe_ticks;
-        let requested = beta_plan.at(tick, beta);
-        tick += 1;
+        // The loop counts its ticks: this one's index.
+        let requested = beta_plan.at(ctl.stats().ticks as u32, beta);
         let r = cycle
             .tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, requested));
         let twist = r.verdict.twist.to_array();

@@ -150,6 +150,8 @@ pub struct EvalPolicy {
     pub provenance: [String; 4],
     /// The schedule point of the reward it was trained on (manifest), if recorded.
     pub reward_env_steps: Option<u64>,
+    /// Episodes per β of the evaluation its manifest records, if any.
+    pub recorded_episodes: Option<u32>,
     blob: AlignedBlob,
 }
 
@@ -188,6 +190,7 @@ impl EvalPolicy {
             risk: manifest.risk,
             provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
             reward_env_steps: p.reward_env_steps,
+            recorded_episodes: manifest.evaluation.map(|e| e.episodes),
             blob,
         })
     }
