@@ -130,6 +130,10 @@ pub struct TrainConfig {
     /// envs run; with β as an input it learns each β-policy's own, so the distortion in the
     /// advantage acts on the distribution of the policy it shapes.
     pub critic_beta: bool,
+    /// Run the actor's and the critic's height-scan convolutions in Rust
+    /// ([`ConvStack`](crate::train::convs::ConvStack): the same maths as libtorch's, other
+    /// rounding, several times faster on these small images) instead of libtorch.
+    pub fused_encoder: bool,
     /// Observation normalisation stops updating after this many samples (rsl_rl's `until`).
     pub normaliser_until: u64,
     /// libtorch and simulator threads (0: all cores).
@@ -226,6 +230,7 @@ impl TrainConfig {
             log_std_bounds: [-20.0, 4.0],
             critic_hidden: if paper { [512, 256, 256] } else { [256, 256, 256] },
             critic_beta: false,
+            fused_encoder: true,
             normaliser_until: 100_000_000,
             threads: 0,
             checkpoint_every: 10,

@@ -13,6 +13,8 @@ pub mod adam;
 #[cfg(feature = "train")]
 pub mod checkpoint;
 #[cfg(feature = "train")]
+pub mod convs;
+#[cfg(feature = "train")]
 pub mod distill;
 #[cfg(feature = "train")]
 pub mod export;

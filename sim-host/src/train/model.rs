@@ -14,9 +14,11 @@
 //! the LSTM; the MLPs xavier-normal with gain 0.5 and the actor's output layer gain 0.005
 //! (rsl_rl's DPPO `init_fade`), so the first actions are near zero.
 
+use super::convs::{ConvStack, Tape};
 use super::normaliser::Normaliser;
 use ramm_core::arch::{EncoderSpec, PolicySpec};
 use ramm_core::obs::NORM_EPS;
+use std::sync::Mutex;
 use tch::nn::{self, RNN};
 use tch::{Kind, Tensor};
 
@@ -45,11 +47,27 @@ fn linear_xavier(p: nn::Path, i: i64, o: i64, gain: f64) -> nn::Linear {
 }
 
 /// The image encoder of a spec: conv…ELU, flatten (channel-major), fc, ELU.
+///
+/// The convolutions run in libtorch, or, once [`Encoder::fuse`] is called, in Rust
+/// ([`ConvStack`]): a forward pass with gradients then leaves its tape behind, and
+/// [`Encoder::backward`] must follow the loss's `backward()` to give the convolutions their
+/// gradients (the fc layer stays in libtorch's graph).
 #[derive(Debug)]
 pub struct Encoder {
+    spec: EncoderSpec,
     convs: Vec<nn::Conv2D>,
     fc: nn::Linear,
     dims: (i64, i64),
+    fused: Option<Mutex<Vec<Pending>>>,
+}
+
+/// A fused forward pass waiting for its backward: the features (a leaf of libtorch's graph),
+/// the weights it ran with and its tape.
+#[derive(Debug)]
+struct Pending {
+    features: Tensor,
+    stack: ConvStack,
+    tape: Tape,
 }
 
 impl Encoder {
@@ -78,16 +96,94 @@ impl Encoder {
             .collect();
         let fc = linear_default(p / "fc", spec.flat_len() as i64, spec.out as i64);
         let (h, w) = spec.image.dims();
-        Self { convs, fc, dims: (h as i64, w as i64) }
+        Self { spec: *spec, convs, fc, dims: (h as i64, w as i64), fused: None }
+    }
+
+    /// Runs the convolutions in Rust from now on ([`ConvStack`]); the caller runs
+    /// [`Encoder::backward`] after every loss `backward()` through this encoder.
+    pub fn fuse(&mut self) {
+        self.fused = Some(Mutex::new(Vec::new()));
     }
 
     /// `[N, h·w]` images → `[N, out]` features.
+    ///
+    /// # Panics
+    /// Fused, if a forward pass with gradients finds the previous one's tape unused (a
+    /// missing [`Encoder::backward`]: the convolutions would silently get no gradient).
     pub fn forward(&self, image: &Tensor) -> Tensor {
-        let mut x = image.view([-1, 1, self.dims.0, self.dims.1]);
-        for c in &self.convs {
-            x = x.apply(c).elu();
+        let x = match &self.fused {
+            Some(pending) => self.fused_features(pending, image),
+            None => {
+                let mut x = image.view([-1, 1, self.dims.0, self.dims.1]);
+                for c in &self.convs {
+                    x = x.apply(c).elu();
+                }
+                x.flatten(1, -1)
+            }
+        };
+        x.apply(&self.fc).elu()
+    }
+
+    fn stack(&self) -> ConvStack {
+        let (weights, biases): (Vec<_>, Vec<_>) = self
+            .convs
+            .iter()
+            .map(|c| {
+                let b = c.bs.as_ref().expect("encoder convolutions have a bias");
+                (super::ppo::to_vec(&c.ws.detach()), super::ppo::to_vec(&b.detach()))
+            })
+            .unzip();
+        ConvStack::new(&self.spec, &weights, &biases)
+    }
+
+    fn fused_features(&self, pending: &Mutex<Vec<Pending>>, image: &Tensor) -> Tensor {
+        let stack = self.stack();
+        let images = super::ppo::to_vec(&image.detach());
+        // Gradients are recorded when libtorch would record them: grad mode on and the
+        // weights trainable (a product of a trainable tensor requires grad only then).
+        let record = self.convs.first().is_some_and(|c| (&c.ws * 1.0).requires_grad());
+        let (flat, tape) = stack.forward(&images, record);
+        let n = (images.len() / stack.input_len().max(1)) as i64;
+        let x = Tensor::from_slice(&flat).view([n, stack.output_len() as i64]);
+        match tape {
+            Some(tape) => {
+                let features = x.set_requires_grad(true);
+                let mut list = pending.lock().expect("encoder tape lock");
+                assert!(
+                    list.is_empty(),
+                    "fused encoder: the previous forward pass's tape was not used \
+                     (Encoder::backward must follow the loss's backward)"
+                );
+                list.push(Pending { features: features.shallow_clone(), stack, tape });
+                features
+            }
+            None => x,
         }
-        x.flatten(1, -1).apply(&self.fc).elu()
+    }
+
+    /// Fused: the convolutions' gradients from the tape of the last forward pass with
+    /// gradients, added to their `.grad` (as a libtorch backward would); a no-op otherwise.
+    pub fn backward(&self) {
+        let Some(pending) = &self.fused else { return };
+        let list = std::mem::take(&mut *pending.lock().expect("encoder tape lock"));
+        for p in list {
+            let g = p.features.grad();
+            if !g.defined() {
+                continue;
+            }
+            let grads = p.stack.backward(&p.tape, &super::ppo::to_vec(&g));
+            tch::with_grad(|| {
+                let mut total = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+                for (c, (w, b)) in self.convs.iter().zip(grads.weights.iter().zip(&grads.biases)) {
+                    let bs = c.bs.as_ref().expect("encoder convolutions have a bias");
+                    let gw = Tensor::from_slice(w).view(c.ws.size().as_slice());
+                    total = total
+                        + (&c.ws * gw).sum(Kind::Float)
+                        + (bs * Tensor::from_slice(b)).sum(Kind::Float);
+                }
+                total.backward();
+            });
+        }
     }
 }
 
@@ -225,6 +321,17 @@ impl Actor {
         self.head(&h)
     }
 
+    /// Runs the encoder's convolutions in Rust ([`Encoder::fuse`]).
+    pub fn fuse_encoder(&mut self) {
+        self.encoder.fuse();
+    }
+
+    /// After a loss's `backward()`: the fused encoder's convolution gradients
+    /// ([`Encoder::backward`]).
+    pub fn encoder_backward(&self) {
+        self.encoder.backward();
+    }
+
     /// The clamped log standard deviation.
     pub fn log_std(&self) -> Tensor {
         self.log_std.clamp(self.log_std_bounds[0], self.log_std_bounds[1])
@@ -315,6 +422,17 @@ impl Critic {
     /// Length of the normalised state part.
     pub fn state_len(&self) -> usize {
         self.state_len as usize
+    }
+
+    /// Runs the encoder's convolutions in Rust ([`Encoder::fuse`]).
+    pub fn fuse_encoder(&mut self) {
+        self.encoder.fuse();
+    }
+
+    /// After a loss's `backward()`: the fused encoder's convolution gradients
+    /// ([`Encoder::backward`]).
+    pub fn encoder_backward(&self) {
+        self.encoder.backward();
     }
 
     /// Whether β is an input.

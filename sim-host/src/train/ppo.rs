@@ -225,11 +225,11 @@ impl<T: Task> Learner<T> {
     pub fn new(cfg: TrainConfig, spec: PolicySpec, env: VecEnv<T>) -> Self {
         tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(tch::Device::Cpu);
-        let actor =
+        let mut actor =
             Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
         let outputs = cfg.critic_outputs();
         let dims = env.dims();
-        let critic = Critic::new(
+        let mut critic = Critic::new(
             &(vs.root() / "critic"),
             dims.critic,
             &teacher_encoder(&spec),
@@ -237,6 +237,10 @@ impl<T: Task> Learner<T> {
             outputs,
             cfg.critic_beta,
         );
+        if cfg.fused_encoder {
+            actor.fuse_encoder();
+            critic.fuse_encoder();
+        }
         let mut params: Vec<(String, Tensor)> =
             vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
         params.sort_by(|a, b| a.0.cmp(&b.0));
@@ -502,8 +506,10 @@ impl<T: Task> Learner<T> {
                 // node, so two backward passes write the same gradients as one through the sum.
                 self.adam.zero_grad();
                 (&surr - &ent * cfg.entropy_coef).backward();
+                self.actor.encoder_backward();
                 laps.lap(&mut ph.actor_backward);
                 (&vloss * cfg.value_loss_coef).backward();
+                self.critic.encoder_backward();
                 laps.lap(&mut ph.critic_backward);
                 sum_g += self.adam.clip_grad_norm(cfg.max_grad_norm);
                 self.adam.step();
