@@ -30,6 +30,12 @@ fn int8_control_step_matches_its_golden_trace() {
 
 /// The int8 trace is its own (not the f32 one), and close to it: every raw action within the
 /// largest error the quantisation report measured on recorded episodes.
+///
+/// One bound for all actions, not each action's own: the reference inputs are synthetic, not
+/// drawn from episodes, and on them three actions exceed their own recorded maxima (action 1:
+/// 0.498 against 0.471, action 5: 0.392 against 0.222, action 6: 0.373 against 0.313; the
+/// largest error of the trace, 0.498, stays under the report's worst, 0.686). Per-action
+/// bounds hold on the distribution they were measured on, which `ramm quantize` reports.
 #[test]
 fn int8_trace_is_close_to_the_f32_trace() {
     let spec = &NAV_STUDENT_CPU;
