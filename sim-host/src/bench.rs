@@ -14,6 +14,7 @@ use anyhow::{Context, Result};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, f32_blob_len};
+use ramm_sim_host::input;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -302,7 +303,7 @@ fn ir(
     };
     let frames: Vec<Vec<f32>> = if input == 5 {
         let path = frames.context("input 5 needs --frames")?;
-        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
+        let bytes = input::read(path, input::Kind::Log)?;
         let all: Vec<f32> =
             bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
         let episode: Vec<Vec<f32>> =

@@ -1,7 +1,7 @@
 //! Weights blobs read from files: the core parses blobs in place and needs them 16-byte
 //! aligned, which a `Vec<u8>` does not promise.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::Path;
 
 /// A blob file's bytes in 16-byte-aligned storage (the core parses blobs in place).
@@ -17,7 +17,7 @@ impl AlignedBlob {
     /// # Errors
     /// I/O.
     pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
+        let bytes = crate::input::read(path, crate::input::Kind::Weights)?;
         Ok(Self::new(&bytes))
     }
     /// Copies `bytes`.

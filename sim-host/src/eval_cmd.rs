@@ -8,6 +8,7 @@ use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
 use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::input;
 use std::path::PathBuf;
 
 /// The paper's β grids.
@@ -100,7 +101,7 @@ pub fn main(a: &Args) -> Result<()> {
     };
     // The task config first: a bad one is refused before any policy file is read.
     let text = match &a.config {
-        Some(p) => Some(std::fs::read_to_string(p).with_context(|| p.display().to_string())?),
+        Some(p) => Some(input::read_to_string(p, input::Kind::Config)?),
         None => None,
     };
     let nav = match (&text, task) {
@@ -303,7 +304,7 @@ fn record(
         EvalTask::Pick => b.metrics["terminated"].mean.point,
     };
     let path = PathBuf::from(&p.path).with_extension("json");
-    let text = std::fs::read(&path).with_context(|| path.display().to_string())?;
+    let text = input::read(&path, input::Kind::Log)?;
     let mut m = Manifest::parse(&text).with_context(|| path.display().to_string())?;
     let summary = summary.display().to_string();
     m.evaluation = Some(Evaluation {

@@ -21,6 +21,7 @@ pub mod env;
 pub mod eval;
 pub mod geometry;
 pub mod hal_sim;
+pub mod input;
 pub mod onnx;
 pub mod quantize;
 pub mod render;

@@ -7,6 +7,7 @@ use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
 use ramm_core::weights::{Blob, Manifest, Provenance, Quantisation};
 use ramm_sim_host::blob_file::AlignedBlob;
+use ramm_sim_host::input;
 use ramm_sim_host::quantize::{self, Recording};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -15,7 +16,7 @@ pub fn main(a: &Args) -> Result<()> {
     let path = a.weights.as_ref().context("--int8 needs --weights")?;
     let bytes_in = AlignedBlob::read(path)?;
     let mpath = path.with_extension("json");
-    let mtext = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
+    let mtext = input::read(&mpath, input::Kind::Manifest)?;
     let f32_manifest = Manifest::parse(&mtext).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
     let spec = arch::ALL
         .iter()

@@ -11,6 +11,7 @@ use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
 use ramm_sim_host::env::vec_env::Task;
 use ramm_sim_host::hal_sim::{EpisodeId, StudentBuffers, student_episode};
+use ramm_sim_host::input;
 use ramm_sim_host::render::{EpisodeTrace, nav_picture};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -156,8 +157,7 @@ pub fn load_config(path: Option<&PathBuf>) -> Result<NavConfig> {
     match path {
         None => Ok(NavConfig::default()),
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = input::read_to_string(p, input::Kind::Config)?;
             NavConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))
         }
     }
@@ -190,10 +190,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
     let file = match &args.weights {
         Some(p) => {
             let m = p.with_extension("json");
-            Some((
-                AlignedBlob::read(p)?,
-                std::fs::read(&m).with_context(|| m.display().to_string())?,
-            ))
+            Some((AlignedBlob::read(p)?, input::read(&m, input::Kind::Manifest)?))
         }
         None => None,
     };
@@ -335,8 +332,7 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
     let cfg = match &args.config {
         None => PickConfig::default(),
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = input::read_to_string(p, input::Kind::Config)?;
             PickConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
         }
     };

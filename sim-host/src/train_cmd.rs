@@ -47,7 +47,7 @@ pub struct Args {
 #[cfg(feature = "train")]
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_sim_host::train::keep_freed_memory();
-    use anyhow::{Context, bail};
+    use anyhow::bail;
     use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
     use ramm_sim_host::train::runner;
     let task = match a.task.as_str() {
@@ -63,7 +63,7 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
     let (algo, distortion) = runner::parse_algo(&a.algo)?;
     let mut cfg = TrainConfig::preset(task, algo, distortion, profile);
     if let Some(p) = &a.config {
-        let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
+        let text = ramm_sim_host::input::read_to_string(p, ramm_sim_host::input::Kind::Config)?;
         cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     }
     if let Some(n) = a.run.iterations {
@@ -131,7 +131,7 @@ pub struct DistillArgs {
 #[cfg(feature = "train")]
 pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
     ramm_sim_host::train::keep_freed_memory();
-    use anyhow::{Context, bail};
+    use anyhow::bail;
     use ramm_sim_host::train::config::TaskKind;
     use ramm_sim_host::train::distill::{self, DistillConfig};
     let mut cfg = DistillConfig {
@@ -143,7 +143,7 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
         ..DistillConfig::default()
     };
     if let Some(p) = &a.config {
-        let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
+        let text = ramm_sim_host::input::read_to_string(p, ramm_sim_host::input::Kind::Config)?;
         cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     }
     if let Some(n) = a.run.iterations {

@@ -88,3 +88,17 @@ fn export_refuses_to_replace_files_without_force() {
     assert_ne!(std::fs::read(&blob).unwrap(), b"trained weights");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Device files, FIFOs and directories given as input files are refused at once, naming the
+/// path and what it was read as (reading `/dev/zero` would fill memory, a FIFO would wait).
+#[test]
+fn special_files_given_as_inputs_are_refused_without_reading_them() {
+    for (args, says) in [
+        (vec!["run", "--config", "/dev/zero"], "config /dev/zero: not a regular file"),
+        (vec!["eval", "--policy", "/dev/zero"], "weights blob /dev/zero: not a regular file"),
+        (vec!["eval", "--policy", "/tmp", "--config", "/dev/urandom"], "config /dev/urandom"),
+    ] {
+        let (ok, err) = ramm(&args);
+        assert!(!ok && err.contains(says), "{args:?}: {err}");
+    }
+}

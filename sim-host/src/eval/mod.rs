@@ -162,9 +162,9 @@ impl EvalPolicy {
     /// # Errors
     /// Unreadable or corrupt files, or an architecture this build does not know.
     pub fn load(label: &str, path: &Path) -> Result<Self> {
-        let blob = std::fs::read(path).with_context(|| path.display().to_string())?;
+        let blob = crate::input::read(path, crate::input::Kind::Weights)?;
         let mpath = path.with_extension("json");
-        let manifest = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
+        let manifest = crate::input::read(&mpath, crate::input::Kind::Manifest)?;
         Self::from_bytes(label, &path.display().to_string(), &blob, &manifest)
             .with_context(|| path.display().to_string())
     }

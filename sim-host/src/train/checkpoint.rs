@@ -6,7 +6,7 @@
 //! synced and renamed, so a run killed at any moment leaves the previous checkpoint or the new
 //! one, never a torn file; a truncated or altered file is refused with the reason.
 
-use anyhow::{Context, Result, bail, ensure};
+use anyhow::{Result, bail, ensure};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::collections::HashMap;
@@ -45,7 +45,7 @@ pub fn write(
 /// # Errors
 /// I/O, or a "corrupt" error naming what is wrong (magic, length, CRC, archive, state).
 pub fn read<S: DeserializeOwned>(path: &Path) -> Result<(HashMap<String, Tensor>, S)> {
-    let bytes = std::fs::read(path).with_context(|| format!("checkpoint {}", path.display()))?;
+    let bytes = crate::input::read(path, crate::input::Kind::Checkpoint)?;
     let bad = |why: String| anyhow::anyhow!("checkpoint {} is corrupt: {why}", path.display());
     if bytes.len() < 24 || &bytes[..8] != MAGIC {
         return Err(bad("not a ramm checkpoint (bad magic or too short)".into()));

@@ -500,7 +500,7 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     let cfg = if opts.resume {
         let p = opts.dir.join("config.toml");
         let text =
-            std::fs::read_to_string(&p).with_context(|| format!("resume: {}", p.display()))?;
+            crate::input::read_to_string(&p, crate::input::Kind::Config).context("resume")?;
         let mut cfg = DistillConfig::default()
             .overlay(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
@@ -517,7 +517,7 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     let blob = Blob::parse(store.bytes())
         .map_err(|e| anyhow::anyhow!("{}: {e}", opts.teacher.display()))?;
     let mpath = opts.teacher.with_extension("json");
-    let mtext = std::fs::read(&mpath).with_context(|| mpath.display().to_string())?;
+    let mtext = crate::input::read(&mpath, crate::input::Kind::Manifest)?;
     let manifest =
         Manifest::parse(&mtext).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
     let (tspec, _) = cfg.specs();

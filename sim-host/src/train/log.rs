@@ -157,7 +157,8 @@ pub fn append(path: &Path, row: &Row) -> Result<()> {
 /// # Errors
 /// I/O.
 pub fn truncate(path: &Path, iteration: u32) -> Result<()> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|_| format!("{HEADER}\n"));
+    let text = crate::input::read_to_string(path, crate::input::Kind::Log)
+        .unwrap_or_else(|_| format!("{HEADER}\n"));
     let mut out = String::new();
     for (i, line) in text.lines().enumerate() {
         let keep = i == 0
@@ -179,7 +180,7 @@ pub fn truncate(path: &Path, iteration: u32) -> Result<()> {
 /// # Errors
 /// I/O or an unknown column.
 pub fn column(path: &Path, name: &str) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    let text = crate::input::read_to_string(path, crate::input::Kind::Log)?;
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
     let idx =

@@ -98,7 +98,7 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
     let cfg = if opts.resume {
         let p = opts.dir.join(CONFIG);
         let text =
-            std::fs::read_to_string(&p).with_context(|| format!("resume: {}", p.display()))?;
+            crate::input::read_to_string(&p, crate::input::Kind::Config).context("resume")?;
         let mut cfg = TrainConfig::from_toml(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
         if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
@@ -316,7 +316,7 @@ pub fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
 /// A missing or corrupt config or checkpoint.
 pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super::model::Critic)> {
     let p = dir.join(CONFIG);
-    let text = std::fs::read_to_string(&p).with_context(|| p.display().to_string())?;
+    let text = crate::input::read_to_string(&p, crate::input::Kind::Config)?;
     let cfg =
         TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     let spec = teacher_spec(&cfg);
