@@ -324,17 +324,19 @@ impl ConvStack {
     }
 }
 
-/// `x` (`[H, W, C]`) into the zero-padded `[Hp, Wp, C]` buffer.
+/// `x` (`[H, W, C]`) into the zero-padded `[Hp, Wp, C]` buffer (a row of `x` is contiguous in
+/// both, so one copy per row; one copy in all without padding).
 fn pad_into(s: &Shape, x: &[f32], xp: &mut [f32]) {
-    let (_, wp) = s.padded();
-    if s.pad > 0 {
-        xp.fill(0.0);
+    if s.pad == 0 {
+        xp.copy_from_slice(&x[..xp.len()]);
+        return;
     }
+    let (_, wp) = s.padded();
+    xp.fill(0.0);
+    let run = s.w * s.c;
     for iy in 0..s.h {
-        for ix in 0..s.w {
-            let dst = ((iy + s.pad) * wp + ix + s.pad) * s.c;
-            xp[dst..dst + s.c].copy_from_slice(&x[(iy * s.w + ix) * s.c..][..s.c]);
-        }
+        let dst = ((iy + s.pad) * wp + s.pad) * s.c;
+        xp[dst..dst + run].copy_from_slice(&x[iy * run..(iy + 1) * run]);
     }
 }
 
@@ -576,8 +578,9 @@ mod avx2 {
         }
     }
 
-    /// [`super::conv_backward_generic`] for `O = 8·V` (the same sums, the bias's and the input
-    /// gradient's in another order). Hands `g` back (nothing done) if the processor lacks AVX2.
+    /// [`super::conv_backward_generic`] for `O = 8·V` (the same sums in another order). Hands
+    /// `g` back (nothing done) if the processor lacks AVX2 or the output has more than
+    /// [`MAX_PIXELS`] pixels.
     pub(super) fn backward<'a, const V: usize>(
         s: &Shape,
         w_back: &[f32],
@@ -585,13 +588,16 @@ mod avx2 {
         dz: &[f32],
         g: Grad<'a>,
     ) -> Option<Grad<'a>> {
-        if !ramm_core::cpu::avx2() {
+        if !ramm_core::cpu::avx2() || s.ho * s.wo > MAX_PIXELS {
             return Some(g);
         }
         // SAFETY: AVX2 is present (checked above).
         unsafe { backward_avx2::<V>(s, w_back, xp, dz, g) };
         None
     }
+
+    /// Most output pixels [`backward`] takes (its table of their input offsets is on the stack).
+    pub(super) const MAX_PIXELS: usize = 1024;
 
     #[target_feature(enable = "avx2")]
     fn backward_avx2<const V: usize>(
@@ -603,53 +609,26 @@ mod avx2 {
     ) {
         let o = 8 * V;
         assert_eq!(s.o, o);
+        let np = s.ho * s.wo;
+        assert!(np <= MAX_PIXELS);
         let (_, wp) = s.padded();
         let c = s.c;
-        let Grad { w: gw, b: gb, x: mut dx } = g;
+        let dz = &dz[..np * o];
+        // Each output pixel's first input element in the padded input.
+        let mut offs = [0usize; MAX_PIXELS];
+        for (p, off) in offs.iter_mut().take(np).enumerate() {
+            let (oy, ox) = (p / s.wo, p % s.wo);
+            *off = (oy * s.stride * wp + ox * s.stride) * c;
+        }
+        let offs = &offs[..np];
+        let Grad { w: gw, b: gb, x: dx } = g;
+
+        // Bias: the sum over pixels.
         let mut bsum = [_mm256_setzero_ps(); V];
-        for oy in 0..s.ho {
-            for ox in 0..s.wo {
-                let p = oy * s.wo + ox;
-                let dzp = &dz[p * o..p * o + o];
-                let d = load::<V>(dzp);
-                for i in 0..V {
-                    bsum[i] = _mm256_add_ps(bsum[i], d[i]);
-                }
-                for ky in 0..s.kh {
-                    let row = (oy * s.stride + ky) * wp + ox * s.stride;
-                    for kx in 0..s.kw {
-                        let at = (row + kx) * c;
-                        for (ci, &x) in xp[at..at + c].iter().enumerate() {
-                            let v = _mm256_set1_ps(x);
-                            let t = (ci * s.kh + ky) * s.kw + kx;
-                            let gt = &mut gw[t * o..t * o + o];
-                            let mut acc = load::<V>(gt);
-                            for i in 0..V {
-                                acc[i] = _mm256_add_ps(acc[i], _mm256_mul_ps(v, d[i]));
-                            }
-                            store(gt, &acc);
-                        }
-                        let Some(dx) = dx.as_deref_mut() else { continue };
-                        let dxs = &mut dx[at..at + c];
-                        let wt = &w_back[(ky * s.kw + kx) * o * c..][..o * c];
-                        if c.is_multiple_of(8) {
-                            for j in (0..c).step_by(8) {
-                                let mut acc = load::<1>(&dxs[j..])[0];
-                                for (oi, &dv) in dzp.iter().enumerate() {
-                                    let w = load::<1>(&wt[oi * c + j..])[0];
-                                    acc = _mm256_add_ps(acc, _mm256_mul_ps(_mm256_set1_ps(dv), w));
-                                }
-                                store(&mut dxs[j..], &[acc]);
-                            }
-                        } else {
-                            for (&dv, wrow) in dzp.iter().zip(wt.chunks_exact(c)) {
-                                for (a, &wk) in dxs.iter_mut().zip(wrow) {
-                                    *a += dv * wk;
-                                }
-                            }
-                        }
-                    }
-                }
+        for p in 0..np {
+            let d = load::<V>(&dz[p * o..]);
+            for i in 0..V {
+                bsum[i] = _mm256_add_ps(bsum[i], d[i]);
             }
         }
         let mut b = load::<V>(gb);
@@ -657,5 +636,81 @@ mod avx2 {
             b[i] = _mm256_add_ps(b[i], bsum[i]);
         }
         store(gb, &b);
+
+        // Weights: per tap, the sum over pixels in registers (two partial sums, even and odd
+        // pixels), then one update of the tap's row.
+        for ci in 0..c {
+            for ky in 0..s.kh {
+                for kx in 0..s.kw {
+                    let tap = (ky * wp + kx) * c + ci;
+                    let (mut a0, mut a1) = ([_mm256_setzero_ps(); V], [_mm256_setzero_ps(); V]);
+                    let mut p = 0;
+                    while p + 2 <= np {
+                        let (x0, x1) = (
+                            _mm256_set1_ps(xp[offs[p] + tap]),
+                            _mm256_set1_ps(xp[offs[p + 1] + tap]),
+                        );
+                        let (d0, d1) = (load::<V>(&dz[p * o..]), load::<V>(&dz[(p + 1) * o..]));
+                        for i in 0..V {
+                            a0[i] = _mm256_add_ps(a0[i], _mm256_mul_ps(x0, d0[i]));
+                            a1[i] = _mm256_add_ps(a1[i], _mm256_mul_ps(x1, d1[i]));
+                        }
+                        p += 2;
+                    }
+                    if p < np {
+                        let x0 = _mm256_set1_ps(xp[offs[p] + tap]);
+                        let d0 = load::<V>(&dz[p * o..]);
+                        for i in 0..V {
+                            a0[i] = _mm256_add_ps(a0[i], _mm256_mul_ps(x0, d0[i]));
+                        }
+                    }
+                    let t = (ci * s.kh + ky) * s.kw + kx;
+                    let row = &mut gw[t * o..t * o + o];
+                    let mut cur = load::<V>(row);
+                    for i in 0..V {
+                        cur[i] = _mm256_add_ps(cur[i], _mm256_add_ps(a0[i], a1[i]));
+                    }
+                    store(row, &cur);
+                }
+            }
+        }
+
+        // Input: per pixel and tap, `dx[·, c] += Σ_o w[o, c] · dz[o]`, four partial sums over
+        // the output channels so that the adds do not wait on each other.
+        let Some(dx) = dx else { return };
+        for p in 0..np {
+            let dzp = &dz[p * o..p * o + o];
+            for ky in 0..s.kh {
+                for kx in 0..s.kw {
+                    let at = offs[p] + (ky * wp + kx) * c;
+                    let dxs = &mut dx[at..at + c];
+                    let wt = &w_back[(ky * s.kw + kx) * o * c..][..o * c];
+                    if !c.is_multiple_of(8) {
+                        for (&dv, wrow) in dzp.iter().zip(wt.chunks_exact(c)) {
+                            for (a, &wk) in dxs.iter_mut().zip(wrow) {
+                                *a += dv * wk;
+                            }
+                        }
+                        continue;
+                    }
+                    for j in (0..c).step_by(8) {
+                        let mut acc = [_mm256_setzero_ps(); 4];
+                        for q in (0..o).step_by(4) {
+                            for (k, a) in acc.iter_mut().enumerate() {
+                                let w = load::<1>(&wt[(q + k) * c + j..])[0];
+                                *a =
+                                    _mm256_add_ps(*a, _mm256_mul_ps(_mm256_set1_ps(dzp[q + k]), w));
+                            }
+                        }
+                        let sum = _mm256_add_ps(
+                            _mm256_add_ps(acc[0], acc[1]),
+                            _mm256_add_ps(acc[2], acc[3]),
+                        );
+                        let d0 = load::<1>(&dxs[j..])[0];
+                        store(&mut dxs[j..], &[_mm256_add_ps(d0, sum)]);
+                    }
+                }
+            }
+        }
     }
 }
