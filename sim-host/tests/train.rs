@@ -75,6 +75,22 @@ fn quantile_l1_fast_and_fused_equal_naive_and_the_reference_with_gradients() {
 }
 
 #[test]
+fn galloping_partition_equals_partition_point_from_every_hint() {
+    let mut s = 4;
+    for n in [0usize, 1, 2, 7, 64, 200] {
+        // Ties: values on a coarse grid.
+        let mut sorted: Vec<f32> = (0..n).map(|_| (lcg(&mut s) * 8.0).floor()).collect();
+        sorted.sort_by(f32::total_cmp);
+        for x in [-1.0, 0.0, 0.5, 3.0, 3.5, 7.0, 9.0, f32::NAN] {
+            let want = sorted.partition_point(|&t| t < x);
+            for hint in 0..=n + 2 {
+                assert_eq!(loss::partition_from(&sorted, x, hint), want, "n {n} x {x} hint {hint}");
+            }
+        }
+    }
+}
+
+#[test]
 fn log_prob_entropy_and_kl_match_closed_forms() {
     let mut s = 3;
     let (mo, so, mn, sn) = (

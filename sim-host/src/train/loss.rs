@@ -12,6 +12,34 @@ pub fn tau_hat(n: i64) -> Tensor {
     (Tensor::arange(n, (Kind::Float, tch::Device::Cpu)) * 2.0 + 1.0) / (2 * n) as f64
 }
 
+/// The number of `sorted` values below `x` (`sorted.partition_point(|&t| t < x)`), found by
+/// galloping outwards from `hint`: O(log d) comparisons where `d` is the distance from `hint`
+/// to the answer. `x` NaN gives 0, as `partition_point` does (no `t < NaN`).
+pub fn partition_from(sorted: &[f32], x: f32, hint: usize) -> usize {
+    let n = sorted.len();
+    let hint = hint.min(n);
+    let below = |i: usize| sorted[i] < x;
+    if hint < n && below(hint) {
+        // The answer is above `hint`: double the step until an element is not below `x`.
+        let (mut lo, mut step) = (hint + 1, 1);
+        while lo + step <= n && below(lo + step - 1) {
+            lo += step;
+            step *= 2;
+        }
+        let hi = (lo + step).min(n);
+        lo + sorted[lo..hi].partition_point(|&t| t < x)
+    } else {
+        // The answer is at or below `hint`.
+        let (mut hi, mut step) = (hint, 1);
+        while hi >= step && !below(hi - step) {
+            hi -= step;
+            step *= 2;
+        }
+        let lo = hi.saturating_sub(step);
+        lo + sorted[lo..hi].partition_point(|&t| t < x)
+    }
+}
+
 /// Quantile-L1 loss (docs/reference/rl-spec.md §1.3) in O(B·N log N): the mean over all `B·N·N`
 /// pairs of `ρ_τ̂ᵢ(target_j − pred_i)`. Per sample, with the targets sorted, `k` of them below θᵢ
 /// and prefix sums `S_<`, `S_≥`: `Σⱼ ρ = τ̂ (S_≥ − (N − k) θ) + (1 − τ̂)(k θ − S_<)`. `k` and the
@@ -93,9 +121,13 @@ impl SortedTargets {
                 let prefix = &self.prefix[r * (n + 1)..(r + 1) * (n + 1)];
                 let sum = prefix[n];
                 let mut acc = 0.0f64;
+                let mut k = 0;
                 for (i, (&th, g)) in pr.iter().zip(gr).enumerate() {
                     let tau = (2 * i + 1) as f32 / (2 * n) as f32;
-                    let k = sorted.partition_point(|&t| t < th);
+                    // A critic's quantiles are nearly sorted, so each one's `k` is near the
+                    // previous one's: searched outwards from it (the same `k` as a binary
+                    // search over the whole row, in O(log |Δk|)).
+                    k = partition_from(sorted, th, k);
                     let (kf, below) = (k as f32, prefix[k]);
                     let l = tau * (sum - below - (nf - kf) * th) + (1.0 - tau) * (kf * th - below);
                     acc += f64::from(l);
