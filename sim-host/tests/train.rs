@@ -26,6 +26,14 @@ fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
     (0..n).map(|_| (lcg(seed) * 2.0 - 1.0) * scale).collect()
 }
 
+/// Held by every test that seeds or draws from libtorch's process-wide generator: tests run on
+/// parallel threads of one process, and two of them drawing from it at once make each other's
+/// draws (initial weights, action noise) depend on the scheduling.
+fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn vec(t: &Tensor) -> Vec<f32> {
     Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()
 }
@@ -137,6 +145,7 @@ fn the_trainers_distortion_weights_are_the_cores() {
 
 #[test]
 fn adam_equals_torchs_adam_and_the_clip_is_global() {
+    let _rng = torch_rng();
     tch::manual_seed(0);
     let vs_a = nn::VarStore::new(tch::Device::Cpu);
     let wa = vs_a.root().var("w", &[4, 3], nn::Init::Randn { mean: 0.0, stdev: 1.0 });
@@ -168,6 +177,7 @@ fn adam_equals_torchs_adam_and_the_clip_is_global() {
 /// The exported teacher run by the core equals the libtorch actor over 60 steps with resets.
 #[test]
 fn export_parity_with_the_core_over_60_steps_with_resets() {
+    let _rng = torch_rng();
     tch::set_num_threads(1);
     tch::manual_seed(5);
     let spec = NAV_TEACHER_CPU;
@@ -258,6 +268,7 @@ impl Task for Bandit {
 /// near `−8 (σ² + E g²) ≈ −4.7`; the optimum is 0. (libtorch's generator is global, so tests
 /// that run beside this one change its draws; the bounds leave room for that.)
 fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
+    let _rng = torch_rng();
     tch::set_num_threads(1);
     let mut cfg = TrainConfig::preset(TaskKind::Nav, algorithm, distortion, SizeProfile::Cpu);
     cfg.envs = 16;
@@ -316,6 +327,7 @@ fn teacher(scale: f64) -> (nn::VarStore, export::AlignedBlob) {
 /// every rollout step gets a gradient (no dropped remainder); the imitation loss falls.
 #[test]
 fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
+    let _rng = torch_rng();
     use ramm_core::arch::NAV_STUDENT_CPU;
     use ramm_sim_host::env::nav::NavTask;
     use ramm_sim_host::train::distill::{DistillConfig, Distiller};
@@ -393,6 +405,7 @@ fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
 /// differently from the same student acting with its mean, and the noise is reproducible.
 #[test]
 fn dagger_labels_are_clipped_and_the_acting_student_samples() {
+    let _rng = torch_rng();
     use ramm_sim_host::env::nav::NavTask;
     use ramm_sim_host::train::distill::{DistillConfig, Distiller};
     tch::set_num_threads(1);

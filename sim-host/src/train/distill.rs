@@ -247,8 +247,11 @@ impl<T: Task> Distiller<T> {
         tch::manual_seed(cfg.seed as i64);
         let (tspec, sspec) = cfg.specs();
         let teacher_vs = nn::VarStore::new(tch::Device::Cpu);
-        let teacher = Actor::new(&(teacher_vs.root() / "teacher"), tspec, 1.0, [-20.0, 4.0]);
+        let mut teacher = Actor::new(&(teacher_vs.root() / "teacher"), tspec, 1.0, [-20.0, 4.0]);
         export::load_blob(&teacher_vs.variables(), "teacher", &tspec, blob)?;
+        // The teacher only labels (no gradients): its scan convolutions in Rust, the core's
+        // operations, so the labels' features are the exported teacher's bits.
+        teacher.fuse_encoder();
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let student = Actor::new(&(vs.root() / "student"), sspec, 1.0, [-20.0, 4.0]);
         init_student_from_teacher(&teacher_vs, &vs, &tspec, &sspec)?;
