@@ -264,10 +264,26 @@ impl Safety {
             .filter(|m| m.stamp <= now && now.saturating_since(m.stamp) <= self.cfg.state_timeout)
     }
 
-    fn hold_at(&self, measured: Option<&Stamped<JointState>>) -> Option<ArmPose> {
-        self.hold
+    /// The pose a stop holds: the one already held, else the measured one, else the last
+    /// target — within the joint limits, so that it can always be sent (a reading a little
+    /// outside them, such as a lift of −0.04 m, is inside the sensor's margin but not in the
+    /// command's encodable range).
+    fn hold_at(&mut self, measured: Option<&Stamped<JointState>>) -> Option<ArmPose> {
+        let pose = self
+            .hold
             .or(measured.map(|m| m.value.position))
-            .or(self.prev.and_then(|(_, _, arm, _)| arm))
+            .or(self.prev.and_then(|(_, _, arm, _)| arm))?;
+        let (lo, hi) =
+            (self.cfg.limits.joint_lower.to_array(), self.cfg.limits.joint_upper.to_array());
+        let q = pose.to_array();
+        let mut held = q;
+        for (h, (l, u)) in held.iter_mut().zip(lo.into_iter().zip(hi)) {
+            *h = clamp(*h, l, u);
+        }
+        if held != q {
+            self.stats.position_clamps += 1;
+        }
+        Some(ArmPose::from_array(held))
     }
 
     fn stop(

@@ -398,3 +398,42 @@ proptest! {
         }
     }
 }
+
+/// A joint reading a little outside the joint limits (inside the sensor's margin) is held at
+/// the limit, so the stop's arm target can be encoded and sent (before, the hold was the raw
+/// reading: `ValueOutOfRange` on the lift and no arm target during the stop).
+#[test]
+fn a_stop_holds_within_the_joint_limits_so_the_hold_can_be_sent() {
+    use ramm_hal::can::CanFrame;
+    use ramm_hal::protocol::codec::{Message, Packet, encode};
+    let outside = [-0.04, 0.02, 0.0, 0.0, 0.0]; // lift below 0, arm flex above 0
+    for stop in ["controller", "estop"] {
+        let mut s = Safety::new(SafetyConfig::HSR);
+        let v = if stop == "controller" {
+            s.hold(t(0), Some(&state(t(0), outside)))
+        } else {
+            s.engage_estop();
+            s.gate(t(0), None, Some(&state(t(0), outside)))
+        };
+        assert!(v.stop.is_some(), "{stop}");
+        let arm = v.arm.expect("a hold target");
+        let lo = HSR.joint_lower.to_array();
+        let hi = HSR.joint_upper.to_array();
+        for (i, q) in arm.to_array().into_iter().enumerate() {
+            assert!(
+                lo[i] <= q && q <= hi[i],
+                "{stop}: joint {i} held at {q} outside [{}, {}]",
+                lo[i],
+                hi[i]
+            );
+        }
+        assert_eq!(arm.to_array()[0], lo[0], "{stop}: the lift is held at its lower limit");
+        assert_eq!(arm.to_array()[1], hi[1], "{stop}: the flex is held at its upper limit");
+        assert_eq!(s.stats().position_clamps, 1, "{stop}: the clamp is counted");
+        let a = Message::ArmCmdA { lift: arm.lift, flex: arm.flex, roll: arm.roll };
+        assert!(
+            encode::<CanFrame>(&Packet { seq: 0, message: a }).is_ok(),
+            "{stop}: the hold encodes"
+        );
+    }
+}
