@@ -292,7 +292,7 @@ fn record(
     task: EvalTask,
     summary: &std::path::Path,
 ) -> Result<PathBuf> {
-    use ramm_core::weights::{Evaluation, Manifest};
+    use ramm_core::weights::Evaluation;
     let five = |f: &dyn Fn(&report::BetaResult) -> f64| -> Result<[f32; 5]> {
         let v: Vec<f32> = r.results.iter().map(|b| f(b) as f32).collect();
         v.try_into().map_err(|_| anyhow::anyhow!("--record needs a grid of five β"))
@@ -305,7 +305,7 @@ fn record(
     };
     let path = PathBuf::from(&p.path).with_extension("json");
     let text = input::read(&path, input::Kind::Log)?;
-    let mut m = Manifest::parse(&text).with_context(|| path.display().to_string())?;
+    let mut m = input::parse_manifest(&text).with_context(|| path.display().to_string())?;
     let summary = summary.display().to_string();
     m.evaluation = Some(Evaluation {
         summary: &summary,

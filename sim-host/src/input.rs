@@ -8,6 +8,7 @@
 //! it was read as and why.
 
 use anyhow::{Context, bail};
+use ramm_core::weights::{Manifest, ManifestError, WeightsError};
 use std::io::Read;
 use std::path::Path;
 
@@ -95,6 +96,28 @@ pub fn read_to_string(path: &Path, kind: Kind) -> anyhow::Result<String> {
         .with_context(|| format!("{} {}: not UTF-8", kind.name(), path.display()))
 }
 
+/// [`Manifest::parse`] with the failing field named. serde-json-core's errors say only what
+/// kind of mismatch it found ("unknown field, missing field or unknown enum name"); on such an
+/// error the same bytes are parsed again by serde_json into the same type, whose message names
+/// the field, the variant or the type and the line and column.
+///
+/// # Errors
+/// The core's error, followed by serde_json's reading of it when that has one.
+pub fn parse_manifest(bytes: &[u8]) -> anyhow::Result<Manifest<'_>> {
+    Manifest::parse(bytes).map_err(|e| {
+        let detail = match e {
+            WeightsError::Manifest(ManifestError::Json(_)) => {
+                serde_json::from_slice::<Manifest<'_>>(bytes).err()
+            }
+            _ => None,
+        };
+        match detail {
+            Some(d) => anyhow::anyhow!("{e}: {d}"),
+            None => anyhow::anyhow!("{e}"),
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,6 +151,22 @@ mod tests {
         assert!(e.contains("over the 1048576-byte limit of a config"), "{e}");
         let e = read(&dir.join("missing"), Kind::Manifest).unwrap_err();
         assert!(format!("{e:#}").contains("manifest"), "{e:#}");
+    }
+
+    #[test]
+    fn manifest_schema_errors_name_the_field() {
+        let good = ramm_weights::NAV_STUDENT_CPU_MANIFEST;
+        assert!(parse_manifest(good).is_ok());
+        let text = std::str::from_utf8(good).unwrap();
+        let cases = [
+            (text.replacen("{", "{\"colour\":1,", 1), "unknown field `colour`"),
+            (text.replacen("\"format\"", "\"formatt\"", 1), "formatt"),
+        ];
+        for (bad, says) in cases {
+            let e = parse_manifest(bad.as_bytes()).unwrap_err().to_string();
+            assert!(e.contains("does not match the schema") && e.contains(says), "{e}");
+            assert!(e.contains("line 1 column"), "{e}");
+        }
     }
 
     #[cfg(unix)]

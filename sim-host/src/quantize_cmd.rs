@@ -17,7 +17,8 @@ pub fn main(a: &Args) -> Result<()> {
     let bytes_in = AlignedBlob::read(path)?;
     let mpath = path.with_extension("json");
     let mtext = input::read(&mpath, input::Kind::Manifest)?;
-    let f32_manifest = Manifest::parse(&mtext).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
+    let f32_manifest =
+        input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
     let spec = arch::ALL
         .iter()
         .find(|s| s.name() == f32_manifest.arch)

@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
-use ramm_core::weights::{Blob, Manifest};
+use ramm_core::weights::Blob;
 use ramm_sim_host::blob_file::AlignedBlob;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
@@ -205,7 +205,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
     }
     let spec = if controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
     let blob = Blob::parse(blob_bytes).context("policy blob")?;
-    let manifest = Manifest::parse(manifest_bytes).context("policy manifest")?;
+    let manifest = input::parse_manifest(manifest_bytes).context("policy manifest")?;
     manifest.check(&blob, spec).context("manifest does not match the blob")?;
     let risk = manifest.risk;
     println!(

@@ -40,7 +40,7 @@ use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
 use ramm_core::obs::{Role, Task as ObsTask};
 use ramm_core::policy::Policy;
-use ramm_core::weights::{Blob, Manifest, RiskInfo};
+use ramm_core::weights::{Blob, RiskInfo};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
@@ -175,7 +175,7 @@ impl EvalPolicy {
     /// Corrupt bytes, a manifest of another blob, or an unknown architecture.
     pub fn from_bytes(label: &str, path: &str, blob: &[u8], manifest: &[u8]) -> Result<Self> {
         let blob = AlignedBlob::new(blob);
-        let manifest = Manifest::parse(manifest).context("manifest")?;
+        let manifest = crate::input::parse_manifest(manifest).context("manifest")?;
         let spec = SPECS
             .iter()
             .find(|s| s.name() == manifest.arch)

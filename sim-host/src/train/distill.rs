@@ -522,7 +522,7 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     let mpath = opts.teacher.with_extension("json");
     let mtext = crate::input::read(&mpath, crate::input::Kind::Manifest)?;
     let manifest =
-        Manifest::parse(&mtext).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
+        crate::input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
     let (tspec, _) = cfg.specs();
     manifest.check(&blob, &tspec).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
     let risk = manifest.risk;
