@@ -4,7 +4,7 @@
 # time limit: a crash (its input is left in core/fuzz/artifacts/), a build failure, a missing
 # target, an out-of-memory, a time-out or a leak — any non-zero exit of cargo fuzz — fails it,
 # and so does a run that reports no executed inputs.
-# Usage: scripts/fuzz.sh [seconds]      (RAMM_FUZZ_TARGETS="blob manifest" chooses the targets)
+# Usage: scripts/fuzz.sh [seconds]      (RAMM_FUZZ_TARGETS="blob manifest can" chooses the targets)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SECS="${1:-60}"
@@ -17,7 +17,7 @@ fi
 cd "$ROOT/core"
 python3 fuzz/make_seeds.py >/dev/null
 mkdir -p "$ROOT/target/fuzz"
-for target in ${RAMM_FUZZ_TARGETS:-blob manifest}; do
+for target in ${RAMM_FUZZ_TARGETS:-blob manifest can}; do
     echo "fuzz: $target for ${SECS}s"
     log="$ROOT/target/fuzz/$target.log"
     rc=0

@@ -17,7 +17,8 @@
 #   5. constant-time evidence: identical callgrind instruction counts of the step across inputs,
 #      for the f32 and the int8 student
 #   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
-#   7. a short fuzz run of the weights-blob and manifest parsers (RAMM_FUZZ_SECONDS, default 20)
+#   7. a short fuzz run of the weights-blob and manifest parsers and the CAN decoder, receiver
+#      and candump parser (RAMM_FUZZ_SECONDS, default 20, per target)
 #
 # Step 2 also runs the exported ONNX student in ONNX Runtime from PyPI (scripts/onnx-check.sh;
 # tract runs it in the host tests).

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Writes fuzz seeds: small valid weights blobs (blob v1) and manifests.
+"""Writes fuzz seeds: small valid weights blobs (blob v1) and manifests, and CAN frames and
+candump text from the HAL's recorded session.
 
 An independent implementation of the format documented in core/src/weights/mod.rs, using zlib's
 CRC-32. Usage (from core/): python3 fuzz/make_seeds.py
@@ -69,6 +70,28 @@ def main():
             f.write(m)
         with open(os.path.join(HERE, "corpus", "blob", "manifest-" + name + ".json"), "wb") as f:
             f.write(m)
+    # CAN: the recorded session's frames as 14-byte records (flags, id, dlc, data) and the
+    # session log itself as candump text.
+    os.makedirs(os.path.join(HERE, "corpus", "can"), exist_ok=True)
+    log_path = os.path.join(HERE, "..", "..", "hal", "tests", "data", "session.log")
+    with open(log_path, "rb") as f:
+        log = f.read()
+    records = b""
+    for line in log.decode().splitlines()[:200]:
+        parts = line.split()
+        if len(parts) < 3 or "#" not in parts[2]:
+            continue
+        ident, data = parts[2].split("#", 1)
+        if data.startswith("R") or not all(c in "0123456789abcdefABCDEF" for c in data):
+            continue
+        payload = bytes.fromhex(data)
+        extended = len(ident) > 3
+        records += struct.pack("<BIB", 1 if extended else 0, int(ident, 16), len(payload))
+        records += payload + b"\0" * (8 - len(payload))
+    with open(os.path.join(HERE, "corpus", "can", "session-frames.bin"), "wb") as f:
+        f.write(records)
+    with open(os.path.join(HERE, "corpus", "can", "session.log"), "wb") as f:
+        f.write(log[:4096])
     print("seeds written to", os.path.join(HERE, "corpus"))
 
 
