@@ -131,8 +131,8 @@ pub struct TrainConfig {
     /// advantage acts on the distribution of the policy it shapes.
     pub critic_beta: bool,
     /// Run the actor's and the critic's height-scan convolutions in Rust
-    /// ([`ConvStack`](crate::train::convs::ConvStack): the same maths as libtorch's, other
-    /// rounding, several times faster on these small images) instead of libtorch.
+    /// (`train::convs::ConvStack`, built with the `train` feature: the same maths as
+    /// libtorch's, other rounding, faster on these small images) instead of libtorch.
     pub fused_encoder: bool,
     /// Observation normalisation stops updating after this many samples (rsl_rl's `until`).
     pub normaliser_until: u64,
