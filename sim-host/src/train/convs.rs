@@ -60,6 +60,21 @@ impl Shape {
     fn weight_len(&self) -> usize {
         self.o * self.c * self.kh * self.kw
     }
+    /// Every weight's index in libtorch's `[O, C, kh, kw]`, in the tap layout `[C, kh, kw, O]`
+    /// and in the input-gradient layout `[kh, kw, O, C]`.
+    fn weight_indices(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        let (o, c, kh, kw) = (self.o, self.c, self.kh, self.kw);
+        (0..self.weight_len()).map(move |i| {
+            let (kx, ky, ci, oi) = (i % kw, i / kw % kh, i / (kw * kh) % c, i / (kw * kh * c));
+            (i, ((ci * kh + ky) * kw + kx) * o + oi, ((ky * kw + kx) * o + oi) * c + ci)
+        })
+    }
+    /// The largest padded input and output of the layers (per-sample scratch).
+    fn scratch(shapes: &[Shape]) -> (usize, usize) {
+        let max_in = shapes.iter().map(Shape::padded_len).max().unwrap_or(0);
+        let max_out = shapes.iter().map(Shape::out_len).max().unwrap_or(0);
+        (max_in, max_out)
+    }
 }
 
 /// The convolution stack of an [`EncoderSpec`] with one set of weights.
@@ -135,16 +150,9 @@ impl ConvStack {
             assert_eq!(w.len(), s.weight_len(), "weights of a convolution");
             let mut taps = vec![0.0; w.len()];
             let mut back = vec![0.0; w.len()];
-            for o in 0..s.o {
-                for c in 0..s.c {
-                    for ky in 0..s.kh {
-                        for kx in 0..s.kw {
-                            let v = w[((o * s.c + c) * s.kh + ky) * s.kw + kx];
-                            taps[((c * s.kh + ky) * s.kw + kx) * s.o + o] = v;
-                            back[((ky * s.kw + kx) * s.o + o) * s.c + c] = v;
-                        }
-                    }
-                }
+            for (lib, tap, b) in s.weight_indices() {
+                taps[tap] = w[lib];
+                back[b] = w[lib];
             }
             w_taps.push(taps);
             w_back.push(back);
@@ -174,39 +182,33 @@ impl ConvStack {
     pub fn forward(&self, images: &[f32], record: bool) -> (Vec<f32>, Option<Tape>) {
         let inl = self.input_len();
         assert_eq!(images.len() % inl.max(1), 0, "images must be whole samples");
-        let n = images.len() / inl.max(1);
-        let chunks: Vec<(Vec<f32>, ChunkTape)> = images
+        let (n, outl) = (images.len() / inl.max(1), self.output_len());
+        let mut flat = vec![0.0f32; n * outl];
+        let chunks: Vec<ChunkTape> = images
             .par_chunks(CHUNK * inl.max(1))
-            .map(|img| self.forward_chunk(img, record))
+            .zip(flat.par_chunks_mut(CHUNK * outl.max(1)))
+            .map(|(img, out)| self.forward_chunk(img, out, record))
             .collect();
-        let mut flat = Vec::with_capacity(n * self.output_len());
-        let mut tapes = Vec::with_capacity(chunks.len());
-        for (f, t) in chunks {
-            flat.extend_from_slice(&f);
-            tapes.push(t);
-        }
-        (flat, record.then_some(Tape { n, chunks: tapes }))
+        (flat, record.then_some(Tape { n, chunks }))
     }
 
-    /// One chunk's features and (when `record`) its tape.
-    fn forward_chunk(&self, images: &[f32], record: bool) -> (Vec<f32>, ChunkTape) {
+    /// One chunk's features into `flat` and (when `record`) its tape.
+    fn forward_chunk(&self, images: &[f32], flat: &mut [f32], record: bool) -> ChunkTape {
         let (inl, outl) = (self.input_len(), self.output_len());
         let rows = images.len() / inl.max(1);
-        let mut flat = vec![0.0f32; rows * outl];
         let keep = |len: usize| if record { Vec::with_capacity(rows * len) } else { Vec::new() };
         let mut tape = ChunkTape {
             inputs: self.shapes.iter().map(|s| keep(s.padded_len())).collect(),
             outputs: self.shapes.iter().map(|s| keep(s.out_len())).collect(),
         };
-        let max_in = self.shapes.iter().map(Shape::padded_len).max().unwrap_or(0);
-        let max_out = self.shapes.iter().map(Shape::out_len).max().unwrap_or(0);
-        let (mut xp, mut y, mut prev) =
-            (vec![0.0f32; max_in], vec![0.0f32; max_out], vec![0.0f32; max_out]);
+        let (max_in, max_out) = Shape::scratch(&self.shapes);
+        let (mut xp, mut y) = (vec![0.0f32; max_in], vec![0.0f32; max_out]);
         for (j, img) in images.chunks(inl).enumerate() {
             for (l, s) in self.shapes.iter().enumerate() {
                 let xpl = &mut xp[..s.padded_len()];
                 // Layer 0's input has one channel: channel-major and channels-innermost agree.
-                let x = if l == 0 { img } else { &prev[..s.c * s.h * s.w] };
+                // A later layer's input is the previous layer's output, still in `y`.
+                let x = if l == 0 { img } else { &y[..s.c * s.h * s.w] };
                 pad_into(s, x, xpl);
                 let yl = &mut y[..s.out_len()];
                 conv_forward(s, &self.w_taps[l], &self.bias[l], xpl, yl);
@@ -217,12 +219,10 @@ impl ConvStack {
                 }
                 if l + 1 == self.shapes.len() {
                     hwc_to_chw(s.ho, s.wo, s.o, yl, &mut flat[j * outl..(j + 1) * outl]);
-                } else {
-                    prev[..s.out_len()].copy_from_slice(yl);
                 }
             }
         }
-        (flat, tape)
+        tape
     }
 
     /// The parameter gradients given `d_flat`, `dL/d(features)` `[n, output_len]` of the
@@ -261,15 +261,8 @@ impl ConvStack {
             .zip(&w64)
             .map(|(s, t)| {
                 let mut w = vec![0.0f32; s.weight_len()];
-                for o in 0..s.o {
-                    for c in 0..s.c {
-                        for ky in 0..s.kh {
-                            for kx in 0..s.kw {
-                                w[((o * s.c + c) * s.kh + ky) * s.kw + kx] =
-                                    t[((c * s.kh + ky) * s.kw + kx) * s.o + o] as f32;
-                            }
-                        }
-                    }
+                for (lib, tap, _) in s.weight_indices() {
+                    w[lib] = t[tap] as f32;
                 }
                 w
             })
@@ -284,8 +277,7 @@ impl ConvStack {
         let outl = self.output_len();
         let mut gw: Vec<Vec<f32>> = self.shapes.iter().map(|s| vec![0.0; s.weight_len()]).collect();
         let mut gb: Vec<Vec<f32>> = self.shapes.iter().map(|s| vec![0.0; s.o]).collect();
-        let max_in = self.shapes.iter().map(Shape::padded_len).max().unwrap_or(0);
-        let max_out = self.shapes.iter().map(Shape::out_len).max().unwrap_or(0);
+        let (max_in, max_out) = Shape::scratch(&self.shapes);
         let (mut dz, mut dx) = (vec![0.0f32; max_out], vec![0.0f32; max_in]);
         let last = self.shapes.len() - 1;
         for j in 0..d_flat.len() / outl.max(1) {
@@ -368,8 +360,9 @@ fn chw_to_hwc(h: usize, w: usize, c: usize, x: &[f32], y: &mut [f32]) {
 /// `y[pos, o] = b[o] + Σ_(c, ky, kx) x[·, c] · w[c, ky, kx, o]`, taps in weight order (the
 /// core's order, separate multiplies and adds), one vector over the output channels per tap.
 fn conv_forward(s: &Shape, w_taps: &[f32], b: &[f32], xp: &[f32], y: &mut [f32]) {
+    // The AVX2 kernels check the processor themselves and decline without it.
     #[cfg(target_arch = "x86_64")]
-    if ramm_core::cpu::avx2() {
+    {
         let done = match s.o {
             8 => avx2::forward::<1>(s, w_taps, b, xp, y),
             16 => avx2::forward::<2>(s, w_taps, b, xp, y),
@@ -419,20 +412,17 @@ struct Grad<'a> {
 /// Accumulates one sample's weight gradient `gw[c, ky, kx, o] += x · dz[pos, o]`, its bias
 /// gradient, and (when asked) its input gradient `dx[·, c] += Σ_o w[o, c, ky, kx] · dz[pos, o]`.
 fn conv_backward(s: &Shape, w_back: &[f32], xp: &[f32], dz: &[f32], g: Grad<'_>) {
+    // The AVX2 kernels check the processor themselves and hand `g` back without it.
     #[cfg(target_arch = "x86_64")]
-    if ramm_core::cpu::avx2() {
-        let g = match s.o {
-            8 => avx2::backward::<1>(s, w_back, xp, dz, g),
-            16 => avx2::backward::<2>(s, w_back, xp, dz, g),
-            32 => avx2::backward::<4>(s, w_back, xp, dz, g),
-            64 => avx2::backward::<8>(s, w_back, xp, dz, g),
-            _ => Some(g),
-        };
-        match g {
-            None => return,
-            Some(g) => return conv_backward_generic(s, w_back, xp, dz, g),
-        }
-    }
+    let Some(g) = (match s.o {
+        8 => avx2::backward::<1>(s, w_back, xp, dz, g),
+        16 => avx2::backward::<2>(s, w_back, xp, dz, g),
+        32 => avx2::backward::<4>(s, w_back, xp, dz, g),
+        64 => avx2::backward::<8>(s, w_back, xp, dz, g),
+        _ => Some(g),
+    }) else {
+        return;
+    };
     conv_backward_generic(s, w_back, xp, dz, g);
 }
 

@@ -58,7 +58,8 @@ pub struct Encoder {
     convs: Vec<nn::Conv2D>,
     fc: nn::Linear,
     dims: (i64, i64),
-    fused: Option<Mutex<Vec<Pending>>>,
+    /// Fused: the forward pass with gradients waiting for its [`Encoder::backward`].
+    fused: Option<Mutex<Option<Pending>>>,
 }
 
 /// A fused forward pass waiting for its backward: the features (a leaf of libtorch's graph),
@@ -102,7 +103,7 @@ impl Encoder {
     /// Runs the convolutions in Rust from now on ([`ConvStack`]); the caller runs
     /// [`Encoder::backward`] after every loss `backward()` through this encoder.
     pub fn fuse(&mut self) {
-        self.fused = Some(Mutex::new(Vec::new()));
+        self.fused = Some(Mutex::new(None));
     }
 
     /// `[N, h·w]` images → `[N, out]` features.
@@ -136,7 +137,7 @@ impl Encoder {
         ConvStack::new(&self.spec, &weights, &biases)
     }
 
-    fn fused_features(&self, pending: &Mutex<Vec<Pending>>, image: &Tensor) -> Tensor {
+    fn fused_features(&self, pending: &Mutex<Option<Pending>>, image: &Tensor) -> Tensor {
         let stack = self.stack();
         let images = super::ppo::to_vec(&image.detach());
         // Gradients are recorded when libtorch would record them: grad mode on and the
@@ -148,13 +149,13 @@ impl Encoder {
         match tape {
             Some(tape) => {
                 let features = x.set_requires_grad(true);
-                let mut list = pending.lock().expect("encoder tape lock");
+                let mut slot = pending.lock().expect("encoder tape lock");
                 assert!(
-                    list.is_empty(),
+                    slot.is_none(),
                     "fused encoder: the previous forward pass's tape was not used \
                      (Encoder::backward must follow the loss's backward)"
                 );
-                list.push(Pending { features: features.shallow_clone(), stack, tape });
+                *slot = Some(Pending { features: features.shallow_clone(), stack, tape });
                 features
             }
             None => x,
@@ -165,25 +166,23 @@ impl Encoder {
     /// gradients, added to their `.grad` (as a libtorch backward would); a no-op otherwise.
     pub fn backward(&self) {
         let Some(pending) = &self.fused else { return };
-        let list = std::mem::take(&mut *pending.lock().expect("encoder tape lock"));
-        for p in list {
-            let g = p.features.grad();
-            if !g.defined() {
-                continue;
-            }
-            let grads = p.stack.backward(&p.tape, &super::ppo::to_vec(&g));
-            tch::with_grad(|| {
-                let mut total = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
-                for (c, (w, b)) in self.convs.iter().zip(grads.weights.iter().zip(&grads.biases)) {
-                    let bs = c.bs.as_ref().expect("encoder convolutions have a bias");
-                    let gw = Tensor::from_slice(w).view(c.ws.size().as_slice());
-                    total = total
-                        + (&c.ws * gw).sum(Kind::Float)
-                        + (bs * Tensor::from_slice(b)).sum(Kind::Float);
-                }
-                total.backward();
-            });
+        let Some(p) = pending.lock().expect("encoder tape lock").take() else { return };
+        let g = p.features.grad();
+        if !g.defined() {
+            return;
         }
+        let grads = p.stack.backward(&p.tape, &super::ppo::to_vec(&g));
+        tch::with_grad(|| {
+            let mut total = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+            for (c, (w, b)) in self.convs.iter().zip(grads.weights.iter().zip(&grads.biases)) {
+                let bs = c.bs.as_ref().expect("encoder convolutions have a bias");
+                let gw = Tensor::from_slice(w).view(c.ws.size().as_slice());
+                total = total
+                    + (&c.ws * gw).sum(Kind::Float)
+                    + (bs * Tensor::from_slice(b)).sum(Kind::Float);
+            }
+            total.backward();
+        });
     }
 }
 
