@@ -304,7 +304,7 @@ fn record(
         EvalTask::Pick => b.metrics["terminated"].mean.point,
     };
     let path = PathBuf::from(&p.path).with_extension("json");
-    let text = input::read(&path, input::Kind::Log)?;
+    let text = input::read(&path, input::Kind::Manifest)?;
     let mut m = input::parse_manifest(&text).with_context(|| path.display().to_string())?;
     let summary = summary.display().to_string();
     m.evaluation = Some(Evaluation {
