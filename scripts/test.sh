@@ -10,7 +10,8 @@
 #      the HAL's `socketcan` feature and the trainer's `train` feature
 #   2. host tests: unit, property, integration, golden traces, doctests (cargo test --workspace),
 #      the trainer's tests (references, export parity, learning, SIGKILL resume) and, in
-#      release, the shipped student closing the loop through the HAL in the simulator
+#      release, the shipped student closing the loop through the HAL in the simulator and the
+#      int8 student's error, action by action, on its quantisation report's check episodes
 #   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
 #   4. the firmware under QEMU (Cortex-M4F and M7), f32 and int8, bit-exact against the host's
 #      golden traces, and the RTIC 2 30 Hz app

@@ -35,7 +35,9 @@ fn int8_control_step_matches_its_golden_trace() {
 /// drawn from episodes, and on them three actions exceed their own recorded maxima (action 1:
 /// 0.498 against 0.471, action 5: 0.392 against 0.222, action 6: 0.373 against 0.313; the
 /// largest error of the trace, 0.498, stays under the report's worst, 0.686). Per-action
-/// bounds hold on the distribution they were measured on, which `ramm quantize` reports.
+/// bounds hold on the distribution they were measured on: `loop_in_sim`'s
+/// `the_int8_error_of_each_action_stays_within_its_report_on_the_check_episodes` records the
+/// report's check episodes again and holds every action to its own bound there.
 #[test]
 fn int8_trace_is_close_to_the_f32_trace() {
     let spec = &NAV_STUDENT_CPU;

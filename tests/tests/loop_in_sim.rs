@@ -14,6 +14,11 @@
 //! [`INT8_MARGIN`] of the f32 student's recorded rate: quantisation may not cost the closed loop
 //! more than that.
 //!
+//! The int8 student's error against the f32 one, action by action, is checked on the episodes
+//! its quantisation report measured it on (`weights/blobs/nav-student-cpu-int8-report.json`,
+//! written by `ramm export --int8`): the same seed and count of recorded episodes, the same
+//! steps, and no action's largest error above the report's bound for that action.
+//!
 //! It runs in release builds only (`cargo test --release -p ramm-tests --test loop_in_sim`,
 //! which `scripts/test.sh` does): unoptimised, 2 400 episodes with the depth camera take too
 //! long.
@@ -21,6 +26,7 @@
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::quantize::{self, Recording};
 
 /// How far from the recorded success and time-out rates a replay may land, either way (the
 /// replay is deterministic; the margin leaves room for benign floating-point changes).
@@ -31,6 +37,7 @@ const INT8_MARGIN: f64 = 0.02;
 
 const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
 const RECORDED_INT8: &str = include_str!("../../weights/eval/nav-int8.json");
+const INT8_REPORT: &str = include_str!("../../weights/blobs/nav-student-cpu-int8-report.json");
 
 /// A recorded summary.
 fn summary(text: &str) -> serde_json::Value {
@@ -158,6 +165,57 @@ fn the_int8_student_reproduces_its_evaluation_and_stays_near_f32() {
         assert!(
             s >= want - INT8_MARGIN,
             "β {beta}: int8 success {s:.3} more than {INT8_MARGIN} below f32's recorded {want:.3}"
+        );
+    }
+}
+
+/// Each action's own bound, on the distribution it was measured on: the golden-trace test
+/// (`golden.rs`) can hold the synthetic reference inputs only to the worst action's bound,
+/// because those inputs are not drawn from episodes; here the report's check episodes are
+/// recorded again on the deployment path and the int8 and f32 students stepped in lockstep
+/// over them. A kernel, table or requantisation change that moves one action's error past
+/// what the report says fails here, whatever the other actions do.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
+)]
+fn the_int8_error_of_each_action_stays_within_its_report_on_the_check_episodes() {
+    use ramm_core::arch::NAV_STUDENT_CPU;
+    use ramm_core::weights::Blob;
+    let report = summary(INT8_REPORT);
+    let manifest: serde_json::Value =
+        serde_json::from_slice(F32.1).expect("the shipped student's manifest");
+    let range = |k: &str| manifest["risk"][k].as_f64().unwrap() as f32;
+    let check = &report["check"];
+    let rec = Recording::top_level(
+        check["seed"].as_u64().unwrap(),
+        check["episodes"].as_u64().unwrap(),
+        (range("beta_min"), range("beta_max")),
+    );
+    let f = Blob::parse(F32.0).expect("the f32 student");
+    let q = Blob::parse(INT8.0).expect("the int8 student");
+    // The calibration and check episodes of the shipped student are driven by itself.
+    let errors = quantize::compare(&NAV_STUDENT_CPU, &f, &q, &f, &rec).expect("the comparison");
+    assert_eq!(
+        errors.steps,
+        check["steps"].as_u64().unwrap(),
+        "the check episodes are not the ones the report measured (steps differ)"
+    );
+    let bounds: Vec<f64> = report["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["max_abs_error"].as_f64().unwrap())
+        .collect();
+    assert_eq!(bounds.len(), NAV_STUDENT_CPU.actions);
+    for (k, (&got, &bound)) in errors.action_max.iter().zip(&bounds).enumerate() {
+        eprintln!("action {k}: largest |int8 − f32| {got:.4}, report {bound:.4}");
+        // The report stores the same f64 the comparison computes; 1e-9 of relative slack
+        // only for the JSON round trip.
+        assert!(
+            got <= bound * (1.0 + 1e-9),
+            "action {k}: largest int8 error {got} on the check episodes, above the report's {bound}"
         );
     }
 }
