@@ -151,9 +151,8 @@ fn differing(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> Vec<String> {
 /// checkpoint makes the two diverge here.
 ///
 /// A resumed *run* is not the same bits as an uninterrupted one, by design: the envs start
-/// fresh episodes (their mid-episode physics state is not in the checkpoint) and libtorch's
-/// generator for the action noise starts again from the seed. What must be equal is the
-/// learner, and it is.
+/// fresh episodes (their mid-episode physics state is not in the checkpoint). That this is the
+/// only difference is the next test's.
 #[test]
 fn a_restored_learner_equals_the_one_that_saved_it_bit_for_bit() {
     use ramm_sim_host::env::nav::NavTask;
@@ -191,5 +190,60 @@ fn a_restored_learner_equals_the_one_that_saved_it_bit_for_bit() {
     assert_eq!(differing(&a.vs, &b.vs), Vec::<String>::new(), "after one more update");
     assert_eq!(sa.value_loss.to_bits(), sb.value_loss.to_bits());
     assert_eq!(b.adam.lr.to_bits(), a.adam.lr.to_bits(), "adapted learning rate");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Interrupted and resumed equals uninterrupted, bit for bit, once the resumed learner is given
+/// the episodes that were in progress: two identical runs go three iterations (and must agree —
+/// the trainer is deterministic on one thread); one is saved, a fresh learner loads the
+/// checkpoint and takes the saved learner's envs and recurrent state
+/// ([`Learner::swap_episodes`]); then it and the uninterrupted run go two more iterations each,
+/// collecting real rollouts with action noise, and every variable, the normalisers, Adam's
+/// steps, the learning rate, the levels and the logged metrics must agree. So the checkpoint
+/// holds everything else the run depends on: the action noise (drawn from the seed and the
+/// iteration), the shuffles, the SR(λ) draws, Adam and the schedule.
+#[test]
+fn resumed_with_its_episodes_in_progress_a_run_equals_the_uninterrupted_one() {
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
+    use ramm_sim_host::train::config::TrainConfig;
+    use ramm_sim_host::train::ppo::{IterStats, Learner};
+    use ramm_sim_host::train::runner;
+    tch::set_num_threads(1);
+    let cfg = TrainConfig::default().overlay(TINY).unwrap();
+    let spec = runner::teacher_spec(&cfg);
+    let learner = || {
+        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
+        Learner::new(cfg.clone(), spec, env)
+    };
+    let metrics = |s: &IterStats| {
+        [s.surrogate, s.value_loss, s.entropy, s.kl, s.grad_norm, s.lr].map(f64::to_bits)
+    };
+    let (mut straight, mut interrupted) = (learner(), learner());
+    for _ in 0..3 {
+        let (a, b) = (straight.iterate(), interrupted.iterate());
+        assert_eq!(metrics(&a), metrics(&b), "two identical runs differ: not deterministic");
+    }
+    let dir = temp_dir("equal");
+    let path = dir.join("checkpoint.ckpt");
+    runner::save(&interrupted, &path, 1.0, 96).unwrap();
+    let mut resumed = learner();
+    runner::load(&mut resumed, &path).unwrap();
+    resumed.swap_episodes(&mut interrupted);
+    drop(interrupted);
+    for k in 0..2 {
+        let (a, b) = (straight.iterate(), resumed.iterate());
+        assert_eq!(metrics(&a), metrics(&b), "iteration {} after the resume", k + 1);
+        assert_eq!(straight.episodes, resumed.episodes, "episodes ended, iteration {}", k + 1);
+    }
+    assert_eq!(differing(&straight.vs, &resumed.vs), Vec::<String>::new(), "variables");
+    assert_eq!((resumed.iteration, resumed.adam.steps), (straight.iteration, straight.adam.steps));
+    assert_eq!(resumed.adam.lr.to_bits(), straight.adam.lr.to_bits(), "learning rate");
+    assert_eq!(
+        (&resumed.actor_norm, &resumed.critic_norm),
+        (&straight.actor_norm, &straight.critic_norm),
+        "normalisers"
+    );
+    assert_eq!(resumed.env.levels(), straight.env.levels(), "curriculum levels");
     let _ = std::fs::remove_dir_all(&dir);
 }

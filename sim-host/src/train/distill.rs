@@ -20,7 +20,7 @@ use super::checkpoint;
 use super::config::{SizeProfile, TaskKind};
 use super::export::{self, AlignedBlob, Origin};
 use super::log;
-use super::model::{Actor, Hidden, reset_done};
+use super::model::{self, Actor, Hidden, reset_done};
 use super::ppo::{rows, to_vec};
 use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::nav::NavTask;
@@ -244,16 +244,18 @@ impl<T: Task> Distiller<T> {
     /// # Errors
     /// A teacher blob of another architecture.
     pub fn new(cfg: DistillConfig, blob: &Blob<'_>, env: VecEnv<T>) -> Result<Self> {
-        tch::manual_seed(cfg.seed as i64);
         let (tspec, sspec) = cfg.specs();
-        let teacher_vs = nn::VarStore::new(tch::Device::Cpu);
-        let mut teacher = Actor::new(&(teacher_vs.root() / "teacher"), tspec, 1.0, [-20.0, 4.0]);
+        let (teacher_vs, mut teacher, vs, student) = model::seeded(cfg.seed, || {
+            let teacher_vs = nn::VarStore::new(tch::Device::Cpu);
+            let teacher = Actor::new(&(teacher_vs.root() / "teacher"), tspec, 1.0, [-20.0, 4.0]);
+            let vs = nn::VarStore::new(tch::Device::Cpu);
+            let student = Actor::new(&(vs.root() / "student"), sspec, 1.0, [-20.0, 4.0]);
+            (teacher_vs, teacher, vs, student)
+        });
         export::load_blob(&teacher_vs.variables(), "teacher", &tspec, blob)?;
         // The teacher only labels (no gradients): its scan convolutions in Rust, the core's
         // operations, so the labels' features are the exported teacher's bits.
         teacher.fuse_encoder();
-        let vs = nn::VarStore::new(tch::Device::Cpu);
-        let student = Actor::new(&(vs.root() / "student"), sspec, 1.0, [-20.0, 4.0]);
         init_student_from_teacher(&teacher_vs, &vs, &tspec, &sspec)?;
         let mut head = Vec::new();
         let mut encoder = Vec::new();

@@ -224,6 +224,17 @@ pub struct Actor {
     log_std_bounds: [f64; 2],
 }
 
+/// Runs `init` — creating networks — with libtorch's process-wide generator seeded with
+/// `seed`, holding a lock so that another `seeded` initialisation in the process (a second
+/// learner, a distiller, a test beside this one) cannot draw from the generator in between:
+/// the same seed gives the same initial weights however many run at once.
+pub fn seeded<R>(seed: u64, init: impl FnOnce() -> R) -> R {
+    static GENERATOR: Mutex<()> = Mutex::new(());
+    let _held = GENERATOR.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    tch::manual_seed(seed as i64);
+    init()
+}
+
 /// The LSTM state `(h, c)`, each `[1, batch, H]`.
 pub type Hidden = nn::LSTMState;
 

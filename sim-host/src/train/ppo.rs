@@ -17,7 +17,7 @@
 use super::adam::Adam;
 use super::config::{Algorithm, LrSchedule, TrainConfig};
 use super::loss;
-use super::model::{Actor, Critic, Hidden, reset_done};
+use super::model::{self, Actor, Critic, Hidden, reset_done};
 use super::normaliser::Normaliser;
 use super::recurrent::{Plan, env_groups};
 use crate::algo::{dppo, gae, kl};
@@ -223,20 +223,22 @@ impl<T: Task> std::fmt::Debug for Learner<T> {
 impl<T: Task> Learner<T> {
     /// A fresh learner for `spec` (the actor's architecture) over `env`.
     pub fn new(cfg: TrainConfig, spec: PolicySpec, env: VecEnv<T>) -> Self {
-        tch::manual_seed(cfg.seed as i64);
-        let vs = nn::VarStore::new(tch::Device::Cpu);
-        let mut actor =
-            Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
         let outputs = cfg.critic_outputs();
         let dims = env.dims();
-        let mut critic = Critic::new(
-            &(vs.root() / "critic"),
-            dims.critic,
-            &teacher_encoder(&spec),
-            cfg.critic_hidden,
-            outputs,
-            cfg.critic_beta,
-        );
+        let (vs, mut actor, mut critic) = model::seeded(cfg.seed, || {
+            let vs = nn::VarStore::new(tch::Device::Cpu);
+            let actor =
+                Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
+            let critic = Critic::new(
+                &(vs.root() / "critic"),
+                dims.critic,
+                &teacher_encoder(&spec),
+                cfg.critic_hidden,
+                outputs,
+                cfg.critic_beta,
+            );
+            (vs, actor, critic)
+        });
         if cfg.fused_encoder {
             actor.fuse_encoder();
             critic.fuse_encoder();
@@ -287,6 +289,16 @@ impl<T: Task> Learner<T> {
         u64::from(self.iteration) * (self.cfg.envs * self.cfg.steps_per_env) as u64
     }
 
+    /// Exchanges the episodes in progress with `other`'s: the envs (their physics, episode
+    /// counters and generators) and the actor's recurrent state carried between iterations —
+    /// what a checkpoint does not hold. A learner loaded from a checkpoint that takes the
+    /// saving learner's episodes continues as it would have, bit for bit
+    /// (`sim-host/tests/train_resume.rs`).
+    pub fn swap_episodes(&mut self, other: &mut Self) {
+        std::mem::swap(&mut self.env, &mut other.env);
+        std::mem::swap(&mut self.hidden, &mut other.hidden);
+    }
+
     /// Runs one iteration: collect, targets, update. Returns its metrics.
     pub fn iterate(&mut self) -> IterStats {
         let mut stats = IterStats::default();
@@ -308,6 +320,11 @@ impl<T: Task> Learner<T> {
         let mut sim = 0.0;
         let start = std::time::Instant::now();
         self.episodes.clear();
+        // The action noise comes from the run's seed and the iteration, not from libtorch's
+        // process-wide generator: a resumed run draws the noise the uninterrupted one would
+        // have, and nothing else in the process (another learner, a test) shifts it.
+        let mut rng = Rng::for_episode(self.cfg.seed ^ 0x4e4f_4953, u64::from(self.iteration), 0);
+        let mut noise = vec![0.0f32; self.env.len() * dims.action];
         for _ in 0..t_len {
             self.actor_norm.update(self.env.actor_obs(), dims.actor, 0);
             self.critic_norm.update(self.env.critic_obs(), dims.critic, 0);
@@ -319,7 +336,8 @@ impl<T: Task> Learner<T> {
             ro.h.extend(to_vec(h));
             ro.c.extend(to_vec(c));
             let (mu, next) = self.actor.step(&obs, &self.hidden);
-            let action = &mu + Tensor::randn_like(&mu) * &std;
+            noise.iter_mut().for_each(|z| *z = rng.gaussian());
+            let action = &mu + Tensor::from_slice(&noise).view(mu.size().as_slice()) * &std;
             let logp = loss::log_prob(&action, &mu, &self.actor.log_std());
             let betas = self.env.betas();
             let out = self.critic_out(&cobs, &betas);
