@@ -17,8 +17,18 @@ use ramm_hal::types::{JointState, Stamped};
 use ramm_hal::units::{Instant, PERIOD};
 use ramm_hal::vbus::Bus;
 
+/// The new joint sample of a poll, if it brought one: a sample is stamped with the last poll
+/// that drained the receive queue, so a new one has a new stamp.
+fn new_sample(
+    got: Option<Stamped<JointState>>,
+    samples: &[Stamped<JointState>],
+) -> Option<Stamped<JointState>> {
+    got.filter(|j| samples.last().is_none_or(|l| l.stamp != j.stamp))
+}
+
 /// Runs `ticks` of the standard session, recording on the controller's port; returns the log
-/// and the joint samples the controller got.
+/// and the joint samples the controller got (none in the first tick: its sample arrived
+/// before the queue was first seen empty, so its age has no bound and it is not used).
 fn session(ticks: usize) -> (String, Vec<Stamped<JointState>>) {
     let bus = Bus::new();
     let port = bus.attach().unwrap();
@@ -31,7 +41,10 @@ fn session(ticks: usize) -> (String, Vec<Stamped<JointState>>) {
         bus.set_time(now);
         node.step(now);
         let sensed = cycle.sense(now, &mut ctrl);
-        samples.extend(sensed.joints.filter(|j| j.stamp == now));
+        if let Some(j) = new_sample(sensed.joints, &samples) {
+            assert_eq!(j.stamp + PERIOD, now, "stamped with the previous poll, which drained");
+            samples.push(j);
+        }
         cycle.actuate(now, &mut ctrl, Some(&FORWARD), sensed.joints.as_ref());
         now += PERIOD;
     }
@@ -54,7 +67,7 @@ fn recorded_session_matches_the_golden_log() {
 #[test]
 fn replaying_the_robot_side_reproduces_the_samples() {
     let (log, original) = session(90);
-    assert_eq!(original.len(), 90);
+    assert_eq!(original.len(), 89);
     // Keep only what the robot sent.
     let robot: String = log
         .lines()
@@ -78,7 +91,9 @@ fn replaying_the_robot_side_reproduces_the_samples() {
         bus.set_time(now);
         replay.pump(&bus, player.index(), now);
         ctrl.poll(now).unwrap();
-        replayed.extend(ctrl.joint_state().unwrap().filter(|j| j.stamp == now));
+        if let Some(j) = new_sample(ctrl.joint_state().unwrap(), &replayed) {
+            replayed.push(j);
+        }
         now += PERIOD;
         assert!(now < start + PERIOD.saturating_mul(200), "replay ran away");
     }
@@ -114,6 +129,8 @@ garbage
     let start = Instant::from_micros(5_000_000);
     let mut replay = Replay::new(log, None, start);
     let mut errors = Vec::new();
+    // A poll of the still empty queue first: it bounds the age of what arrives after it.
+    ctrl.poll(Instant::from_micros(5_000_000 - 33_333)).unwrap();
     for k in 0..3 {
         let now = start + PERIOD.saturating_mul(k);
         bus.set_time(now);

@@ -242,7 +242,10 @@ fn the_student_drives_the_virtual_robot_over_can() {
             episode_start: k == 0,
         };
         let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now.as_micros(), f, -0.5));
-        assert_eq!(r.verdict.stop, None, "tick {k}: {:?}", r.verdict);
+        // The first tick's state arrived before the receive queue was first seen empty: no
+        // bound on its age, so it is not used and the tick stops.
+        let want = (k == 0).then_some(StopReason::NoState);
+        assert_eq!(r.verdict.stop, want, "tick {k}: {:?}", r.verdict);
         moved = moved.max(node.twist().to_array().iter().map(|v| v.abs()).sum());
         now += PERIOD;
     }

@@ -15,7 +15,7 @@ use common::{FORWARD, Q0, Rig, braking_ticks};
 use ramm_hal::error::ErrorKind;
 use ramm_hal::protocol::{self, FaultCode, NodeMode};
 use ramm_hal::safety::StopReason;
-use ramm_hal::units::Duration;
+use ramm_hal::units::{Duration, PERIOD};
 use ramm_hal::vbus::Bus;
 
 #[test]
@@ -23,8 +23,11 @@ fn commands_go_out_and_states_come_back() {
     let bus = Bus::new();
     let mut rig = Rig::new(&bus);
     let steps = rig.run(60);
-    // The node publishes its first sample at once, so every tick passes the command.
-    assert!(steps.iter().all(|s| s.verdict.stop.is_none()), "{:?}", steps[0].verdict);
+    // The node publishes its first sample at once, but it arrives before the controller has
+    // seen its receive queue empty, so its age has no bound and it is not used: the first tick
+    // stops for want of a state; every later tick passes the command.
+    assert_eq!(steps[0].verdict.stop, Some(StopReason::NoState));
+    assert!(steps[1..].iter().all(|s| s.verdict.stop.is_none()), "{:?}", steps[1].verdict);
     assert_eq!(rig.node.mode(), NodeMode::Active);
     assert!((rig.node.twist().vx.get() - 0.3).abs() < 1e-3);
     let odom = steps.last().unwrap().sensed.odom.unwrap().value;
@@ -34,13 +37,19 @@ fn commands_go_out_and_states_come_back() {
     for (a, b) in q.iter().zip(Q0) {
         assert!((a - b).abs() < 1e-3, "{q:?}");
     }
-    // Counters: one sample per tick, four command frames per tick, 10 Hz heartbeats.
+    // Counters: one sample per tick, 10 Hz heartbeats.
     let s = *rig.ctrl.stats();
     assert_eq!(s.joint_samples, 60);
     assert_eq!(s.odom_samples, 60);
+    assert_eq!((s.unbounded_samples, s.backlogged_polls), (2, 0), "the first tick's two samples");
+    // Every later sample is stamped with the poll before the one that read it.
+    let j = steps.last().unwrap().sensed.joints.unwrap();
+    assert_eq!(j.stamp + PERIOD + PERIOD, rig.now, "read at rig.now - P, stamped one P before");
     assert_eq!(rig.node.stats().samples, 60);
     assert_eq!(s.heartbeats, 20);
-    assert_eq!(s.tx_frames, 60 * 4 + 20);
+    // Four command frames a tick but in the first, whose stop has no state to hold the arm at
+    // (twist and gripper only).
+    assert_eq!(s.tx_frames, 59 * 4 + 2 + 20);
     assert_eq!(s.rx_rejected + rig.ctrl.receiver_stats().lost + s.incomplete_samples, 0);
     assert_eq!(rig.node.stats().rejected, 0);
     assert_eq!(bus.stats().dropped, 0);
@@ -124,10 +133,12 @@ fn delays_are_tolerated_until_the_state_is_too_old() {
     assert!(bus.stats().delayed > 0);
     assert_eq!(rig.node.mode(), NodeMode::Active);
     // The latency jumps to 150 ms: no sample arrives for 150 ms. The one in flight at the change
-    // still lands in the next tick; 4 ticks after it the state is stale.
+    // still lands in the next tick, stamped with the poll before it (the last time the queue
+    // was seen empty, a lower bound of its arrival); 3 ticks after it that stamp is more than
+    // the 100 ms state timeout old.
     bus.set_delay(Duration::from_millis(150));
     let n = rig.until(10, |_, s| s.verdict.stop == Some(StopReason::StaleState));
-    assert_eq!(n, Some(1 + 4));
+    assert_eq!(n, Some(1 + 3));
 }
 
 #[test]
@@ -283,4 +294,131 @@ fn malformed_and_replayed_frames_are_rejected() {
     assert_eq!(rig.ctrl.receiver_stats().stale, stale + 1);
     assert!((s.sensed.joints.unwrap().value.position.lift.get() - 0.3).abs() < 1e-3);
     let _ = FORWARD;
+}
+
+/// Junk frames (an identifier the protocol does not know) sent by a third node.
+fn junk(port: &mut ramm_hal::vbus::Port<'_>, n: usize) {
+    use embedded_can::blocking::Can;
+    use embedded_can::{Frame, StandardId};
+    let f = ramm_hal::can::CanFrame::new(StandardId::new(0x555).unwrap(), &[0xAA; 8]).unwrap();
+    for _ in 0..n {
+        port.transmit(&f).unwrap();
+    }
+}
+
+#[test]
+fn a_flood_of_100_junk_frames_a_tick_is_drained_and_the_states_stay_fresh() {
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    let mut babbler = bus.attach().unwrap();
+    rig.cruise();
+    let before = *rig.ctrl.stats();
+    for _ in 0..60 {
+        junk(&mut babbler, 100);
+        let s = rig.tick();
+        assert_eq!(s.verdict.stop, None, "{:?}", s.verdict);
+        // The sample read is the one the node sent this tick, stamped with the last drain.
+        assert_eq!(s.sensed.joints.unwrap().stamp + PERIOD + PERIOD, rig.now);
+    }
+    let s = *rig.ctrl.stats();
+    assert_eq!(s.rx_rejected - before.rx_rejected, 60 * 100, "every junk frame read and counted");
+    assert_eq!(s.joint_samples - before.joint_samples, 60);
+    assert_eq!(s.backlogged_polls, 0);
+    assert_eq!(rig.ctrl.receiver_stats().lost, 0, "no state frame lost behind the junk");
+}
+
+/// A link that never runs dry: `junk` unknown frames before each frame of the bus, forever
+/// (a babbling node at the bus's full rate in front of a deep receive queue). The robot's frames
+/// still get through, but the queue is never seen empty.
+struct Babbling<'b> {
+    port: ramm_hal::vbus::Port<'b>,
+    junk: u32,
+    count: u32,
+}
+
+impl embedded_can::blocking::Can for Babbling<'_> {
+    type Frame = ramm_hal::can::CanFrame;
+    type Error = ramm_hal::vbus::VbusError;
+    fn transmit(&mut self, frame: &Self::Frame) -> Result<(), Self::Error> {
+        self.port.transmit(frame)
+    }
+    fn receive(&mut self) -> Result<Self::Frame, Self::Error> {
+        use embedded_can::{Frame, StandardId};
+        self.count = (self.count + 1) % (self.junk + 1);
+        if self.junk > 0 && self.count != 0 {
+            return Ok(Self::Frame::new(StandardId::new(0x555).unwrap(), &[0xAA; 8]).unwrap());
+        }
+        match self.port.receive() {
+            Err(ramm_hal::vbus::VbusError::Empty) if self.junk > 0 => {
+                Ok(Self::Frame::new(StandardId::new(0x555).unwrap(), &[0x55; 8]).unwrap())
+            }
+            r => r,
+        }
+    }
+}
+
+impl ramm_hal::can::CanLink for Babbling<'_> {
+    fn classify(e: &Self::Error) -> ramm_hal::can::LinkFault {
+        ramm_hal::vbus::Port::classify(e)
+    }
+}
+
+#[test]
+fn a_flood_that_never_drains_ages_the_states_until_the_robot_stops() {
+    use ramm_hal::can::HsrCan;
+    use ramm_hal::can::driver::MAX_RX_PER_POLL;
+    use ramm_hal::cycle::Cycle;
+    use ramm_hal::node::HsrNode;
+    use ramm_hal::safety::SafetyConfig;
+    use ramm_hal::units::Instant;
+    let bus = Bus::new();
+    let port = bus.attach().unwrap();
+    let mut ctrl = HsrCan::new(Babbling { port, junk: 0, count: 0 });
+    let mut node = HsrNode::new(bus.attach().unwrap(), Q0);
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut now = Instant::ZERO;
+    let mut tick = |ctrl: &mut HsrCan<Babbling<'_>>, now: &mut Instant| {
+        bus.set_time(*now);
+        node.step(*now);
+        let sensed = cycle.sense(*now, ctrl);
+        let verdict = cycle.actuate(*now, ctrl, Some(&FORWARD), sensed.joints.as_ref());
+        *now += PERIOD;
+        (sensed, verdict)
+    };
+    for _ in 0..30 {
+        tick(&mut ctrl, &mut now);
+    }
+    let (_, v) = tick(&mut ctrl, &mut now);
+    assert_eq!(v.stop, None);
+    // The flood, from the tick at `flood_from` on: every poll stops at MAX_RX_PER_POLL with
+    // frames still queued, so the last drain stays the poll before it.
+    let flood_from = now;
+    ctrl.link_mut().junk = 50;
+    let mut stopped = None;
+    for k in 1..=10 {
+        let (sensed, v) = tick(&mut ctrl, &mut now);
+        // Samples still complete (one real frame in 51 reads, 20 per poll), but none is
+        // stamped later than the last poll that drained the queue.
+        let stamp = sensed.joints.unwrap().stamp;
+        assert!(stamp < flood_from, "tick {k}: stamped {stamp:?}, after the last drain");
+        if v.stop == Some(StopReason::StaleState) && stopped.is_none() {
+            stopped = Some(k);
+        }
+        if stopped.is_some() {
+            assert_eq!(v.stop, Some(StopReason::StaleState), "tick {k}: resumed during the flood");
+        }
+    }
+    // The last drain was the poll before the flood: the samples read in flood tick k are
+    // k periods old by their stamp, past the 100 ms state timeout from k = 4 (3 periods are
+    // exactly 100 ms).
+    assert_eq!(stopped, Some(4));
+    let s = *ctrl.stats();
+    assert_eq!(s.backlogged_polls, 10);
+    assert!(s.joint_samples > 30 + 10 - 1, "the robot's samples kept arriving: {s:?}");
+    assert!(s.rx_frames >= 30 + 10 * MAX_RX_PER_POLL as u64);
+    // The flood ends: the next poll drains the queue and the state is fresh again.
+    ctrl.link_mut().junk = 0;
+    tick(&mut ctrl, &mut now);
+    let (_, v) = tick(&mut ctrl, &mut now);
+    assert_eq!(v.stop, None, "fresh again after the flood");
 }

@@ -9,8 +9,17 @@
 //!   `CTRL_HEARTBEAT` every [`HEARTBEAT_PERIOD`]. It returns the most severe event of the poll:
 //!   bus-off, a robot fault, a protocol-version mismatch, a newly engaged e-stop, a bus error.
 //! - **Samples.** A joint state is complete when `JOINT_POS_A/B` and `JOINT_VEL_A/B` of one
-//!   sequence counter have arrived, odometry when `ODOM_XY`, `ODOM_YAW` and `ODOM_TWIST` have;
-//!   the sample is stamped with the `now` of the poll that completed it.
+//!   sequence counter have arrived, odometry when `ODOM_XY`, `ODOM_YAW` and `ODOM_TWIST` have.
+//! - **Stamps.** A sample is stamped with the last time before its first part arrived at which
+//!   the receive queue was seen empty: the `now` of the last poll that drained the queue. That is
+//!   a lower bound of its arrival, so its age is never under-stated — by at most one poll period
+//!   when every poll drains the queue. A flood that leaves frames queued past a poll's
+//!   [`MAX_RX_PER_POLL`] does not move the bound, so the samples read behind it age until the
+//!   safety layer's state timeout stops the robot: a backlogged sample is never passed as fresh
+//!   (before, samples were stamped on receipt, and a flood of 100 junk frames per tick let a
+//!   0.13 s old sample through as new). Samples completed before the queue was first seen
+//!   empty have no bound and are not used (counted in
+//!   [`HsrCanStats::unbounded_samples`]); the first poll that drains the queue sets it.
 
 use super::link::{CanLink, LinkFault};
 use crate::device::{ArmDrive, BaseDrive, EStop, GripperDrive, JointSensor, OdometrySensor, Poll};
@@ -24,8 +33,11 @@ use crate::types::{ArmPose, JointState, Odometry, Stamped, Twist};
 use crate::units::Instant;
 use ramm_core::action::Gripper;
 
-/// Frames one [`Poll::poll`] receives at most (a full 30 Hz sample is 7, plus status frames).
-pub const MAX_RX_PER_POLL: usize = 64;
+/// Frames one [`Poll::poll`] receives at most: more than a 1 Mbit/s CAN bus can carry in one
+/// 30 Hz period (its shortest frames, 47 bits with no data, come at most 21 277 a second, 710 a
+/// period), so a flood the bus can deliver is drained every poll; the bound keeps the poll's
+/// work finite (a frame's decode is a few hundred instructions) whatever the link returns.
+pub const MAX_RX_PER_POLL: usize = 1024;
 
 /// Errors of [`HsrCan`].
 #[non_exhaustive]
@@ -118,6 +130,12 @@ pub struct HsrCanStats {
     pub odom_samples: u64,
     /// Samples abandoned incomplete (a part lost or out of order).
     pub incomplete_samples: u64,
+    /// Complete samples not used because the receive queue had not yet been seen empty, so
+    /// their age had no bound.
+    pub unbounded_samples: u64,
+    /// Polls that stopped at [`MAX_RX_PER_POLL`] frames with the queue not drained (a flood):
+    /// the samples behind them keep the older stamp.
+    pub backlogged_polls: u64,
     /// `FAULT` frames received.
     pub faults: u64,
     /// Heartbeats sent.
@@ -130,30 +148,34 @@ struct Assembly<T> {
     seq: Option<u8>,
     have: u8,
     value: T,
+    /// The arrival bound of the sample's first part (see the module's "Stamps").
+    since: Option<Instant>,
 }
 
 impl<T: Default + Copy> Assembly<T> {
-    /// Adds part `bit` of sample `seq`; returns the sample when every bit of `all` is in.
+    /// Adds part `bit` of sample `seq`, which arrived after `since`; returns the sample with
+    /// the bound of its first part when every bit of `all` is in.
     fn add(
         &mut self,
         seq: u8,
         bit: u8,
         all: u8,
+        since: Option<Instant>,
         incomplete: &mut u64,
         f: impl FnOnce(&mut T),
-    ) -> Option<T> {
+    ) -> Option<(Option<Instant>, T)> {
         if self.seq != Some(seq) {
             if self.seq.is_some() && self.have != 0 {
                 *incomplete += 1;
             }
-            *self = Self { seq: Some(seq), have: 0, value: T::default() };
+            *self = Self { seq: Some(seq), have: 0, value: T::default(), since };
         }
         f(&mut self.value);
         self.have |= bit;
         if self.have == all {
             self.have = 0;
             self.seq = None;
-            Some(self.value)
+            Some((self.since, self.value))
         } else {
             None
         }
@@ -182,6 +204,8 @@ pub struct HsrCan<L: CanLink> {
     last_rejection: Option<ProtocolError>,
     bus_off: bool,
     pending: Option<HsrCanError>,
+    /// The `now` of the last poll that found the receive queue empty.
+    drained_at: Option<Instant>,
     stats: HsrCanStats,
 }
 
@@ -208,6 +232,7 @@ impl<L: CanLink> HsrCan<L> {
             last_rejection: None,
             bus_off: false,
             pending: None,
+            drained_at: None,
             stats: HsrCanStats::default(),
         }
     }
@@ -312,31 +337,32 @@ impl<L: CanLink> HsrCan<L> {
         const O_YAW: u8 = 2;
         const O_TW: u8 = 4;
         const ALL_O: u8 = 7;
+        let since = self.drained_at;
         let inc = &mut self.stats.incomplete_samples;
         let joint = match packet.message {
             Message::JointPosA { lift, flex, roll } => {
-                self.joint_parts.add(seq, JP_A, ALL_J, inc, |j| {
+                self.joint_parts.add(seq, JP_A, ALL_J, since, inc, |j| {
                     j.position.lift = lift;
                     j.position.flex = flex;
                     j.position.roll = roll;
                 })
             }
             Message::JointPosB { wrist_flex, wrist_roll, hand } => {
-                self.joint_parts.add(seq, JP_B, ALL_J, inc, |j| {
+                self.joint_parts.add(seq, JP_B, ALL_J, since, inc, |j| {
                     j.position.wrist_flex = wrist_flex;
                     j.position.wrist_roll = wrist_roll;
                     j.hand = hand;
                 })
             }
             Message::JointVelA { lift, flex, roll } => {
-                self.joint_parts.add(seq, JV_A, ALL_J, inc, |j| {
+                self.joint_parts.add(seq, JV_A, ALL_J, since, inc, |j| {
                     j.velocity.lift = lift;
                     j.velocity.flex = flex;
                     j.velocity.roll = roll;
                 })
             }
             Message::JointVelB { wrist_flex, wrist_roll, hand } => {
-                self.joint_parts.add(seq, JV_B, ALL_J, inc, |j| {
+                self.joint_parts.add(seq, JV_B, ALL_J, since, inc, |j| {
                     j.velocity.wrist_flex = wrist_flex;
                     j.velocity.wrist_roll = wrist_roll;
                     j.hand_velocity = hand;
@@ -344,27 +370,33 @@ impl<L: CanLink> HsrCan<L> {
             }
             _ => None,
         };
-        if let Some(j) = joint {
+        if let Some((since, j)) = joint {
             self.stats.joint_samples += 1;
-            self.joints = Some(Stamped::new(now, j));
+            match since {
+                Some(t) => self.joints = Some(Stamped::new(t, j)),
+                None => self.stats.unbounded_samples += 1,
+            }
         }
         let inc = &mut self.stats.incomplete_samples;
         let odom = match packet.message {
-            Message::OdomXy { x, y } => self.odom_parts.add(seq, O_XY, ALL_O, inc, |o| {
+            Message::OdomXy { x, y } => self.odom_parts.add(seq, O_XY, ALL_O, since, inc, |o| {
                 o.x = x;
                 o.y = y;
             }),
             Message::OdomYaw { yaw } => {
-                self.odom_parts.add(seq, O_YAW, ALL_O, inc, |o| o.yaw = yaw)
+                self.odom_parts.add(seq, O_YAW, ALL_O, since, inc, |o| o.yaw = yaw)
             }
             Message::OdomTwist { twist } => {
-                self.odom_parts.add(seq, O_TW, ALL_O, inc, |o| o.twist = twist)
+                self.odom_parts.add(seq, O_TW, ALL_O, since, inc, |o| o.twist = twist)
             }
             _ => None,
         };
-        if let Some(o) = odom {
+        if let Some((since, o)) = odom {
             self.stats.odom_samples += 1;
-            self.odom = Some(Stamped::new(now, o));
+            match since {
+                Some(t) => self.odom = Some(Stamped::new(t, o)),
+                None => self.stats.unbounded_samples += 1,
+            }
         }
         match packet.message {
             Message::EStopState { engaged, .. } => {
@@ -403,6 +435,9 @@ impl<L: CanLink> ErrorType for HsrCan<L> {
 
 impl<L: CanLink> Poll for HsrCan<L> {
     fn poll(&mut self, now: Instant) -> Result<(), HsrCanError> {
+        // Whether the loop ended on an empty queue (`Some(true)`), on a link error
+        // (`Some(false)`) or at the frame bound (`None`).
+        let mut drained = None;
         for _ in 0..MAX_RX_PER_POLL {
             match self.link.receive() {
                 Ok(frame) => {
@@ -410,7 +445,10 @@ impl<L: CanLink> Poll for HsrCan<L> {
                     self.handle(now, &frame);
                 }
                 Err(e) => match L::classify(&e) {
-                    LinkFault::NoFrame => break,
+                    LinkFault::NoFrame => {
+                        drained = Some(true);
+                        break;
+                    }
                     LinkFault::ErrorFrame(_) => {
                         self.stats.error_frames += 1;
                         self.note(HsrCanError::Link(LinkFault::ErrorFrame(
@@ -421,10 +459,16 @@ impl<L: CanLink> Poll for HsrCan<L> {
                         self.stats.rx_errors += 1;
                         let err = self.link_error(fault);
                         self.note(err);
+                        drained = Some(false);
                         break;
                     }
                 },
             }
+        }
+        match drained {
+            Some(true) => self.drained_at = Some(now),
+            Some(false) => {}
+            None => self.stats.backlogged_polls += 1,
         }
         if self.next_heartbeat.is_none_or(|t| now >= t) {
             // On the grid `first + k·period`, so 30 Hz polls give exactly 10 Hz heartbeats.
