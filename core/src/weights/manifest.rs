@@ -193,10 +193,14 @@ impl<'a> Manifest<'a> {
     /// # Errors
     ///
     /// [`ManifestError::Json`] for malformed JSON, unknown or missing fields, wrong types and
-    /// unknown enum names; [`ManifestError::EscapedString`] for strings with escapes.
+    /// unknown enum names; [`ManifestError::EscapedString`] for strings with escapes;
+    /// [`ManifestError::BetaRange`], [`ManifestError::NormEps`], [`ManifestError::Evaluation`]
+    /// or [`ManifestError::Quantisation`] for a number that is not finite as an `f32` (`1e39`
+    /// parses to +∞). So what parses also writes ([`Manifest::write`] refuses the same).
     pub fn parse(json: &'a [u8]) -> Result<Self, WeightsError> {
         let (m, _) = serde_json_core::from_slice::<Manifest<'a>>(json).map_err(json_error)?;
         m.check_strings()?;
+        m.check_numbers()?;
         Ok(m)
     }
 
@@ -209,23 +213,7 @@ impl<'a> Manifest<'a> {
     /// non-finite numbers); [`ManifestError::BufferFull`].
     pub fn write(&self, buf: &mut [u8]) -> Result<usize, WeightsError> {
         self.check_strings()?;
-        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
-        if !min.is_finite() || !max.is_finite() {
-            return Err(ManifestError::BetaRange { min, max }.into());
-        }
-        if !self.normaliser.eps.is_finite() {
-            return Err(ManifestError::NormEps(self.normaliser.eps).into());
-        }
-        if let Some(e) = &self.evaluation
-            && !e.betas.iter().chain(&e.success).chain(&e.collision).all(|v| v.is_finite())
-        {
-            return Err(ManifestError::Evaluation.into());
-        }
-        if let Some(q) = &self.quantisation
-            && !q.scale.iter().all(|v| v.is_finite())
-        {
-            return Err(ManifestError::Quantisation.into());
-        }
+        self.check_numbers()?;
         let have = buf.len();
         serde_json_core::to_slice(self, buf)
             .map_err(|_| WeightsError::Manifest(ManifestError::BufferFull { have }))
@@ -302,6 +290,29 @@ impl<'a> Manifest<'a> {
         // ε is part of the forward pass: bit-exact equality is the contract.
         if self.normaliser.eps.to_bits() != crate::obs::NORM_EPS.to_bits() {
             return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        Ok(())
+    }
+
+    /// Every number finite: JSON has no ±∞ or NaN, so a non-finite one cannot be written, and
+    /// one that overflowed `f32` on parsing is refused there.
+    fn check_numbers(&self) -> Result<(), WeightsError> {
+        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
+        if !min.is_finite() || !max.is_finite() {
+            return Err(ManifestError::BetaRange { min, max }.into());
+        }
+        if !self.normaliser.eps.is_finite() {
+            return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        if let Some(e) = &self.evaluation
+            && !e.betas.iter().chain(&e.success).chain(&e.collision).all(|v| v.is_finite())
+        {
+            return Err(ManifestError::Evaluation.into());
+        }
+        if let Some(q) = &self.quantisation
+            && !q.scale.iter().all(|v| v.is_finite())
+        {
+            return Err(ManifestError::Quantisation.into());
         }
         Ok(())
     }
@@ -437,6 +448,48 @@ mod tests {
         assert_eq!(m.write(&mut out), Err(ManifestError::Evaluation.into()));
         m.evaluation = Some(Evaluation { summary: "a\\b", ..e });
         assert_eq!(m.write(&mut out), Err(ManifestError::EscapedString.into()));
+    }
+
+    /// A number that overflows `f32` (`1e39` parses to +∞) is refused by `parse`, in every
+    /// section, so that whatever parses writes back (the fuzz target's round-trip property).
+    #[test]
+    fn numbers_that_overflow_f32_are_refused_on_parsing() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut m = manifest(&blob);
+        m.evaluation = Some(Evaluation {
+            summary: "s",
+            episodes: 1,
+            betas: [-1.0, -0.5, 0.0, 0.5, 1.0],
+            success: [0.5; 5],
+            collision: [0.25; 5],
+        });
+        m.quantisation = Some(Quantisation {
+            source: "s",
+            calibration: "c",
+            frames: 1,
+            scale: [0.5; N_ACTIVATIONS],
+            zero_point: [-3; N_ACTIVATIONS],
+        });
+        let mut out = [0u8; 1024];
+        let n = m.write(&mut out).unwrap();
+        let text = core::str::from_utf8(&out[..n]).unwrap();
+        assert_eq!(Manifest::parse(text.as_bytes()).unwrap(), m, "the finite one round-trips");
+        let cases: [(&str, &str, ManifestError); 5] = [
+            (
+                r#""beta_max":1.0"#,
+                r#""beta_max":1e39"#,
+                ManifestError::BetaRange { min: -1.0, max: f32::INFINITY },
+            ),
+            (r#""eps":0.01"#, r#""eps":-1e39"#, ManifestError::NormEps(f32::NEG_INFINITY)),
+            (r#""success":[0.5"#, r#""success":[1e39"#, ManifestError::Evaluation),
+            (r#""collision":[0.25"#, r#""collision":[-1e39"#, ManifestError::Evaluation),
+            (r#""scale":[0.5"#, r#""scale":[1e39"#, ManifestError::Quantisation),
+        ];
+        for (from, to, want) in cases {
+            let edited = replace(text, from, to);
+            assert_eq!(Manifest::parse(edited.as_bytes()), Err(want.into()), "{to}");
+        }
     }
 
     fn write_then(edit: impl FnOnce(&str) -> heapless::String<1024>) -> Result<(), WeightsError> {
