@@ -91,8 +91,7 @@ pub fn main(args: &Args) -> Result<()> {
     json.truncate(m);
     json.push(b'\n');
     std::fs::create_dir_all(&args.out)?;
-    ramm_sim_host::atomic::write(&bp, &bytes[..n])?;
-    ramm_sim_host::atomic::write(&jp, &json)?;
+    ramm_sim_host::atomic::write_pair(&bp, &bytes[..n], &jp, &json)?;
     println!("wrote {} ({n} bytes, crc32 {:08x}) and {}", bp.display(), blob.crc32(), jp.display());
     Ok(())
 }

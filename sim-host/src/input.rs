@@ -12,6 +12,45 @@ use ramm_core::weights::{Manifest, ManifestError, WeightsError};
 use std::io::Read;
 use std::path::Path;
 
+/// Times [`read_policy`] reads a pair while its manifest does not describe its blob.
+const PAIR_READS: u32 = 10;
+
+/// A weights blob and its manifest (`<blob>.json` beside it), read as one pair: the manifest
+/// first, then the blob — the reverse of the order [`crate::atomic::write_pair`] writes them —
+/// and, while the manifest's length and checksum do not match the blob's (a writer between its
+/// two renames), both again, up to ten reads 10 ms apart. A pair that still does not match (a
+/// writer replacing the policy without pause, or a mismatched pair on disk) or does not parse is
+/// returned as read, for the caller's [`Manifest::check`] to refuse with the exact reason: a
+/// mismatched pair is never used.
+///
+/// # Errors
+/// Either file cannot be read (see [`read`]).
+pub fn read_policy(blob: &Path) -> anyhow::Result<(crate::blob_file::AlignedBlob, Vec<u8>)> {
+    // The blob's path checked first, so that a wrong one is named as the weights it was given as
+    // (not as the missing manifest beside it).
+    let what = || format!("{} {}", Kind::Weights.name(), blob.display());
+    check(blob, Kind::Weights, std::fs::metadata(blob).with_context(what)?)?;
+    let mpath = blob.with_extension("json");
+    let mut reads = 0;
+    loop {
+        let manifest = read(&mpath, Kind::Manifest)?;
+        let bytes = crate::blob_file::AlignedBlob::read(blob)?;
+        reads += 1;
+        if reads == PAIR_READS || pair_matches(&manifest, bytes.bytes()) != Some(false) {
+            return Ok((bytes, manifest));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Whether the manifest names the blob's length and checksum; `None` when either does not
+/// parse (nothing a second read would mend).
+fn pair_matches(manifest: &[u8], blob: &[u8]) -> Option<bool> {
+    let m = Manifest::parse(manifest).ok()?;
+    let b = ramm_core::weights::Blob::parse(blob).ok()?;
+    Some(usize::try_from(m.blob.len).ok() == Some(b.total_len()) && m.blob.crc32 == b.crc32())
+}
+
 /// What a file is read as, which decides its size cap.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
@@ -59,31 +98,30 @@ impl Kind {
 pub fn read(path: &Path, kind: Kind) -> anyhow::Result<Vec<u8>> {
     let what = || format!("{} {}", kind.name(), path.display());
     let limit = kind.limit();
-    let check = |meta: std::fs::Metadata| -> anyhow::Result<u64> {
-        if !meta.is_file() {
-            bail!("{}: not a regular file", what());
-        }
-        if meta.len() > limit {
-            bail!(
-                "{}: {} bytes, over the {limit}-byte limit of a {}",
-                what(),
-                meta.len(),
-                kind.name()
-            );
-        }
-        Ok(meta.len())
-    };
     // Checked before opening (opening a FIFO waits for a writer) and again on the opened file
     // (the path may have been replaced in between).
-    check(std::fs::metadata(path).with_context(what)?)?;
+    check(path, kind, std::fs::metadata(path).with_context(what)?)?;
     let file = std::fs::File::open(path).with_context(what)?;
-    let len = check(file.metadata().with_context(what)?)?;
+    let len = check(path, kind, file.metadata().with_context(what)?)?;
     let mut bytes = Vec::with_capacity(len as usize);
     file.take(limit + 1).read_to_end(&mut bytes).with_context(what)?;
     if bytes.len() as u64 > limit {
         bail!("{}: grew past the {limit}-byte limit of a {} while read", what(), kind.name());
     }
     Ok(bytes)
+}
+
+/// The length of `path` from its metadata `meta`, if it is a regular file within `kind`'s cap.
+fn check(path: &Path, kind: Kind, meta: std::fs::Metadata) -> anyhow::Result<u64> {
+    let what = || format!("{} {}", kind.name(), path.display());
+    if !meta.is_file() {
+        bail!("{}: not a regular file", what());
+    }
+    let limit = kind.limit();
+    if meta.len() > limit {
+        bail!("{}: {} bytes, over the {limit}-byte limit of a {}", what(), meta.len(), kind.name());
+    }
+    Ok(meta.len())
 }
 
 /// [`read`] as UTF-8 text.
@@ -127,6 +165,48 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         dir
+    }
+
+    /// A writer replaces a policy over and over with one of two pairs (a few milliseconds
+    /// apart, as exports that follow each other) while a reader loads it: every pair the reader
+    /// gets is one the writer wrote (the manifest describes the blob), although the reader
+    /// often lands between the writer's two renames.
+    #[test]
+    fn a_policy_read_while_it_is_being_replaced_is_always_a_matching_pair() {
+        let dir = tempdir("pair");
+        let (bp, jp) = (dir.join("p.rmw"), dir.join("p.json"));
+        let pairs = [
+            (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
+            (ramm_weights::NAV_STUDENT_CPU_INT8, ramm_weights::NAV_STUDENT_CPU_INT8_MANIFEST),
+        ];
+        crate::atomic::write_pair(&bp, pairs[0].0, &jp, pairs[0].1).unwrap();
+        let done = std::sync::atomic::AtomicBool::new(false);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                for k in 0..400 {
+                    let (b, m) = pairs[(k + 1) % 2];
+                    crate::atomic::write_pair(&bp, b, &jp, m).unwrap();
+                    std::thread::sleep(std::time::Duration::from_millis(3));
+                    if done.load(std::sync::atomic::Ordering::Relaxed) {
+                        break;
+                    }
+                }
+                done.store(true, std::sync::atomic::Ordering::Relaxed);
+            });
+            let mut reads = 0;
+            while !done.load(std::sync::atomic::Ordering::Relaxed) && reads < 200 {
+                let (blob, manifest) = read_policy(&bp).unwrap();
+                assert_eq!(
+                    pair_matches(&manifest, blob.bytes()),
+                    Some(true),
+                    "read {reads}: the manifest does not describe the blob"
+                );
+                reads += 1;
+            }
+            done.store(true, std::sync::atomic::Ordering::Relaxed);
+            assert!(reads > 10, "only {reads} reads while the writer ran");
+        });
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

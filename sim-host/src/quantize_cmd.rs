@@ -14,9 +14,8 @@ use std::time::Instant;
 
 pub fn main(a: &Args) -> Result<()> {
     let path = a.weights.as_ref().context("--int8 needs --weights")?;
-    let bytes_in = AlignedBlob::read(path)?;
+    let (bytes_in, mtext) = input::read_policy(path)?;
     let mpath = path.with_extension("json");
-    let mtext = input::read(&mpath, input::Kind::Manifest)?;
     let f32_manifest =
         input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
     let spec = arch::ALL
@@ -100,8 +99,7 @@ pub fn main(a: &Args) -> Result<()> {
     json.push(b'\n');
 
     std::fs::create_dir_all(&a.out)?;
-    ramm_sim_host::atomic::write(&bp, &bytes)?;
-    ramm_sim_host::atomic::write(&jp, &json)?;
+    ramm_sim_host::atomic::write_pair(&bp, &bytes, &jp, &json)?;
 
     // Report.
     let mut table = String::new();

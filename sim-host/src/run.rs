@@ -5,7 +5,6 @@
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
 use ramm_core::weights::Blob;
-use ramm_sim_host::blob_file::AlignedBlob;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
@@ -188,10 +187,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
     let file = match &args.weights {
-        Some(p) => {
-            let m = p.with_extension("json");
-            Some((AlignedBlob::read(p)?, input::read(&m, input::Kind::Manifest)?))
-        }
+        Some(p) => Some(input::read_policy(p)?),
         None => None,
     };
     let (blob_bytes, manifest_bytes) = match &file {

@@ -162,10 +162,8 @@ impl EvalPolicy {
     /// # Errors
     /// Unreadable or corrupt files, or an architecture this build does not know.
     pub fn load(label: &str, path: &Path) -> Result<Self> {
-        let blob = crate::input::read(path, crate::input::Kind::Weights)?;
-        let mpath = path.with_extension("json");
-        let manifest = crate::input::read(&mpath, crate::input::Kind::Manifest)?;
-        Self::from_bytes(label, &path.display().to_string(), &blob, &manifest)
+        let (blob, manifest) = crate::input::read_policy(path)?;
+        Self::from_bytes(label, &path.display().to_string(), blob.bytes(), &manifest)
             .with_context(|| path.display().to_string())
     }
 

@@ -18,7 +18,7 @@
 use super::adam::Adam;
 use super::checkpoint;
 use super::config::{SizeProfile, TaskKind};
-use super::export::{self, AlignedBlob, Origin};
+use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
 use super::ppo::{rows, to_vec};
@@ -518,11 +518,10 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
         cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
         cfg
     };
-    let store = AlignedBlob::read(&opts.teacher)?;
+    let (store, mtext) = crate::input::read_policy(&opts.teacher)?;
     let blob = Blob::parse(store.bytes())
         .map_err(|e| anyhow::anyhow!("{}: {e}", opts.teacher.display()))?;
     let mpath = opts.teacher.with_extension("json");
-    let mtext = crate::input::read(&mpath, crate::input::Kind::Manifest)?;
     let manifest =
         crate::input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
     let (tspec, _) = cfg.specs();

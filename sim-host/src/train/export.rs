@@ -92,8 +92,7 @@ pub fn write(
     std::fs::create_dir_all(dir)?;
     let bp = dir.join(format!("{}.rmw", spec.name()));
     let jp = dir.join(format!("{}.json", spec.name()));
-    crate::atomic::write(&bp, &bytes)?;
-    crate::atomic::write(&jp, &json)?;
+    crate::atomic::write_pair(&bp, &bytes, &jp, &json)?;
     Ok(bp)
 }
 
