@@ -18,8 +18,8 @@
 #   5. constant-time evidence: identical callgrind instruction counts of the step across inputs,
 #      for the f32 and the int8 student
 #   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
-#   7. a short fuzz run of the weights-blob and manifest parsers and the CAN decoder, receiver
-#      and candump parser (RAMM_FUZZ_SECONDS, default 20, per target)
+#   7. a fuzz run of the weights-blob and manifest parsers, the CAN decoder, receiver and
+#      candump parser and the TOML configs (RAMM_FUZZ_RUNS, default 1 000 000 inputs per target)
 #
 # Step 2 also runs the exported ONNX student in ONNX Runtime from PyPI (scripts/onnx-check.sh;
 # tract runs it in the host tests).
@@ -79,8 +79,8 @@ stage "SocketCAN in a VM"
 scripts/vm-can-test.sh
 
 if [ "${RAMM_SKIP_FUZZ:-0}" != 1 ]; then
-    stage "fuzz smoke"
-    scripts/fuzz.sh "${RAMM_FUZZ_SECONDS:-20}"
+    stage "fuzz"
+    scripts/fuzz.sh "${RAMM_FUZZ_RUNS:-1000000}"
     # Negative control: a target that does not exist must fail the fuzz step.
     if RAMM_FUZZ_TARGETS=no_such_target scripts/fuzz.sh 1 >/dev/null 2>&1; then
         echo "fuzz: the fuzz step passed with a target that does not exist" >&2

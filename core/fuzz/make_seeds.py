@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Writes fuzz seeds: small valid weights blobs (blob v1) and manifests, and CAN frames and
-candump text from the HAL's recorded session.
+"""Writes fuzz seeds: small valid weights blobs (blob v1) and manifests, the shipped manifests,
+CAN frames and candump text from the HAL's recorded session, and TOML configs from the kept
+training runs.
 
 An independent implementation of the format documented in core/src/weights/mod.rs, using zlib's
 CRC-32. Usage (from core/): python3 fuzz/make_seeds.py
@@ -11,6 +12,7 @@ import struct
 import zlib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.join(HERE, "..", "..")
 DTYPES = {"f32": (1, "f"), "i8": (2, "b"), "i16": (3, "h"), "i32": (4, "i")}
 
 
@@ -92,7 +94,50 @@ def main():
         f.write(records)
     with open(os.path.join(HERE, "corpus", "can", "session.log"), "wb") as f:
         f.write(log[:4096])
+    # Manifests with every section: the shipped ones (evaluation, quantisation).
+    blobs_dir = os.path.join(ROOT, "weights", "blobs")
+    for name in ("nav-student-cpu.json", "nav-student-cpu-int8.json", "pick-teacher-cpu-wang.json"):
+        with open(os.path.join(blobs_dir, name), "rb") as f:
+            text = f.read()
+        with open(os.path.join(HERE, "corpus", "manifest", "shipped-" + name), "wb") as f:
+            f.write(text)
+    # Configs: the saved training configs of the kept runs (every table of the training, the
+    # navigation and the pick configs), each task's part as a task config of its own, and the
+    # small overlays of the documentation's form.
+    os.makedirs(os.path.join(HERE, "corpus", "config"), exist_ok=True)
+    runs = os.path.join(ROOT, "weights", "runs")
+    saved = sorted(d for d in os.listdir(runs) if os.path.exists(os.path.join(runs, d, "config.toml")))
+    for d in saved[:1]:
+        with open(os.path.join(runs, d, "config.toml")) as f:
+            text = f.read()
+        write_config("train-" + d, text)
+        for task in ("nav", "pick"):
+            write_config(task + "-" + d, task_part(text, task))
+    write_config("overlay-threads", "threads = 1\n[pick]\nobj_goal_requires_grasp = true\n")
+    write_config("overlay-nav", "[nav]\nepisode_steps = 300\n")
     print("seeds written to", os.path.join(HERE, "corpus"))
+
+
+def write_config(name, text):
+    with open(os.path.join(HERE, "corpus", "config", name + ".toml"), "w") as f:
+        f.write(text)
+
+
+def task_part(text, task):
+    """The tables `[task]` and `[task.*]` of a saved training config as a document of their own
+    (`[task.reward]` becomes `[reward]`, the keys under `[task]` top-level)."""
+    out, keep = [], False
+    for line in text.splitlines():
+        head = line.strip()
+        if head.startswith("["):
+            name = head.strip("[]")
+            keep = name == task or name.startswith(task + ".")
+            if not keep or name == task:
+                continue
+            line = line.replace(task + ".", "", 1)
+        if keep:
+            out.append(line)
+    return "\n".join(out) + "\n"
 
 
 if __name__ == "__main__":

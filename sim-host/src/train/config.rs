@@ -176,7 +176,11 @@ pub fn check_rollout(envs: usize, steps_per_env: usize) -> Result<(), ConfigErro
 /// More threads than the machine has cores: libtorch and the simulator would time-share them and
 /// every iteration would run slower than with the cores alone.
 pub fn check_threads(threads: usize) -> Result<(), ConfigError> {
-    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    // Asked once per process: on Linux the answer reads the cgroup's CPU quota from /proc.
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    let cores = *CORES.get_or_init(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
     if threads > cores {
         return Err(ConfigError(format!(
             "threads {threads} exceeds this machine's {cores} cores (0 uses all of them)"
