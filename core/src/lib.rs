@@ -27,6 +27,7 @@
 
 pub mod action;
 pub mod arch;
+pub mod camera;
 pub mod control;
 pub mod cpu;
 pub mod math;

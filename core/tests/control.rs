@@ -342,6 +342,40 @@ fn a_blind_camera_stops_and_a_partly_empty_view_does_not() {
     with_loop(|ctl| assert_eq!(ctl.tick(0, &frame(0, &far), 0.0).mode, Mode::Policy));
 }
 
+/// The blind-camera rule on real camera frames: 640×480 Xtion images reprojected into the
+/// policy's camera (`ramm_core::camera`). No return anywhere, the OpenNI zero and a wall nearer
+/// than the sensor's 0.5 m minimum range all become a blind camera; a wall at 2 m runs the policy
+/// in the Xtion's own policy camera.
+#[test]
+fn xtion_frames_that_see_nothing_stop_as_a_blind_camera() {
+    use ramm_core::camera::{Camera, DepthImage, reproject};
+    let xtion = Camera::XTION;
+    let n = xtion.len();
+    let reprojected = |img: DepthImage<'_>, to: &Camera| {
+        let mut out = vec![0.0; DEPTH_LEN];
+        reproject(img, &xtion, 640, Camera::XTION_RANGE, to, &mut out).unwrap();
+        out
+    };
+    let (nan, zero, near) = (vec![f32::NAN; n], vec![0u16; n], vec![0.3f32; n]);
+    for to in [Camera::HSR_HEAD, xtion.at_policy_size()] {
+        for (what, img) in [
+            ("all NaN", DepthImage::Metres(&nan)),
+            ("all zero", DepthImage::Millimetres(&zero)),
+            ("a wall at 0.3 m", DepthImage::Metres(&near)),
+        ] {
+            let depth = reprojected(img, &to);
+            with_loop(|ctl| {
+                let c = ctl.tick(0, &frame(0, &depth), 0.0);
+                assert_eq!(c.mode, Mode::Safe(SafeReason::DepthBlind), "{what}, {to:?}");
+                assert!(c.base_stopped());
+            });
+        }
+    }
+    let wall = vec![2.0f32; n];
+    let depth = reprojected(DepthImage::Metres(&wall), &xtion.at_policy_size());
+    with_loop(|ctl| assert_eq!(ctl.tick(0, &frame(0, &depth), 0.0).mode, Mode::Policy));
+}
+
 #[test]
 fn a_frozen_camera_stops_once_its_image_is_older_than_the_depth_limit() {
     with_loop(|ctl| {

@@ -56,8 +56,13 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
-    /// The authors' 87×58 head camera: fx = fy = 36, cx = 43.5, cy = 29.
-    pub const HSR_HEAD: Intrinsics = Intrinsics { fx: 36.0, fy: 36.0, cx: 43.5, cy: 29.0 };
+    /// The authors' 87×58 head camera: fx = fy = 36, cx = 43.5, cy = 29 — the core's
+    /// [`ramm_core::camera::Camera::HSR_HEAD`], the camera the policies are trained with and a
+    /// real camera's image is reprojected into.
+    pub const HSR_HEAD: Intrinsics = {
+        let c = ramm_core::camera::Camera::HSR_HEAD;
+        Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy }
+    };
 }
 
 /// The optical-frame pose of a camera at `position` looking along `forward`, with the top of the
