@@ -75,6 +75,10 @@ pub const DEPTH_W: usize = 87;
 pub const DEPTH_H: usize = 58;
 /// Pixels in one depth image, row-major (`row * DEPTH_W + col`).
 pub const DEPTH_LEN: usize = DEPTH_W * DEPTH_H;
+/// Control ticks per depth frame: the camera runs at 10 Hz, the control loop at 30 Hz (the
+/// simulator renders a new image every this many steps; between frames the last one is seen
+/// again).
+pub const DEPTH_EVERY_TICKS: u32 = 3;
 /// Nearest valid z-depth in metres; readings are clipped to `[DEPTH_MIN, DEPTH_MAX]`.
 pub const DEPTH_MIN: f32 = 0.1;
 /// Farthest valid z-depth in metres; a missing return (NaN) is read as this.

@@ -78,7 +78,7 @@ impl SimWorld for Floor {
         self.odom
     }
     fn depth(&mut self) -> Option<(&[f32], bool)> {
-        let new = self.steps.is_multiple_of(3);
+        let new = self.steps.is_multiple_of(u64::from(ramm_core::obs::DEPTH_EVERY_TICKS));
         if new {
             self.depth[0] = 3.0 + (self.steps / 3 % 100) as f32 * 1e-3;
         }

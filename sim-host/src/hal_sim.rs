@@ -198,7 +198,7 @@ impl SimWorld for NavWorld {
     }
 
     fn depth(&mut self) -> Option<(&[f32], bool)> {
-        let fresh = self.steps.is_multiple_of(3);
+        let fresh = self.steps.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS);
         self.student.get(nav::STUDENT_PROPRIO..).map(|d| (d, fresh))
     }
 }

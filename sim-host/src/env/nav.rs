@@ -387,7 +387,7 @@ impl Task for NavTask {
         self.prev_base_twist = *tw;
         self.prev_ee_world = ee;
         self.prev_ee_vel = ee_vel;
-        if self.t.is_multiple_of(3) {
+        if self.t.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS) {
             self.depth_due = true;
         }
         StepResult {

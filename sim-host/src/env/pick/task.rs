@@ -530,7 +530,7 @@ impl Task for PickTask {
             e.first_success.get_or_insert(self.t);
         }
         self.prev_raw = raw;
-        if self.t.is_multiple_of(3) {
+        if self.t.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS) {
             self.depth_due = true;
         }
         StepResult {
