@@ -143,6 +143,19 @@ fn differing(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> Vec<String> {
     va.iter().zip(&vb).filter(|(x, y)| !same_bits(&x.1, &y.1)).map(|(x, _)| x.0.clone()).collect()
 }
 
+/// A fresh learner of the tiny navigation run, on one libtorch thread.
+fn learner() -> ramm_sim_host::train::ppo::Learner<ramm_sim_host::env::nav::NavTask> {
+    use ramm_sim_host::env::nav::NavTask;
+    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
+    use ramm_sim_host::train::config::TrainConfig;
+    use ramm_sim_host::train::ppo::Learner;
+    tch::set_num_threads(1);
+    let cfg = TrainConfig::default().overlay(TINY).unwrap();
+    let spec = ramm_sim_host::train::runner::teacher_spec(&cfg);
+    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
+    Learner::new(cfg, spec, env)
+}
+
 /// What a resume must restore, compared bit for bit with the learner that wrote the checkpoint:
 /// the variables, the Adam moments (through the update they drive), the step count, the
 /// learning rate, the normalisers, the curriculum and the iteration. Then both learners run the
@@ -155,18 +168,7 @@ fn differing(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> Vec<String> {
 /// only difference is the next test's.
 #[test]
 fn a_restored_learner_equals_the_one_that_saved_it_bit_for_bit() {
-    use ramm_sim_host::env::nav::NavTask;
-    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
-    use ramm_sim_host::train::config::TrainConfig;
-    use ramm_sim_host::train::ppo::Learner;
     use ramm_sim_host::train::runner;
-    tch::set_num_threads(1);
-    let cfg = TrainConfig::default().overlay(TINY).unwrap();
-    let spec = runner::teacher_spec(&cfg);
-    let learner = || {
-        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
-        Learner::new(cfg.clone(), spec, env)
-    };
     let mut a = learner();
     for _ in 0..3 {
         a.iterate();
@@ -204,18 +206,8 @@ fn a_restored_learner_equals_the_one_that_saved_it_bit_for_bit() {
 /// iteration), the shuffles, the SR(λ) draws, Adam and the schedule.
 #[test]
 fn resumed_with_its_episodes_in_progress_a_run_equals_the_uninterrupted_one() {
-    use ramm_sim_host::env::nav::NavTask;
-    use ramm_sim_host::env::vec_env::{Groups, VecEnv};
-    use ramm_sim_host::train::config::TrainConfig;
-    use ramm_sim_host::train::ppo::{IterStats, Learner};
+    use ramm_sim_host::train::ppo::IterStats;
     use ramm_sim_host::train::runner;
-    tch::set_num_threads(1);
-    let cfg = TrainConfig::default().overlay(TINY).unwrap();
-    let spec = runner::teacher_spec(&cfg);
-    let learner = || {
-        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
-        Learner::new(cfg.clone(), spec, env)
-    };
     let metrics = |s: &IterStats| {
         [s.surrogate, s.value_loss, s.entropy, s.kl, s.grad_norm, s.lr].map(f64::to_bits)
     };
