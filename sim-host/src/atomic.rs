@@ -41,13 +41,13 @@ pub fn write(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> Result<()> {
 }
 
 /// Writes a weights blob and its manifest so that a reader never takes a mismatched pair:
-/// each atomically ([`write`]), the blob first. A reader that reads the manifest first and the
+/// each atomically ([`write()`]), the blob first. A reader that reads the manifest first and the
 /// blob second ([`crate::input::read_policy`]) then sees the old pair, the new pair, or — while
 /// the two renames are in flight — the old manifest beside the new blob, which the manifest's
 /// checksum tells apart and the reader reads again; never the new manifest beside the old blob.
 ///
 /// # Errors
-/// As [`write`]; a failed blob write leaves both old files in place.
+/// As [`write()`]; a failed blob write leaves both old files in place.
 pub fn write_pair(
     blob: impl AsRef<Path>,
     blob_bytes: impl AsRef<[u8]>,
