@@ -106,9 +106,8 @@ fn step_time(spec: &'static PolicySpec, seconds: f64) -> Result<Duration> {
     let len = f32_blob_len(spec);
     let mut store = vec![0u128; len.div_ceil(16)];
     let bytes: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..len];
-    ramm_weights::untrained::write(spec, 1, &mut values, bytes)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let blob = Blob::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    ramm_weights::untrained::write(spec, 1, &mut values, bytes)?;
+    let blob = Blob::parse(bytes)?;
     let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
     let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
     let obs: Vec<f32> = (0..spec.obs_len()).map(|i| 1.0 + (i % 7) as f32 * 0.1).collect();
@@ -258,7 +257,7 @@ fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
 /// Records one deployment episode of the shipped student and writes its observations.
 fn save_episode(path: &std::path::Path) -> Result<()> {
     let rec = ramm_sim_host::quantize::Recording::top_level(7, 1, (-1.0, 1.0));
-    let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU)?;
     let episode = rec.record(&driver, 0)?;
     let bytes: Vec<u8> = episode.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
     ramm_sim_host::atomic::write(path, bytes)?;
@@ -279,7 +278,7 @@ fn ir(
     let spec = &NAV_STUDENT_CPU;
     let bytes =
         if int8 { ramm_weights::NAV_STUDENT_CPU_INT8 } else { ramm_weights::NAV_STUDENT_CPU };
-    let blob = Blob::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let blob = Blob::parse(bytes)?;
     let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
     let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
     let mut rng = 0x2545_f491_4f6c_dd1du64;

@@ -80,14 +80,13 @@ pub fn main(args: &Args) -> Result<()> {
     let len = f32_blob_len(spec);
     let mut store = vec![0u128; len.div_ceil(16)];
     let bytes: &mut [u8] = &mut as_bytes(&mut store)[..len];
-    let n = untrained::write(spec, args.seed, &mut values, bytes)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let blob = Blob::parse(&bytes[..n]).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = untrained::write(spec, args.seed, &mut values, bytes)?;
+    let blob = Blob::parse(&bytes[..n])?;
     let mut source = String::new();
     untrained::source_line(args.seed, &mut source)?;
-    let manifest = untrained::manifest(spec, &blob, &source).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let manifest = untrained::manifest(spec, &blob, &source)?;
     let mut json = vec![0u8; 4096];
-    let m = manifest.write(&mut json).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let m = manifest.write(&mut json)?;
     json.truncate(m);
     json.push(b'\n');
     std::fs::create_dir_all(&args.out)?;
@@ -111,7 +110,7 @@ fn onnx(args: &Args) -> Result<()> {
         args.out.join(format!("{}.onnx-check.json", spec.name())),
     );
     ramm_sim_host::atomic::refuse_existing(&[&mp, &cp], args.force)?;
-    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let blob = Blob::parse(policy.blob_bytes())?;
     let model = onnx::export(spec, &blob)?;
     let check = onnx::check_data(spec, &blob, 8)?;
     std::fs::create_dir_all(&args.out)?;

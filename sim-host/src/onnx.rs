@@ -297,15 +297,14 @@ pub fn check_data(
     steps: usize,
 ) -> Result<serde_json::Value> {
     let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut p = ramm_core::policy::Policy::new(spec, blob, &mut mem, &mut scr)
-        .map_err(|e| anyhow!("{e}"))?;
+    let mut p = ramm_core::policy::Policy::new(spec, blob, &mut mem, &mut scr)?;
     let (mut obs_all, mut act_all, mut h_all, mut c_all) = (vec![], vec![], vec![], vec![]);
     let (mut h, mut c) = (vec![0.0; spec.hidden], vec![0.0; spec.hidden]);
     for k in 0..steps {
         let obs = reference_obs(spec, k);
         let mut a = vec![0.0; spec.actions];
-        p.step(&obs, &mut a).map_err(|e| anyhow!("{e}"))?;
-        p.state(&mut h, &mut c).map_err(|e| anyhow!("{e}"))?;
+        p.step(&obs, &mut a)?;
+        p.state(&mut h, &mut c)?;
         obs_all.push(obs);
         act_all.push(a);
         h_all.push(h.clone());

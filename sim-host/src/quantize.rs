@@ -168,9 +168,8 @@ pub fn calibrate(
             let (mut h, mut c) = (vec![0.0; spec.hidden], vec![0.0; spec.hidden]);
             let mut action = vec![0.0; spec.actions];
             for obs in &episode {
-                p.step_observed(obs, &mut action, |t, xs| r.see(t, xs), |_, _| {})
-                    .map_err(|e| anyhow!("{e}"))?;
-                p.state(&mut h, &mut c).map_err(|e| anyhow!("{e}"))?;
+                p.step_observed(obs, &mut action, |t, xs| r.see(t, xs), |_, _| {})?;
+                p.state(&mut h, &mut c)?;
                 r.cell = c.iter().fold(r.cell, |m, &v| m.max(v.abs()));
                 r.frames += 1;
             }
@@ -304,7 +303,7 @@ pub fn quantize(spec: &'static PolicySpec, blob: &Blob<'_>, r: &Ranges) -> Resul
     let len = blob_len(spec);
     let mut store = vec![0u128; len.div_ceil(16)];
     let buf: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..len];
-    let mut w = BlobWriter::new(buf, spec.fingerprint(), n).map_err(|e| anyhow!("{e}"))?;
+    let mut w = BlobWriter::new(buf, spec.fingerprint(), n)?;
     let mut descs = table.iter().take(n);
     let mut put = |bytes: &[u8]| -> Result<()> {
         let d = descs.next().context("tensor table")?;
@@ -387,7 +386,7 @@ pub fn quantize(spec: &'static PolicySpec, blob: &Blob<'_>, r: &Ranges) -> Resul
     put(&i8b(&l.weight))?;
     put(&i32b(&l.bias))?;
     put(&f32b(&l.acc_scale.iter().map(|&s| s as f32).collect::<Vec<_>>()))?;
-    let used = w.finish().map_err(|e| anyhow!("{e}"))?;
+    let used = w.finish()?;
     let bytes = bytemuck::cast_slice::<u128, u8>(&store)[..used].to_vec();
     Blob::parse(&bytes).map_err(|e| anyhow!("written int8 blob: {e}"))?;
     Ok(bytes)
@@ -485,8 +484,7 @@ pub fn compare(
                         v.extend_from_slice(xs);
                     },
                     |_, _| {},
-                )
-                .map_err(|e| anyhow!("{e}"))?;
+                )?;
                 pq.step_observed(
                     obs,
                     &mut aq,
@@ -503,8 +501,7 @@ pub fn compare(
                             e.count[i] += 1;
                         }
                     },
-                )
-                .map_err(|e| anyhow!("{e}"))?;
+                )?;
                 for (a, (&x, &y)) in af.iter().zip(&aq).enumerate() {
                     let d = f64::from(x - y).abs();
                     e.action_max[a] = e.action_max[a].max(d);

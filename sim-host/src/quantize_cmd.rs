@@ -32,12 +32,11 @@ pub fn main(a: &Args) -> Result<()> {
         a.out.join(format!("{name}-report.json")),
     );
     ramm_sim_host::atomic::refuse_existing(&[&bp, &jp, &rp], a.force)?;
-    let blob = Blob::parse(bytes_in.bytes()).map_err(|e| anyhow!("{e}"))?;
+    let blob = Blob::parse(bytes_in.bytes())?;
     f32_manifest.check(&blob, spec).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
     // The calibration episodes are driven by the shipped student unless this is that student.
     let own = spec.name() == NAV_STUDENT_CPU.name();
-    let driver = Blob::parse(if own { bytes_in.bytes() } else { ramm_weights::NAV_STUDENT_CPU })
-        .map_err(|e| anyhow!("{e}"))?;
+    let driver = Blob::parse(if own { bytes_in.bytes() } else { ramm_weights::NAV_STUDENT_CPU })?;
     let range = (f32_manifest.risk.beta_min, f32_manifest.risk.beta_max);
     let calib = Recording::top_level(a.calibration_seed, a.episodes, range);
     let check = Recording::top_level(a.calibration_seed + 1, a.check_episodes, range);
@@ -54,7 +53,7 @@ pub fn main(a: &Args) -> Result<()> {
     );
     let bytes = quantize::quantize(spec, &blob, &ranges)?;
     let qblob_store = AlignedBlob::new(&bytes);
-    let qblob = Blob::parse(qblob_store.bytes()).map_err(|e| anyhow!("{e}"))?;
+    let qblob = Blob::parse(qblob_store.bytes())?;
     let t1 = Instant::now();
     let errors = quantize::compare(spec, &blob, &qblob, &driver, &check)?;
     println!(
@@ -83,8 +82,8 @@ pub fn main(a: &Args) -> Result<()> {
     let commit = ramm_sim_host::git_commit();
     let p = &f32_manifest.provenance;
     let provenance = Provenance { commit: &commit, ..*p };
-    let mut m = Manifest::new(spec, &qblob, f32_manifest.risk, f32_manifest.normaliser, provenance)
-        .map_err(|e| anyhow!("{e}"))?;
+    let mut m =
+        Manifest::new(spec, &qblob, f32_manifest.risk, f32_manifest.normaliser, provenance)?;
     m.quantisation = Some(Quantisation {
         source: &source,
         calibration: &calibration,
@@ -94,7 +93,7 @@ pub fn main(a: &Args) -> Result<()> {
     });
     m.check(&qblob, spec).map_err(|e| anyhow!("int8 manifest: {e}"))?;
     let mut json = vec![0u8; 8192];
-    let n = m.write(&mut json).map_err(|e| anyhow!("{e}"))?;
+    let n = m.write(&mut json)?;
     json.truncate(n);
     json.push(b'\n');
 

@@ -42,13 +42,12 @@ pub fn blob_bytes(
     let (table, _) = spec.tensors();
     let len = f32_blob_len(spec);
     let mut buf = vec![0u8; len];
-    let mut w = BlobWriter::new(&mut buf, spec.fingerprint(), tensors.len())
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut w = BlobWriter::new(&mut buf, spec.fingerprint(), tensors.len())?;
     for ((_, t), desc) in tensors.iter().zip(table.iter()) {
         let data = Vec::<f32>::try_from(t.view([-1])).context("tensor to f32")?;
         w.add_tensor(desc, &data).map_err(|e| anyhow::anyhow!("{}: {e}", desc.name))?;
     }
-    let n = w.finish().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = w.finish()?;
     buf.truncate(n);
     Ok(buf)
 }
@@ -83,10 +82,9 @@ pub fn write(
             config: &origin.config,
             reward_env_steps: Some(origin.reward_env_steps),
         },
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    )?;
     let mut json = vec![0u8; 4096];
-    let m = manifest.write(&mut json).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let m = manifest.write(&mut json)?;
     json.truncate(m);
     json.push(b'\n');
     std::fs::create_dir_all(dir)?;

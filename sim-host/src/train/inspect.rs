@@ -106,7 +106,7 @@ pub fn critic_traces(
         loop {
             task.observe(g, &mut rng, &mut actor, &mut crit, &mut []);
             critic_obs.extend_from_slice(&crit);
-            net.step(&actor, &mut action).map_err(|e| anyhow::anyhow!("{e}"))?;
+            net.step(&actor, &mut action)?;
             let r = task.step(&action, &mut rng);
             ret += f64::from(r.reward);
             if r.terminated || r.truncated {
