@@ -48,7 +48,7 @@ pub fn read_policy(blob: &Path) -> anyhow::Result<(crate::blob_file::AlignedBlob
 fn pair_matches(manifest: &[u8], blob: &[u8]) -> Option<bool> {
     let m = Manifest::parse(manifest).ok()?;
     let b = ramm_core::weights::Blob::parse(blob).ok()?;
-    Some(usize::try_from(m.blob.len).ok() == Some(b.total_len()) && m.blob.crc32 == b.crc32())
+    Some(m.check_blob(&b).is_ok())
 }
 
 /// What a file is read as, which decides its size cap.

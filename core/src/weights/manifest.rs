@@ -239,16 +239,7 @@ impl<'a> Manifest<'a> {
             return Err(WeightsError::WrongArchitecture { expected, found: self.arch_id });
         }
         blob.check_arch(spec)?;
-        if usize::try_from(self.blob.len).ok() != Some(blob.total_len()) {
-            return Err(
-                ManifestError::BlobLen { blob: blob.total_len(), manifest: self.blob.len }.into()
-            );
-        }
-        if self.blob.crc32 != blob.crc32() {
-            return Err(
-                ManifestError::BlobCrc { blob: blob.crc32(), manifest: self.blob.crc32 }.into()
-            );
-        }
+        self.check_blob(blob)?;
         match (self.dtype, &self.quantisation) {
             (DType::F32, None) => {
                 if let Some(t) = blob.iter().find(|t| t.dtype != self.dtype) {
@@ -290,6 +281,25 @@ impl<'a> Manifest<'a> {
         // ε is part of the forward pass: bit-exact equality is the contract.
         if self.normaliser.eps.to_bits() != crate::obs::NORM_EPS.to_bits() {
             return Err(ManifestError::NormEps(self.normaliser.eps).into());
+        }
+        Ok(())
+    }
+
+    /// Whether this manifest describes `blob`: its length and checksum (part of
+    /// [`Manifest::check`], which also checks the architecture, dtypes, β range and ε).
+    ///
+    /// # Errors
+    /// [`ManifestError::BlobLen`] or [`ManifestError::BlobCrc`].
+    pub fn check_blob(&self, blob: &Blob<'_>) -> Result<(), WeightsError> {
+        if usize::try_from(self.blob.len).ok() != Some(blob.total_len()) {
+            return Err(
+                ManifestError::BlobLen { blob: blob.total_len(), manifest: self.blob.len }.into()
+            );
+        }
+        if self.blob.crc32 != blob.crc32() {
+            return Err(
+                ManifestError::BlobCrc { blob: blob.crc32(), manifest: self.blob.crc32 }.into()
+            );
         }
         Ok(())
     }
