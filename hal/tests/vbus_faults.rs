@@ -296,13 +296,17 @@ fn malformed_and_replayed_frames_are_rejected() {
     let _ = FORWARD;
 }
 
-/// Junk frames (an identifier the protocol does not know) sent by a third node.
+/// A junk frame: an identifier the protocol does not know.
+fn junk_frame() -> ramm_hal::can::CanFrame {
+    use embedded_can::{Frame, StandardId};
+    ramm_hal::can::CanFrame::new(StandardId::new(0x555).unwrap(), &[0xAA; 8]).unwrap()
+}
+
+/// `n` junk frames sent by a third node.
 fn junk(port: &mut ramm_hal::vbus::Port<'_>, n: usize) {
     use embedded_can::blocking::Can;
-    use embedded_can::{Frame, StandardId};
-    let f = ramm_hal::can::CanFrame::new(StandardId::new(0x555).unwrap(), &[0xAA; 8]).unwrap();
     for _ in 0..n {
-        port.transmit(&f).unwrap();
+        port.transmit(&junk_frame()).unwrap();
     }
 }
 
@@ -343,15 +347,12 @@ impl embedded_can::blocking::Can for Babbling<'_> {
         self.port.transmit(frame)
     }
     fn receive(&mut self) -> Result<Self::Frame, Self::Error> {
-        use embedded_can::{Frame, StandardId};
         self.count = (self.count + 1) % (self.junk + 1);
         if self.junk > 0 && self.count != 0 {
-            return Ok(Self::Frame::new(StandardId::new(0x555).unwrap(), &[0xAA; 8]).unwrap());
+            return Ok(junk_frame());
         }
         match self.port.receive() {
-            Err(ramm_hal::vbus::VbusError::Empty) if self.junk > 0 => {
-                Ok(Self::Frame::new(StandardId::new(0x555).unwrap(), &[0x55; 8]).unwrap())
-            }
+            Err(ramm_hal::vbus::VbusError::Empty) if self.junk > 0 => Ok(junk_frame()),
             r => r,
         }
     }
