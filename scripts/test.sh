@@ -18,13 +18,15 @@
 #   5. constant-time evidence: identical callgrind instruction counts of the step across inputs,
 #      for the f32 and the int8 student
 #   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
-#   7. a fuzz run of the weights-blob and manifest parsers, the CAN decoder, receiver and
+#   7. the ROS 1 backend against Debian's real ROS master and a rospy fake HSR-B, with its
+#      fault cases, in real time (scripts/ros-test.sh; installs ros-core and rospy)
+#   8. a fuzz run of the weights-blob and manifest parsers, the CAN decoder, receiver and
 #      candump parser and the TOML configs (RAMM_FUZZ_RUNS, default 1 000 000 inputs per target)
 #
 # Step 2 also runs the exported ONNX student in ONNX Runtime from PyPI (scripts/onnx-check.sh;
 # tract runs it in the host tests).
 #
-# Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 7)
+# Usage: scripts/test.sh            (RAMM_SKIP_FUZZ=1 skips step 8)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -42,8 +44,10 @@ stage "format, lints, docs"
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo clippy -p ramm-hal --features socketcan --all-targets --locked -- -D warnings
+cargo clippy -p ramm-hal --features ros --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features socketcan --no-deps --locked
+RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features ros --no-deps --locked
 cargo clippy -p ramm-sim-host --features train --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-sim-host --features train --no-deps --locked
 
@@ -77,6 +81,9 @@ fi
 
 stage "SocketCAN in a VM"
 scripts/vm-can-test.sh
+
+stage "ROS 1: the HSR backend against a real master"
+scripts/ros-test.sh
 
 if [ "${RAMM_SKIP_FUZZ:-0}" != 1 ]; then
     stage "fuzz"

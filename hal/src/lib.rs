@@ -19,6 +19,7 @@
 //! | `mock` | a recording mock robot (feature `std`) | |
 //! | `runner`, `rt` | the real-time runner, `SCHED_FIFO`/`mlockall` (feature `std`) | |
 //! | `socketcan` | the Linux SocketCAN backend (feature `socketcan`) | |
+//! | `ros` | a ROS 1 client and the HSR-B's ROS interface as a backend (feature `ros`) | |
 //!
 //! Backends of the device traits: [`HsrCan`](can::HsrCan) (over SocketCAN, the virtual bus or
 //! an MCU driver), [`SimBackend`](sim::SimBackend) and `MockRobot`. Every command goes
@@ -61,6 +62,8 @@ pub mod watchdog;
 
 #[cfg(feature = "std")]
 pub mod mock;
+#[cfg(feature = "ros")]
+pub mod ros;
 #[cfg(feature = "std")]
 pub mod rt;
 #[cfg(feature = "std")]

@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# The ROS tests: ramm-hal's ROS 1 backend against Debian's real ROS 1 master and a fake HSR-B
+# written with rospy (hal/tests/ros/fake_hsr.py).
+#
+#   1. Debian's ROS 1 packages when missing (needs root): ros-core (roscore, rosmsg, rostopic,
+#      rosbag), python3-rospy and the message packages;
+#   2. the message types' MD5 sums in hal/src/ros/msg.rs against `rosmsg md5`;
+#   3. a roscore on a free port and the fake HSR on it, logs under target/ros/;
+#   4. the unit tests of the ROS client, then the live tests (hal/tests/ros_live.rs, release,
+#      one at a time), then the dead-master test, which kills the master, last.
+#
+# Exit status: 0 all passed; 1 a check failed.
+# Usage: scripts/ros-test.sh
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+OUT="$ROOT/target/ros"
+mkdir -p "$OUT"
+log() { printf 'ros-test: %s\n' "$*"; }
+fail() { printf 'ros-test: FAILED: %s\n' "$*" >&2; exit 1; }
+
+# --- 1. packages ---------------------------------------------------------------------------------
+PKGS="ros-core python3-rospy python3-rostopic python3-rosbag python3-std-msgs python3-geometry-msgs
+      python3-sensor-msgs python3-nav-msgs python3-trajectory-msgs"
+missing=""
+for p in $PKGS; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+    [ "$(id -u)" = 0 ] || fail "missing Debian packages:$missing (run as root to install them)"
+    log "installing$missing"
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
+fi
+
+# --- 2. MD5 sums ---------------------------------------------------------------------------------
+n=0
+while read -r ty md5; do
+    got="$(rosmsg md5 "$ty")"
+    [ "$got" = "$md5" ] || fail "$ty: msg.rs says $md5, rosmsg md5 says $got"
+    n=$((n + 1))
+done < <(awk -F'"' '/const TYPE: .* = "/ {t=$2} /const MD5: .* = "/ {print t, $2}' hal/src/ros/msg.rs)
+[ "$n" -ge 10 ] || fail "found only $n message types in msg.rs"
+log "$n message MD5 sums agree with rosmsg"
+
+# Debian's rospy is for Debian's Python, whatever `python3` is first on PATH.
+PY=/usr/bin/python3
+
+# --- 3. master and fake robot --------------------------------------------------------------------
+PORT="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+export ROS_MASTER_URI="http://127.0.0.1:$PORT" ROS_IP=127.0.0.1 ROS_HOME="$OUT/home"
+RECORD="$OUT/commands.jsonl"
+: > "$RECORD"
+PIDS=()
+cleanup() { for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; done; }
+trap cleanup EXIT
+# roscore is a Python wrapper that starts rosmaster and rosout; kill the master process itself.
+rosmaster --core -p "$PORT" > "$OUT/rosmaster.log" 2>&1 &
+MASTER=$!
+PIDS+=("$MASTER")
+for _ in $(seq 50); do
+    $PY -c "import xmlrpc.client,sys; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
+    sleep 0.2
+done
+$PY hal/tests/ros/fake_hsr.py "$RECORD" > "$OUT/fake_hsr.log" 2>&1 &
+PIDS+=("$!")
+for _ in $(seq 100); do grep -q 'fake_hsr: ready' "$OUT/fake_hsr.log" && break; sleep 0.1; done
+grep -q 'fake_hsr: ready' "$OUT/fake_hsr.log" || fail "the fake HSR did not start: $(tail -5 "$OUT/fake_hsr.log")"
+log "master on $ROS_MASTER_URI (pid $MASTER), fake HSR up"
+
+# --- 4. tests ------------------------------------------------------------------------------------
+cargo test -p ramm-hal --features ros --locked --lib ros
+# Negative control: without the master's address the live tests must fail, not pass.
+if cargo test --release -p ramm-hal --features ros --locked --test ros_live -- --ignored \
+    --exact the_runstop_button_stops_the_base >/dev/null 2>&1; then
+    fail "a live test passed without RAMM_ROS_MASTER"
+fi
+export RAMM_ROS_MASTER="$ROS_MASTER_URI" RAMM_ROS_RECORD="$RECORD"
+cargo test --release -p ramm-hal --features ros --locked --test ros_live -- --ignored \
+    --test-threads=1 --nocapture --skip a_dead_master
+RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --locked \
+    --test ros_live -- --ignored --nocapture --exact a_dead_master_stops_the_base_and_latches
+log "all passed"
