@@ -7,7 +7,8 @@
 #   2. the message types' MD5 sums in hal/src/ros/msg.rs against `rosmsg md5`;
 #   3. a roscore on a free port and the fake HSR on it, logs under target/ros/;
 #   4. the unit tests of the ROS client, then the live tests (hal/tests/ros_live.rs, release,
-#      one at a time), then the dead-master test, which kills the master, last.
+#      one at a time), then `ramm deploy` end to end (hal/tests/ros/deploy_check.py), then the
+#      dead-master test, which kills the master, last.
 #
 # Exit status: 0 all passed; 1 a check failed.
 # Usage: scripts/ros-test.sh
@@ -79,6 +80,9 @@ fi
 export RAMM_ROS_MASTER="$ROS_MASTER_URI" RAMM_ROS_RECORD="$RECORD"
 cargo test --release -p ramm-hal --features ros --locked --test ros_live -- --ignored \
     --test-threads=1 --nocapture --skip a_dead_master
+# `ramm deploy` end to end: refusal, head, goal, refusals, SIGTERM.
+cargo build --release -p ramm-sim-host --locked --bin ramm
+$PY hal/tests/ros/deploy_check.py "$ROOT/target/release/ramm" "$RECORD"
 RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --locked \
     --test ros_live -- --ignored --nocapture --exact a_dead_master_stops_the_base_and_latches
 log "all passed"

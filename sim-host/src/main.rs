@@ -8,9 +8,11 @@
 //! ramm export     write a weights blob + manifest (today: the deterministic untrained blob)
 //! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
 //! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
+//! ramm deploy     the navigation student on a real HSR-B over ROS 1
 //! ```
 
 mod bench;
+mod deploy;
 mod eval_cmd;
 mod export;
 mod quantize_cmd;
@@ -58,6 +60,8 @@ enum Command {
     Plot(train_cmd::PlotArgs),
     /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
     Distill(train_cmd::DistillArgs),
+    /// Drive a real HSR-B over ROS 1 with the navigation student (β and the goal from ROS topics)
+    Deploy(deploy::Args),
 }
 
 /// A β on the command line: a finite number (negative ones written as they are, `-1`).
@@ -78,5 +82,6 @@ fn main() -> anyhow::Result<()> {
         Command::Distill(a) => train_cmd::distill(&a),
         Command::Critic(a) => train_cmd::critic(&a),
         Command::Plot(a) => train_cmd::plot(&a),
+        Command::Deploy(a) => deploy::main(&a),
     }
 }
