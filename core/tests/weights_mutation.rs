@@ -288,6 +288,8 @@ proptest! {
         trained in any::<bool>(),
         evaluated in any::<bool>(),
         quantised in any::<bool>(),
+        with_camera in any::<bool>(),
+        focal in 1.0f32..500.0,
         scale in 1e-4f32..1.0,
         zp in -128i32..=127,
         run in "[ -~&&[^\"\\\\]]{0,40}",
@@ -322,6 +324,13 @@ proptest! {
                 frames: samples,
                 scale: core::array::from_fn(|i| scale * (i + 1) as f32),
                 zero_point: core::array::from_fn(|i| zp.wrapping_add(i as i32).clamp(-128, 127)),
+            }),
+            camera: with_camera.then_some(ramm_core::weights::CameraInfo {
+                model: "xtion",
+                fx: focal,
+                fy: focal * 0.9,
+                cx: 43.5,
+                cy: -scale,
             }),
         };
         let mut out = [0u8; 2048];

@@ -61,8 +61,12 @@ pub struct Args {
     /// β at the start (default: the manifest's risk-neutral end: Wang 0, CVaR 1).
     #[arg(long, allow_hyphen_values = true)]
     beta: Option<f32>,
-    /// Refuse to start when the robot's camera covers less than this fraction of the trained
-    /// camera's view (the shipped student was trained on a wider camera than the HSR's Xtion).
+    /// Run a student whose training camera differs from the robot's (beyond 5 % in focal
+    /// length or 1 px in principal point at 87×58), the robot's image reprojected into it.
+    #[arg(long)]
+    allow_other_camera: bool,
+    /// With --allow-other-camera: refuse when the robot's camera covers less than this
+    /// fraction of the trained camera's view.
     #[arg(long, default_value_t = 0.9)]
     min_coverage: f32,
     /// Stop after this many ticks (default: until SIGINT/SIGTERM).
@@ -100,6 +104,18 @@ fn odom_to_base(p: [f32; 3], odom: &Odometry) -> [f32; 3] {
     let (s, c) = odom.yaw.get().sin_cos();
     let (dx, dy) = (p[0] - odom.x.get(), p[1] - odom.y.get());
     [c * dx + s * dy, -s * dx + c * dy, p[2]]
+}
+
+/// Whether `robot` (any size) is `trained` (87×58) within 5 % in focal length and 1 px in
+/// principal point, at the policy's size.
+fn same_camera(robot: &Camera, trained: &Camera) -> bool {
+    let r = robot.at_policy_size();
+    let t = trained.at_policy_size();
+    let focal = |a: f32, b: f32| (a / b - 1.0).abs() <= 0.05;
+    focal(r.fx, t.fx)
+        && focal(r.fy, t.fy)
+        && (r.cx - t.cx).abs() <= 1.0
+        && (r.cy - t.cy).abs() <= 1.0
 }
 
 /// The fraction of the policy camera's view that `robot` covers.
@@ -304,7 +320,8 @@ pub fn main(a: &Args) -> Result<()> {
         node.master_uri = m.clone();
     }
     let master = node.master_uri.clone();
-    let cfg = HsrRosConfig::default();
+    let trained = policy.camera;
+    let cfg = HsrRosConfig { policy_camera: trained.camera(), ..HsrRosConfig::default() };
     let mut hsr = RosHsr::connect(node, cfg.clone())
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("connecting to the ROS master at {master}"))?;
@@ -372,19 +389,32 @@ pub fn main(a: &Args) -> Result<()> {
     let (fh, fv) = cam.fov_deg();
     let (ph, pv) = cfg.policy_camera.fov_deg();
     eprintln!(
-        "deploy: the robot's camera ({}x{}, {fh:.1}° x {fv:.1}°) covers {:.0} % of the trained \
-         camera's view ({ph:.1}° x {pv:.1}°)",
+        "deploy: the robot's camera ({}x{}, {fh:.1}° x {fv:.1}°) covers {:.0} % of the view of \
+         the camera the student was trained with ({}, {ph:.1}° x {pv:.1}°)",
         cam.width,
         cam.height,
-        covered * 100.0
+        covered * 100.0,
+        trained.name(),
     );
-    if covered < a.min_coverage {
-        bail!(
-            "the robot's camera covers {:.0} % of the view the policy was trained with, less than \
-             --min-coverage {:.0} %: this student was trained for another camera",
-            covered * 100.0,
-            a.min_coverage * 100.0
-        );
+    if !same_camera(&cam, &cfg.policy_camera) {
+        if !a.allow_other_camera {
+            bail!(
+                "the robot's camera is not the one the student was trained with ({}): its \
+                 intrinsics at 87x58 are {:?}, the trained camera's {:?}; a student trained for \
+                 this camera is needed (or --allow-other-camera to run reprojected)",
+                trained.name(),
+                cam.at_policy_size(),
+                cfg.policy_camera
+            );
+        }
+        if covered < a.min_coverage {
+            bail!(
+                "the robot's camera covers {:.0} % of the view the policy was trained with, less \
+                 than --min-coverage {:.0} %",
+                covered * 100.0,
+                a.min_coverage * 100.0
+            );
+        }
     }
 
     let spec = policy.spec;
@@ -454,6 +484,18 @@ mod tests {
         let facing_y = Odometry { yaw: Radians(std::f32::consts::FRAC_PI_2), ..Default::default() };
         let g = base_to_odom([2.0, 0.0, 0.5], &facing_y);
         assert!(g[0].abs() < 1e-6 && (g[1] - 2.0).abs() < 1e-6 && g[2] == 0.5, "{g:?}");
+    }
+
+    #[test]
+    fn a_camera_is_the_trained_one_within_the_tolerance_at_the_policy_size() {
+        let x = Camera::XTION;
+        assert!(same_camera(&x, &x.at_policy_size()));
+        assert!(!same_camera(&x, &Camera::HSR_HEAD));
+        assert!(same_camera(&Camera { fx: x.fx * 1.04, ..x }, &x.at_policy_size()));
+        assert!(!same_camera(&Camera { fx: x.fx * 1.06, ..x }, &x.at_policy_size()));
+        // 1 px at 87 columns is 7.4 px at 640.
+        assert!(same_camera(&Camera { cx: x.cx + 7.0, ..x }, &x.at_policy_size()));
+        assert!(!same_camera(&Camera { cx: x.cx + 8.0, ..x }, &x.at_policy_size()));
     }
 
     #[test]

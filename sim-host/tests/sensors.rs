@@ -9,7 +9,8 @@ use ramm_core::obs::{
 };
 use ramm_sim_host::geometry::{Pose, Primitive, Quat, Scene, Shape, Tag, TagSet, Vec3, cast_floor};
 use ramm_sim_host::sensors::{
-    DEPTH_NOISE, DepthCamera, HeightScanner, Intrinsics, SCAN_OFFSET, add_depth_noise, optical_pose,
+    CameraModel, DEPTH_NOISE, DepthCamera, HeightScanner, Intrinsics, SCAN_OFFSET, add_depth_noise,
+    drop_returns, optical_pose,
 };
 
 /// A random 6×6 m room: 4 walls, boxes (yawed or fully rotated), vertical cylinders, capsules
@@ -330,6 +331,40 @@ fn noise_is_uniform_in_range_and_uses_the_callers_stream() {
     assert!(img.iter().all(|&v| (v - 5.0).abs() <= DEPTH_NOISE));
     let mean = img.iter().map(|&v| v - 5.0).sum::<f32>() / DEPTH_LEN as f32;
     assert!(mean.abs() < 0.005, "{mean}");
+}
+
+/// The Xtion model: its field of view at 87×58 (a floor 1 m below still reads 1 m everywhere),
+/// readings outside 0.5–9.2 m and 2 % of the pixels become "no return"; the authors' camera
+/// drops nothing and draws nothing from the stream.
+#[test]
+fn the_xtion_model_sees_its_field_of_view_and_loses_its_returns() {
+    let x = CameraModel::Xtion;
+    let (h, v) = x.camera().fov_deg();
+    assert!((h - 60.0).abs() < 0.1 && (v - 46.8).abs() < 0.1, "{h} x {v}");
+    let mut cam =
+        DepthCamera::new(x.intrinsics(), ramm_sim_host::sensors::DEFAULT_TILE, TagSet::ALL);
+    let pose = optical_pose(Vec3::new(0.3, -0.2, 1.0), -Vec3::Z, Vec3::X);
+    let mut img = [0.0f32; DEPTH_LEN];
+    cam.render(&Scene::default(), &pose, &mut img);
+    assert!(img.iter().all(|&v| (v - 1.0).abs() < 1e-5));
+    // Range: 0.4 m and 9.5 m are lost, 0.5, 1 and 9.2 m kept.
+    let mut px = [0.4, 0.5, 1.0, 9.2, 9.5];
+    drop_returns(&mut px, x.range(), 0.0, &mut || unreachable!("no dropout, no draw"));
+    assert_eq!(px, [DEPTH_MAX, 0.5, 1.0, 9.2, DEPTH_MAX]);
+    // Dropout: about 2 % of a large sample.
+    let mut rng = Rng::new(9);
+    let mut img = vec![1.0f32; 100 * DEPTH_LEN];
+    drop_returns(&mut img, x.range(), x.dropout(), &mut || rng.unit());
+    let lost = img.iter().filter(|&&v| v == DEPTH_MAX).count() as f64 / img.len() as f64;
+    assert!((lost - 0.02).abs() < 0.002, "{lost}");
+    // The authors' camera: nothing lost, nothing drawn.
+    let h = CameraModel::HsrHead;
+    let mut img = [0.05f32, 12.0, 1.0];
+    drop_returns(&mut img, h.range(), h.dropout(), &mut || unreachable!());
+    assert_eq!(img, [0.05, 12.0, 1.0]);
+    assert_eq!(CameraModel::from_name("xtion"), Some(x));
+    assert_eq!(CameraModel::from_name(h.name()), Some(h));
+    assert_eq!(CameraModel::from_name("kinect"), None);
 }
 
 /// Flat floor: every reading is `0 − 0 − 0.5` for a base on the floor, whatever its yaw.

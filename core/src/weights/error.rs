@@ -155,6 +155,9 @@ pub enum ManifestError {
     /// The manifest's quantisation entry is missing, non-finite or does not match the blob's
     /// activation table.
     Quantisation,
+    /// The `camera` entry's focal lengths are not positive and finite, or its principal point
+    /// is not finite.
+    Camera,
 }
 
 impl fmt::Display for ManifestError {
@@ -188,6 +191,7 @@ impl fmt::Display for ManifestError {
             Self::Quantisation => {
                 f.write_str("manifest quantisation is missing, non-finite or not the blob's")
             }
+            Self::Camera => f.write_str("manifest camera intrinsics are not positive and finite"),
         }
     }
 }

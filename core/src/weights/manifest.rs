@@ -20,6 +20,9 @@
 //!                "collision":[0.05,0.04,0.04,0.03,0.03]}
 //! ```
 //!
+//! A student trained with another camera than the authors' head camera names it, at 87×58:
+//! `"camera":{"model":"xtion","fx":75.33,"fy":66.97,"cx":43.5,"cy":29.0}` ([`CameraInfo`]).
+//!
 //! Strings are borrowed from the document, so they must be plain: no JSON escapes (`\`) and no
 //! control characters ([`ManifestError::EscapedString`]).
 
@@ -28,6 +31,7 @@ use serde::{Deserialize, Serialize};
 use super::blob::{Blob, DType};
 use super::error::{ManifestError, WeightsError};
 use crate::arch::PolicySpec;
+use crate::camera::Camera;
 use crate::quant::table::{self as qtable, N_ACTIVATIONS};
 use crate::risk::Distortion;
 
@@ -61,6 +65,46 @@ pub struct Manifest<'a> {
     /// How an int8 blob was quantised (required for `dtype` i8, absent for f32).
     #[serde(borrow, default, skip_serializing_if = "Option::is_none")]
     pub quantisation: Option<Quantisation<'a>>,
+    /// The depth camera a student was trained with; absent: the authors' head camera,
+    /// [`Camera::HSR_HEAD`] (every student before the field existed; teachers see no depth).
+    #[serde(borrow, default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraInfo<'a>>,
+}
+
+/// A student's training camera at the policy's 87×58: a model name and its intrinsics in
+/// pixels (the conventions of [`crate::camera`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraInfo<'a> {
+    /// The sensor model (`hsr-head`, `xtion`).
+    pub model: &'a str,
+    /// Focal length along x.
+    pub fx: f32,
+    /// Focal length along y.
+    pub fy: f32,
+    /// Principal point, columns.
+    pub cx: f32,
+    /// Principal point, rows.
+    pub cy: f32,
+}
+
+impl<'a> CameraInfo<'a> {
+    /// `camera` (rescaled to 87×58) under the name `model`.
+    pub fn new(model: &'a str, camera: &Camera) -> Self {
+        let c = camera.at_policy_size();
+        Self { model, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy }
+    }
+    /// The camera.
+    pub fn camera(&self) -> Camera {
+        Camera {
+            width: crate::obs::DEPTH_W as u16,
+            height: crate::obs::DEPTH_H as u16,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+        }
+    }
 }
 
 /// How an int8 blob was made: the calibration data and the activation quantisation it chose
@@ -184,7 +228,14 @@ impl<'a> Manifest<'a> {
             provenance,
             evaluation: None,
             quantisation: None,
+            camera: None,
         })
+    }
+
+    /// The camera the policy was trained with at 87×58 ([`Manifest::camera`], else
+    /// [`Camera::HSR_HEAD`]).
+    pub fn trained_camera(&self) -> Camera {
+        self.camera.map_or(Camera::HSR_HEAD, |c| c.camera())
     }
 
     /// Parses a manifest from `json`, borrowing its strings. Does not check it against a blob;
@@ -324,6 +375,16 @@ impl<'a> Manifest<'a> {
         {
             return Err(ManifestError::Quantisation.into());
         }
+        if let Some(c) = &self.camera
+            && !(c.fx.is_finite()
+                && c.fy.is_finite()
+                && c.fx > 0.0
+                && c.fy > 0.0
+                && c.cx.is_finite()
+                && c.cy.is_finite())
+        {
+            return Err(ManifestError::Camera.into());
+        }
         Ok(())
     }
 
@@ -332,7 +393,10 @@ impl<'a> Manifest<'a> {
         let plain = |s: &str| !s.bytes().any(|b| b == b'\\' || b < 0x20 || b == b'"');
         let summary = self.evaluation.map_or("", |e| e.summary);
         let (qs, qc) = self.quantisation.map_or(("", ""), |q| (q.source, q.calibration));
-        if [self.arch, p.source, p.run, p.commit, p.config, summary, qs, qc].into_iter().all(plain)
+        let model = self.camera.map_or("", |c| c.model);
+        if [self.arch, p.source, p.run, p.commit, p.config, summary, qs, qc, model]
+            .into_iter()
+            .all(plain)
         {
             Ok(())
         } else {
@@ -460,6 +524,31 @@ mod tests {
         assert_eq!(m.write(&mut out), Err(ManifestError::EscapedString.into()));
     }
 
+    #[test]
+    fn a_training_camera_round_trips_must_be_valid_and_defaults_to_the_head_camera() {
+        let (buf, len) = blob_bytes();
+        let blob = Blob::parse(&buf.0[..len]).unwrap();
+        let mut m = manifest(&blob);
+        assert_eq!(m.trained_camera(), Camera::HSR_HEAD, "no entry: the authors' camera");
+        let c = CameraInfo::new("xtion", &Camera::XTION);
+        m.camera = Some(c);
+        let mut out = [0u8; 1024];
+        let n = m.write(&mut out).unwrap();
+        let text = core::str::from_utf8(&out[..n]).unwrap();
+        assert!(text.contains(r#""camera":{"model":"xtion","fx":"#), "{text}");
+        let back = Manifest::parse(&out[..n]).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.trained_camera(), Camera::XTION.at_policy_size());
+        for bad in [0.0, -1.0, f32::INFINITY, f32::NAN] {
+            m.camera = Some(CameraInfo { fx: bad, ..c });
+            assert_eq!(m.write(&mut out), Err(ManifestError::Camera.into()), "fx {bad}");
+        }
+        m.camera = Some(CameraInfo { cy: f32::NAN, ..c });
+        assert_eq!(m.write(&mut out), Err(ManifestError::Camera.into()));
+        m.camera = Some(CameraInfo { model: "x\\y", ..c });
+        assert_eq!(m.write(&mut out), Err(ManifestError::EscapedString.into()));
+    }
+
     /// A number that overflows `f32` (`1e39` parses to +∞) is refused by `parse`, in every
     /// section, so that whatever parses writes back (the fuzz target's round-trip property).
     #[test]
@@ -481,11 +570,12 @@ mod tests {
             scale: [0.5; N_ACTIVATIONS],
             zero_point: [-3; N_ACTIVATIONS],
         });
+        m.camera = Some(CameraInfo { model: "m", fx: 36.0, fy: 36.0, cx: 43.5, cy: 29.0 });
         let mut out = [0u8; 1024];
         let n = m.write(&mut out).unwrap();
         let text = core::str::from_utf8(&out[..n]).unwrap();
         assert_eq!(Manifest::parse(text.as_bytes()).unwrap(), m, "the finite one round-trips");
-        let cases: [(&str, &str, ManifestError); 5] = [
+        let cases: [(&str, &str, ManifestError); 6] = [
             (
                 r#""beta_max":1.0"#,
                 r#""beta_max":1e39"#,
@@ -495,6 +585,7 @@ mod tests {
             (r#""success":[0.5"#, r#""success":[1e39"#, ManifestError::Evaluation),
             (r#""collision":[0.25"#, r#""collision":[-1e39"#, ManifestError::Evaluation),
             (r#""scale":[0.5"#, r#""scale":[1e39"#, ManifestError::Quantisation),
+            (r#""cx":43.5"#, r#""cx":1e39"#, ManifestError::Camera),
         ];
         for (from, to, want) in cases {
             let edited = replace(text, from, to);

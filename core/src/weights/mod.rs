@@ -112,8 +112,8 @@ pub use blob::{
 };
 pub use error::{ManifestError, TableFault, TensorName, WeightsError};
 pub use manifest::{
-    BlobInfo, Evaluation, MANIFEST_FORMAT, Manifest, NormaliserInfo, Provenance, Quantisation,
-    RiskInfo,
+    BlobInfo, CameraInfo, Evaluation, MANIFEST_FORMAT, Manifest, NormaliserInfo, Provenance,
+    Quantisation, RiskInfo,
 };
 pub use writer::{BlobWriter, f32_blob_len};
 

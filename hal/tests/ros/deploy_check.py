@@ -4,8 +4,8 @@
 Run by scripts/ros-test.sh with the master and the fake robot up:
 
   1. the default start is refused: the shipped student was trained for a wider camera than the
-     fake Xtion (the error names the coverage);
-  2. with --min-coverage 0.2 it starts, commands the head to tilt -30 degrees, and stands still
+     fake Xtion (the error names both cameras);
+  2. with --allow-other-camera --min-coverage 0.2 it starts (reprojected), commands the head to tilt -30 degrees, and stands still
      until a goal arrives;
   3. a goal in `odom` on /ramm/goal: the base drives (twists at the robot) and /ramm/status says
      mode=policy;
@@ -73,14 +73,14 @@ def main():
     # 1. refused by default
     r = subprocess.run([BIN, "deploy", "--no-realtime", "--name", "ramm_deploy_refused"],
                        capture_output=True, text=True, timeout=60)
-    if r.returncode == 0 or "covers" not in r.stderr:
+    if r.returncode == 0 or "not the one the student was trained with" not in r.stderr:
         fail(f"the default start was not refused for the camera: rc {r.returncode}, {r.stderr[-400:]}")
-    why = next(l for l in r.stderr.splitlines() if "covers" in l)
+    why = next(l for l in r.stderr.splitlines() if "trained with" in l)
     print("deploy-check: refused by default:", why.strip(), flush=True)
 
     # 2. started with a lower coverage bound
     t0 = time.time()
-    p = subprocess.Popen([BIN, "deploy", "--no-realtime", "--min-coverage", "0.2"],
+    p = subprocess.Popen([BIN, "deploy", "--no-realtime", "--allow-other-camera", "--min-coverage", "0.2"],
                          stderr=subprocess.PIPE, text=True)
     try:
         drive(p, goal, beta, t0)

@@ -219,6 +219,9 @@ pub struct NavConfig {
     pub proprio_noise: f32,
     /// Half-width of the uniform depth noise (m; paper 0.1).
     pub depth_noise: f32,
+    /// The head depth sensor the student sees through (its field of view, valid range and
+    /// missing returns).
+    pub camera: crate::sensors::CameraModel,
     /// β sampling.
     pub beta: BetaSampling,
 }
@@ -244,6 +247,7 @@ impl Default for NavConfig {
             cylinder_noise: 0.05,
             proprio_noise: 0.01,
             depth_noise: 0.1,
+            camera: crate::sensors::CameraModel::HsrHead,
             beta: BetaSampling::default(),
         }
     }

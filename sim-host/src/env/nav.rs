@@ -30,7 +30,7 @@ use super::rng::Rng;
 use super::vec_env::{Dims, Groups, StepResult, Task};
 use crate::geometry::{Primitive, Scene, Tag, TagSet, Vec3, overlaps_floor};
 use crate::robot::{self, LinkPoses, Planar, Robot, RobotBody, SUBSTEP_DT, SUBSTEPS};
-use crate::sensors::{DepthCamera, HeightScanner, add_depth_noise};
+use crate::sensors::{DepthCamera, HeightScanner, add_depth_noise, drop_returns};
 use glam::Vec2;
 use ramm_core::action::{HSR, Postprocessor};
 use ramm_core::obs::{self, DEPTH_LEN, NAV_ACTIONS, RobotState, SCAN_LEN, TaskInput, nav};
@@ -99,6 +99,7 @@ impl NavTask {
     pub fn new(cfg: Arc<NavConfig>) -> Self {
         let weights = cfg.weights_at(0);
         let levels = cfg.levels;
+        let camera = cfg.camera;
         Self {
             cfg,
             weights,
@@ -122,7 +123,11 @@ impl NavTask {
             prev_ee_vel: Vec3::ZERO,
             outcome: NavOutcome::Running,
             terms: NavTerms::default(),
-            camera: DepthCamera::default(),
+            camera: DepthCamera::new(
+                camera.intrinsics(),
+                crate::sensors::DEFAULT_TILE,
+                crate::geometry::TagSet::ALL,
+            ),
             scanner: HeightScanner::default(),
             depth: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_noisy: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
@@ -436,6 +441,8 @@ impl Task for NavTask {
                     add_depth_noise(&mut self.depth_noisy[..], self.cfg.depth_noise, &mut || {
                         rng.uniform()
                     });
+                    let (range, dropout) = (self.cfg.camera.range(), self.cfg.camera.dropout());
+                    drop_returns(&mut self.depth_noisy[..], range, dropout, &mut || rng.uniform());
                 }
                 student[sp..].copy_from_slice(&self.depth_noisy[..]);
             }

@@ -152,7 +152,33 @@ pub struct EvalPolicy {
     pub reward_env_steps: Option<u64>,
     /// Episodes per β of the evaluation its manifest records, if any.
     pub recorded_episodes: Option<u32>,
+    /// The depth sensor a student was trained with (its manifest's `camera`; the authors' head
+    /// camera when absent): the simulator renders it for the student.
+    pub camera: crate::sensors::CameraModel,
     blob: AlignedBlob,
+}
+
+/// The sensor model a manifest names, its intrinsics checked against the model's.
+///
+/// # Errors
+/// An unknown model name, or intrinsics that are not the model's.
+pub fn camera_of(
+    manifest: &ramm_core::weights::Manifest<'_>,
+) -> Result<crate::sensors::CameraModel> {
+    use crate::sensors::CameraModel;
+    let Some(c) = manifest.camera else { return Ok(CameraModel::HsrHead) };
+    let model = CameraModel::from_name(c.model)
+        .with_context(|| format!("manifest camera model {:?} is not hsr-head or xtion", c.model))?;
+    let want = model.camera();
+    let close = |a: f32, b: f32| (a - b).abs() <= 1e-3 * b.abs().max(1.0);
+    if !(close(c.fx, want.fx)
+        && close(c.fy, want.fy)
+        && close(c.cx, want.cx)
+        && close(c.cy, want.cy))
+    {
+        bail!("manifest camera intrinsics {c:?} are not those of the {} model {want:?}", c.model);
+    }
+    Ok(model)
 }
 
 impl EvalPolicy {
@@ -180,6 +206,7 @@ impl EvalPolicy {
             .with_context(|| format!("unknown architecture {}", manifest.arch))?;
         let parsed = Blob::parse(blob.bytes()).context("blob")?;
         manifest.check(&parsed, spec).context("manifest does not match the blob")?;
+        let camera = camera_of(&manifest)?;
         let p = &manifest.provenance;
         Ok(Self {
             label: label.to_string(),
@@ -189,6 +216,7 @@ impl EvalPolicy {
             provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
             reward_env_steps: p.reward_env_steps,
             recorded_episodes: manifest.evaluation.map(|e| e.episodes),
+            camera,
             blob,
         })
     }
@@ -383,6 +411,14 @@ fn nav_rollout(
         if policy.spec.name() != NAV_STUDENT_CPU.name() {
             bail!("{}: the deployment path runs {} only", policy.label, NAV_STUDENT_CPU.name());
         }
+        // The student sees through the camera it was trained with.
+        let own;
+        let cfg = if policy.camera == cfg.camera {
+            cfg
+        } else {
+            own = Arc::new(NavConfig { camera: policy.camera, ..(**cfg).clone() });
+            &own
+        };
         let id = EpisodeId {
             rollout: Some(u64::from(rollout)),
             ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)

@@ -87,6 +87,80 @@ pub fn add_depth_noise(out: &mut [f32], amplitude: f32, uniform01: &mut impl FnM
     }
 }
 
+/// The head depth sensor a student is trained with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraModel {
+    /// The authors' simulated head camera ([`Intrinsics::HSR_HEAD`], 100.8° × 77.7°), every
+    /// return valid.
+    #[default]
+    HsrHead,
+    /// The HSR-B's head Xtion: its 60° × 47° field of view at 87×58
+    /// ([`ramm_core::camera::Camera::XTION`] rescaled), no return nearer than 0.5 m or beyond
+    /// 9.2 m, and 2 % of the pixels of every frame without a return (independent draws: a
+    /// stand-in for the holes at edges and on dark or specular surfaces, not a measured model).
+    Xtion,
+}
+
+impl CameraModel {
+    /// The camera at the policy's 87×58.
+    pub fn camera(self) -> ramm_core::camera::Camera {
+        match self {
+            CameraModel::HsrHead => ramm_core::camera::Camera::HSR_HEAD,
+            CameraModel::Xtion => ramm_core::camera::Camera::XTION.at_policy_size(),
+        }
+    }
+    /// Its intrinsics.
+    pub fn intrinsics(self) -> Intrinsics {
+        let c = self.camera();
+        Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy }
+    }
+    /// The range of valid readings (m), if the sensor has one.
+    pub fn range(self) -> Option<(f32, f32)> {
+        match self {
+            CameraModel::HsrHead => None,
+            CameraModel::Xtion => Some(ramm_core::camera::Camera::XTION_RANGE),
+        }
+    }
+    /// Fraction of pixels dropped in every frame.
+    pub fn dropout(self) -> f32 {
+        match self {
+            CameraModel::HsrHead => 0.0,
+            CameraModel::Xtion => 0.02,
+        }
+    }
+    /// Its name in manifests and configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraModel::HsrHead => "hsr-head",
+            CameraModel::Xtion => "xtion",
+        }
+    }
+    /// The model of `name` ([`CameraModel::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [CameraModel::HsrHead, CameraModel::Xtion].into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// The sensor's missing returns: a pixel whose reading lies outside `range`, or that a
+/// draw of `U[0, 1)` below `dropout` drops, becomes [`DEPTH_MAX`] — how the control loop reads a
+/// pixel without a return. `uniform01` is called once per pixel when `dropout > 0`, never
+/// otherwise (a camera without dropout draws nothing).
+pub fn drop_returns(
+    out: &mut [f32],
+    range: Option<(f32, f32)>,
+    dropout: f32,
+    uniform01: &mut impl FnMut() -> f32,
+) {
+    for v in out {
+        let outside = range.is_some_and(|(lo, hi)| !(lo..=hi).contains(v));
+        let dropped = dropout > 0.0 && uniform01() < dropout;
+        if outside || dropped {
+            *v = DEPTH_MAX;
+        }
+    }
+}
+
 /// A primitive prepared for one image.
 #[derive(Clone, Copy, Debug)]
 struct CamPrim {

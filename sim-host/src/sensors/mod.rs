@@ -14,6 +14,7 @@ mod depth;
 mod height_scan;
 
 pub use depth::{
-    DEFAULT_TILE, DEPTH_NOISE, DepthCamera, Intrinsics, add_depth_noise, optical_pose,
+    CameraModel, DEFAULT_TILE, DEPTH_NOISE, DepthCamera, Intrinsics, add_depth_noise, drop_returns,
+    optical_pose,
 };
 pub use height_scan::{HeightScanner, SCAN_HEIGHT, SCAN_OFFSET};

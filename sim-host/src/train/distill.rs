@@ -666,6 +666,9 @@ fn run<T: Task>(
         samples: teacher.normaliser.samples,
         reward_env_steps: teacher.provenance.reward_env_steps.unwrap_or(0),
         risk: teacher.risk,
+        camera: (cfg.task == TaskKind::Nav
+            && cfg.nav.camera != crate::sensors::CameraModel::HsrHead)
+            .then_some(cfg.nav.camera),
     };
     export::write(&d.vs.variables(), "student", &sspec, &origin, &opts.dir)
 }

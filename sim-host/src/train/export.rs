@@ -27,6 +27,8 @@ pub struct Origin {
     pub reward_env_steps: u64,
     /// The risk settings trained for.
     pub risk: RiskInfo,
+    /// A student's camera when it is not the authors' head camera (named in the manifest).
+    pub camera: Option<crate::sensors::CameraModel>,
 }
 
 /// The blob bytes of the actor under `prefix` of `vars`.
@@ -83,6 +85,9 @@ pub fn write(
             reward_env_steps: Some(origin.reward_env_steps),
         },
     )?;
+    let mut manifest = manifest;
+    manifest.camera =
+        origin.camera.map(|c| ramm_core::weights::CameraInfo::new(c.name(), &c.camera()));
     let mut json = vec![0u8; 4096];
     let m = manifest.write(&mut json)?;
     json.truncate(m);

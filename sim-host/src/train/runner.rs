@@ -220,6 +220,7 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
         // The schedule point the last iteration collected its rollout at.
         reward_env_steps: u64::from(learner.iteration.saturating_sub(1)) * per_iter,
         risk: RiskInfo { distortion: cfg.distortion, beta_min: lo, beta_max: hi },
+        camera: None,
     };
     let blob = export::write(&learner.vs.variables(), "actor", &spec, &origin, &opts.dir)?;
     Ok(Summary {
