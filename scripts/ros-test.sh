@@ -8,7 +8,9 @@
 #   3. a roscore on a free port and the fake HSR on it, logs under target/ros/;
 #   4. the unit tests of the ROS client, then the live tests (hal/tests/ros_live.rs, release,
 #      one at a time), then `ramm deploy` end to end (hal/tests/ros/deploy_check.py), then the
-#      dead-master test, which kills the master, last.
+#      dead-master test, which kills the master;
+#   5. the closed loop: `ramm sim-ros` (the simulator behind a ROS façade) driven by `ramm deploy`
+#      on a second master, its successes within 2 of 10 of the same episodes in-process.
 #
 # Exit status: 0 all passed; 1 a check failed.
 # Usage: scripts/ros-test.sh
@@ -85,4 +87,30 @@ cargo build --release -p ramm-sim-host --locked --bin ramm
 $PY hal/tests/ros/deploy_check.py "$ROOT/target/release/ramm" "$RECORD"
 RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --locked \
     --test ros_live -- --ignored --nocapture --exact a_dead_master_stops_the_base_and_latches
+
+# --- 5. closed loop: the simulator behind a ROS façade, ramm deploy driving it -------------------
+# A second master (the first is dead), the simulated HSR-B (`ramm sim-ros`) playing 10 episodes
+# of seed 1000 in real time, and `ramm deploy` with the shipped student; sim-ros plays the same
+# episodes in-process first and fails when the successes over ROS differ by more than 2.
+PORT2="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+export ROS_MASTER_URI="http://127.0.0.1:$PORT2"
+rosmaster --core -p "$PORT2" > "$OUT/rosmaster2.log" 2>&1 &
+PIDS+=("$!")
+for _ in $(seq 50); do
+    $PY -c "import xmlrpc.client; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
+    sleep 0.2
+done
+target/release/ramm sim-ros --episodes 10 --seed 1000 --policy weights/blobs/nav-student-cpu.rmw \
+    --margin 2 > "$OUT/sim-ros.log" 2>&1 &
+SIM=$!
+PIDS+=("$SIM")
+target/release/ramm deploy --no-realtime --depth-range 0,10 > "$OUT/deploy-sim.log" 2>&1 &
+DEPLOY=$!
+PIDS+=("$DEPLOY")
+rc=0
+wait "$SIM" || rc=$?
+kill -TERM "$DEPLOY" 2>/dev/null || true
+wait "$DEPLOY" || true
+cat "$OUT/sim-ros.log"
+[ "$rc" = 0 ] || fail "closed loop over ROS: $(tail -3 "$OUT/sim-ros.log")"
 log "all passed"

@@ -69,12 +69,27 @@ pub struct Args {
     /// fraction of the trained camera's view.
     #[arg(long, default_value_t = 0.9)]
     min_coverage: f32,
+    /// The robot camera's range of valid readings in metres, `lo,hi` (default: the HSR-B's
+    /// Xtion, 0.5,9.2); readings outside it are no return.
+    #[arg(long, value_parser = parse_range)]
+    depth_range: Option<(f32, f32)>,
     /// Stop after this many ticks (default: until SIGINT/SIGTERM).
     #[arg(long)]
     ticks: Option<u64>,
     /// Do not ask for SCHED_FIFO and locked memory.
     #[arg(long)]
     no_realtime: bool,
+}
+
+fn parse_range(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("{s:?}: want lo,hi"))?;
+    let p = |x: &str| x.trim().parse::<f32>().map_err(|e| format!("{x:?}: {e}"));
+    let (lo, hi) = (p(a)?, p(b)?);
+    if lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi {
+        Ok((lo, hi))
+    } else {
+        Err(format!("{s:?}: want finite 0 <= lo < hi"))
+    }
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -321,7 +336,12 @@ pub fn main(a: &Args) -> Result<()> {
     }
     let master = node.master_uri.clone();
     let trained = policy.camera;
-    let cfg = HsrRosConfig { policy_camera: trained.camera(), ..HsrRosConfig::default() };
+    let defaults = HsrRosConfig::default();
+    let cfg = HsrRosConfig {
+        policy_camera: trained.camera(),
+        depth_range: a.depth_range.unwrap_or(defaults.depth_range),
+        ..defaults
+    };
     let mut hsr = RosHsr::connect(node, cfg.clone())
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("connecting to the ROS master at {master}"))?;

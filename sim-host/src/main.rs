@@ -9,6 +9,7 @@
 //! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
 //! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
 //! ramm deploy     the navigation student on a real HSR-B over ROS 1
+//! ramm sim-ros    the simulated HSR-B behind a ROS 1 façade (the robot side of deploy)
 //! ```
 
 mod bench;
@@ -18,6 +19,7 @@ mod export;
 mod quantize_cmd;
 mod replay;
 mod run;
+mod sim_ros;
 mod train_cmd;
 
 // The library (simulator) is `ramm_sim_host`; the command modules live beside this file.
@@ -62,6 +64,8 @@ enum Command {
     Distill(train_cmd::DistillArgs),
     /// Drive a real HSR-B over ROS 1 with the navigation student (β and the goal from ROS topics)
     Deploy(deploy::Args),
+    /// The simulated HSR-B behind a ROS 1 façade, in real time (the robot side of `ramm deploy`)
+    SimRos(sim_ros::Args),
 }
 
 /// A β on the command line: a finite number (negative ones written as they are, `-1`).
@@ -83,5 +87,6 @@ fn main() -> anyhow::Result<()> {
         Command::Critic(a) => train_cmd::critic(&a),
         Command::Plot(a) => train_cmd::plot(&a),
         Command::Deploy(a) => deploy::main(&a),
+        Command::SimRos(a) => sim_ros::main(&a),
     }
 }
