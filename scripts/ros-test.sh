@@ -10,7 +10,10 @@
 #      one at a time), then `ramm deploy` end to end (hal/tests/ros/deploy_check.py), then the
 #      dead-master test, which kills the master;
 #   5. the closed loop: `ramm sim-ros` (the simulator behind a ROS façade) driven by `ramm deploy`
-#      on a second master, its successes within 2 of 10 of the same episodes in-process.
+#      on a second master, its successes within 2 of 10 of the same episodes in-process, the
+#      session recorded with rosbag;
+#   6. the recorded session replayed through the controller (`ramm replay-bag`): every tick's
+#      twist identical; another student must not replay it.
 #
 # Exit status: 0 all passed; 1 a check failed.
 # Usage: scripts/ros-test.sh
@@ -37,6 +40,9 @@ if [ -n "$missing" ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
 fi
 
+# Debian's rospy is for Debian's Python, whatever `python3` is first on PATH.
+PY=/usr/bin/python3
+
 # --- 2. MD5 sums ---------------------------------------------------------------------------------
 n=0
 while read -r ty md5; do
@@ -46,9 +52,15 @@ while read -r ty md5; do
 done < <(awk -F'"' '/const TYPE: .* = "/ {t=$2} /const MD5: .* = "/ {print t, $2}' hal/src/ros/msg.rs)
 [ "$n" -ge 10 ] || fail "found only $n message types in msg.rs"
 log "$n message MD5 sums agree with rosmsg"
-
-# Debian's rospy is for Debian's Python, whatever `python3` is first on PATH.
-PY=/usr/bin/python3
+# The full definitions sent in connection headers (and stored in bags) are genpy's.
+$PY - <<'EOF' || fail "a message definition in hal/src/ros/definitions differs from genpy's"
+import os, sys, roslib.message
+d = "hal/src/ros/definitions"
+bad = [f for f in sorted(os.listdir(d))
+       if open(os.path.join(d, f)).read() != roslib.message.get_message_class(f[:-4].replace("__", "/"))._full_text]
+print("ros-test: %d message definitions agree with genpy" % (len(os.listdir(d)) - len(bad)))
+sys.exit(1 if bad else 0)
+EOF
 
 # --- 3. master and fake robot --------------------------------------------------------------------
 PORT="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
@@ -100,6 +112,21 @@ for _ in $(seq 50); do
     $PY -c "import xmlrpc.client; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
     sleep 0.2
 done
+# The session is recorded (rosbag, from before deploy starts) and replayed offline below.
+T=/hsrb/head_rgbd_sensor/depth_registered
+rm -f "$OUT/session.bag" "$OUT/session.bag.active"
+rosbag record -O "$OUT/session.bag" /ramm/tick /hsrb/joint_states /hsrb/odom /hsrb/command_velocity \
+    "$T/image" "$T/camera_info" > "$OUT/rosbag.log" 2>&1 &
+BAG=$!
+PIDS+=("$BAG")
+# Until the recorder has registered its subscriptions (the publishers then wait for it).
+for _ in $(seq 100); do
+    $PY -c "
+import sys, xmlrpc.client
+subs = dict(xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getSystemState('/t')[2][1])
+sys.exit(0 if '/ramm/tick' in subs and '/hsrb/joint_states' in subs else 1)" 2>/dev/null && break
+    sleep 0.1
+done
 target/release/ramm sim-ros --episodes 10 --seed 1000 --policy weights/blobs/nav-student-cpu.rmw \
     --margin 2 > "$OUT/sim-ros.log" 2>&1 &
 SIM=$!
@@ -113,4 +140,17 @@ kill -TERM "$DEPLOY" 2>/dev/null || true
 wait "$DEPLOY" || true
 cat "$OUT/sim-ros.log"
 [ "$rc" = 0 ] || fail "closed loop over ROS: $(tail -3 "$OUT/sim-ros.log")"
+kill -INT "$BAG"
+wait "$BAG" || true
+# The recorder renames session.bag.active once it has written its index.
+for _ in $(seq 100); do [ -f "$OUT/session.bag" ] && [ ! -f "$OUT/session.bag.active" ] && break; sleep 0.1; done
+
+# --- 6. the recorded session replayed through the controller: identical twists, tick by tick ------
+target/release/ramm replay-bag --bag "$OUT/session.bag" --depth-range 0,10 \
+    || fail "the replay of the recorded session differs"
+# Negative control: another student must not replay the session.
+if target/release/ramm replay-bag --bag "$OUT/session.bag" --depth-range 0,10 \
+    --weights weights/blobs/nav-student-cpu-neutral.rmw > "$OUT/replay-neutral.log" 2>&1; then
+    fail "the session replayed identically with another student"
+fi
 log "all passed"

@@ -24,7 +24,9 @@
 //!   origin and the policy's memory reset).
 //!
 //! Telemetry: `/ramm/status` (`std_msgs/String`, latched, 5 Hz): mode, safe-stop reason, β, goal
-//! in the base frame and the counters, as `key=value` pairs.
+//! in the base frame and the counters, as `key=value` pairs; `/ramm/tick` (every tick): what the
+//! tick used and sent, so that `ramm replay-bag` can replay a recorded session
+//! ([`crate::session`]).
 
 use anyhow::{Context, Result, bail};
 use ramm_core::camera::{self, Camera, DepthImage};
@@ -81,7 +83,7 @@ pub struct Args {
     no_realtime: bool,
 }
 
-fn parse_range(s: &str) -> Result<(f32, f32), String> {
+pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
     let (a, b) = s.split_once(',').ok_or_else(|| format!("{s:?}: want lo,hi"))?;
     let p = |x: &str| x.trim().parse::<f32>().map_err(|e| format!("{x:?}: {e}"));
     let (lo, hi) = (p(a)?, p(b)?);
@@ -151,6 +153,7 @@ fn coverage(robot: &Camera, policy: &Camera) -> Result<f32> {
 
 struct Deploy<'w, 'm> {
     hsr: RosHsr,
+    trace: Publisher<Text>,
     cycle: Cycle,
     ctl: ControlLoop<'w, 'm>,
     operator: Arc<Mutex<Operator>>,
@@ -207,9 +210,14 @@ impl Deploy<'_, '_> {
 impl Periodic for Deploy<'_, '_> {
     fn tick(&mut self, info: &TickInfo) -> ControlFlow<()> {
         let now = info.now;
+        let mut depth_used = None;
         if let Ok(Some(t)) = self.hsr.depth_frame(&mut self.depth) {
             self.depth_stamp = t;
         }
+        if let Some(id) = self.hsr.taken()[2] {
+            depth_used = Some((id, self.depth_stamp.as_micros()));
+        }
+        let poll_errors = self.cycle.stats().poll_errors;
         let goal = self.goal_in_base();
         let (start, beta) = {
             let mut op = lock(&self.operator);
@@ -246,6 +254,23 @@ impl Periodic for Deploy<'_, '_> {
                 self.cycle.actuate(now, &mut self.hsr, None, s.joints.as_ref())
             }
         };
+        let [j, o, _] = self.hsr.taken();
+        let js = self.hsr.joint_state().ok().flatten().map(|s| s.stamp.as_micros());
+        let os = self.hsr.odometry().ok().flatten().map(|s| s.stamp.as_micros());
+        let trace = crate::session::TickTrace {
+            k: info.index,
+            now_us: now.as_micros(),
+            used: [j.zip(js), o.zip(os), depth_used],
+            goal,
+            beta: self.beta,
+            start: episode_start && goal.is_some(),
+            estop: self.hsr.engaged().unwrap_or(true),
+            poll_error: (self.cycle.stats().poll_errors > poll_errors)
+                .then(|| self.cycle.stats().last_error)
+                .flatten(),
+            twist: verdict.twist.to_array(),
+        };
+        self.trace.publish(&Text(trace.encode()));
         if let Some(stop) = verdict.stop {
             self.safe_ticks += 1;
             if goal.is_some() && !self.last_mode.starts_with("safe:") {
@@ -384,6 +409,9 @@ pub fn main(a: &Args) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let status =
         subs.advertise::<Text>("/ramm/status", true).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let trace = subs
+        .advertise::<Text>(crate::session::TICK_TOPIC, false)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
 
     // The head pose of training: pan 0, tilt −30°.
     let head = [0.0, -std::f64::consts::FRAC_PI_6];
@@ -452,6 +480,7 @@ pub fn main(a: &Args) -> Result<()> {
     cycle.safety_mut().reset(engaged);
     let mut task = Deploy {
         hsr,
+        trace,
         cycle,
         ctl,
         operator,
@@ -464,6 +493,13 @@ pub fn main(a: &Args) -> Result<()> {
         policy_ticks: 0,
         safe_ticks: 0,
     };
+    // A recorder started before this node gets every tick from the first.
+    if !task.trace.wait_for_registered(Duration::from_secs(2)) {
+        eprintln!(
+            "deploy: a subscriber of {} did not connect within 2 s",
+            crate::session::TICK_TOPIC
+        );
+    }
     ramm_hal::rt::stop_on_signals();
     let mut rc = RunnerConfig { max_ticks: a.ticks, ..RunnerConfig::default() };
     if a.no_realtime {

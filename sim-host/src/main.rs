@@ -10,6 +10,7 @@
 //! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
 //! ramm deploy     the navigation student on a real HSR-B over ROS 1
 //! ramm sim-ros    the simulated HSR-B behind a ROS 1 façade (the robot side of deploy)
+//! ramm replay-bag a recorded deploy session through the controller again, commands compared
 //! ```
 
 mod bench;
@@ -19,6 +20,7 @@ mod export;
 mod quantize_cmd;
 mod replay;
 mod run;
+mod session;
 mod sim_ros;
 mod train_cmd;
 
@@ -66,6 +68,9 @@ enum Command {
     Deploy(deploy::Args),
     /// The simulated HSR-B behind a ROS 1 façade, in real time (the robot side of `ramm deploy`)
     SimRos(sim_ros::Args),
+    /// Replay a recorded `ramm deploy` session (a ROS bag) through the controller and compare
+    /// its commands
+    ReplayBag(session::Args),
 }
 
 /// A β on the command line: a finite number (negative ones written as they are, `-1`).
@@ -88,5 +93,6 @@ fn main() -> anyhow::Result<()> {
         Command::Plot(a) => train_cmd::plot(&a),
         Command::Deploy(a) => deploy::main(&a),
         Command::SimRos(a) => sim_ros::main(&a),
+        Command::ReplayBag(a) => session::main(&a),
     }
 }

@@ -279,6 +279,17 @@ pub fn main(a: &Args) -> Result<()> {
     let mut world = NavWorld::new(cfg, level, a.seed);
     let period = Duration::from_micros(33_333);
     let started = StdInstant::now();
+    // Subscribers registered before the simulator (a recorder) connect before anything moves.
+    for ok in [
+        robot.joints.wait_for_registered(Duration::from_secs(3)),
+        robot.odom.wait_for_registered(Duration::from_secs(3)),
+        robot.depth.wait_for_registered(Duration::from_secs(3)),
+        robot.info.wait_for_registered(Duration::from_secs(3)),
+    ] {
+        if !ok {
+            eprintln!("sim-ros: a registered subscriber did not connect within 3 s");
+        }
+    }
     // The robot stands in episode 0's room until the controller sends its first twist.
     eprintln!("sim-ros: waiting for a controller on {}", t.command_velocity);
     let mut k = 0u64;

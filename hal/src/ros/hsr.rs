@@ -197,6 +197,8 @@ struct Arrived<T> {
     at: StdInstant,
     age: core::time::Duration,
     seq: u64,
+    /// The message's header stamp (its identity in a recording).
+    header: Time,
 }
 
 #[derive(Debug, Default)]
@@ -231,6 +233,7 @@ impl Inbox {
             at: StdInstant::now(),
             age: core::time::Duration::from_secs_f64(age.min(1e6)),
             seq: self.seq,
+            header: stamp,
         }
     }
 }
@@ -240,7 +243,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 /// The arm joints, hand and head of a `JointState`, or `None` when one is missing.
-fn pick_joints(m: &msg::JointState) -> Option<(JointState, [f32; 2])> {
+pub fn pick_joints(m: &msg::JointState) -> Option<(JointState, [f32; 2])> {
     let n = m.name.len();
     if m.position.len() != n || !(m.velocity.is_empty() || m.velocity.len() == n) {
         return None;
@@ -280,7 +283,8 @@ pub fn yaw_of(q: [f64; 4]) -> f32 {
     wrap_angle(libm::atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)) as f32)
 }
 
-fn odometry_of(m: &msg::Odometry) -> Odometry {
+/// The HAL's odometry of an odometry message.
+pub fn odometry_of(m: &msg::Odometry) -> Odometry {
     Odometry {
         x: Metres(m.position[0] as f32),
         y: Metres(m.position[1] as f32),
@@ -380,6 +384,7 @@ pub struct RosHsr {
     odom: Option<Stamped<Odometry>>,
     depth: Option<Stamped<Vec<f32>>>,
     seen: [u64; 3],
+    taken: [Option<Time>; 3],
     runstop: Option<Stamped<bool>>,
     now: Instant,
     engaged_here: bool,
@@ -471,6 +476,7 @@ impl RosHsr {
             odom: None,
             depth: None,
             seen: [0; 3],
+            taken: [None; 3],
             runstop: None,
             now: Instant::from_micros(0),
             engaged_here: false,
@@ -530,6 +536,12 @@ impl RosHsr {
         self.engaged_here = false;
     }
 
+    /// The header stamps of the joint state, odometry and depth frame the last poll took (what
+    /// identifies them in a recording of the session).
+    pub fn taken(&self) -> [Option<Time>; 3] {
+        self.taken
+    }
+
     fn take<T: Clone>(
         now: Instant,
         slot: &Option<Arrived<T>>,
@@ -580,6 +592,11 @@ impl Poll for RosHsr {
         self.odom = Self::take(now, &b.odom, so, &mut self.stats.odometry);
         self.depth = Self::take(now, &b.depth, sd, &mut self.stats.depth_frames);
         self.runstop = Self::take(now, &b.runstop, &mut 0, &mut 0);
+        self.taken = [
+            b.joints.as_ref().map(|a| a.header),
+            b.odom.as_ref().map(|a| a.header),
+            b.depth.as_ref().map(|a| a.header),
+        ];
         drop(b);
         let silent = self.node.master_silence();
         let silent = Duration::from_micros(u64::try_from(silent.as_micros()).unwrap_or(u64::MAX));

@@ -12,6 +12,10 @@ pub trait Message: Sized + Send + 'static {
     const TYPE: &'static str;
     /// The MD5 sum of its definition.
     const MD5: &'static str;
+    /// Its full definition, dependencies included (`genpy`'s `_full_text`): sent in the
+    /// publisher's connection header, where recorders store it (a bag without it is unreadable
+    /// to Python tools).
+    const DEFINITION: &'static str;
     /// Appends the fields.
     fn encode(&self, w: &mut Writer);
     /// Reads the fields.
@@ -86,6 +90,7 @@ impl Twist {
 impl Message for Twist {
     const TYPE: &'static str = "geometry_msgs/Twist";
     const MD5: &'static str = "9f195f881246fdfa2798d1d3eebca84a";
+    const DEFINITION: &'static str = include_str!("definitions/geometry_msgs__Twist.msg");
     fn encode(&self, w: &mut Writer) {
         self.put(w);
     }
@@ -123,6 +128,8 @@ pub struct JointTrajectory {
 impl Message for JointTrajectory {
     const TYPE: &'static str = "trajectory_msgs/JointTrajectory";
     const MD5: &'static str = "65b4f94a94d1ed67169da35a02f33d3f";
+    const DEFINITION: &'static str =
+        include_str!("definitions/trajectory_msgs__JointTrajectory.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.strings(&self.joint_names);
@@ -172,6 +179,7 @@ pub struct JointState {
 impl Message for JointState {
     const TYPE: &'static str = "sensor_msgs/JointState";
     const MD5: &'static str = "3066dcd76a6cfaef579bd0f34173e9fd";
+    const DEFINITION: &'static str = include_str!("definitions/sensor_msgs__JointState.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.strings(&self.name);
@@ -226,6 +234,7 @@ impl Default for Odometry {
 impl Message for Odometry {
     const TYPE: &'static str = "nav_msgs/Odometry";
     const MD5: &'static str = "cd5e73d190d741a2f92e81eda573aca7";
+    const DEFINITION: &'static str = include_str!("definitions/nav_msgs__Odometry.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.string(&self.child_frame_id);
@@ -270,6 +279,7 @@ pub struct Image {
 impl Message for Image {
     const TYPE: &'static str = "sensor_msgs/Image";
     const MD5: &'static str = "060021388200f6f0f447d0fcd9c64743";
+    const DEFINITION: &'static str = include_str!("definitions/sensor_msgs__Image.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.u32(self.height);
@@ -324,6 +334,7 @@ pub struct CameraInfo {
 impl Message for CameraInfo {
     const TYPE: &'static str = "sensor_msgs/CameraInfo";
     const MD5: &'static str = "c9a58c1b0b154e0e6da7578cb991d214";
+    const DEFINITION: &'static str = include_str!("definitions/sensor_msgs__CameraInfo.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.u32(self.height);
@@ -365,6 +376,7 @@ pub struct Bool(pub bool);
 impl Message for Bool {
     const TYPE: &'static str = "std_msgs/Bool";
     const MD5: &'static str = "8b94c1b53db61fb6aed406028ad6332a";
+    const DEFINITION: &'static str = include_str!("definitions/std_msgs__Bool.msg");
     fn encode(&self, w: &mut Writer) {
         w.u8(u8::from(self.0));
     }
@@ -380,6 +392,7 @@ pub struct Float64(pub f64);
 impl Message for Float64 {
     const TYPE: &'static str = "std_msgs/Float64";
     const MD5: &'static str = "fdb28210bfa9d7c91146260178d9a584";
+    const DEFINITION: &'static str = include_str!("definitions/std_msgs__Float64.msg");
     fn encode(&self, w: &mut Writer) {
         w.f64(self.0);
     }
@@ -395,6 +408,7 @@ pub struct Text(pub String);
 impl Message for Text {
     const TYPE: &'static str = "std_msgs/String";
     const MD5: &'static str = "992ce8a1687cec8c8bd883ec73ca41d1";
+    const DEFINITION: &'static str = include_str!("definitions/std_msgs__String.msg");
     fn encode(&self, w: &mut Writer) {
         w.string(&self.0);
     }
@@ -410,6 +424,7 @@ pub struct Empty;
 impl Message for Empty {
     const TYPE: &'static str = "std_msgs/Empty";
     const MD5: &'static str = "d41d8cd98f00b204e9800998ecf8427e";
+    const DEFINITION: &'static str = include_str!("definitions/std_msgs__Empty.msg");
     fn encode(&self, _: &mut Writer) {}
     fn decode(_: &mut Reader<'_>) -> Result<Self, DecodeError> {
         Ok(Self)
@@ -428,6 +443,7 @@ pub struct PointStamped {
 impl Message for PointStamped {
     const TYPE: &'static str = "geometry_msgs/PointStamped";
     const MD5: &'static str = "c63aecb41bfdfd6b7e1fac37c7cbe7bf";
+    const DEFINITION: &'static str = include_str!("definitions/geometry_msgs__PointStamped.msg");
     fn encode(&self, w: &mut Writer) {
         self.header.encode(w);
         w.f64s(&self.point, true);

@@ -173,10 +173,13 @@ struct Pub {
     topic: String,
     kind: &'static str,
     md5: &'static str,
+    definition: &'static str,
     latch: bool,
     conns: Mutex<Vec<TcpStream>>,
     last: Mutex<Option<Vec<u8>>>,
     dropped: AtomicU64,
+    /// Subscribers the master named when the topic was advertised.
+    registered: AtomicU64,
 }
 
 struct Inner {
@@ -339,14 +342,16 @@ impl Node {
             topic: topic.into(),
             kind: M::TYPE,
             md5: M::MD5,
+            definition: M::DEFINITION,
             latch,
             conns: Mutex::new(Vec::new()),
             last: Mutex::new(None),
             dropped: AtomicU64::new(0),
+            registered: AtomicU64::new(0),
         });
         lock(&self.inner.pubs).push(Arc::clone(&p));
         let c = &self.inner.cfg;
-        xmlrpc::call_ros(
+        let subs = xmlrpc::call_ros(
             &c.master_uri,
             "registerPublisher",
             &[
@@ -357,6 +362,8 @@ impl Node {
             ],
             c.rpc_timeout,
         )?;
+        let n = subs.as_array().map_or(0, <[Value]>::len);
+        p.registered.store(n as u64, Ordering::Relaxed);
         Ok(Publisher { p, _m: core::marker::PhantomData })
     }
 }
@@ -450,6 +457,20 @@ impl<M: Message> Publisher<M> {
             *lock(&self.p.last) = Some(framed);
         }
         conns.len()
+    }
+    /// Waits up to `timeout` until the subscribers the master named when the topic was
+    /// advertised have connected (a recorder started before this node gets the first message);
+    /// returns whether they did.
+    pub fn wait_for_registered(&self, timeout: Duration) -> bool {
+        let want = self.p.registered.load(Ordering::Relaxed) as usize;
+        let t0 = StdInstant::now();
+        while self.subscribers() < want {
+            if t0.elapsed() >= timeout {
+                return false;
+            }
+            thread::sleep(Duration::from_millis(5));
+        }
+        true
     }
     /// Subscribers connected now.
     pub fn subscribers(&self) -> usize {
@@ -647,7 +668,7 @@ fn accept_subscriber(inner: &Arc<Inner>, mut s: TcpStream) {
         ("md5sum", p.md5),
         ("type", p.kind),
         ("latching", if p.latch { "1" } else { "0" }),
-        ("message_definition", ""),
+        ("message_definition", p.definition),
     ]);
     if s.write_all(&reply).is_err() {
         return;
