@@ -101,9 +101,10 @@ RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --loc
     --test ros_live -- --ignored --nocapture --exact a_dead_master_stops_the_base_and_latches
 
 # --- 5. closed loop: the simulator behind a ROS façade, ramm deploy driving it -------------------
-# A second master (the first is dead), the simulated HSR-B (`ramm sim-ros`) playing 10 episodes
-# of seed 1000 in real time, and `ramm deploy` with the shipped student; sim-ros plays the same
-# episodes in-process first and fails when the successes over ROS differ by more than 2.
+# A second master (the first is dead), the simulated HSR-B (`ramm sim-ros`) with the Xtion camera
+# model playing 10 episodes of seed 1000 in real time, and `ramm deploy` with the student trained
+# for the Xtion; sim-ros plays the same episodes in-process first and fails when the successes
+# over ROS differ by more than 2.
 PORT2="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 export ROS_MASTER_URI="http://127.0.0.1:$PORT2"
 rosmaster --core -p "$PORT2" > "$OUT/rosmaster2.log" 2>&1 &
@@ -127,11 +128,13 @@ subs = dict(xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getSystemState('/t')[2]
 sys.exit(0 if '/ramm/tick' in subs and '/hsrb/joint_states' in subs else 1)" 2>/dev/null && break
     sleep 0.1
 done
-target/release/ramm sim-ros --episodes 10 --seed 1000 --policy weights/blobs/nav-student-cpu.rmw \
+XTION=weights/blobs/nav-student-cpu-xtion.rmw
+target/release/ramm sim-ros --episodes 10 --seed 1000 --camera xtion --policy "$XTION" \
     --margin 2 > "$OUT/sim-ros.log" 2>&1 &
 SIM=$!
 PIDS+=("$SIM")
-target/release/ramm deploy --no-realtime --depth-range 0,10 > "$OUT/deploy-sim.log" 2>&1 &
+# The student trained for the Xtion, on the simulated Xtion: accepted without --allow-other-camera.
+target/release/ramm deploy --no-realtime --depth-range 0,10 --weights "$XTION" > "$OUT/deploy-sim.log" 2>&1 &
 DEPLOY=$!
 PIDS+=("$DEPLOY")
 rc=0
@@ -146,11 +149,11 @@ wait "$BAG" || true
 for _ in $(seq 100); do [ -f "$OUT/session.bag" ] && [ ! -f "$OUT/session.bag.active" ] && break; sleep 0.1; done
 
 # --- 6. the recorded session replayed through the controller: identical twists, tick by tick ------
-target/release/ramm replay-bag --bag "$OUT/session.bag" --depth-range 0,10 \
+target/release/ramm replay-bag --bag "$OUT/session.bag" --depth-range 0,10 --weights "$XTION" \
     || fail "the replay of the recorded session differs"
 # Negative control: another student must not replay the session.
 if target/release/ramm replay-bag --bag "$OUT/session.bag" --depth-range 0,10 \
-    --weights weights/blobs/nav-student-cpu-neutral.rmw > "$OUT/replay-neutral.log" 2>&1; then
+    --weights weights/blobs/nav-student-cpu.rmw > "$OUT/replay-other.log" 2>&1; then
     fail "the session replayed identically with another student"
 fi
 log "all passed"

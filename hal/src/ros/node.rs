@@ -209,6 +209,23 @@ impl core::fmt::Debug for Node {
     }
 }
 
+impl Inner {
+    /// A master call about one of this node's topics: `(caller_id, topic, [type,] caller_api)`.
+    fn master(
+        &self,
+        method: &str,
+        topic: &str,
+        kind: Option<&str>,
+        timeout: Duration,
+    ) -> Result<Value, RpcError> {
+        let c = &self.cfg;
+        let mut params: Vec<Value> = vec![c.name.as_str().into(), topic.into()];
+        params.extend(kind.map(Value::from));
+        params.push(self.slave_uri.as_str().into());
+        xmlrpc::call_ros(&c.master_uri, method, &params, timeout)
+    }
+}
+
 /// Polls a non-blocking listener until the node stops.
 fn accept_loop(inner: &Arc<Inner>, l: &TcpListener, mut on: impl FnMut(TcpStream)) {
     while !inner.stop.load(Ordering::Relaxed) {
@@ -312,18 +329,8 @@ impl Node {
             stats: Mutex::new(SubStats::default()),
         });
         lock(&self.inner.subs).push(Arc::clone(&sub));
-        let c = &self.inner.cfg;
-        let pubs = xmlrpc::call_ros(
-            &c.master_uri,
-            "registerSubscriber",
-            &[
-                c.name.as_str().into(),
-                topic.into(),
-                M::TYPE.into(),
-                self.inner.slave_uri.as_str().into(),
-            ],
-            c.rpc_timeout,
-        )?;
+        let t = self.inner.cfg.rpc_timeout;
+        let pubs = self.inner.master("registerSubscriber", topic, Some(M::TYPE), t)?;
         update_publishers(&self.inner, &sub, &pubs);
         Ok(Subscription { sub })
     }
@@ -350,18 +357,8 @@ impl Node {
             registered: AtomicU64::new(0),
         });
         lock(&self.inner.pubs).push(Arc::clone(&p));
-        let c = &self.inner.cfg;
-        let subs = xmlrpc::call_ros(
-            &c.master_uri,
-            "registerPublisher",
-            &[
-                c.name.as_str().into(),
-                topic.into(),
-                M::TYPE.into(),
-                self.inner.slave_uri.as_str().into(),
-            ],
-            c.rpc_timeout,
-        )?;
+        let t = self.inner.cfg.rpc_timeout;
+        let subs = self.inner.master("registerPublisher", topic, Some(M::TYPE), t)?;
         let n = subs.as_array().map_or(0, <[Value]>::len);
         p.registered.store(n as u64, Ordering::Relaxed);
         Ok(Publisher { p, _m: core::marker::PhantomData })
@@ -371,23 +368,12 @@ impl Node {
 impl Drop for Node {
     fn drop(&mut self) {
         let i = &self.inner;
-        let c = &i.cfg;
         let t = Duration::from_millis(200);
         for s in lock(&i.subs).iter() {
-            let _ = xmlrpc::call_ros(
-                &c.master_uri,
-                "unregisterSubscriber",
-                &[c.name.as_str().into(), s.topic.as_str().into(), i.slave_uri.as_str().into()],
-                t,
-            );
+            let _ = i.master("unregisterSubscriber", &s.topic, None, t);
         }
         for p in lock(&i.pubs).iter() {
-            let _ = xmlrpc::call_ros(
-                &c.master_uri,
-                "unregisterPublisher",
-                &[c.name.as_str().into(), p.topic.as_str().into(), i.slave_uri.as_str().into()],
-                t,
-            );
+            let _ = i.master("unregisterPublisher", &p.topic, None, t);
             for s in lock(&p.conns).drain(..) {
                 let _ = s.shutdown(Shutdown::Both);
             }

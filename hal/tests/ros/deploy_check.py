@@ -5,7 +5,8 @@ Run by scripts/ros-test.sh with the master and the fake robot up:
 
   1. the default start is refused: the shipped student was trained for a wider camera than the
      fake Xtion (the error names both cameras);
-  2. with --allow-other-camera --min-coverage 0.2 it starts (reprojected), commands the head to tilt -30 degrees, and stands still
+     the student trained for the Xtion (weights/blobs/nav-student-cpu-xtion.rmw) starts as it is;
+  2. with --allow-other-camera --min-coverage 0.2 the shipped student starts (reprojected), commands the head to tilt -30 degrees, and stands still
      until a goal arrives;
   3. a goal in `odom` on /ramm/goal: the base drives (twists at the robot) and /ramm/status says
      mode=policy;
@@ -77,6 +78,14 @@ def main():
         fail(f"the default start was not refused for the camera: rc {r.returncode}, {r.stderr[-400:]}")
     why = next(l for l in r.stderr.splitlines() if "trained with" in l)
     print("deploy-check: refused by default:", why.strip(), flush=True)
+
+    # 1b. the student trained for the Xtion starts on the (fake) Xtion without an override
+    r = subprocess.run([BIN, "deploy", "--no-realtime", "--name", "ramm_deploy_xtion", "--ticks", "30",
+                        "--weights", "weights/blobs/nav-student-cpu-xtion.rmw"],
+                       capture_output=True, text=True, timeout=60)
+    if r.returncode != 0 or "stopped (MaxTicks) after 30 ticks" not in r.stderr:
+        fail(f"the Xtion student did not start on the Xtion: rc {r.returncode}, {r.stderr[-400:]}")
+    print("deploy-check: the Xtion student starts on the Xtion without --allow-other-camera", flush=True)
 
     # 2. started with a lower coverage bound
     t0 = time.time()
