@@ -94,9 +94,10 @@ def main():
         f.write(records)
     with open(os.path.join(HERE, "corpus", "can", "session.log"), "wb") as f:
         f.write(log[:4096])
-    # Manifests with every section: the shipped ones (evaluation, quantisation).
+    # Manifests with every section: the shipped ones (evaluation, quantisation, camera).
     blobs_dir = os.path.join(ROOT, "weights", "blobs")
-    for name in ("nav-student-cpu.json", "nav-student-cpu-int8.json", "pick-teacher-cpu-wang.json"):
+    for name in ("nav-student-cpu.json", "nav-student-cpu-int8.json", "nav-student-cpu-xtion.json",
+                 "pick-teacher-cpu-wang.json"):
         with open(os.path.join(blobs_dir, name), "rb") as f:
             text = f.read()
         with open(os.path.join(HERE, "corpus", "manifest", "shipped-" + name), "wb") as f:
