@@ -70,14 +70,16 @@ RECORD="$OUT/commands.jsonl"
 PIDS=()
 cleanup() { for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; done; }
 trap cleanup EXIT
-# roscore is a Python wrapper that starts rosmaster and rosout; kill the master process itself.
-rosmaster --core -p "$PORT" > "$OUT/rosmaster.log" 2>&1 &
-MASTER=$!
-PIDS+=("$MASTER")
-for _ in $(seq 50); do
+# roscore starts the master (rosmaster) and rosout; the dead-master test kills the master itself.
+roscore -p "$PORT" > "$OUT/roscore.log" 2>&1 &
+PIDS+=("$!")
+for _ in $(seq 100); do
     $PY -c "import xmlrpc.client,sys; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
     sleep 0.2
 done
+MASTER="$(pgrep -f "rosmaster --core -p $PORT" | head -n1)"
+[ -n "$MASTER" ] || fail "roscore started no master: $(tail -5 "$OUT/roscore.log")"
+PIDS+=("$MASTER")
 $PY hal/tests/ros/fake_hsr.py "$RECORD" > "$OUT/fake_hsr.log" 2>&1 &
 PIDS+=("$!")
 for _ in $(seq 100); do grep -q 'fake_hsr: ready' "$OUT/fake_hsr.log" && break; sleep 0.1; done

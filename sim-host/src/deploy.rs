@@ -35,7 +35,7 @@ use ramm_core::obs::{DEPTH_LEN, TaskInput};
 use ramm_core::policy::Policy;
 use ramm_hal::cycle::{Cycle, TickInput};
 use ramm_hal::device::{DepthCamera, EStop, JointSensor, OdometrySensor, Poll};
-use ramm_hal::ros::hsr::{HsrRosConfig, RosHsr};
+use ramm_hal::ros::hsr::{HsrRosConfig, RosHsr, Topics};
 use ramm_hal::ros::msg::{Empty, Float64, PointStamped, Text};
 use ramm_hal::ros::node::{NodeConfig, Publisher};
 use ramm_hal::runner::{Periodic, Runner, RunnerConfig, StdTime, TickInfo};
@@ -81,6 +81,45 @@ pub struct Args {
     /// Do not ask for SCHED_FIFO and locked memory.
     #[arg(long)]
     no_realtime: bool,
+    /// Remap a robot topic, ROS style: `--remap /hsrb/odom:=/odom` (any name of the topic
+    /// table, `ramm_hal::ros::hsr::Topics`; repeatable).
+    #[arg(long, value_name = "FROM:=TO")]
+    remap: Vec<String>,
+}
+
+/// `topics` with the `from:=to` remappings applied; a `from` that names no topic of the table
+/// is an error.
+pub fn remap(mut topics: Topics, remaps: &[String]) -> Result<Topics> {
+    for r in remaps {
+        let (from, to) =
+            r.split_once(":=").with_context(|| format!("--remap {r:?}: want FROM:=TO"))?;
+        if to.is_empty() {
+            bail!("--remap {r:?}: an empty topic name");
+        }
+        let t = &mut topics;
+        let slots = [
+            &mut t.command_velocity,
+            &mut t.arm_command,
+            &mut t.head_command,
+            &mut t.gripper_command,
+            &mut t.joint_states,
+            &mut t.odom,
+            &mut t.depth_image,
+            &mut t.camera_info,
+            &mut t.runstop,
+        ];
+        let mut hit = false;
+        for slot in slots.into_iter().chain(t.bumpers.iter_mut()) {
+            if slot == from {
+                *slot = to.to_string();
+                hit = true;
+            }
+        }
+        if !hit {
+            bail!("--remap {r:?}: {from} is not one of the robot's topics");
+        }
+    }
+    Ok(topics)
 }
 
 pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
@@ -363,6 +402,7 @@ pub fn main(a: &Args) -> Result<()> {
     let trained = policy.camera;
     let defaults = HsrRosConfig::default();
     let cfg = HsrRosConfig {
+        topics: remap(defaults.topics.clone(), &a.remap)?,
         policy_camera: trained.camera(),
         depth_range: a.depth_range.unwrap_or(defaults.depth_range),
         ..defaults
@@ -526,6 +566,21 @@ pub fn main(a: &Args) -> Result<()> {
 mod tests {
     use super::*;
     use ramm_hal::units::{Metres, Radians};
+
+    #[test]
+    fn remappings_rename_the_robot_topics_and_unknown_ones_are_refused() {
+        let t = remap(
+            Topics::default(),
+            &["/hsrb/odom:=/odom".into(), "/hsrb/base_b_bumper_sensor:=/b".into()],
+        )
+        .unwrap();
+        assert_eq!(t.odom, "/odom");
+        assert_eq!(t.bumpers[1], "/b");
+        assert_eq!(t.joint_states, Topics::default().joint_states);
+        assert!(remap(Topics::default(), &["/nothing:=/x".into()]).is_err());
+        assert!(remap(Topics::default(), &["/hsrb/odom=/x".into()]).is_err());
+        assert!(remap(Topics::default(), &["/hsrb/odom:=".into()]).is_err());
+    }
 
     #[test]
     fn a_goal_survives_the_round_trip_through_the_odometry_frame() {
