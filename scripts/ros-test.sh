@@ -63,7 +63,15 @@ sys.exit(1 if bad else 0)
 EOF
 
 # --- 3. master and fake robot --------------------------------------------------------------------
-PORT="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+free_port() { $PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+# Until the master at ROS_MASTER_URI answers.
+wait_master() {
+    for _ in $(seq 100); do
+        $PY -c "import xmlrpc.client; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && return
+        sleep 0.2
+    done
+}
+PORT="$(free_port)"
 export ROS_MASTER_URI="http://127.0.0.1:$PORT" ROS_IP=127.0.0.1 ROS_HOME="$OUT/home"
 RECORD="$OUT/commands.jsonl"
 : > "$RECORD"
@@ -73,10 +81,7 @@ trap cleanup EXIT
 # roscore starts the master (rosmaster) and rosout; the dead-master test kills the master itself.
 roscore -p "$PORT" > "$OUT/roscore.log" 2>&1 &
 PIDS+=("$!")
-for _ in $(seq 100); do
-    $PY -c "import xmlrpc.client,sys; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
-    sleep 0.2
-done
+wait_master
 MASTER="$(pgrep -f "rosmaster --core -p $PORT" | head -n1)"
 [ -n "$MASTER" ] || fail "roscore started no master: $(tail -5 "$OUT/roscore.log")"
 PIDS+=("$MASTER")
@@ -107,14 +112,11 @@ RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --loc
 # model playing 10 episodes of seed 1000 in real time, and `ramm deploy` with the student trained
 # for the Xtion; sim-ros plays the same episodes in-process first and fails when the successes
 # over ROS differ by more than 2.
-PORT2="$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+PORT2="$(free_port)"
 export ROS_MASTER_URI="http://127.0.0.1:$PORT2"
 rosmaster --core -p "$PORT2" > "$OUT/rosmaster2.log" 2>&1 &
 PIDS+=("$!")
-for _ in $(seq 50); do
-    $PY -c "import xmlrpc.client; xmlrpc.client.ServerProxy('$ROS_MASTER_URI').getPid('/t')" 2>/dev/null && break
-    sleep 0.2
-done
+wait_master
 # The session is recorded (rosbag, from before deploy starts) and replayed offline below.
 T=/hsrb/head_rgbd_sensor/depth_registered
 rm -f "$OUT/session.bag" "$OUT/session.bag.active"

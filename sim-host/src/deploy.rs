@@ -149,8 +149,42 @@ struct Operator {
     goal_refused: u64,
 }
 
+/// Heap buffers of a deployed student's control loop (policy memory, scratch, observation).
+pub struct LoopBuffers {
+    memory: Vec<f32>,
+    scratch: Vec<f32>,
+    obs: Vec<f32>,
+}
+
+impl LoopBuffers {
+    /// Buffers for `spec`.
+    pub fn new(spec: &ramm_core::arch::PolicySpec) -> Self {
+        Self {
+            memory: vec![0.0; spec.memory_len()],
+            scratch: vec![0.0; spec.scratch_len()],
+            obs: vec![0.0; spec.obs_len()],
+        }
+    }
+}
+
+/// The control loop `ramm deploy` runs `policy` in (its parsed `blob`): the HSR's 30 Hz
+/// configuration, β within the manifest's range starting at `beta`, rate-limited (`BetaRule::HSR`).
+/// `ramm replay-bag` builds the same one.
+pub fn deployed_loop<'a>(
+    policy: &EvalPolicy,
+    blob: &'a ramm_core::weights::Blob<'a>,
+    beta: f32,
+    b: &'a mut LoopBuffers,
+) -> Result<ControlLoop<'a, 'a>> {
+    let range = (policy.risk.beta_min, policy.risk.beta_max);
+    let net = Policy::new(policy.spec, blob, &mut b.memory, &mut b.scratch)
+        .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
+    let config = ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr(range, beta) };
+    ControlLoop::new(net, config, &mut b.obs).map_err(|e| anyhow::anyhow!("control loop: {e:?}"))
+}
+
 /// A point of the base frame in the odometry frame of `odom`.
-fn base_to_odom(p: [f32; 3], odom: &Odometry) -> [f32; 3] {
+pub fn base_to_odom(p: [f32; 3], odom: &Odometry) -> [f32; 3] {
     let (s, c) = odom.yaw.get().sin_cos();
     [odom.x.get() + c * p[0] - s * p[1], odom.y.get() + s * p[0] + c * p[1], p[2]]
 }
@@ -505,16 +539,10 @@ pub fn main(a: &Args) -> Result<()> {
         }
     }
 
-    let spec = policy.spec;
     let blob = ramm_core::weights::Blob::parse(policy.blob_bytes())
         .map_err(|e| anyhow::anyhow!("blob: {e}"))?;
-    let (mut memory, mut scratch, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let net = Policy::new(spec, &blob, &mut memory, &mut scratch)
-        .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
-    let config = ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr((lo, hi), beta) };
-    let ctl = ControlLoop::new(net, config, &mut obs)
-        .map_err(|e| anyhow::anyhow!("control loop: {e:?}"))?;
+    let mut buffers = LoopBuffers::new(policy.spec);
+    let ctl = deployed_loop(&policy, &blob, beta, &mut buffers)?;
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let engaged = hsr.engaged().unwrap_or(true);
     cycle.safety_mut().reset(engaged);

@@ -20,9 +20,7 @@
 
 use anyhow::{Context, Result, bail};
 use ramm_core::camera::Camera;
-use ramm_core::control::{BetaRule, ControlConfig, ControlLoop};
 use ramm_core::obs::{DEPTH_LEN, TaskInput};
-use ramm_core::policy::Policy;
 use ramm_hal::cycle::{Cycle, TickInput};
 use ramm_hal::error::ErrorKind;
 use ramm_hal::mock::{MockRobot, Recorded};
@@ -204,18 +202,10 @@ pub fn main(a: &Args) -> Result<()> {
         bail!("ticks {} to {} are missing from the bag", w[0].k + 1, w[1].k - 1);
     }
 
-    let range = (policy.risk.beta_min, policy.risk.beta_max);
     let blob = ramm_core::weights::Blob::parse(policy.blob_bytes())
         .map_err(|e| anyhow::anyhow!("blob: {e}"))?;
-    let spec = policy.spec;
-    let (mut memory, mut scratch, mut obs) =
-        (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()], vec![0.0; spec.obs_len()]);
-    let net = Policy::new(spec, &blob, &mut memory, &mut scratch)
-        .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
-    let config =
-        ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr(range, first.beta) };
-    let mut ctl = ControlLoop::new(net, config, &mut obs)
-        .map_err(|e| anyhow::anyhow!("control loop: {e:?}"))?;
+    let mut buffers = crate::deploy::LoopBuffers::new(policy.spec);
+    let mut ctl = crate::deploy::deployed_loop(&policy, &blob, first.beta, &mut buffers)?;
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     cycle.safety_mut().reset(false);
     let mut robot = MockRobot::new();

@@ -316,8 +316,7 @@ pub fn main(a: &Args) -> Result<()> {
         let ramm_core::obs::TaskInput::Navigation { ee_target: g } = world.task_input() else {
             bail!("not a navigation task");
         };
-        let (s, co) = odom.yaw.0.sin_cos();
-        let goal = [odom.x.0 + co * g[0] - s * g[1], odom.y.0 + s * g[0] + co * g[1], g[2]];
+        let goal = crate::deploy::base_to_odom(g, &odom);
         robot.goal.publish(&PointStamped {
             header: msg::Header::new(Time::now(), "odom"),
             point: goal.map(f64::from),
