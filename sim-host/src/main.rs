@@ -80,7 +80,10 @@ fn finite_beta(s: &str) -> Result<f32, String> {
 }
 
 fn main() -> anyhow::Result<()> {
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    #[cfg(feature = "train")]
+    settle_openmp();
+    match cli.command {
         Command::Run(a) => run::main(&a),
         Command::Replay(a) => replay::main(&a),
         Command::Render(a) => run::render(&a),
@@ -95,4 +98,25 @@ fn main() -> anyhow::Result<()> {
         Command::SimRos(a) => sim_ros::main(&a),
         Command::ReplayBag(a) => session::main(&a),
     }
+}
+
+/// libtorch's OpenMP workers spin after every parallel operation before they sleep (libgomp's
+/// default: 300 000 spins), and the trainer's own kernels (the fused convolutions, the quantile
+/// loss, the simulator) run on rayon's workers between libtorch's operations: with as many
+/// threads as cores, the spinning workers take the cores those kernels need. libgomp reads its
+/// spin count only when it loads, before `main`, so the program runs itself again with a short
+/// one (`GOMP_SPINCOUNT=10000`; measured in docs/BENCHMARKS.md, "Training"). A value already
+/// in the environment is kept; `exec` keeps the process id.
+#[cfg(feature = "train")]
+fn settle_openmp() {
+    use std::os::unix::process::CommandExt;
+    if std::env::var_os("GOMP_SPINCOUNT").is_some() {
+        return;
+    }
+    let Ok(exe) = std::env::current_exe() else { return };
+    let err = std::process::Command::new(exe)
+        .args(std::env::args_os().skip(1))
+        .env("GOMP_SPINCOUNT", "10000")
+        .exec();
+    eprintln!("ramm: running without GOMP_SPINCOUNT (could not restart with it: {err})");
 }

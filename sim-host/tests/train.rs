@@ -435,3 +435,77 @@ fn dagger_labels_are_clipped_and_the_acting_student_samples() {
     assert_ne!(mean.obs()[row..], noisy.obs()[row..], "noise moves the robot elsewhere");
     assert_eq!(noisy.obs(), rollout(0.1).obs(), "the noise is reproducible");
 }
+
+/// A recurrent minibatch with dones at the first, a middle and the last step: the action means
+/// of `Actor::trajectories` (encoder and head on the real steps only, zeros at the padding)
+/// equal stepping each trajectory alone from its stored state, and so do the gradients of a
+/// loss over them with respect to every actor variable.
+#[test]
+fn trajectories_equal_stepping_each_trajectory_values_and_gradients() {
+    use ramm_sim_host::train::recurrent::Plan;
+    let _rng = torch_rng();
+    tch::set_num_threads(1);
+    tch::manual_seed(11);
+    let spec = NAV_TEACHER_CPU;
+    let vs = nn::VarStore::new(tch::Device::Cpu);
+    let actor = Actor::new(&(vs.root() / "actor"), spec, 1.0, [-20.0, 4.0]);
+    let (t, e, h) = (7usize, 3usize, spec.hidden);
+    let mut dones = vec![false; t * e];
+    dones[0] = true; // env 0 at t = 0
+    dones[3 * e + 1] = true; // env 1 in the middle
+    dones[(t - 1) * e + 2] = true; // env 2 at the last step
+    dones[e] = true; // env 0 again at t = 1
+    let plan = Plan::new(&dones, t, e, &[2, 0, 1]);
+    assert!(plan.max_len * plan.len() > plan.valid.len(), "the plan must have padding");
+    let mut s = 3;
+    let obs = Tensor::from_slice(&random(&mut s, t * e * spec.obs_len(), 1.0))
+        .view([(t * e) as i64, spec.obs_len() as i64]);
+    let h_all = Tensor::from_slice(&random(&mut s, t * e * h, 0.5)).view([(t * e) as i64, -1]);
+    let c_all = Tensor::from_slice(&random(&mut s, t * e * h, 0.5)).view([(t * e) as i64, -1]);
+    let weights = Tensor::from_slice(&random(&mut s, plan.valid.len() * spec.actions, 1.0))
+        .view([plan.valid.len() as i64, spec.actions as i64]);
+    let idx = |v: &[i64]| Tensor::from_slice(v);
+    let grads = |loss: Tensor| -> Vec<Vec<f32>> {
+        let mut vars: Vec<_> = vs.trainable_variables();
+        vars.iter_mut().for_each(|v| v.zero_grad());
+        loss.backward();
+        // log_std does not reach the means: its gradient stays undefined in both.
+        vars.iter().map(|v| if v.grad().defined() { vec(&v.grad()) } else { Vec::new() }).collect()
+    };
+    let start = idx(&plan.start_src);
+    let state = nn::LSTMState((
+        h_all.index_select(0, &start).unsqueeze(0),
+        c_all.index_select(0, &start).unsqueeze(0),
+    ));
+    let fast = actor.trajectories(
+        &obs.index_select(0, &idx(&plan.valid_src)),
+        &idx(&plan.valid),
+        (plan.max_len as i64, plan.len() as i64),
+        &state,
+    );
+    let g_fast = grads((&fast * &weights).sum(Kind::Float));
+    // Reference: each trajectory stepped alone, in the plan's valid order.
+    let mut rows = Vec::new();
+    for tr in &plan.trajectories {
+        let first = (tr.start * e + tr.env) as i64;
+        let mut st = nn::LSTMState((
+            h_all.narrow(0, first, 1).unsqueeze(0),
+            c_all.narrow(0, first, 1).unsqueeze(0),
+        ));
+        for l in 0..tr.len {
+            let row = ((tr.start + l) * e + tr.env) as i64;
+            let (mu, next) = actor.step(&obs.narrow(0, row, 1), &st);
+            rows.push(mu);
+            st = next;
+        }
+    }
+    let slow = Tensor::cat(&rows, 0);
+    let g_slow = grads((&slow * &weights).sum(Kind::Float));
+    let d = max_abs_diff(vec(&fast).iter().zip(&vec(&slow)));
+    assert!(d < 1e-5, "action means differ by {d}");
+    for (k, (a, b)) in g_fast.iter().zip(&g_slow).enumerate() {
+        let d = max_abs_diff(a.iter().zip(b));
+        let scale = b.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-3);
+        assert!(d <= 1e-4 * scale, "gradient of variable {k} differs by {d} (scale {scale})");
+    }
+}

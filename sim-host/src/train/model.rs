@@ -323,12 +323,26 @@ impl Actor {
         format!("{prefix}.encoder.")
     }
 
-    /// Padded sequences `[L, n, obs_len]` from `state` → action means `[L, n, A]`.
-    pub fn sequence(&self, obs: &Tensor, state: &Hidden) -> Tensor {
-        let s = obs.size();
-        let x = self.lstm_input(&obs.view([-1, s[2]])).view([s[0], s[1], -1]);
-        let (h, _) = self.lstm.seq_init(&x, state);
-        self.head(&h)
+    /// Action means `[V, A]` of `V` real steps of padded trajectories (a recurrent minibatch,
+    /// [`super::recurrent::Plan`]): `obs` `[V, obs_len]` holds the steps in the plan's `valid`
+    /// order and `valid` their positions `l · m + j` in the padded `[L, m]` layout, which the
+    /// LSTM runs from `state` (`[1, m, H]`).
+    ///
+    /// The encoder and the head run on the `V` real steps only; the LSTM reads zeros at the
+    /// padding. Padding follows each trajectory's last step, so what it holds never reaches a
+    /// real step's output or gradient: the result is the padded computation's at the real steps.
+    pub fn trajectories(
+        &self,
+        obs: &Tensor,
+        valid: &Tensor,
+        (l, m): (i64, i64),
+        state: &Hidden,
+    ) -> Tensor {
+        let x = self.lstm_input(obs);
+        let width = x.size()[1];
+        let padded = Tensor::zeros([l * m, width], (x.kind(), x.device())).index_copy(0, valid, &x);
+        let (h, _) = self.lstm.seq_init(&padded.view([l, m, width]), state);
+        self.head(&h.view([l * m, -1]).index_select(0, valid))
     }
 
     /// Runs the encoder's convolutions in Rust ([`Encoder::fuse`]).

@@ -464,15 +464,11 @@ impl<T: Task> Learner<T> {
             for group in env_groups(e, cfg.minibatches, order) {
                 let plan = Plan::new(&ro.dones, t_len, e, &group);
                 let idx = |v: &[i64]| Tensor::from_slice(v);
-                let (pad, valid, src, start) = (
-                    idx(&plan.padded_src),
-                    idx(&plan.valid),
-                    idx(&plan.valid_src),
-                    idx(&plan.start_src),
-                );
+                let (valid, src, start) =
+                    (idx(&plan.valid), idx(&plan.valid_src), idx(&plan.start_src));
                 let l = plan.max_len as i64;
                 let m = plan.len() as i64;
-                let x = obs.index_select(0, &pad).view([l, m, dims.actor as i64]);
+                let x = obs.index_select(0, &src);
                 let h0 = h_all.index_select(0, &start).unsqueeze(0);
                 let c0 = c_all.index_select(0, &start).unsqueeze(0);
                 let (mb_actions, mb_old_mu, mb_old_logp, mb_adv, mb_cobs) = (
@@ -484,11 +480,7 @@ impl<T: Task> Learner<T> {
                 );
                 let mb_betas = betas.as_ref().map(|b| b.index_select(0, &src));
                 laps.lap(&mut ph.gather);
-                let mu = self
-                    .actor
-                    .sequence(&x, &LSTMState((h0, c0)))
-                    .view([l * m, a_len as i64])
-                    .index_select(0, &valid);
+                let mu = self.actor.trajectories(&x, &valid, (l, m), &LSTMState((h0, c0)));
                 let log_std = self.actor.log_std();
                 let sigma = log_std.exp();
                 let kl_mb = tch::no_grad(|| {

@@ -25,10 +25,8 @@ pub struct Plan {
     pub trajectories: Vec<Trajectory>,
     /// Padded length `L`.
     pub max_len: usize,
-    /// For each padded position, the rollout index it reads (`t·E + e`; padding reads the
-    /// trajectory's first step and is masked out).
-    pub padded_src: Vec<i64>,
-    /// Padded positions that hold real steps, in trajectory-then-time order.
+    /// Padded positions (`l · n_traj + j`) that hold real steps, in trajectory-then-time
+    /// order; every other position is padding.
     pub valid: Vec<i64>,
     /// The rollout index of each entry of `valid` (same order).
     pub valid_src: Vec<i64>,
@@ -59,23 +57,16 @@ impl Plan {
         let n = trajectories.len();
         let max_len = trajectories.iter().map(|tr| tr.len).max().unwrap_or(0);
         let index = |tr: &Trajectory, l: usize| ((tr.start + l) * e + tr.env) as i64;
-        let mut padded_src = vec![0i64; max_len * n];
         let mut valid = Vec::with_capacity(envs.len() * t_len);
         let mut valid_src = Vec::with_capacity(envs.len() * t_len);
         for (j, tr) in trajectories.iter().enumerate() {
-            for l in 0..max_len {
-                let p = l * n + j;
-                if l < tr.len {
-                    padded_src[p] = index(tr, l);
-                    valid.push(p as i64);
-                    valid_src.push(index(tr, l));
-                } else {
-                    padded_src[p] = index(tr, 0);
-                }
+            for l in 0..tr.len {
+                valid.push((l * n + j) as i64);
+                valid_src.push(index(tr, l));
             }
         }
         let start_src = trajectories.iter().map(|tr| index(tr, 0)).collect();
-        Self { trajectories, max_len, padded_src, valid, valid_src, start_src }
+        Self { trajectories, max_len, valid, valid_src, start_src }
     }
 
     /// Number of trajectories.
@@ -104,7 +95,8 @@ mod tests {
     use super::*;
 
     /// Every rollout index of the chosen envs appears exactly once among the valid ones, each
-    /// trajectory is contiguous in time, and the padded reads of a trajectory follow its steps.
+    /// trajectory is contiguous in time, and the padded positions of a trajectory's steps are
+    /// `l · n + j` in time order.
     fn check(dones: &[bool], t: usize, e: usize, envs: &[usize]) -> Plan {
         let p = Plan::new(dones, t, e, envs);
         let mut seen = p.valid_src.clone();
@@ -114,13 +106,13 @@ mod tests {
         want.sort_unstable();
         assert_eq!(seen, want);
         let n = p.len();
-        for (k, (&pos, &src)) in p.valid.iter().zip(&p.valid_src).enumerate() {
-            assert_eq!(p.padded_src[pos as usize], src, "valid entry {k}");
-        }
+        let mut k = 0;
         for (j, tr) in p.trajectories.iter().enumerate() {
             assert_eq!(p.start_src[j], (tr.start * e + tr.env) as i64);
             for l in 0..tr.len {
-                assert_eq!(p.padded_src[l * n + j], ((tr.start + l) * e + tr.env) as i64);
+                assert_eq!(p.valid[k], (l * n + j) as i64, "valid entry {k}");
+                assert_eq!(p.valid_src[k], ((tr.start + l) * e + tr.env) as i64);
+                k += 1;
             }
             // A trajectory ends at a done or at the rollout's last step, and has no done inside.
             let last = tr.start + tr.len - 1;
@@ -145,7 +137,7 @@ mod tests {
         let p = check(&vec![true; t * e], t, e, &[0, 1]);
         assert_eq!(p.len(), 8);
         assert_eq!(p.max_len, 1);
-        assert!(p.padded_src.len() == 8 && p.valid.len() == 8);
+        assert_eq!(p.valid, (0..8).collect::<Vec<i64>>());
     }
 
     #[test]
@@ -159,10 +151,10 @@ mod tests {
         let tr: Vec<_> = p.trajectories.iter().map(|x| (x.env, x.start, x.len)).collect();
         assert_eq!(tr, vec![(0, 0, 1), (0, 1, 5), (1, 0, 4), (1, 4, 2)]);
         assert_eq!(p.max_len, 5);
-        // Padding of the 1-step trajectory reads its own first step and is not valid.
+        // The 1-step trajectory's second padded position is padding.
         let n = p.len();
-        assert_eq!(p.padded_src[n], 0);
         assert!(!p.valid.contains(&(n as i64)));
+        assert_eq!(p.valid.len(), t * e);
     }
 
     #[test]
