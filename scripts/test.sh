@@ -61,7 +61,7 @@ cargo test --workspace --locked
 cargo test -p ramm-tests --locked --test kernel_levels -- --nocapture 2>&1 | grep -E 'kernel_levels|test result'
 cargo test -p ramm-core --locked --test quant the_kernel_levels -- --nocapture 2>&1 | grep -E 'quant: |test result'
 cargo test -p ramm-hal --features socketcan --locked
-cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic --test fused_encoder
+cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic --test fused_encoder --test fused_critic
 cargo test --release -p ramm-tests --locked --test loop_in_sim
 scripts/onnx-check.sh
 

@@ -134,6 +134,11 @@ pub struct TrainConfig {
     /// (`train::convs::ConvStack`, built with the `train` feature: the same maths as
     /// libtorch's, other rounding, faster on these small images) instead of libtorch.
     pub fused_encoder: bool,
+    /// Run DPPO's critic update — the forward pass, the quantile loss and the backward pass —
+    /// in Rust (`train::dense`: the same maths as libtorch's, other rounding; its products
+    /// use the processor's widest vector kernels) instead of libtorch. PPO's critic always
+    /// runs in libtorch.
+    pub fused_critic: bool,
     /// Observation normalisation stops updating after this many samples (rsl_rl's `until`).
     pub normaliser_until: u64,
     /// libtorch and simulator threads (0: all cores).
@@ -235,6 +240,7 @@ impl TrainConfig {
             critic_hidden: if paper { [512, 256, 256] } else { [256, 256, 256] },
             critic_beta: false,
             fused_encoder: true,
+            fused_critic: true,
             normaliser_until: 100_000_000,
             threads: 0,
             checkpoint_every: 10,

@@ -105,7 +105,22 @@ impl SortedTargets {
         let n = self.n;
         let b = rows.len();
         assert_eq!(pred.size(), [b as i64, n as i64], "pred must be [rows, N]");
-        let p = to_vec(pred);
+        let (loss, grad) = self.loss_and_grad(&to_vec(pred), rows);
+        let g = Tensor::from_slice(&grad).view([b as i64, n as i64]);
+        let linear = (pred * g).sum(Kind::Float);
+        &linear - linear.detach() + loss
+    }
+
+    /// The loss of predictions `pred` (`[rows.len(), N]`, row-major) against the target rows
+    /// `rows`, and its gradient with respect to `pred` (same layout): the arithmetic of
+    /// [`SortedTargets::loss`] on plain memory.
+    ///
+    /// # Panics
+    /// If `pred` is not `rows.len() · N` long or a row is out of range.
+    pub fn loss_and_grad(&self, pred: &[f32], rows: &[i64]) -> (f64, Vec<f32>) {
+        let n = self.n;
+        let b = rows.len();
+        assert_eq!(pred.len(), b * n, "pred must be [rows, N]");
         let norm = (b * n * n) as f64;
         let mut grad = vec![0.0f32; b * n];
         let nf = n as f32;
@@ -113,7 +128,7 @@ impl SortedTargets {
         // any thread count.
         let mut row_loss = vec![0.0f64; b];
         grad.par_chunks_mut(n.max(1))
-            .zip(p.par_chunks(n.max(1)))
+            .zip(pred.par_chunks(n.max(1)))
             .zip(row_loss.par_iter_mut().zip(rows.par_iter()))
             .for_each(|((gr, pr), (lr, &row))| {
                 let r = usize::try_from(row).expect("row index");
@@ -136,9 +151,7 @@ impl SortedTargets {
                 *lr = acc;
             });
         let total: f64 = row_loss.iter().sum();
-        let g = Tensor::from_slice(&grad).view([b as i64, n as i64]);
-        let linear = (pred * g).sum(Kind::Float);
-        &linear - linear.detach() + total / norm
+        (total / norm, grad)
     }
 }
 

@@ -15,6 +15,8 @@ pub mod checkpoint;
 #[cfg(feature = "train")]
 pub mod convs;
 #[cfg(feature = "train")]
+pub mod dense;
+#[cfg(feature = "train")]
 pub mod distill;
 #[cfg(feature = "train")]
 pub mod export;

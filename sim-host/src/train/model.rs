@@ -125,7 +125,7 @@ impl Encoder {
         x.apply(&self.fc).elu()
     }
 
-    fn stack(&self) -> ConvStack {
+    pub(crate) fn stack(&self) -> ConvStack {
         let (weights, biases): (Vec<_>, Vec<_>) = self
             .convs
             .iter()
@@ -172,18 +172,42 @@ impl Encoder {
             return;
         }
         let grads = p.stack.backward(&p.tape, &super::ppo::to_vec(&g));
-        tch::with_grad(|| {
-            let mut total = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
-            for (c, (w, b)) in self.convs.iter().zip(grads.weights.iter().zip(&grads.biases)) {
-                let bs = c.bs.as_ref().expect("encoder convolutions have a bias");
-                let gw = Tensor::from_slice(w).view(c.ws.size().as_slice());
-                total = total
-                    + (&c.ws * gw).sum(Kind::Float)
-                    + (bs * Tensor::from_slice(b)).sum(Kind::Float);
-            }
-            total.backward();
-        });
+        accumulate_grads(&self.conv_grads(&grads));
     }
+
+    /// The convolutions' variables beside their gradients in `grads`.
+    fn conv_grads<'a>(&'a self, grads: &'a super::convs::Grads) -> Vec<(&'a Tensor, &'a [f32])> {
+        let mut out = Vec::new();
+        for (c, (w, b)) in self.convs.iter().zip(grads.weights.iter().zip(&grads.biases)) {
+            out.push((&c.ws, w.as_slice()));
+            out.push((c.bs.as_ref().expect("encoder convolutions have a bias"), b.as_slice()));
+        }
+        out
+    }
+}
+
+/// A linear layer's weights and biases as plain memory.
+fn dense_of(l: &nn::Linear) -> super::dense::Dense {
+    let size = l.ws.size();
+    super::dense::Dense {
+        w: super::ppo::to_vec(&l.ws),
+        b: super::ppo::to_vec(l.bs.as_ref().expect("linear layers have a bias")),
+        inp: size[1] as usize,
+        out: size[0] as usize,
+    }
+}
+
+/// Adds each gradient to its variable's `.grad`, as a libtorch backward pass would (one
+/// backward pass through `Σ sum(var · grad)`).
+fn accumulate_grads(pairs: &[(&Tensor, &[f32])]) {
+    tch::with_grad(|| {
+        let zero = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+        let total = pairs.iter().fold(zero, |total, (var, g)| {
+            let g = Tensor::from_slice(g).view(var.size().as_slice());
+            total + (*var * g).sum(Kind::Float)
+        });
+        total.backward();
+    });
 }
 
 /// Mean and standard deviation of a normaliser, as constant tensors.
@@ -462,6 +486,35 @@ impl Critic {
     /// Whether β is an input.
     pub fn takes_beta(&self) -> bool {
         self.beta_input
+    }
+
+    /// The critic's weights and normaliser as plain memory ([`super::dense::FusedCritic`]:
+    /// the value loss and its gradient in Rust); the encoder's convolutions must be fused.
+    pub fn fused(&self) -> super::dense::FusedCritic {
+        let eps = NORM_EPS;
+        super::dense::FusedCritic {
+            convs: self.encoder.stack(),
+            fc: dense_of(&self.encoder.fc),
+            hidden: self.mlp.iter().map(dense_of).collect(),
+            out: dense_of(&self.out),
+            mean: super::ppo::to_vec(&self.norm.mean),
+            std_eps: super::ppo::to_vec(&self.norm.std).iter().map(|&s| s + eps).collect(),
+            beta_input: self.beta_input,
+        }
+    }
+
+    /// Adds the gradients of a [`super::dense::FusedCritic::backward`] to the variables'
+    /// `.grad`.
+    pub fn add_grads(&self, g: &super::dense::CriticGrads) {
+        let mut pairs = self.encoder.conv_grads(&g.convs);
+        let layers = std::iter::once((&self.encoder.fc, &g.fc))
+            .chain(self.mlp.iter().zip(&g.hidden))
+            .chain(std::iter::once((&self.out, &g.out)));
+        for (l, d) in layers {
+            pairs.push((&l.ws, d.w.as_slice()));
+            pairs.push((l.bs.as_ref().expect("linear layers have a bias"), d.b.as_slice()));
+        }
+        accumulate_grads(&pairs);
     }
 
     /// `[N, obs_len]` and, for a critic that takes β, `[N]` betas → `[N, outputs]`.

@@ -173,6 +173,13 @@ impl UpdatePhases {
     }
 }
 
+/// One minibatch's value loss: a libtorch graph, or the fused critic's loss with its weights
+/// and tape ([`super::dense`]).
+enum CriticPass {
+    Torch(Tensor),
+    Fused(f64, Box<(super::dense::FusedCritic, super::dense::CriticTape)>),
+}
+
 /// A stopwatch that adds each lap to a phase.
 struct Laps(std::time::Instant);
 
@@ -434,7 +441,10 @@ impl<T: Task> Learner<T> {
         let a_len = self.actor.spec.actions;
         let hid = self.actor.spec.hidden as i64;
         let obs = rows(&ro.actor_obs, dims.actor);
-        let cobs = rows(&ro.critic_obs, dims.critic);
+        // DPPO's value loss and its gradient run in Rust (`fused_critic`), reading the rollout's
+        // rows; otherwise in libtorch from a tensor of them.
+        let fused_critic = cfg.fused_critic && cfg.algorithm == Algorithm::Dppo;
+        let cobs = (!fused_critic).then(|| rows(&ro.critic_obs, dims.critic));
         let betas = self.critic.takes_beta().then(|| Tensor::from_slice(&ro.betas));
         let actions = rows(&ro.actions, a_len);
         let old_mu = rows(&ro.mus, a_len);
@@ -476,7 +486,7 @@ impl<T: Task> Learner<T> {
                     old_mu.index_select(0, &src),
                     old_logp.index_select(0, &src),
                     adv_t.index_select(0, &src),
-                    cobs.index_select(0, &src),
+                    cobs.as_ref().map(|c| c.index_select(0, &src)),
                 );
                 let mb_betas = betas.as_ref().map(|b| b.index_select(0, &src));
                 laps.lap(&mut ph.gather);
@@ -501,30 +511,62 @@ impl<T: Task> Learner<T> {
                 let surr = loss::surrogate(&logp, &mb_old_logp, &mb_adv, cfg.clip);
                 let ent = loss::entropy(&log_std);
                 laps.lap(&mut ph.actor_forward);
-                let out = self.critic.forward(&mb_cobs, mb_betas.as_ref());
-                let vloss = match &quantile_targets {
-                    Some(q) => q.loss(&out, &plan.valid_src),
-                    None => loss::clipped_value_loss(
-                        &out.squeeze_dim(-1),
-                        &old_v.index_select(0, &src),
-                        &tgt.index_select(0, &src).squeeze_dim(-1),
-                        cfg.clip,
-                    ),
-                };
-                laps.lap(&mut ph.critic_forward);
                 // `L = L_surr − c_e H + c_v L_V`: the actor's and the critic's graphs share no
-                // node, so two backward passes write the same gradients as one through the sum.
+                // node, so two backward passes write the same gradients as one through the sum;
+                // the actor's runs first, so that libtorch's work and the fused critic's (on
+                // rayon's threads) each run in one stretch.
                 self.adam.zero_grad();
                 (&surr - &ent * cfg.entropy_coef).backward();
                 self.actor.encoder_backward();
                 laps.lap(&mut ph.actor_backward);
-                (&vloss * cfg.value_loss_coef).backward();
-                self.critic.encoder_backward();
+                let critic_pass = match (&mb_cobs, &quantile_targets) {
+                    (None, Some(q)) => {
+                        let (w, src) = (dims.critic, &plan.valid_src);
+                        let obs: Vec<f32> = src
+                            .iter()
+                            .flat_map(|&r| &ro.critic_obs[r as usize * w..(r as usize + 1) * w])
+                            .copied()
+                            .collect();
+                        let b: Option<Vec<f32>> = self
+                            .critic
+                            .takes_beta()
+                            .then(|| src.iter().map(|&r| ro.betas[r as usize]).collect());
+                        let fused = self.critic.fused();
+                        let (vloss, tape) = fused.loss(&obs, b.as_deref(), q, src);
+                        CriticPass::Fused(vloss, Box::new((fused, tape)))
+                    }
+                    (Some(mb_cobs), q) => {
+                        let out = self.critic.forward(mb_cobs, mb_betas.as_ref());
+                        CriticPass::Torch(match q {
+                            Some(q) => q.loss(&out, &plan.valid_src),
+                            None => loss::clipped_value_loss(
+                                &out.squeeze_dim(-1),
+                                &old_v.index_select(0, &src),
+                                &tgt.index_select(0, &src).squeeze_dim(-1),
+                                cfg.clip,
+                            ),
+                        })
+                    }
+                    (None, None) => unreachable!("the fused critic is DPPO's"),
+                };
+                laps.lap(&mut ph.critic_forward);
+                let vloss = match &critic_pass {
+                    CriticPass::Torch(vloss) => {
+                        (vloss * cfg.value_loss_coef).backward();
+                        self.critic.encoder_backward();
+                        vloss.double_value(&[])
+                    }
+                    CriticPass::Fused(vloss, pass) => {
+                        let (fused, tape) = &**pass;
+                        self.critic.add_grads(&fused.backward(tape, cfg.value_loss_coef as f32));
+                        *vloss
+                    }
+                };
                 laps.lap(&mut ph.critic_backward);
                 sum_g += self.adam.clip_grad_norm(cfg.max_grad_norm);
                 self.adam.step();
                 sum_s += surr.double_value(&[]);
-                sum_v += vloss.double_value(&[]);
+                sum_v += vloss;
                 sum_e += ent.double_value(&[]);
                 count += 1;
                 laps.lap(&mut ph.optimiser);
