@@ -192,6 +192,9 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     cfg.schedule = ramm_sim_host::train::config::LrSchedule::Fixed;
     cfg.threads = usize::try_from(threads).context("--threads must be ≥ 0")?;
     cfg.validate()?;
+    // The Rust kernels (fused encoder and critic, quantile loss) run on rayon's global pool:
+    // the same thread count as libtorch's, as `ramm train` sets it.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
     let spec = runner::teacher_spec(&cfg);
     let env = VecEnv::new(NavTask::many(&cfg.nav, envs), 1, Groups::TEACHER);
     // Multiply-accumulates of one sample through the actor and the critic (forward).
