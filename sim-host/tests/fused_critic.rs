@@ -3,6 +3,8 @@
 //! itself on other thread counts. Built with the `train` feature only.
 #![cfg(feature = "train")]
 
+mod torch_support;
+
 use ramm_core::arch::{ALL, NAV_TEACHER_CPU, PolicySpec};
 use ramm_sim_host::train::dense::matmul;
 use ramm_sim_host::train::loss::SortedTargets;
@@ -10,19 +12,7 @@ use ramm_sim_host::train::model::Critic;
 use ramm_sim_host::train::normaliser::Normaliser;
 use ramm_sim_host::train::ppo::teacher_encoder;
 use tch::{Tensor, nn};
-
-fn lcg(seed: &mut u64) -> f32 {
-    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    (*seed >> 40) as f32 / 16_777_216.0
-}
-
-fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
-    (0..n).map(|_| (lcg(seed) * 2.0 - 1.0) * scale).collect()
-}
-
-fn vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()
-}
+use torch_support::{random, vec};
 
 /// A critic of `spec`'s teacher with random weights, a non-trivial normaliser, `rows`
 /// observations, `t` target rows of `n` quantiles and a row index per observation.

@@ -3,6 +3,8 @@
 //! gradients, and itself on another thread count. Built with the `train` feature only.
 #![cfg(feature = "train")]
 
+mod torch_support;
+
 use ramm_core::arch::{ALL, ConvSpec, EncoderSpec};
 use ramm_core::nn::Conv2d;
 use ramm_core::nn::activation::Activation;
@@ -10,19 +12,7 @@ use ramm_core::obs::Image;
 use ramm_sim_host::train::convs::ConvStack;
 use ramm_sim_host::train::model::Encoder;
 use tch::{Kind, Tensor, nn};
-
-fn lcg(seed: &mut u64) -> f32 {
-    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    (*seed >> 40) as f32 / 16_777_216.0
-}
-
-fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
-    (0..n).map(|_| (lcg(seed) * 2.0 - 1.0) * scale).collect()
-}
-
-fn vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()
-}
+use torch_support::{random, vec};
 
 /// Every distinct encoder of the shipped specs (height scans and depth, both profiles), and
 /// one with channel counts no vector kernel takes (5, 6: the plain loops on every machine) and

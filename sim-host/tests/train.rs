@@ -2,6 +2,8 @@
 //! with the core, learning on a trivial task. Built with the `train` feature only.
 #![cfg(feature = "train")]
 
+mod torch_support;
+
 mod parity_support;
 
 use parity_support::{max_abs_diff, worse};
@@ -16,15 +18,7 @@ use ramm_sim_host::train::config::{Algorithm, SizeProfile, TaskKind, TrainConfig
 use ramm_sim_host::train::normaliser::Normaliser;
 use ramm_sim_host::train::{adam::Adam, export, loss, model::Actor, ppo};
 use tch::{Kind, Tensor, nn};
-
-fn lcg(seed: &mut u64) -> f32 {
-    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    (*seed >> 40) as f32 / 16_777_216.0
-}
-
-fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
-    (0..n).map(|_| (lcg(seed) * 2.0 - 1.0) * scale).collect()
-}
+use torch_support::{lcg, random, vec};
 
 /// Held by every test that seeds or draws from libtorch's process-wide generator: tests run on
 /// parallel threads of one process, and two of them drawing from it at once make each other's
@@ -32,10 +26,6 @@ fn random(seed: &mut u64, n: usize, scale: f32) -> Vec<f32> {
 fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-fn vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.detach().contiguous().view([-1])).unwrap()
 }
 
 #[test]
