@@ -177,7 +177,7 @@ pub struct FusedCritic {
     pub hidden: Vec<Dense>,
     /// The output layer (the quantiles).
     pub out: Dense,
-    /// The state normaliser's mean and `std + ε`.
+    /// The state normaliser's mean.
     pub mean: Vec<f32>,
     /// `std + ε` of the state normaliser.
     pub std_eps: Vec<f32>,

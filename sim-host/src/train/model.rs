@@ -489,7 +489,7 @@ impl Critic {
     }
 
     /// The critic's weights and normaliser as plain memory ([`super::dense::FusedCritic`]:
-    /// the value loss and its gradient in Rust); the encoder's convolutions must be fused.
+    /// the value loss and its gradient in Rust), whether or not its encoder is fused.
     pub fn fused(&self) -> super::dense::FusedCritic {
         let eps = NORM_EPS;
         super::dense::FusedCritic {

@@ -445,7 +445,9 @@ impl<T: Task> Learner<T> {
         // rows; otherwise in libtorch from a tensor of them.
         let fused_critic = cfg.fused_critic && cfg.algorithm == Algorithm::Dppo;
         let cobs = (!fused_critic).then(|| rows(&ro.critic_obs, dims.critic));
-        let betas = self.critic.takes_beta().then(|| Tensor::from_slice(&ro.betas));
+        // (The fused critic reads β from the rollout itself.)
+        let betas =
+            (!fused_critic && self.critic.takes_beta()).then(|| Tensor::from_slice(&ro.betas));
         let actions = rows(&ro.actions, a_len);
         let old_mu = rows(&ro.mus, a_len);
         let old_logp = Tensor::from_slice(&ro.log_probs);
