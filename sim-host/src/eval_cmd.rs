@@ -15,6 +15,34 @@ use std::path::PathBuf;
 const WANG_GRID: [f32; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
 const CVAR_GRID: [f32; 5] = [0.05, 0.15, 0.25, 0.5, 1.0];
 
+/// Arguments of `ramm figure`.
+#[derive(Debug, clap::Args)]
+pub struct FigureArgs {
+    /// A recorded summary as `label=path/to/summary.json` (written by `ramm eval`); repeat for
+    /// more, all of one task.
+    #[arg(long = "summary", required = true)]
+    summaries: Vec<String>,
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `ramm figure`: success, failure rate and CVaR-20 of return against β from summaries.
+///
+/// # Errors
+/// A malformed `label=path`, an unreadable summary, summaries of two tasks, or I/O.
+pub fn figure(a: &FigureArgs) -> Result<()> {
+    let mut summaries = Vec::new();
+    for s in &a.summaries {
+        let (label, path) =
+            s.split_once('=').with_context(|| format!("--summary {s:?}: not label=path"))?;
+        summaries.push((label.to_string(), report::read_json(std::path::Path::new(path))?));
+    }
+    report::risk_figure(&a.out, &summaries)?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
 /// Arguments of `ramm eval`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -298,9 +326,7 @@ fn record(
         v.try_into().map_err(|_| anyhow::anyhow!("--record needs a grid of five β"))
     };
     let collision = |b: &report::BetaResult| match task {
-        EvalTask::Nav => {
-            b.metrics["hit_environment"].mean.point + b.metrics["hit_obstacle"].mean.point
-        }
+        EvalTask::Nav => b.metrics["collided"].mean.point,
         EvalTask::Pick => b.metrics["terminated"].mean.point,
     };
     let path = PathBuf::from(&p.path).with_extension("json");

@@ -62,7 +62,7 @@ pub enum Kind {
     Weights,
     /// A training checkpoint.
     Checkpoint,
-    /// A run's log or an evaluation's recorded episodes.
+    /// A run's log, or an evaluation's recorded episodes or summary.
     Log,
 }
 

@@ -55,6 +55,9 @@ enum Command {
     /// Evaluate policies with the paper's protocol (instances × rollouts per β, bootstrap
     /// intervals, IQM, CVaR-20) and write a summary, the rollouts and figures.
     Eval(eval_cmd::Args),
+    /// Draw success, failure rate and CVaR-20 of return against β from recorded evaluation
+    /// summaries (teacher and student, several instance seeds, side by side).
+    Figure(eval_cmd::FigureArgs),
     /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
     Train(train_cmd::Args),
     /// Plot the return distribution a trained pick critic predicts along an episode at several
@@ -90,6 +93,7 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
         Command::Eval(a) => eval_cmd::main(&a),
+        Command::Figure(a) => eval_cmd::figure(&a),
         Command::Train(a) => train_cmd::main(&a),
         Command::Distill(a) => train_cmd::distill(&a),
         Command::Critic(a) => train_cmd::critic(&a),

@@ -81,6 +81,12 @@ fn a_report_of_the_shipped_student() {
     let student = EvalPolicy::load("student", &shipped("nav-student-cpu.rmw")).unwrap();
     let p = protocol(1, 2);
     let rs = eval::rollouts(&student, &p, &configs(), 0.0).unwrap();
+    // A collision is either of the two kinds.
+    let k = |m: &str| EvalTask::Nav.metric_names().iter().position(|n| *n == m).unwrap();
+    for x in &rs {
+        let m = &x.metrics;
+        assert_eq!(m[k("collided")], m[k("hit_environment")] + m[k("hit_obstacle")]);
+    }
     let r = report::summarise(EvalTask::Nav, &rs, 0.0, 0.0, 100, 1);
     assert_eq!(r.n, 2);
     assert_eq!(r.outcomes.values().sum::<usize>(), 2);
@@ -106,6 +112,22 @@ fn a_report_of_the_shipped_student() {
     let figs = report::figures(&dir, &report).unwrap();
     assert_eq!(figs.len(), 2);
     assert!(figs.iter().all(|f| std::fs::metadata(f).unwrap().len() > 1000));
+    // The summary reads back as what was written (compared as JSON: undefined times are NaN).
+    let back = report::read_json(&dir.join("summary.json")).unwrap();
+    assert_eq!(serde_json::to_string(&back).unwrap(), serde_json::to_string(&report).unwrap());
+    // The risk figure draws summaries of one task; one of another task is refused by label.
+    let png = dir.join("risk.png");
+    let two = [("seed 77".to_string(), back.clone()), ("again".to_string(), back.clone())];
+    report::risk_figure(&png, &two).unwrap();
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let mut other = back.clone();
+    other.protocol.task = EvalTask::Pick;
+    let err = report::risk_figure(&png, &[two[0].clone(), ("pick".into(), other)]).unwrap_err();
+    assert!(err.to_string().contains("pick"), "{err}");
+    let mut old = back;
+    old.policies[0].results[0].metrics.remove("collided");
+    assert!(report::risk_figure(&png, &[("old".into(), old)]).is_err());
+    assert!(report::read_json(&dir.join("rates.png")).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
     // A policy of the other task is refused.
     let pick = Protocol { task: EvalTask::Pick, ..protocol(1, 1) };

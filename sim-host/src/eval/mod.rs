@@ -52,7 +52,7 @@ static SPECS: [PolicySpec; 8] = ramm_core::arch::ALL;
 pub const EVAL_SEED: u64 = 1000;
 
 /// Which task.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum EvalTask {
     /// Navigation with the moving cylinder.
@@ -63,13 +63,16 @@ pub enum EvalTask {
 
 impl EvalTask {
     /// Per-rollout metrics, in the order of [`Rollout::metrics`]. Rates are 0/1 per rollout;
-    /// times are NaN where undefined (time to success of a failed rollout).
+    /// times are NaN where undefined (time to success of a failed rollout). Navigation's
+    /// `collided` is `hit_environment` or `hit_obstacle` (the paper's collision rate, with an
+    /// interval of its own).
     pub fn metric_names(self) -> &'static [&'static str] {
         match self {
             Self::Nav => &[
                 "success",
                 "hit_environment",
                 "hit_obstacle",
+                "collided",
                 "time_out",
                 "return",
                 "return_unscheduled",
@@ -97,8 +100,17 @@ impl EvalTask {
     /// The rates of the rates figure.
     pub fn rate_names(self) -> &'static [&'static str] {
         match self {
-            Self::Nav => &["success", "hit_environment", "hit_obstacle", "time_out"],
+            Self::Nav => &["success", "hit_environment", "hit_obstacle", "collided", "time_out"],
             Self::Pick => &["grasped", "lifted", "success", "terminated"],
+        }
+    }
+
+    /// The failure rate a risk-averse β should lower: navigation's collisions (environment or
+    /// cylinder), pick's failure terminations (base–table collision, cube dropped or displaced).
+    pub fn failure_name(self) -> &'static str {
+        match self {
+            Self::Nav => "collided",
+            Self::Pick => "terminated",
         }
     }
 
@@ -119,7 +131,7 @@ impl EvalTask {
 }
 
 /// How many episodes, where.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Protocol {
     /// Task.
     pub task: EvalTask,
@@ -390,6 +402,7 @@ fn nav_metrics(outcome: NavOutcome, ret: f64, steps: u32) -> (Vec<f64>, &'static
         flag(success),
         flag(outcome == NavOutcome::HitEnvironment),
         flag(outcome == NavOutcome::HitCylinder),
+        flag(failed),
         flag(!success && !failed),
         ret,
         if success { seconds(steps) } else { f64::NAN },

@@ -4,7 +4,7 @@ use super::stats::{Interval, cvar, iqm, mean, stratified_bootstrap};
 use super::{EvalPolicy, EvalTask, Protocol, Rollout};
 use crate::render::chart::{PALETTE, Panel, Point, Series, figure};
 use anyhow::{Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -15,7 +15,7 @@ pub const CONFIDENCE: f64 = 0.95;
 pub const CVAR_ALPHA: f64 = 0.2;
 
 /// Mean and IQM of one metric, each with its interval.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     /// Mean over the rollouts where the metric is defined.
     pub mean: Interval,
@@ -24,7 +24,7 @@ pub struct Estimate {
 }
 
 /// A policy's results at one β.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BetaResult {
     /// β requested.
     pub beta: f32,
@@ -136,7 +136,7 @@ pub fn term_differences(
 }
 
 /// One evaluated policy.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PolicyReport {
     /// Label.
     pub label: String,
@@ -173,7 +173,7 @@ impl PolicyReport {
 }
 
 /// Teacher − student differences by β.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DifferenceReport {
     /// Teacher label.
     pub teacher: String,
@@ -184,7 +184,7 @@ pub struct DifferenceReport {
 }
 
 /// Everything `ramm eval` writes to `summary.json`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// The protocol.
     pub protocol: Protocol,
@@ -205,6 +205,16 @@ pub struct Report {
 pub fn write_json(path: &Path, report: &Report) -> Result<()> {
     let text = serde_json::to_string_pretty(report)?;
     crate::atomic::write(path, text + "\n")
+}
+
+/// Reads a summary that [`write_json`] wrote.
+///
+/// # Errors
+/// I/O, or a file that is not such a summary (the error names the field).
+pub fn read_json(path: &Path) -> Result<Report> {
+    let text = crate::input::read_to_string(path, crate::input::Kind::Log)?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not an evaluation summary", path.display()))
 }
 
 /// Appends the rows of one policy's rollouts at one β to the CSV text `out` (with the header
@@ -233,12 +243,21 @@ fn series(
     report: &Report,
     value: impl Fn(&BetaResult) -> (f64, Option<(f64, f64)>),
 ) -> Vec<Series> {
-    report
-        .policies
+    let labelled: Vec<(String, &PolicyReport)> =
+        report.policies.iter().map(|p| (p.label.clone(), p)).collect();
+    series_of(&labelled, value)
+}
+
+/// One series per labelled policy, of `value` against β, coloured in turn.
+fn series_of(
+    policies: &[(String, &PolicyReport)],
+    value: impl Fn(&BetaResult) -> (f64, Option<(f64, f64)>),
+) -> Vec<Series> {
+    policies
         .iter()
         .enumerate()
-        .map(|(k, p)| Series {
-            label: p.label.clone(),
+        .map(|(k, (label, p))| Series {
+            label: label.clone(),
             colour: PALETTE[k % PALETTE.len()],
             points: p
                 .results
@@ -250,6 +269,67 @@ fn series(
                 .collect(),
         })
         .collect()
+}
+
+/// The risk figure: success, the task's failure rate ([`EvalTask::failure_name`]) and the
+/// CVaR-20 of return against β, one series per policy of every summary (labelled
+/// `<label> <policy>`, or `<label>` alone for a summary of one policy), so teacher and student
+/// and several instance seeds sit side by side. Writes `png`.
+///
+/// # Errors
+/// No summary, summaries of different tasks, or I/O.
+pub fn risk_figure(png: &Path, summaries: &[(String, Report)]) -> Result<()> {
+    let Some((_, first)) = summaries.first() else { anyhow::bail!("no summary to draw") };
+    let task = first.protocol.task;
+    if let Some((label, _)) = summaries.iter().find(|(_, r)| r.protocol.task != task) {
+        anyhow::bail!("{label}: a summary of another task than the first one's ({task:?})");
+    }
+    let failure = task.failure_name();
+    let mut labelled: Vec<(String, &PolicyReport)> = Vec::new();
+    for (label, r) in summaries {
+        for p in &r.policies {
+            if let Some(m) = ["success", failure]
+                .into_iter()
+                .find(|m| p.results.iter().any(|b| !b.metrics.contains_key(*m)))
+            {
+                anyhow::bail!(
+                    "{label}: policy {} has no `{m}` metric (a summary older than the metric: \
+                     evaluate it again)",
+                    p.label
+                );
+            }
+            let name =
+                if r.policies.len() == 1 { label.clone() } else { format!("{label} {}", p.label) };
+            labelled.push((name, p));
+        }
+    }
+    let panel = |title: String, s: Vec<Series>, zero_line: bool| Panel {
+        title,
+        x_label: "β".into(),
+        series: s,
+        zero_line,
+    };
+    let panels = [
+        panel(
+            "success (%)".into(),
+            series_of(&labelled, |r| with_interval(r.metrics["success"].mean, 100.0)),
+            false,
+        ),
+        panel(
+            format!("{failure} (%)"),
+            series_of(&labelled, |r| with_interval(r.metrics[failure].mean, 100.0)),
+            false,
+        ),
+        panel(
+            "CVaR-20 of return".into(),
+            series_of(&labelled, |r| with_interval(r.cvar20_return, 1.0)),
+            true,
+        ),
+    ];
+    if let Some(d) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d)?;
+    }
+    write_png(png, &panels, 3)
 }
 
 fn with_interval(i: Interval, scale: f64) -> (f64, Option<(f64, f64)>) {

@@ -49,15 +49,24 @@ pub fn cvar(x: &[f64], alpha: f64) -> f64 {
     s / an
 }
 
-/// A point estimate with its percentile bootstrap interval.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+/// A point estimate with its percentile bootstrap interval. Undefined statistics (the time
+/// to success of a policy that never succeeds) are NaN, which JSON writes as `null`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Interval {
     /// The statistic on the data.
+    #[serde(deserialize_with = "nan_if_null")]
     pub point: f64,
     /// Lower end of the interval.
+    #[serde(deserialize_with = "nan_if_null")]
     pub lo: f64,
     /// Upper end of the interval.
+    #[serde(deserialize_with = "nan_if_null")]
     pub hi: f64,
+}
+
+/// A number, or NaN for the `null` that JSON writes for one.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Percentile interval (`conf`, e.g. 0.95) of `stat` under `reps` stratified-bootstrap
