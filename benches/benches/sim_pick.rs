@@ -14,7 +14,7 @@ use ramm_sim_host::env::pick::reach::{GRASP_HEIGHT, posture};
 use ramm_sim_host::env::pick::world::{PickWorld, Table, max_opening};
 use ramm_sim_host::env::pick::{PickConfig, PickPhysics, PickTask, ScriptedPicker};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Groups, Task};
+use ramm_sim_host::env::vec_env::{Env, Groups};
 use ramm_sim_host::geometry::{Pose, Vec3};
 use ramm_sim_host::robot::{ArmJoints, Hand, LinkPoses, SUBSTEP_DT, SUBSTEPS, opening_width};
 use std::hint::black_box;

@@ -180,13 +180,34 @@ pub mod pick {
     pub const CRITIC_LEN: usize = OBJ_GOAL_DIST.end() + 1 + super::SCAN_LEN;
 }
 
-/// The task a policy solves.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The task a policy solves — the one task type of the project: the host's configs, summaries
+/// and command line name it by [`Task::name`] (`nav`, `pick`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Task {
     /// Reach a 3-D end-effector target while avoiding static obstacles and a moving cylinder.
+    #[serde(rename = "nav")]
     Navigation,
     /// Grasp a cube from a table and carry it to a goal.
+    #[serde(rename = "pick")]
     Pick,
+}
+
+impl Task {
+    /// Both tasks.
+    pub const ALL: [Task; 2] = [Task::Navigation, Task::Pick];
+
+    /// The task's short name: `nav` or `pick` (configs, summaries, the command line).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Task::Navigation => "nav",
+            Task::Pick => "pick",
+        }
+    }
+
+    /// The task of a short name ([`Task::name`]).
+    pub fn from_name(name: &str) -> Option<Task> {
+        Task::ALL.into_iter().find(|t| t.name() == name)
+    }
 }
 
 /// Which observations a policy sees.
@@ -265,6 +286,21 @@ pub const fn obs_len(task: Task, role: Role) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A task's name reads back as the task, in code and in JSON; nothing else is a task.
+    #[test]
+    #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
+    fn task_names_round_trip() {
+        for t in Task::ALL {
+            assert_eq!(Task::from_name(t.name()), Some(t));
+            let mut buf = [0u8; 16];
+            let n = serde_json_core::to_slice(&t, &mut buf).unwrap();
+            assert_eq!((buf[0], &buf[1..n - 1], buf[n - 1]), (b'"', t.name().as_bytes(), b'"'));
+            assert_eq!(serde_json_core::from_slice::<Task>(&buf[..n]).unwrap().0, t);
+        }
+        assert_eq!(Task::from_name("Navigation"), None);
+        assert!(serde_json_core::from_slice::<Task>(b"\"Navigation\"").is_err());
+    }
 
     /// The sizes the paper's observation table implies: 45/168/5091 and 48/170/5094.
     #[test]

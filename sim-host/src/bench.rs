@@ -178,15 +178,16 @@ pub fn main(args: &Args) -> Result<()> {
 
 #[cfg(feature = "train")]
 fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -> Result<()> {
+    use ramm_core::obs::Task;
     use ramm_sim_host::env::nav::NavTask;
     use ramm_sim_host::env::vec_env::{Groups, VecEnv};
-    use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
+    use ramm_sim_host::train::config::{SizeProfile, TrainConfig};
     use ramm_sim_host::train::{ppo::Learner, runner};
     ramm_sim_host::train::keep_freed_memory();
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1 (the warm-up is not counted)");
     tch::set_num_threads(threads);
     let (a, d) = runner::parse_algo(algo)?;
-    let mut cfg = TrainConfig::preset(TaskKind::Nav, a, d, SizeProfile::Cpu);
+    let mut cfg = TrainConfig::preset(Task::Navigation, a, d, SizeProfile::Cpu);
     cfg.envs = envs;
     cfg.steps_per_env = steps;
     cfg.schedule = ramm_sim_host::train::config::LrSchedule::Fixed;
@@ -356,7 +357,7 @@ fn roofline(s: f64) -> Result<()> {
     Ok(())
 }
 
-fn throughput<T: ramm_sim_host::env::vec_env::Task>(
+fn throughput<T: ramm_sim_host::env::vec_env::Env>(
     tasks: Vec<T>,
     groups: ramm_sim_host::env::vec_env::Groups,
     threads: usize,

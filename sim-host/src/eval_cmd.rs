@@ -2,12 +2,12 @@
 //! policies, with a table on stdout and `summary.json`, `rollouts.csv` and figures in `--out`.
 
 use anyhow::{Context, Result, bail};
-use ramm_core::obs::Role;
+use ramm_core::obs::{Role, Task};
 use ramm_core::risk::Distortion;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
-use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, Protocol};
 use ramm_sim_host::input;
 use std::path::PathBuf;
 
@@ -47,8 +47,8 @@ pub fn figure(a: &FigureArgs) -> Result<()> {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Task.
-    #[arg(long, value_enum, default_value_t = crate::run::TaskKind::Nav)]
-    task: crate::run::TaskKind,
+    #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
+    task: Task,
     /// A policy as `label=path/to/blob.rmw` (its manifest `.json` beside it); repeat for more.
     #[arg(long = "policy", required = true)]
     policies: Vec<String>,
@@ -123,21 +123,18 @@ pub fn main(a: &Args) -> Result<()> {
             a.rollouts
         );
     }
-    let task = match a.task {
-        crate::run::TaskKind::Nav => EvalTask::Nav,
-        crate::run::TaskKind::Pick => EvalTask::Pick,
-    };
+    let task = a.task;
     // The task config first: a bad one is refused before any policy file is read.
     let text = match &a.config {
         Some(p) => Some(input::read_to_string(p, input::Kind::Config)?),
         None => None,
     };
     let nav = match (&text, task) {
-        (Some(t), EvalTask::Nav) => NavConfig::from_toml(t).with_context(|| config_name(a))?,
+        (Some(t), Task::Navigation) => NavConfig::from_toml(t).with_context(|| config_name(a))?,
         _ => NavConfig::default(),
     };
     let pick = match (&text, task) {
-        (Some(t), EvalTask::Pick) => PickConfig::from_toml(t).with_context(|| config_name(a))?,
+        (Some(t), Task::Pick) => PickConfig::from_toml(t).with_context(|| config_name(a))?,
         _ => PickConfig::default(),
     };
     let mut policies = Vec::new();
@@ -158,7 +155,7 @@ pub fn main(a: &Args) -> Result<()> {
     };
     let pick = if a.hard { eval::hard_pick_config(&pick) } else { pick };
     let (instances, rollouts) = if a.hard {
-        if task != EvalTask::Pick {
+        if task != Task::Pick {
             bail!("--hard is the pick task's hard instance");
         }
         (1, if a.rollouts == 25 { 800 } else { a.rollouts })
@@ -166,8 +163,8 @@ pub fn main(a: &Args) -> Result<()> {
         (a.instances, a.rollouts)
     };
     let levels = match task {
-        EvalTask::Nav => nav.levels,
-        EvalTask::Pick => pick.levels,
+        Task::Navigation => nav.levels,
+        Task::Pick => pick.levels,
     };
     let level = a.level.unwrap_or(levels - 1);
     if level >= levels {
@@ -317,7 +314,7 @@ pub fn main(a: &Args) -> Result<()> {
 fn record(
     p: &EvalPolicy,
     r: &PolicyReport,
-    task: EvalTask,
+    task: Task,
     summary: &std::path::Path,
 ) -> Result<PathBuf> {
     use ramm_core::weights::Evaluation;
@@ -326,8 +323,8 @@ fn record(
         v.try_into().map_err(|_| anyhow::anyhow!("--record needs a grid of five β"))
     };
     let collision = |b: &report::BetaResult| match task {
-        EvalTask::Nav => b.metrics["collided"].mean.point,
-        EvalTask::Pick => b.metrics["terminated"].mean.point,
+        Task::Navigation => b.metrics["collided"].mean.point,
+        Task::Pick => b.metrics["terminated"].mean.point,
     };
     let path = PathBuf::from(&p.path).with_extension("json");
     let text = input::read(&path, input::Kind::Manifest)?;

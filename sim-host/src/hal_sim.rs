@@ -19,7 +19,7 @@
 use crate::env::config::NavConfig;
 use crate::env::nav::{NavOutcome, NavTask};
 use crate::env::rng::Rng;
-use crate::env::vec_env::{Groups, StepResult, Task};
+use crate::env::vec_env::{Env, Groups, StepResult};
 use ramm_core::action::{HSR, Setpoint};
 use ramm_core::obs::{ARM_JOINTS, BASE_ACTIONS, NAV_ACTIONS, TaskInput, common, nav};
 use ramm_hal::sim::SimWorld;
@@ -42,7 +42,7 @@ pub fn raw_action_for(sp: &Setpoint, q: &[f32; ARM_JOINTS]) -> [f32; NAV_ACTIONS
 }
 
 /// The random streams of rollout `rollout` in instance `instance` of `seed`, for
-/// [`Task::reset_split`]: the instance stream is the one a plain reset of episode `instance`
+/// [`Env::reset_split`]: the instance stream is the one a plain reset of episode `instance`
 /// uses (so instance `i` is the room of `ramm run`'s episode `i` with the same seed), the
 /// rollout stream is that episode's stream of env `1 + rollout` (`ramm run` uses env 0).
 pub fn rollout_streams(seed: u64, instance: u64, rollout: u64) -> (Rng, Rng) {

@@ -27,6 +27,7 @@ mod train_cmd;
 // The library (simulator) is `ramm_sim_host`; the command modules live beside this file.
 
 use clap::{Parser, Subcommand};
+use ramm_core::obs::Task;
 
 /// The system allocator, counted, so `ramm bench sim` can report the heap held per env.
 #[global_allocator]
@@ -74,6 +75,18 @@ enum Command {
     /// Replay a recorded `ramm deploy` session (a ROS bag) through the controller and compare
     /// its commands
     ReplayBag(session::Args),
+}
+
+/// The command line's task: `nav` or `pick` ([`Task::name`]), parsed into the core's task.
+fn task_parser() -> impl clap::builder::TypedValueParser<Value = Task> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new([
+        PossibleValue::new(Task::Navigation.name())
+            .help("Reach a 3-D goal past static obstacles and a moving cylinder"),
+        PossibleValue::new(Task::Pick.name())
+            .help("Grasp a cube from a table and hold it at a goal"),
+    ])
+    .map(|s| Task::from_name(&s).expect("one of the possible values"))
 }
 
 /// A β on the command line: a finite number (negative ones written as they are, `-1`).

@@ -8,21 +8,12 @@ use ramm_core::weights::Blob;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::Task;
+use ramm_sim_host::env::vec_env::Env;
 use ramm_sim_host::hal_sim::{EpisodeId, StudentBuffers, student_episode};
 use ramm_sim_host::input;
 use ramm_sim_host::render::{EpisodeTrace, nav_picture};
 use std::path::PathBuf;
 use std::sync::Arc;
-
-/// Which task.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum TaskKind {
-    /// Reach a 3-D goal past static obstacles and a moving cylinder.
-    Nav,
-    /// Grasp a cube from a table and hold it at a goal.
-    Pick,
-}
 
 /// Who drives the robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -65,7 +56,7 @@ pub struct RenderArgs {
 /// Runs `ramm render`.
 pub fn render(a: &RenderArgs) -> Result<()> {
     main(&Args {
-        task: TaskKind::Nav,
+        task: ramm_core::obs::Task::Navigation,
         controller: Some(a.controller),
         episodes: 1,
         betas: vec![a.beta],
@@ -83,8 +74,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Which task.
-    #[arg(long, value_enum, default_value_t = TaskKind::Nav)]
-    task: TaskKind,
+    #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
+    task: ramm_core::obs::Task,
     /// Who drives (default: the shipped student for navigation, the scripted picker for pick,
     /// where no policy is shipped yet).
     #[arg(long, value_enum)]
@@ -174,7 +165,7 @@ struct Tally {
 
 /// Runs `ramm run`.
 pub fn main(args: &Args) -> Result<()> {
-    if args.task == TaskKind::Pick {
+    if args.task == ramm_core::obs::Task::Pick {
         return pick(args, args.controller.unwrap_or(Controller::Scripted));
     }
     nav(args, args.controller.unwrap_or(Controller::Student))

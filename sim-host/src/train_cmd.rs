@@ -25,9 +25,9 @@ pub struct RunArgs {
 /// Arguments of `ramm train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Task: nav or pick.
-    #[arg(long, default_value = "nav")]
-    task: String,
+    /// Task.
+    #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
+    task: ramm_core::obs::Task,
     /// Algorithm: ppo, dppo-neutral, dppo-wang or dppo-cvar.
     #[arg(long, default_value = "dppo-wang")]
     algo: String,
@@ -48,13 +48,9 @@ pub struct Args {
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_sim_host::train::keep_freed_memory();
     use anyhow::bail;
-    use ramm_sim_host::train::config::{SizeProfile, TaskKind, TrainConfig};
+    use ramm_sim_host::train::config::{SizeProfile, TrainConfig};
     use ramm_sim_host::train::runner;
-    let task = match a.task.as_str() {
-        "nav" => TaskKind::Nav,
-        "pick" => TaskKind::Pick,
-        t => bail!("unknown task {t:?}: nav or pick"),
-    };
+    let task = a.task;
     let profile = match a.profile.as_str() {
         "cpu" => SizeProfile::Cpu,
         "paper" => SizeProfile::Paper,
@@ -118,9 +114,9 @@ pub struct DistillArgs {
     /// The teacher's blob (`<run>/nav-teacher-cpu.rmw`; its manifest `.json` beside it).
     #[arg(long)]
     teacher: PathBuf,
-    /// Task: nav or pick (must match the teacher).
-    #[arg(long, default_value = "nav")]
-    task: String,
+    /// Task (must match the teacher).
+    #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
+    task: ramm_core::obs::Task,
     /// A TOML file whose fields replace the defaults (`ramm_sim_host::train::distill::DistillConfig`).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -131,17 +127,8 @@ pub struct DistillArgs {
 #[cfg(feature = "train")]
 pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
     ramm_sim_host::train::keep_freed_memory();
-    use anyhow::bail;
-    use ramm_sim_host::train::config::TaskKind;
     use ramm_sim_host::train::distill::{self, DistillConfig};
-    let mut cfg = DistillConfig {
-        task: match a.task.as_str() {
-            "nav" => TaskKind::Nav,
-            "pick" => TaskKind::Pick,
-            t => bail!("unknown task {t:?}: nav or pick"),
-        },
-        ..DistillConfig::default()
-    };
+    let mut cfg = DistillConfig { task: a.task, ..DistillConfig::default() };
     if let Some(p) = &a.config {
         let text = ramm_sim_host::input::read_to_string(p, ramm_sim_host::input::Kind::Config)?;
         cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
@@ -149,11 +136,9 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
     if let Some(n) = a.run.iterations {
         cfg.iterations = n;
     }
-    let dir = a
-        .run
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/distill-{}-seed{}", a.task, cfg.seed)));
+    let dir = a.run.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!("runs/distill-{}-seed{}", a.task.name(), cfg.seed))
+    });
     let opts = distill::Options {
         teacher: a.teacher.clone(),
         dir,

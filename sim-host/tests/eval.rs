@@ -1,13 +1,14 @@
 //! `ramm eval`'s protocol: instances and rollouts, determinism, pairing, the hard pick instance.
 
+use ramm_core::obs::Task;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::NavTask;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::env::pick::task::PickTask;
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::Task;
+use ramm_sim_host::env::vec_env::Env as _;
 use ramm_sim_host::eval::report::{self, Report};
-use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
 use ramm_sim_host::hal_sim::rollout_streams;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -21,7 +22,7 @@ fn configs() -> Configs {
 }
 
 fn protocol(instances: u32, rollouts: u32) -> Protocol {
-    Protocol { task: EvalTask::Nav, instances, rollouts, seed: 77, level: 9, hard: false }
+    Protocol { task: Task::Navigation, instances, rollouts, seed: 77, level: 9, hard: false }
 }
 
 /// An instance is the room of the plain episode with the same number (its draws come first in
@@ -59,7 +60,7 @@ fn evaluation_is_deterministic_and_pairs_rollouts() {
     // Debug text compares NaNs (undefined times) as equal, bit for bit otherwise.
     assert_eq!(format!("{one:?}"), format!("{two:?}"));
     assert_eq!(one.len(), 4);
-    let names = EvalTask::Nav.metric_names();
+    let names = Task::Navigation.metric_names();
     let success = names.iter().position(|n| *n == "success").unwrap();
     for r in &one {
         let rates = [0, 1, 2, 3].map(|k| r.metrics[k]);
@@ -68,10 +69,10 @@ fn evaluation_is_deterministic_and_pairs_rollouts() {
         assert!((r.terms.iter().sum::<f64>() - ret).abs() < 1e-3, "terms sum to the return");
         assert_eq!(r.metrics[5].is_nan(), r.metrics[success] == 0.0);
     }
-    let d = report::term_differences(EvalTask::Nav, &one, &two, 200, 1).unwrap();
+    let d = report::term_differences(Task::Navigation, &one, &two, 200, 1).unwrap();
     assert!(d.values().all(|i| i.point == 0.0 && i.lo == 0.0 && i.hi == 0.0), "{d:?}");
     let shifted: Vec<_> = two.iter().rev().cloned().collect();
-    assert!(report::term_differences(EvalTask::Nav, &one, &shifted, 10, 1).is_err());
+    assert!(report::term_differences(Task::Navigation, &one, &shifted, 10, 1).is_err());
 }
 
 /// The summary, CSV, JSON and figures of a tiny evaluation of the shipped student on its
@@ -82,18 +83,18 @@ fn a_report_of_the_shipped_student() {
     let p = protocol(1, 2);
     let rs = eval::rollouts(&student, &p, &configs(), 0.0).unwrap();
     // A collision is either of the two kinds.
-    let k = |m: &str| EvalTask::Nav.metric_names().iter().position(|n| *n == m).unwrap();
+    let k = |m: &str| Task::Navigation.metric_names().iter().position(|n| *n == m).unwrap();
     for x in &rs {
         let m = &x.metrics;
         assert_eq!(m[k("collided")], m[k("hit_environment")] + m[k("hit_obstacle")]);
     }
-    let r = report::summarise(EvalTask::Nav, &rs, 0.0, 0.0, 100, 1);
+    let r = report::summarise(Task::Navigation, &rs, 0.0, 0.0, 100, 1);
     assert_eq!(r.n, 2);
     assert_eq!(r.outcomes.values().sum::<usize>(), 2);
     let m = r.metrics["success"].mean;
     assert!(m.lo <= m.point && m.point <= m.hi);
     let mut csv = String::new();
-    report::csv_rows(&mut csv, EvalTask::Nav, "student", 0.0, &rs);
+    report::csv_rows(&mut csv, Task::Navigation, "student", 0.0, &rs);
     assert_eq!(csv.lines().count(), 3);
     let report = Report {
         protocol: p,
@@ -121,7 +122,7 @@ fn a_report_of_the_shipped_student() {
     report::risk_figure(&png, &two).unwrap();
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
     let mut other = back.clone();
-    other.protocol.task = EvalTask::Pick;
+    other.protocol.task = Task::Pick;
     let err = report::risk_figure(&png, &[two[0].clone(), ("pick".into(), other)]).unwrap_err();
     assert!(err.to_string().contains("pick"), "{err}");
     let mut old = back;
@@ -130,7 +131,7 @@ fn a_report_of_the_shipped_student() {
     assert!(report::read_json(&dir.join("rates.png")).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
     // A policy of the other task is refused.
-    let pick = Protocol { task: EvalTask::Pick, ..protocol(1, 1) };
+    let pick = Protocol { task: Task::Pick, ..protocol(1, 1) };
     assert!(eval::rollouts(&student, &pick, &configs(), 0.0).is_err());
 }
 
@@ -216,19 +217,13 @@ fn the_reward_is_the_one_at_the_manifests_schedule_point() {
     let at = teacher.reward_env_steps.expect("the shipped teacher records its schedule point");
     let (nav, pick) = (NavConfig::default(), PickConfig::default());
     assert_eq!((pick.weights_at(0).arm_vel, pick.weights_at(at).arm_vel), (-0.03, -0.1));
-    let p = Protocol {
-        task: EvalTask::Pick,
-        instances: 2,
-        rollouts: 1,
-        seed: 77,
-        level: 19,
-        hard: false,
-    };
+    let p =
+        Protocol { task: Task::Pick, instances: 2, rollouts: 1, seed: 77, level: 19, hard: false };
     let late = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, at), 0.0).unwrap();
     let early = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, 0), 0.0).unwrap();
-    let metric = |name: &str| EvalTask::Pick.metric_names().iter().position(|n| *n == name);
+    let metric = |name: &str| Task::Pick.metric_names().iter().position(|n| *n == name);
     let (ret, fixed) = (metric("return").unwrap(), metric("return_unscheduled").unwrap());
-    let arm = EvalTask::Pick.term_names().iter().position(|n| *n == "arm_vel").unwrap();
+    let arm = Task::Pick.term_names().iter().position(|n| *n == "arm_vel").unwrap();
     for (l, e) in late.iter().zip(&early) {
         assert_eq!(l.outcome, e.outcome, "the reward does not change what happens");
         assert!(e.terms[arm] < 0.0, "the arm moved");

@@ -5,7 +5,7 @@ use ramm_core::obs::{self, nav};
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Groups, Task, VecEnv};
+use ramm_sim_host::env::vec_env::{Env, Groups, VecEnv};
 
 /// Runs the scripted controller for `episodes` episodes at curriculum `level`; returns
 /// (successes, cylinder hits, environment hits, time-outs).

@@ -14,7 +14,7 @@ use ramm_sim_host::env::pick::world::{
 };
 use ramm_sim_host::env::pick::{GraspRule, PickOutcome, PickTask, ScriptedPicker};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Groups, Task, VecEnv};
+use ramm_sim_host::env::vec_env::{Env, Groups, VecEnv};
 use ramm_sim_host::geometry::{Pose, Vec3};
 use ramm_sim_host::robot::{ArmJoints, Hand, LinkPoses, SUBSTEP_DT, opening_width};
 

@@ -13,8 +13,8 @@ use ramm_core::risk::{Distortion, RiskWeights};
 use ramm_core::weights::Blob;
 use ramm_sim_host::algo::{dppo, kl};
 use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Dims, Groups, StepResult, Task, VecEnv};
-use ramm_sim_host::train::config::{Algorithm, SizeProfile, TaskKind, TrainConfig};
+use ramm_sim_host::env::vec_env::{Dims, Env, Groups, StepResult, VecEnv};
+use ramm_sim_host::train::config::{Algorithm, SizeProfile, TrainConfig};
 use ramm_sim_host::train::normaliser::Normaliser;
 use ramm_sim_host::train::{adam::Adam, export, loss, model::Actor, ppo};
 use tch::{Kind, Tensor, nn};
@@ -221,7 +221,7 @@ struct Bandit {
     t: u32,
 }
 
-impl Task for Bandit {
+impl Env for Bandit {
     fn dims(&self) -> Dims {
         Dims { actor: NAV_TEACHER_CPU.obs_len(), critic: 167, student: 0, action: 8 }
     }
@@ -260,7 +260,12 @@ impl Task for Bandit {
 fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
     let _rng = torch_rng();
     tch::set_num_threads(1);
-    let mut cfg = TrainConfig::preset(TaskKind::Nav, algorithm, distortion, SizeProfile::Cpu);
+    let mut cfg = TrainConfig::preset(
+        ramm_core::obs::Task::Navigation,
+        algorithm,
+        distortion,
+        SizeProfile::Cpu,
+    );
     cfg.envs = 16;
     cfg.steps_per_env = 16;
     cfg.minibatches = 2;

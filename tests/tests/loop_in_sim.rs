@@ -23,9 +23,10 @@
 //! which `scripts/test.sh` does): unoptimised, 2 400 episodes with the depth camera take too
 //! long.
 
+use ramm_core::obs::Task;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
-use ramm_sim_host::eval::{self, Configs, EvalPolicy, EvalTask, Protocol};
+use ramm_sim_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
 use ramm_sim_host::quantize::{self, Recording};
 
 /// How far from the recorded success and time-out rates a replay may land, either way (the
@@ -65,7 +66,7 @@ fn recorded(v: &serde_json::Value, metric: &str, beta: f64) -> f64 {
 fn protocol(v: &serde_json::Value) -> Protocol {
     let p = &v["protocol"];
     Protocol {
-        task: EvalTask::Nav,
+        task: Task::Navigation,
         instances: p["instances"].as_u64().unwrap() as u32,
         rollouts: p["rollouts"].as_u64().unwrap() as u32,
         seed: p["seed"].as_u64().unwrap(),
@@ -87,7 +88,7 @@ fn replay(student: Student, protocol: &Protocol, beta: f32) -> (f64, f64) {
     let at = student.reward_env_steps.expect("the shipped student records its reward point");
     let configs = Configs::at(&NavConfig::default(), &PickConfig::default(), at);
     let rs = eval::rollouts(&student, protocol, &configs, beta).expect("rollouts");
-    let names = EvalTask::Nav.metric_names();
+    let names = Task::Navigation.metric_names();
     let rate = |m: &str| {
         let k = names.iter().position(|n| *n == m).unwrap();
         rs.iter().map(|r| r.metrics[k]).sum::<f64>() / rs.len() as f64

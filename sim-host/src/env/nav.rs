@@ -27,7 +27,7 @@ use super::curriculum::Curriculum;
 use super::nav_scene::NavScene;
 use super::reward::{NavStepFacts, NavTerms, nav_terms};
 use super::rng::Rng;
-use super::vec_env::{Dims, Groups, StepResult, Task};
+use super::vec_env::{Dims, Env, Groups, StepResult};
 use crate::geometry::{Primitive, Scene, Tag, TagSet, Vec3, overlaps_floor};
 use crate::robot::{self, LinkPoses, Planar, Robot, RobotBody, SUBSTEP_DT, SUBSTEPS};
 use crate::sensors::{DepthCamera, HeightScanner, add_depth_noise, drop_returns};
@@ -317,7 +317,7 @@ impl NavTask {
     }
 }
 
-impl Task for NavTask {
+impl Env for NavTask {
     fn dims(&self) -> Dims {
         Dims {
             actor: obs::obs_len(obs::Task::Navigation, obs::Role::Teacher),

@@ -82,8 +82,9 @@ pub struct EpisodeInfo {
     pub level: u32,
 }
 
-/// A task the vectorised env can step: one env's state and logic.
-pub trait Task: Send {
+/// One environment the vectorised env steps: a task's state and logic (the simulated navigation
+/// or pick task; which task it is, is the core's [`ramm_core::obs::Task`]).
+pub trait Env: Send {
     /// Buffer sizes.
     fn dims(&self) -> Dims;
     /// Starts a new episode (scene, robot, goal, β) from `rng`.
@@ -120,7 +121,7 @@ pub trait Task: Send {
     fn episode_steps(&self) -> u32 {
         0
     }
-    /// Moves the current episode's step counter to `elapsed` (< [`Task::episode_steps`]), so
+    /// Moves the current episode's step counter to `elapsed` (< [`Env::episode_steps`]), so
     /// that it times out `elapsed` steps early; nothing else of the state changes.
     fn set_elapsed(&mut self, _elapsed: u32) {}
     /// Forces the curriculum level from the next episode on (a resumed run restores its
@@ -136,7 +137,7 @@ struct Slot<T> {
     ret: f32,
 }
 
-impl<T: Task> Slot<T> {
+impl<T: Env> Slot<T> {
     /// Starts episode `self.episode` of env `env`: its own random stream, a task reset, zeroed
     /// counters.
     fn start_episode(&mut self, seed: u64, env: usize) {
@@ -148,7 +149,7 @@ impl<T: Task> Slot<T> {
 }
 
 /// N envs of task `T`.
-pub struct VecEnv<T: Task> {
+pub struct VecEnv<T: Env> {
     slots: Vec<Slot<T>>,
     seed: u64,
     groups: Groups,
@@ -163,7 +164,7 @@ pub struct VecEnv<T: Task> {
     finished: Vec<Option<EpisodeInfo>>,
 }
 
-impl<T: Task> std::fmt::Debug for VecEnv<T> {
+impl<T: Env> std::fmt::Debug for VecEnv<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("VecEnv")
             .field("n", &self.slots.len())
@@ -183,7 +184,7 @@ fn buffer_len(n: usize, len: usize) -> usize {
     n * len.max(1)
 }
 
-impl<T: Task> VecEnv<T> {
+impl<T: Env> VecEnv<T> {
     /// `tasks.len()` envs seeded from `seed`, computing `groups`; every env is reset.
     ///
     /// # Panics
@@ -424,7 +425,7 @@ mod tests {
         level: u32,
     }
 
-    impl Task for Walk {
+    impl Env for Walk {
         fn dims(&self) -> Dims {
             Dims { actor: 2, critic: 1, student: 3, action: 1 }
         }

@@ -5,7 +5,7 @@
 //!   — a room with its goal and moving cylinder (navigation), a table (pick: "32 table
 //!   heights") — and a *rollout* redraws the rest: the robot's start and servo constants, the
 //!   cylinder's random walk, sensor noise, and in pick the cube and the goal
-//!   ([`Task::reset_split`], [`rollout_streams`]). The **hard pick instance** pins one table,
+//!   ([`Env::reset_split`], [`rollout_streams`]). The **hard pick instance** pins one table,
 //!   a cube at the deepest spot the side grasp reaches and one goal beyond it
 //!   ([`hard_pick_config`]), and plays 1 × 800 rollouts of it.
 //! - **Held out.** The default seed (1000) is not a training seed; instance `i` of seed `s` is
@@ -34,11 +34,11 @@ use crate::env::pick::config::PickConfig;
 use crate::env::pick::task::{PickOutcome, PickTask};
 use crate::env::reward::NAV_TERM_NAMES;
 use crate::env::rng::Rng;
-use crate::env::vec_env::{Groups, Task};
+use crate::env::vec_env::{Env, Groups};
 use crate::hal_sim::{EpisodeId, StudentBuffers, rollout_streams, student_episode};
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
-use ramm_core::obs::{Role, Task as ObsTask};
+use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, RiskInfo};
 use rayon::prelude::*;
@@ -51,24 +51,27 @@ static SPECS: [PolicySpec; 8] = ramm_core::arch::ALL;
 /// The default evaluation seed (training runs use small seeds).
 pub const EVAL_SEED: u64 = 1000;
 
-/// Which task.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EvalTask {
-    /// Navigation with the moving cylinder.
-    Nav,
-    /// Cube pick.
-    Pick,
-}
-
-impl EvalTask {
+/// What the evaluation measures of a task: its per-rollout metrics, the rates it draws, the
+/// failure rate a risk-averse β should lower, and its reward terms.
+pub trait TaskMetrics {
     /// Per-rollout metrics, in the order of [`Rollout::metrics`]. Rates are 0/1 per rollout;
     /// times are NaN where undefined (time to success of a failed rollout). Navigation's
     /// `collided` is `hit_environment` or `hit_obstacle` (the paper's collision rate, with an
     /// interval of its own).
-    pub fn metric_names(self) -> &'static [&'static str] {
+    fn metric_names(self) -> &'static [&'static str];
+    /// The rates of the rates figure.
+    fn rate_names(self) -> &'static [&'static str];
+    /// The failure rate a risk-averse β should lower: navigation's collisions (environment or
+    /// cylinder), pick's failure terminations (base–table collision, cube dropped or displaced).
+    fn failure_name(self) -> &'static str;
+    /// Reward terms, in the order of [`Rollout::terms`].
+    fn term_names(self) -> &'static [&'static str];
+}
+
+impl TaskMetrics for Task {
+    fn metric_names(self) -> &'static [&'static str] {
         match self {
-            Self::Nav => &[
+            Self::Navigation => &[
                 "success",
                 "hit_environment",
                 "hit_obstacle",
@@ -97,35 +100,26 @@ impl EvalTask {
         }
     }
 
-    /// The rates of the rates figure.
-    pub fn rate_names(self) -> &'static [&'static str] {
+    fn rate_names(self) -> &'static [&'static str] {
         match self {
-            Self::Nav => &["success", "hit_environment", "hit_obstacle", "collided", "time_out"],
+            Self::Navigation => {
+                &["success", "hit_environment", "hit_obstacle", "collided", "time_out"]
+            }
             Self::Pick => &["grasped", "lifted", "success", "terminated"],
         }
     }
 
-    /// The failure rate a risk-averse β should lower: navigation's collisions (environment or
-    /// cylinder), pick's failure terminations (base–table collision, cube dropped or displaced).
-    pub fn failure_name(self) -> &'static str {
+    fn failure_name(self) -> &'static str {
         match self {
-            Self::Nav => "collided",
+            Self::Navigation => "collided",
             Self::Pick => "terminated",
         }
     }
 
-    /// Reward terms, in the order of [`Rollout::terms`].
-    pub fn term_names(self) -> &'static [&'static str] {
+    fn term_names(self) -> &'static [&'static str] {
         match self {
-            Self::Nav => &NAV_TERM_NAMES,
+            Self::Navigation => &NAV_TERM_NAMES,
             Self::Pick => &crate::env::pick::reward::PICK_TERM_NAMES,
-        }
-    }
-
-    fn obs_task(self) -> ObsTask {
-        match self {
-            Self::Nav => ObsTask::Navigation,
-            Self::Pick => ObsTask::Pick,
         }
     }
 }
@@ -134,7 +128,7 @@ impl EvalTask {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Protocol {
     /// Task.
-    pub task: EvalTask,
+    pub task: Task,
     /// Instances (strata).
     pub instances: u32,
     /// Rollouts per instance.
@@ -262,9 +256,9 @@ pub struct Rollout {
     pub rollout: u32,
     /// How it ended.
     pub outcome: &'static str,
-    /// [`EvalTask::metric_names`].
+    /// [`TaskMetrics::metric_names`].
     pub metrics: Vec<f64>,
-    /// Per-term reward sums, [`EvalTask::term_names`].
+    /// Per-term reward sums, [`TaskMetrics::term_names`].
     pub terms: Vec<f64>,
 }
 
@@ -304,7 +298,7 @@ pub struct Configs {
     pub nav: Arc<NavConfig>,
     /// Pick (the hard instance's when the protocol asks for it).
     pub pick: Arc<PickConfig>,
-    /// Indices into [`EvalTask::term_names`] of the terms the navigation schedule changes.
+    /// Indices into [`TaskMetrics::term_names`] of the terms the navigation schedule changes.
     nav_scheduled: Vec<usize>,
     /// The same for pick.
     pick_scheduled: Vec<usize>,
@@ -328,10 +322,10 @@ impl Configs {
         }
     }
 
-    fn scheduled(&self, task: EvalTask) -> &[usize] {
+    fn scheduled(&self, task: Task) -> &[usize] {
         match task {
-            EvalTask::Nav => &self.nav_scheduled,
-            EvalTask::Pick => &self.pick_scheduled,
+            Task::Navigation => &self.nav_scheduled,
+            Task::Pick => &self.pick_scheduled,
         }
     }
 }
@@ -347,7 +341,7 @@ pub fn rollouts(
     configs: &Configs,
     beta: f32,
 ) -> Result<Vec<Rollout>> {
-    if policy.spec.task != protocol.task.obs_task() {
+    if policy.spec.task != protocol.task {
         bail!("{} is a policy of another task ({})", policy.label, policy.spec.name());
     }
     let beta = policy.applied_beta(beta);
@@ -364,10 +358,10 @@ pub fn rollouts(
             || StudentBuffers::new(policy.spec),
             |buffers, &(i, r)| {
                 let (mut metrics, terms, outcome) = match protocol.task {
-                    EvalTask::Nav => {
+                    Task::Navigation => {
                         nav_rollout(policy, &blob, protocol, &configs.nav, beta, (i, r), buffers)?
                     }
-                    EvalTask::Pick => {
+                    Task::Pick => {
                         pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r))?
                     }
                 };
@@ -490,7 +484,7 @@ fn pick_rollout(
 
 /// `task` at the protocol's level, reset into rollout `rollout` of instance `instance`, and the
 /// rollout's stream to step it with.
-fn start<T: Task>(mut task: T, protocol: &Protocol, instance: u32, rollout: u32) -> (T, Rng) {
+fn start<T: Env>(mut task: T, protocol: &Protocol, instance: u32, rollout: u32) -> (T, Rng) {
     task.set_level(protocol.level);
     let (mut inst, mut rng) = rollout_streams(protocol.seed, instance.into(), rollout.into());
     task.reset_split(&mut inst, &mut rng);
@@ -504,7 +498,7 @@ fn start<T: Task>(mut task: T, protocol: &Protocol, instance: u32, rollout: u32)
 ///
 /// # Errors
 /// A blob that does not load as `spec`, or a policy error.
-pub fn play<T: Task>(
+pub fn play<T: Env>(
     task: &mut T,
     spec: &'static PolicySpec,
     blob: &Blob<'_>,

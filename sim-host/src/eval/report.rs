@@ -1,9 +1,10 @@
 //! Summaries of evaluated rollouts, their JSON and CSV files, and the figures.
 
 use super::stats::{Interval, cvar, iqm, mean, stratified_bootstrap};
-use super::{EvalPolicy, EvalTask, Protocol, Rollout};
+use super::{EvalPolicy, Protocol, Rollout, TaskMetrics};
 use crate::render::chart::{PALETTE, Panel, Point, Series, figure};
 use anyhow::{Context, Result};
+use ramm_core::obs::Task;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -34,11 +35,11 @@ pub struct BetaResult {
     pub n: usize,
     /// Outcome counts.
     pub outcomes: BTreeMap<String, usize>,
-    /// Per metric ([`EvalTask::metric_names`]).
+    /// Per metric ([`TaskMetrics::metric_names`]).
     pub metrics: BTreeMap<String, Estimate>,
     /// 20 % CVaR of the return.
     pub cvar20_return: Interval,
-    /// Mean per-term reward sums ([`EvalTask::term_names`]).
+    /// Mean per-term reward sums ([`TaskMetrics::term_names`]).
     pub terms: BTreeMap<String, Interval>,
 }
 
@@ -55,7 +56,7 @@ fn strata(rollouts: &[Rollout], column: impl Fn(&Rollout) -> f64) -> Vec<Vec<f64
 
 /// Summarises one policy's `rollouts` at `beta` with `reps` bootstrap replicates.
 pub fn summarise(
-    task: EvalTask,
+    task: Task,
     rollouts: &[Rollout],
     beta: f32,
     applied_beta: f32,
@@ -103,7 +104,7 @@ pub fn summarise(
 /// # Errors
 /// The two evaluations did not play the same rollouts.
 pub fn term_differences(
-    task: EvalTask,
+    task: Task,
     teacher: &[Rollout],
     student: &[Rollout],
     reps: usize,
@@ -219,7 +220,7 @@ pub fn read_json(path: &Path) -> Result<Report> {
 
 /// Appends the rows of one policy's rollouts at one β to the CSV text `out` (with the header
 /// first when `out` is empty).
-pub fn csv_rows(out: &mut String, task: EvalTask, label: &str, beta: f32, rollouts: &[Rollout]) {
+pub fn csv_rows(out: &mut String, task: Task, label: &str, beta: f32, rollouts: &[Rollout]) {
     if out.is_empty() {
         out.push_str("policy,beta,instance,rollout,outcome");
         for n in task.metric_names() {
@@ -271,7 +272,7 @@ fn series_of(
         .collect()
 }
 
-/// The risk figure: success, the task's failure rate ([`EvalTask::failure_name`]) and the
+/// The risk figure: success, the task's failure rate ([`TaskMetrics::failure_name`]) and the
 /// CVaR-20 of return against β, one series per policy of every summary (labelled
 /// `<label> <policy>`, or `<label>` alone for a summary of one policy), so teacher and student
 /// and several instance seeds sit side by side. Writes `png`.

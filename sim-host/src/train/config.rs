@@ -13,18 +13,9 @@
 use crate::env::config::{BetaSampling, ConfigError, NavConfig};
 use crate::env::pick::config::PickConfig;
 use ramm_core::arch::Profile;
+use ramm_core::obs::Task;
 use ramm_core::risk::Distortion;
 use serde::{Deserialize, Serialize};
-
-/// Which task a run trains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TaskKind {
-    /// Navigation with a moving obstacle.
-    Nav,
-    /// Cube pick.
-    Pick,
-}
 
 /// The learning algorithm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -71,7 +62,7 @@ pub enum LrSchedule {
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     /// Task.
-    pub task: TaskKind,
+    pub task: Task,
     /// Algorithm.
     pub algorithm: Algorithm,
     /// Distortion of the DPPO advantage; also decides the β range the envs draw from
@@ -153,7 +144,7 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self::preset(TaskKind::Nav, Algorithm::Dppo, Distortion::Wang, SizeProfile::Cpu)
+        Self::preset(Task::Navigation, Algorithm::Dppo, Distortion::Wang, SizeProfile::Cpu)
     }
 }
 
@@ -199,12 +190,12 @@ impl TrainConfig {
     /// (docs/reference/rl-spec.md §1.8) for `Paper`; for `Cpu` the same hyperparameters with 256
     /// envs and 4 minibatches of 64 trajectories.
     pub fn preset(
-        task: TaskKind,
+        task: Task,
         algorithm: Algorithm,
         distortion: Distortion,
         profile: SizeProfile,
     ) -> Self {
-        let nav = task == TaskKind::Nav;
+        let nav = task == Task::Navigation;
         let distortion = if algorithm == Algorithm::Ppo { Distortion::Neutral } else { distortion };
         let paper = profile == SizeProfile::Paper;
         let mut c = Self {
@@ -369,10 +360,7 @@ impl TrainConfig {
 
     /// A short run name: `nav-dppo-wang`, `pick-ppo`, …
     pub fn run_name(&self) -> String {
-        let task = match self.task {
-            TaskKind::Nav => "nav",
-            TaskKind::Pick => "pick",
-        };
+        let task = self.task.name();
         match self.algorithm {
             Algorithm::Ppo => format!("{task}-ppo"),
             Algorithm::Dppo => format!("{task}-dppo-{}", distortion_name(self.distortion)),
@@ -428,7 +416,7 @@ mod tests {
 
     #[test]
     fn presets_are_valid_and_round_trip_through_toml() {
-        for task in [TaskKind::Nav, TaskKind::Pick] {
+        for task in [Task::Navigation, Task::Pick] {
             for (a, d) in [
                 (Algorithm::Ppo, Distortion::Neutral),
                 (Algorithm::Dppo, Distortion::Neutral),
@@ -460,7 +448,7 @@ mod tests {
     #[test]
     fn the_paper_profile_is_the_papers_table() {
         let n = TrainConfig::preset(
-            TaskKind::Nav,
+            Task::Navigation,
             Algorithm::Dppo,
             Distortion::Wang,
             SizeProfile::Paper,
@@ -468,12 +456,8 @@ mod tests {
         assert_eq!((n.envs, n.steps_per_env, n.minibatches, n.epochs), (4096, 96, 128, 5));
         assert_eq!((n.clip, n.entropy_coef, n.value_loss_coef), (0.2, -1e-3, 0.9));
         assert_eq!((n.quantiles, n.sr_lambda, n.gamma, n.gae_lambda), (200, 0.95, 0.99, 0.95));
-        let p = TrainConfig::preset(
-            TaskKind::Pick,
-            Algorithm::Dppo,
-            Distortion::Wang,
-            SizeProfile::Paper,
-        );
+        let p =
+            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Wang, SizeProfile::Paper);
         assert_eq!(
             (p.steps_per_env, p.minibatches, p.clip, p.entropy_coef),
             (48, 256, 0.15, -5e-4)
@@ -481,7 +465,7 @@ mod tests {
         assert_eq!(p.value_loss_coef, 0.7);
         assert_eq!((n.nav.beta.min, n.nav.beta.max), (-1.0, 1.0));
         let c = TrainConfig::preset(
-            TaskKind::Nav,
+            Task::Navigation,
             Algorithm::Dppo,
             Distortion::Cvar,
             SizeProfile::Paper,
@@ -502,12 +486,8 @@ mod tests {
 
     #[test]
     fn an_overlay_replaces_only_the_fields_it_names() {
-        let base = TrainConfig::preset(
-            TaskKind::Pick,
-            Algorithm::Dppo,
-            Distortion::Cvar,
-            SizeProfile::Cpu,
-        );
+        let base =
+            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Cvar, SizeProfile::Cpu);
         let c = base.overlay("envs = 8\n[pick]\nepisode_steps = 77\n").unwrap();
         assert_eq!((c.envs, c.pick.episode_steps), (8, 77));
         assert_eq!(c.pick.levels, base.pick.levels);

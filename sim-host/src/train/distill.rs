@@ -17,7 +17,7 @@
 
 use super::adam::Adam;
 use super::checkpoint;
-use super::config::{SizeProfile, TaskKind};
+use super::config::SizeProfile;
 use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
@@ -27,11 +27,11 @@ use crate::env::nav::NavTask;
 use crate::env::pick::config::PickConfig;
 use crate::env::pick::task::PickTask;
 use crate::env::rng::Rng;
-use crate::env::vec_env::{Groups, Task, VecEnv};
+use crate::env::vec_env::{Env, Groups, VecEnv};
 use anyhow::{Context, Result, ensure};
 use ramm_core::action::sanitise;
 use ramm_core::arch::PolicySpec;
-use ramm_core::obs::{Role, Task as CoreTask};
+use ramm_core::obs::{Role, Task};
 use ramm_core::weights::{Blob, Manifest};
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
@@ -48,7 +48,7 @@ const NOISE_STREAM: u64 = 0x4e4f_4953;
 #[serde(default, deny_unknown_fields)]
 pub struct DistillConfig {
     /// Task.
-    pub task: TaskKind,
+    pub task: Task,
     /// Network sizes (the teacher's).
     pub profile: SizeProfile,
     /// Seed.
@@ -88,7 +88,7 @@ pub struct DistillConfig {
 impl Default for DistillConfig {
     fn default() -> Self {
         Self {
-            task: TaskKind::Nav,
+            task: Task::Navigation,
             profile: SizeProfile::Cpu,
             seed: 1,
             envs: 64,
@@ -153,12 +153,8 @@ impl DistillConfig {
     }
 
     fn specs(&self) -> (PolicySpec, PolicySpec) {
-        let task = match self.task {
-            TaskKind::Nav => CoreTask::Navigation,
-            TaskKind::Pick => CoreTask::Pick,
-        };
         let p = self.profile.arch();
-        (PolicySpec::new(task, Role::Teacher, p), PolicySpec::new(task, Role::Student, p))
+        (PolicySpec::new(self.task, Role::Teacher, p), PolicySpec::new(self.task, Role::Student, p))
     }
 }
 
@@ -173,7 +169,7 @@ struct State {
 }
 
 /// Teacher and student, their optimiser and env.
-pub struct Distiller<T: Task> {
+pub struct Distiller<T: Env> {
     /// Settings.
     pub cfg: DistillConfig,
     /// Teacher variables (`teacher.…`), never trained.
@@ -193,7 +189,7 @@ pub struct Distiller<T: Task> {
     pub iteration: u32,
 }
 
-impl<T: Task> std::fmt::Debug for Distiller<T> {
+impl<T: Env> std::fmt::Debug for Distiller<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Distiller").field("iteration", &self.iteration).finish()
     }
@@ -238,7 +234,7 @@ pub struct DistillStats {
     pub chunks: usize,
 }
 
-impl<T: Task> Distiller<T> {
+impl<T: Env> Distiller<T> {
     /// A distiller of the teacher `blob` into a fresh student over `env`.
     ///
     /// # Errors
@@ -533,13 +529,13 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     }
     let beta = BetaSampling { distortion: risk.distortion, min: risk.beta_min, max: risk.beta_max };
     match cfg.task {
-        TaskKind::Nav => {
+        Task::Navigation => {
             let mut nav = cfg.nav.clone();
             nav.beta = beta;
             let tasks = NavTask::many(&nav, cfg.envs);
             run(cfg, tasks, &blob, &manifest, opts)
         }
-        TaskKind::Pick => {
+        Task::Pick => {
             let mut pick = cfg.pick.clone();
             pick.beta = beta;
             let tasks = PickTask::many(&pick, cfg.envs);
@@ -548,7 +544,7 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     }
 }
 
-fn run<T: Task>(
+fn run<T: Env>(
     cfg: DistillConfig,
     tasks: Vec<T>,
     blob: &Blob<'_>,
@@ -560,8 +556,8 @@ fn run<T: Task>(
     let logp = opts.dir.join("log.csv");
     let levels = tasks.len();
     let top = match cfg.task {
-        TaskKind::Nav => cfg.nav.levels - 1,
-        TaskKind::Pick => cfg.pick.levels - 1,
+        Task::Navigation => cfg.nav.levels - 1,
+        Task::Pick => cfg.pick.levels - 1,
     };
     let resumed = if opts.resume { Some(checkpoint::read::<State>(&ckpt)?) } else { None };
     let start = resumed.as_ref().map_or(0, |(_, s)| s.iteration);
@@ -666,7 +662,7 @@ fn run<T: Task>(
         samples: teacher.normaliser.samples,
         reward_env_steps: teacher.provenance.reward_env_steps.unwrap_or(0),
         risk: teacher.risk,
-        camera: (cfg.task == TaskKind::Nav
+        camera: (cfg.task == Task::Navigation
             && cfg.nav.camera != crate::sensors::CameraModel::HsrHead)
             .then_some(cfg.nav.camera),
     };

@@ -12,7 +12,7 @@
 use super::ppo::risk_weights;
 use super::runner::load_critic;
 use crate::env::pick::task::PickTask;
-use crate::env::vec_env::{Groups, Task};
+use crate::env::vec_env::{Env, Groups};
 use crate::eval::{EvalPolicy, hard_pick_config, pick_config_at};
 use crate::hal_sim::rollout_streams;
 use crate::render::chart::{PALETTE, Panel, Point, Series, figure};

@@ -22,7 +22,7 @@ use super::normaliser::Normaliser;
 use super::recurrent::{Plan, env_groups};
 use crate::algo::{dppo, gae, kl};
 use crate::env::rng::Rng;
-use crate::env::vec_env::{EpisodeInfo, Task, VecEnv};
+use crate::env::vec_env::{Env, EpisodeInfo, VecEnv};
 use ramm_core::arch::PolicySpec;
 use ramm_core::risk::{self, Distortion};
 use tch::nn::{self, LSTMState};
@@ -192,7 +192,7 @@ impl Laps {
 }
 
 /// The networks, optimiser and normalisers of a run, and its env.
-pub struct Learner<T: Task> {
+pub struct Learner<T: Env> {
     /// The resolved config.
     pub cfg: TrainConfig,
     /// Every variable (actor under `actor`, critic under `critic`).
@@ -218,7 +218,7 @@ pub struct Learner<T: Task> {
     pub episodes: Vec<EpisodeInfo>,
 }
 
-impl<T: Task> std::fmt::Debug for Learner<T> {
+impl<T: Env> std::fmt::Debug for Learner<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Learner")
             .field("run", &self.cfg.run_name())
@@ -227,7 +227,7 @@ impl<T: Task> std::fmt::Debug for Learner<T> {
     }
 }
 
-impl<T: Task> Learner<T> {
+impl<T: Env> Learner<T> {
     /// A fresh learner for `spec` (the actor's architecture) over `env`.
     pub fn new(cfg: TrainConfig, spec: PolicySpec, env: VecEnv<T>) -> Self {
         let outputs = cfg.critic_outputs();

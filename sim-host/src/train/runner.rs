@@ -14,17 +14,17 @@
 //! restored curriculum levels; their seed is derived from the resumed iteration.
 
 use super::checkpoint;
-use super::config::{TaskKind, TrainConfig, distortion_name};
+use super::config::{TrainConfig, distortion_name};
 use super::export::{self, Origin};
 use super::log::{self, Row};
 use super::normaliser::Normaliser;
 use super::ppo::Learner;
 use crate::env::nav::NavTask;
 use crate::env::pick::task::PickTask;
-use crate::env::vec_env::{Groups, Task, VecEnv};
+use crate::env::vec_env::{Env, Groups, VecEnv};
 use anyhow::{Context, Result, bail, ensure};
 use ramm_core::arch::PolicySpec;
-use ramm_core::obs::{Role, Task as CoreTask};
+use ramm_core::obs::{Role, Task};
 use ramm_core::weights::RiskInfo;
 use serde::{Deserialize, Serialize};
 use std::io::{IsTerminal, Write};
@@ -70,11 +70,7 @@ pub struct RunState {
 
 /// The teacher spec of a config.
 pub fn teacher_spec(cfg: &TrainConfig) -> PolicySpec {
-    let task = match cfg.task {
-        TaskKind::Nav => CoreTask::Navigation,
-        TaskKind::Pick => CoreTask::Pick,
-    };
-    PolicySpec::new(task, Role::Teacher, cfg.profile.arch())
+    PolicySpec::new(cfg.task, Role::Teacher, cfg.profile.arch())
 }
 
 /// What a finished (or stopped) run reports.
@@ -120,11 +116,11 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
     }
     match cfg.task {
-        TaskKind::Nav => {
+        Task::Navigation => {
             let tasks = NavTask::many(&cfg.nav, cfg.envs);
             run(cfg, tasks, opts)
         }
-        TaskKind::Pick => {
+        Task::Pick => {
             let tasks = PickTask::many(&cfg.pick, cfg.envs);
             run(cfg, tasks, opts)
         }
@@ -135,7 +131,7 @@ fn env_seed(cfg: &TrainConfig, iteration: u32) -> u64 {
     cfg.seed.wrapping_add(u64::from(iteration).wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
-fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summary> {
+fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summary> {
     std::fs::create_dir_all(&opts.dir).with_context(|| opts.dir.display().to_string())?;
     let spec = teacher_spec(&cfg);
     let start_iter = if opts.resume { peek_iteration(&opts.dir.join(CHECKPOINT))? } else { 0 };
@@ -233,8 +229,8 @@ fn run<T: Task>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summa
 
 fn level_top(cfg: &TrainConfig) -> u32 {
     match cfg.task {
-        TaskKind::Nav => cfg.nav.levels - 1,
-        TaskKind::Pick => cfg.pick.levels - 1,
+        Task::Navigation => cfg.nav.levels - 1,
+        Task::Pick => cfg.pick.levels - 1,
     }
 }
 
@@ -266,7 +262,7 @@ fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
 ///
 /// # Errors
 /// Serialisation or I/O.
-pub fn save<T: Task>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {
+pub fn save<T: Env>(l: &Learner<T>, path: &Path, wall_s: f64, samples: u64) -> Result<()> {
     let st = RunState {
         iteration: l.iteration,
         lr: l.adam.lr,
@@ -290,7 +286,7 @@ fn peek_iteration(path: &Path) -> Result<u32> {
 ///
 /// # Errors
 /// A missing, corrupt or mismatched checkpoint (other variables, shapes or env count).
-pub fn load<T: Task>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
+pub fn load<T: Env>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
     let (map, st) = checkpoint::read::<RunState>(path)?;
     checkpoint::restore(&l.vs, &map, path)?;
     l.adam.load_state(&map, st.adam_steps)?;
@@ -322,8 +318,8 @@ pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super:
         TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
     let spec = teacher_spec(&cfg);
     let critic_len = match cfg.task {
-        TaskKind::Nav => ramm_core::obs::nav::CRITIC_LEN,
-        TaskKind::Pick => ramm_core::obs::pick::CRITIC_LEN,
+        Task::Navigation => ramm_core::obs::nav::CRITIC_LEN,
+        Task::Pick => ramm_core::obs::pick::CRITIC_LEN,
     };
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let mut critic = super::model::Critic::new(

@@ -7,13 +7,13 @@
 //! | [`world`] | [`PickWorld`]: the per-env rapier3d scene (table, cube, kinematic palm, motor-driven finger pads) and the grasp rule |
 //! | [`reward`] | the reward terms of the paper's pick column |
 //! | [`reach`] | the HSR's side-grasp posture (arm joints for a TCP height) |
-//! | [`task`] | [`PickTask`]: the [`Task`](crate::env::vec_env::Task) — reset, curriculum, step, observations |
+//! | [`task`] | [`PickTask`]: the [`Env`](crate::env::vec_env::Env) — reset, curriculum, step, observations |
 //! | [`scripted`] | [`ScriptedPicker`]: a hand-written controller that solves the task |
 //!
 //! ```
 //! use ramm_sim_host::env::pick::{PickConfig, PickTask, ScriptedPicker};
 //! use ramm_sim_host::env::rng::Rng;
-//! use ramm_sim_host::env::vec_env::Task;
+//! use ramm_sim_host::env::vec_env::Env;
 //!
 //! let mut task = PickTask::new(std::sync::Arc::new(PickConfig::default()));
 //! let mut rng = Rng::for_episode(1, 0, 0);

@@ -1,4 +1,4 @@
-//! The pick task as a [`Task`]: grasp the cube on the table and hold it at the goal above it.
+//! The pick task as an [`Env`]: grasp the cube on the table and hold it at the goal above it.
 //!
 //! Per 30 Hz step: the raw 9-D action (base twist 3, arm 5, gripper 1) goes through `ramm-core`'s
 //! [`Postprocessor`] (the robot's own code); then 4 substeps at 120 Hz move the base, the arm
@@ -24,7 +24,7 @@
 //!
 //! **Curriculum** (20 levels, [`Curriculum`]): +1 after an episode with a grasp that did not
 //! terminate, −1 otherwise; the task keeps its own grasp record, so the `success` argument of
-//! [`Task::end_episode`] is not used. Difficulty `s = level / 19` scales the initial EE offset
+//! [`Env::end_episode`] is not used. Difficulty `s = level / 19` scales the initial EE offset
 //! from the grasp point (`U[0, 0.5·s]` m, back/up/sideways from the cube), the cube's xy
 //! perturbation (`U(±0.2·s)` m) and the start joint perturbation (`U(±0.5·s)` rad on the four
 //! revolute joints, `U(±0.1·s)` m on the lift). Level 0 starts with the open hand around the
@@ -69,7 +69,7 @@ use super::reward::{PickStepFacts, PickTerms, PickThresholds, pick_success, pick
 use super::world::{PickWorld, Table, max_opening};
 use crate::env::curriculum::Curriculum;
 use crate::env::rng::Rng;
-use crate::env::vec_env::{Dims, Groups, StepResult, Task};
+use crate::env::vec_env::{Dims, Env, Groups, StepResult};
 use crate::geometry::{Pose, Primitive, Quat, Scene, Shape, Tag, Vec3};
 use crate::robot::{
     self, LinkPoses, Planar, Robot, RobotBody, SUBSTEP_DT, SUBSTEPS, hsr, opening_width,
@@ -170,7 +170,7 @@ fn norm(v: &[f32]) -> f32 {
 }
 
 impl PickTask {
-    /// A pick env with configuration `cfg` (call [`Task::reset`] before stepping).
+    /// A pick env with configuration `cfg` (call [`Env::reset`] before stepping).
     pub fn new(cfg: Arc<PickConfig>) -> Self {
         let table = Table::at_origin(0.6, 0.8, 0.6);
         let h = 0.5 * cfg.physics.cube_size;
@@ -446,7 +446,7 @@ impl PickTask {
     }
 }
 
-impl Task for PickTask {
+impl Env for PickTask {
     fn dims(&self) -> Dims {
         Dims {
             actor: obs::obs_len(obs::Task::Pick, obs::Role::Teacher),
