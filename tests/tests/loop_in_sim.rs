@@ -14,6 +14,10 @@
 //! [`INT8_MARGIN`] of the f32 student's recorded rate: quantisation may not cost the closed loop
 //! more than that.
 //!
+//! The shipped pick student replays its recorded hard-instance evaluation
+//! (`weights/eval/pick-wang-hard.json`) at β = −1 and +1 and must keep the risk ordering it
+//! recorded: fewer failure terminations and a higher CVaR-20 of return at β = +1.
+//!
 //! The int8 student's error against the f32 one, action by action, is checked on the episodes
 //! its quantisation report measured it on (`weights/blobs/nav-student-cpu-int8-report.json`,
 //! written by `ramm export --int8`): the same seed and count of recorded episodes, the same
@@ -38,6 +42,7 @@ const INT8_MARGIN: f64 = 0.02;
 
 const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
 const RECORDED_INT8: &str = include_str!("../../weights/eval/nav-int8.json");
+const RECORDED_PICK_HARD: &str = include_str!("../../weights/eval/pick-wang-hard.json");
 const INT8_REPORT: &str = include_str!("../../weights/blobs/nav-student-cpu-int8-report.json");
 
 /// A recorded summary.
@@ -219,4 +224,101 @@ fn the_int8_error_of_each_action_stays_within_its_report_on_the_check_episodes()
             "action {k}: largest int8 error {got} on the check episodes, above the report's {bound}"
         );
     }
+}
+
+/// The shipped pick student's risk ordering on the hard instance, from its recorded
+/// evaluation (`weights/eval/pick-wang-hard.json`: the teacher and the student, 800 rollouts
+/// per β, scored with the grasp-gated reward of `sim-host/configs/gated-pick.toml`, which they
+/// trained on). Replayed at β = −1 and +1 with the same protocol: success and failure
+/// terminations within [`SUCCESS_MARGIN`] of the recorded rates, and the ordering the
+/// evaluation resolved — fewer terminations and a higher CVaR-20 of return at β = +1 than at
+/// β = −1 — kept with at least half the recorded gap. The pick student is stepped by the
+/// evaluation's own loop (observation → `ramm-core` policy → post-processing → simulator), not
+/// through the HAL's cycle: the HAL drives the navigation base and arm only.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
+)]
+fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instance() {
+    use ramm_sim_host::eval::report;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let v = summary(RECORDED_PICK_HARD);
+    let p = &v["protocol"];
+    let protocol = Protocol {
+        task: Task::Pick,
+        instances: p["instances"].as_u64().unwrap() as u32,
+        rollouts: p["rollouts"].as_u64().unwrap() as u32,
+        seed: p["seed"].as_u64().unwrap(),
+        level: p["level"].as_u64().unwrap() as u32,
+        hard: p["hard"].as_bool().unwrap(),
+    };
+    assert!(protocol.hard, "the recorded summary is not of the hard instance");
+    let student = EvalPolicy::load("student", &root.join("weights/blobs/pick-student-cpu.rmw"))
+        .expect("the shipped pick student loads");
+    let at = student.reward_env_steps.expect("the shipped student records its reward point");
+    let gated = std::fs::read_to_string(root.join("sim-host/configs/gated-pick.toml")).unwrap();
+    let pick = eval::hard_pick_config(&PickConfig::from_toml(&gated).expect("the gated config"));
+    let configs = Configs::at(&NavConfig::default(), &pick, at);
+    let rec = |metric: &str, beta: f64| -> f64 {
+        let s = v["policies"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["arch"] == "pick-student-cpu")
+            .expect("the student in the recorded evaluation");
+        let r = s["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["beta"].as_f64() == Some(beta))
+            .expect("the β in the recorded evaluation");
+        if metric == "cvar20_return" {
+            r["cvar20_return"]["point"].as_f64().unwrap()
+        } else {
+            r["metrics"][metric]["mean"]["point"].as_f64().unwrap()
+        }
+    };
+    let mut at_beta = Vec::new();
+    for beta in [-1.0f32, 1.0] {
+        let rs = eval::rollouts(&student, &protocol, &configs, beta).expect("rollouts");
+        let r = report::summarise(Task::Pick, &rs, beta, beta, 200, protocol.seed);
+        let (success, terminated, cvar) = (
+            r.metrics["success"].mean.point,
+            r.metrics["terminated"].mean.point,
+            r.cvar20_return.point,
+        );
+        let b = f64::from(beta);
+        eprintln!(
+            "β {beta}: success {:.1} % (recorded {:.1} %), terminated {:.1} % (recorded {:.1} %), \
+             CVaR-20 {cvar:.2} (recorded {:.2})",
+            100.0 * success,
+            100.0 * rec("success", b),
+            100.0 * terminated,
+            100.0 * rec("terminated", b),
+            rec("cvar20_return", b),
+        );
+        for (name, got) in [("success", success), ("terminated", terminated)] {
+            let want = rec(name, b);
+            assert!(
+                (got - want).abs() <= SUCCESS_MARGIN,
+                "β {beta}: {name} {got:.3}, recorded {want:.3} ± {SUCCESS_MARGIN}"
+            );
+        }
+        at_beta.push((terminated, cvar));
+    }
+    let gap_t = rec("terminated", -1.0) - rec("terminated", 1.0);
+    let gap_c = rec("cvar20_return", 1.0) - rec("cvar20_return", -1.0);
+    assert!(gap_t > 0.0 && gap_c > 0.0, "the recorded ordering changed");
+    let ((t_lo, c_lo), (t_hi, c_hi)) = (at_beta[0], at_beta[1]);
+    assert!(
+        t_lo - t_hi >= 0.5 * gap_t,
+        "terminations at β = −1 ({t_lo:.3}) vs +1 ({t_hi:.3}): less than half the recorded gap \
+         {gap_t:.3}"
+    );
+    assert!(
+        c_hi - c_lo >= 0.5 * gap_c,
+        "CVaR-20 at β = +1 ({c_hi:.2}) vs −1 ({c_lo:.2}): less than half the recorded gap \
+         {gap_c:.2}"
+    );
 }
