@@ -207,20 +207,28 @@ fn record_writes_the_evaluation_into_the_manifest() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The reward an evaluation scores is the one in force where training stopped (the manifest's
-/// schedule point), not the end of the paper's schedule. The shipped pick Wang teacher was
-/// trained past the paper's arm-velocity change (−0.03 → −0.1): scored at its point and at 0
-/// env-steps, the same rollouts differ in return only through the scheduled terms.
+/// The reward an evaluation scores is the one in force at a schedule point (the manifest's,
+/// where training stopped), not the end of the paper's schedule. The shipped pick Wang teacher
+/// stopped before the paper's arm-velocity change (−0.03 → −0.1, at 59.0 M env-steps): scored
+/// there and at the change, the same rollouts differ in return only through the scheduled
+/// terms.
 #[test]
 fn the_reward_is_the_one_at_the_manifests_schedule_point() {
     let teacher = EvalPolicy::load("teacher", &shipped("pick-teacher-cpu-wang.rmw")).unwrap();
-    let at = teacher.reward_env_steps.expect("the shipped teacher records its schedule point");
     let (nav, pick) = (NavConfig::default(), PickConfig::default());
-    assert_eq!((pick.weights_at(0).arm_vel, pick.weights_at(at).arm_vel), (-0.03, -0.1));
+    let own = teacher.reward_env_steps.expect("the shipped teacher records its schedule point");
+    assert_eq!(pick.weights_at(own).arm_vel, -0.03, "trained before the arm-velocity change");
+    let at = pick
+        .schedule
+        .iter()
+        .find(|c| c.term == ramm_sim_host::env::pick::config::PickTerm::ArmVel)
+        .map(|c| c.env_steps)
+        .expect("the paper's arm-velocity change");
+    assert_eq!((pick.weights_at(at - 1).arm_vel, pick.weights_at(at).arm_vel), (-0.03, -0.1));
     let p =
         Protocol { task: Task::Pick, instances: 2, rollouts: 1, seed: 77, level: 19, hard: false };
     let late = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, at), 0.0).unwrap();
-    let early = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, 0), 0.0).unwrap();
+    let early = eval::rollouts(&teacher, &p, &Configs::at(&nav, &pick, own), 0.0).unwrap();
     let metric = |name: &str| Task::Pick.metric_names().iter().position(|n| *n == name);
     let (ret, fixed) = (metric("return").unwrap(), metric("return_unscheduled").unwrap());
     let arm = Task::Pick.term_names().iter().position(|n| *n == "arm_vel").unwrap();
