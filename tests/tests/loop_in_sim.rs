@@ -50,21 +50,25 @@ fn summary(text: &str) -> serde_json::Value {
     serde_json::from_str(text).expect("the recorded summary")
 }
 
-/// The recorded student's `metric` at `beta`.
-fn recorded(v: &serde_json::Value, metric: &str, beta: f64) -> f64 {
-    let student = v["policies"]
+/// The recorded results of the policy of architecture `arch` at `beta`.
+fn result<'a>(v: &'a serde_json::Value, arch: &str, beta: f64) -> &'a serde_json::Value {
+    let policy = v["policies"]
         .as_array()
         .unwrap()
         .iter()
-        .find(|p| p["arch"] == "nav-student-cpu")
+        .find(|p| p["arch"] == arch)
         .expect("the student in the recorded evaluation");
-    let r = student["results"]
+    policy["results"]
         .as_array()
         .unwrap()
         .iter()
         .find(|r| r["beta"].as_f64() == Some(beta))
-        .expect("the β in the recorded evaluation");
-    r["metrics"][metric]["mean"]["point"].as_f64().unwrap()
+        .expect("the β in the recorded evaluation")
+}
+
+/// The recorded navigation student's `metric` at `beta`.
+fn recorded(v: &serde_json::Value, metric: &str, beta: f64) -> f64 {
+    result(v, "nav-student-cpu", beta)["metrics"][metric]["mean"]["point"].as_f64().unwrap()
 }
 
 /// The recorded protocol.
@@ -261,23 +265,9 @@ fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instanc
     let pick = eval::hard_pick_config(&PickConfig::from_toml(&gated).expect("the gated config"));
     let configs = Configs::at(&NavConfig::default(), &pick, at);
     let rec = |metric: &str, beta: f64| -> f64 {
-        let s = v["policies"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["arch"] == "pick-student-cpu")
-            .expect("the student in the recorded evaluation");
-        let r = s["results"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["beta"].as_f64() == Some(beta))
-            .expect("the β in the recorded evaluation");
-        if metric == "cvar20_return" {
-            r["cvar20_return"]["point"].as_f64().unwrap()
-        } else {
-            r["metrics"][metric]["mean"]["point"].as_f64().unwrap()
-        }
+        let r = result(&v, "pick-student-cpu", beta);
+        let at = if metric == "cvar20_return" { &r[metric] } else { &r["metrics"][metric]["mean"] };
+        at["point"].as_f64().unwrap()
     };
     let mut at_beta = Vec::new();
     for beta in [-1.0f32, 1.0] {
