@@ -5,7 +5,9 @@
 //! ramm render     one episode as a PNG picture (top-down view and depth image)
 //! ramm replay     the shipped student through the 30 Hz control loop on the reference input
 //! ramm bench      time the control step and compare it with this machine's roofline
-//! ramm export     write a weights blob + manifest (today: the deterministic untrained blob)
+//! ramm export     write a weights blob + manifest (untrained, int8, ONNX)
+//! ramm eval       the paper's evaluation protocol: rollouts per β, intervals, summary, figures
+//! ramm figure     success, failure rate and CVaR-20 against β from recorded summaries
 //! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
 //! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
 //! ramm deploy     the navigation student on a real HSR-B over ROS 1
