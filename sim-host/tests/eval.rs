@@ -60,14 +60,14 @@ fn evaluation_is_deterministic_and_pairs_rollouts() {
     // Debug text compares NaNs (undefined times) as equal, bit for bit otherwise.
     assert_eq!(format!("{one:?}"), format!("{two:?}"));
     assert_eq!(one.len(), 4);
-    let names = Task::Navigation.metric_names();
-    let success = names.iter().position(|n| *n == "success").unwrap();
+    let k = |m: &str| Task::Navigation.metric_names().iter().position(|n| *n == m).unwrap();
     for r in &one {
-        let rates = [0, 1, 2, 3].map(|k| r.metrics[k]);
+        let outcomes = ["success", "hit_environment", "hit_obstacle", "time_out"];
+        let rates = outcomes.map(|m| r.metrics[k(m)]);
         assert_eq!(rates.iter().sum::<f64>(), 1.0, "exactly one outcome: {r:?}");
-        let ret = r.metrics[names.iter().position(|n| *n == "return").unwrap()];
+        let ret = r.metrics[k("return")];
         assert!((r.terms.iter().sum::<f64>() - ret).abs() < 1e-3, "terms sum to the return");
-        assert_eq!(r.metrics[5].is_nan(), r.metrics[success] == 0.0);
+        assert_eq!(r.metrics[k("time_to_success_s")].is_nan(), r.metrics[k("success")] == 0.0);
     }
     let d = report::term_differences(Task::Navigation, &one, &two, 200, 1).unwrap();
     assert!(d.values().all(|i| i.point == 0.0 && i.lo == 0.0 && i.hi == 0.0), "{d:?}");
