@@ -7,7 +7,7 @@ use ramm_core::risk::Distortion;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::pick::config::PickConfig;
 use ramm_sim_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
-use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, Protocol};
+use ramm_sim_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, Protocol, TaskMetrics};
 use ramm_sim_host::input;
 use std::path::PathBuf;
 
@@ -322,10 +322,7 @@ fn record(
         let v: Vec<f32> = r.results.iter().map(|b| f(b) as f32).collect();
         v.try_into().map_err(|_| anyhow::anyhow!("--record needs a grid of five β"))
     };
-    let collision = |b: &report::BetaResult| match task {
-        Task::Navigation => b.metrics["collided"].mean.point,
-        Task::Pick => b.metrics["terminated"].mean.point,
-    };
+    let collision = |b: &report::BetaResult| b.metrics[task.failure_name()].mean.point;
     let path = PathBuf::from(&p.path).with_extension("json");
     let text = input::read(&path, input::Kind::Manifest)?;
     let mut m = input::parse_manifest(&text).with_context(|| path.display().to_string())?;

@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
+use ramm_core::obs::Task;
 use ramm_core::weights::Blob;
 use ramm_sim_host::env::config::NavConfig;
 use ramm_sim_host::env::nav::{NavOutcome, NavTask, scripted_action};
@@ -56,7 +57,7 @@ pub struct RenderArgs {
 /// Runs `ramm render`.
 pub fn render(a: &RenderArgs) -> Result<()> {
     main(&Args {
-        task: ramm_core::obs::Task::Navigation,
+        task: Task::Navigation,
         controller: Some(a.controller),
         episodes: 1,
         betas: vec![a.beta],
@@ -75,9 +76,10 @@ pub fn render(a: &RenderArgs) -> Result<()> {
 pub struct Args {
     /// Which task.
     #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
-    task: ramm_core::obs::Task,
-    /// Who drives (default: the shipped student for navigation, the scripted picker for pick,
-    /// where no policy is shipped yet).
+    task: Task,
+    /// Who drives (default: the shipped student for navigation, the scripted picker for pick:
+    /// `run` steps pick with the scripted picker only; `ramm eval --task pick` plays the shipped
+    /// pick policies).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
     /// Episodes per β.
@@ -165,7 +167,7 @@ struct Tally {
 
 /// Runs `ramm run`.
 pub fn main(args: &Args) -> Result<()> {
-    if args.task == ramm_core::obs::Task::Pick {
+    if args.task == Task::Pick {
         return pick(args, args.controller.unwrap_or(Controller::Scripted));
     }
     nav(args, args.controller.unwrap_or(Controller::Student))
@@ -312,7 +314,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
 /// `ramm run --task pick`.
 fn pick(args: &Args, controller: Controller) -> Result<()> {
     use ramm_core::arch::{PolicySpec, Profile};
-    use ramm_core::obs::{PICK_ACTIONS, Role, Task as ObsTask};
+    use ramm_core::obs::{PICK_ACTIONS, Role};
     use ramm_sim_host::env::pick::config::PickConfig;
     use ramm_sim_host::env::pick::scripted::ScriptedPicker;
     use ramm_sim_host::env::pick::task::{PickOutcome, PickTask};
@@ -329,8 +331,12 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
     if controller != Controller::Scripted {
-        let spec = PolicySpec::new(ObsTask::Pick, Role::Student, Profile::Cpu);
-        bail!("no pick policy ({}) is shipped yet; use --controller scripted", spec.name());
+        let spec = PolicySpec::new(Task::Pick, Role::Student, Profile::Cpu);
+        bail!(
+            "ramm run steps pick with --controller scripted only; play the pick policies ({} and \
+             its teacher) with ramm eval --task pick",
+            spec.name()
+        );
     }
     println!("pick, level {level}, {} episodes per β, controller: {:?}", args.episodes, controller);
     println!();

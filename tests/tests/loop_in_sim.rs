@@ -72,16 +72,10 @@ fn recorded(v: &serde_json::Value, metric: &str, beta: f64) -> f64 {
 }
 
 /// The recorded protocol.
-fn protocol(v: &serde_json::Value) -> Protocol {
-    let p = &v["protocol"];
-    Protocol {
-        task: Task::Navigation,
-        instances: p["instances"].as_u64().unwrap() as u32,
-        rollouts: p["rollouts"].as_u64().unwrap() as u32,
-        seed: p["seed"].as_u64().unwrap(),
-        level: p["level"].as_u64().unwrap() as u32,
-        hard: false,
-    }
+fn protocol(v: &serde_json::Value, task: Task) -> Protocol {
+    let p: Protocol = serde_json::from_value(v["protocol"].clone()).expect("the recorded protocol");
+    assert_eq!(p.task, task, "the recorded summary is of another task");
+    p
 }
 
 /// One of the shipped students: its blob and manifest.
@@ -109,7 +103,7 @@ fn replay(student: Student, protocol: &Protocol, beta: f32) -> (f64, f64) {
 /// ordering against it; returns the success rates.
 fn reproduce(student: Student, recorded_text: &str) -> Vec<f64> {
     let v = summary(recorded_text);
-    let p = protocol(&v);
+    let p = protocol(&v, Task::Navigation);
     let mut at = Vec::new();
     for beta in [-1.0f32, 0.0, 1.0] {
         let (success, time_out) = replay(student, &p, beta);
@@ -248,15 +242,7 @@ fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instanc
     use ramm_sim_host::eval::report;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let v = summary(RECORDED_PICK_HARD);
-    let p = &v["protocol"];
-    let protocol = Protocol {
-        task: Task::Pick,
-        instances: p["instances"].as_u64().unwrap() as u32,
-        rollouts: p["rollouts"].as_u64().unwrap() as u32,
-        seed: p["seed"].as_u64().unwrap(),
-        level: p["level"].as_u64().unwrap() as u32,
-        hard: p["hard"].as_bool().unwrap(),
-    };
+    let protocol = protocol(&v, Task::Pick);
     assert!(protocol.hard, "the recorded summary is not of the hard instance");
     let student = EvalPolicy::load("student", &root.join("weights/blobs/pick-student-cpu.rmw"))
         .expect("the shipped pick student loads");
