@@ -100,6 +100,31 @@ fn observation_groups_follow_the_core_layouts() {
     }
 }
 
+/// The critic's scan is the actor's (noise-free, the same grid) by default; with
+/// `critic_scan_ahead = 0` its grid is centred on the base, so it differs wherever something
+/// stands beside or behind the base, while the actor's scan stays the authors'.
+#[test]
+fn the_critic_scan_follows_its_own_grid() {
+    let groups = Groups { actor: true, critic: true, student: false };
+    let scans = |cfg: &NavConfig| {
+        let v = VecEnv::new(NavTask::many(cfg, 16), 5, groups);
+        let a: Vec<f32> = (0..16)
+            .flat_map(|i| v.actor_obs()[i * 168 + nav::TEACHER_PROPRIO..(i + 1) * 168].to_vec())
+            .collect();
+        let c: Vec<f32> = (0..16)
+            .flat_map(|i| v.critic_obs()[i * 167..][nav::CRITIC_SCAN.range()].to_vec())
+            .collect();
+        (a, c)
+    };
+    let (a, c) = scans(&NavConfig::default());
+    assert_eq!(a, c, "by default the critic scans the actor's grid");
+    let centred = NavConfig { critic_scan_ahead: 0.0, ..NavConfig::default() };
+    let (a0, c0) = scans(&centred);
+    assert_eq!(a0, a, "the actor's scan does not move with the critic's grid");
+    assert_ne!(c0, c, "a grid centred on the base reads other cells in some of 16 rooms");
+    assert!(NavConfig { critic_scan_ahead: 2.5, ..NavConfig::default() }.validate().is_err());
+}
+
 #[test]
 fn driving_into_a_wall_terminates_with_a_collision() {
     let cfg = std::sync::Arc::new(NavConfig { obstacles: [0, 0], ..NavConfig::default() });

@@ -444,6 +444,30 @@ fn height_scan_ray_layout() {
     );
 }
 
+/// A grid centred on the base (`with_ahead(0)`) sees an obstacle beside the base, behind the
+/// authors' grid's first row, which the default grid does not; culled and naive scans agree.
+#[test]
+fn height_scan_centred_on_the_base_sees_its_sides() {
+    // A 0.3 m box centred 0.2 m behind and 0.5 m to the left of the base.
+    let box_ = prim(
+        Shape::Cuboid { half: Vec3::new(0.1, 0.1, 0.15) },
+        Pose::from_translation(Vec3::new(-0.2, 0.5, 0.15)),
+        Tag::Obstacle,
+    );
+    let scene = Scene { prims: vec![box_] };
+    let (mut ahead, mut centred) = ([0.0f32; SCAN_LEN], [0.0f32; SCAN_LEN]);
+    HeightScanner::default().scan(&scene, &Pose::IDENTITY, &mut ahead);
+    assert!(ahead.iter().all(|&v| (v + 0.5).abs() < 1e-5), "the default grid starts at x = 0");
+    let mut c = HeightScanner::default().with_ahead(0.0);
+    c.scan(&scene, &Pose::IDENTITY, &mut centred);
+    // Rays at x = -0.16 (ix = 4) and y = 0.48 (iy = 8) lie on the box's top (0.3 m).
+    assert!((centred[8 * SCAN_SIDE + 4] + 0.8).abs() < 1e-5, "{}", centred[8 * SCAN_SIDE + 4]);
+    assert_eq!(centred.iter().filter(|&&v| v < -0.6).count(), 1, "one ray on the box");
+    let mut naive = [0.0f32; SCAN_LEN];
+    c.scan_naive(&scene, &Pose::IDENTITY, &mut naive);
+    assert_eq!(centred.map(f32::to_bits), naive.map(f32::to_bits));
+}
+
 /// The culled scan equals the scene-wide filtered cast bit for bit, on random scenes and poses.
 #[test]
 fn height_scan_culled_equals_naive() {

@@ -34,6 +34,8 @@ impl BetaSampling {
 
 /// Longest episode a config may ask for, in control steps (an hour at 30 Hz).
 pub const MAX_EPISODE_STEPS: u32 = 108_000;
+/// Farthest the critic's height-scan grid may be centred from the base (m).
+pub const MAX_SCAN_AHEAD: f32 = 2.0;
 /// Most curriculum levels a config may ask for.
 pub const MAX_LEVELS: u32 = 1000;
 
@@ -224,6 +226,13 @@ pub struct NavConfig {
     pub camera: crate::sensors::CameraModel,
     /// β sampling.
     pub beta: BetaSampling,
+    /// Where the **critic's** height-scan grid is centred, metres ahead of the base. The
+    /// authors' grid (and the actor's, always) is centred 0.8 m ahead and spans 0–1.6 m: the
+    /// base's sides behind its centre and its back are outside it, so a base strafing or
+    /// reversing into an obstacle there collides where neither network can see. At 0 the
+    /// critic's grid is centred on the base (±0.8 m around it): the return distribution can then
+    /// carry those collisions while the actor still sees what the paper's teacher sees.
+    pub critic_scan_ahead: f32,
 }
 
 impl Default for NavConfig {
@@ -249,6 +258,7 @@ impl Default for NavConfig {
             depth_noise: 0.1,
             camera: crate::sensors::CameraModel::HsrHead,
             beta: BetaSampling::default(),
+            critic_scan_ahead: ramm_core::obs::SCAN_AHEAD,
         }
     }
 }
@@ -367,6 +377,12 @@ impl NavConfig {
         non_negative("cylinder_noise", self.cylinder_noise)?;
         non_negative("proprio_noise", self.proprio_noise)?;
         non_negative("depth_noise", self.depth_noise)?;
+        if self.critic_scan_ahead.abs() > MAX_SCAN_AHEAD {
+            return Err(ConfigError(format!(
+                "critic_scan_ahead {}: the grid's centre must lie within {MAX_SCAN_AHEAD} m of the base",
+                self.critic_scan_ahead
+            )));
+        }
         self.beta.validate()
     }
 

@@ -83,6 +83,8 @@ pub struct NavTask {
     terms: NavTerms,
     camera: DepthCamera,
     scanner: HeightScanner,
+    /// The critic's scan ([`NavConfig::critic_scan_ahead`]).
+    critic_scanner: HeightScanner,
     depth: Box<[f32; DEPTH_LEN]>,
     depth_noisy: Box<[f32; DEPTH_LEN]>,
     /// A new depth frame is due (every third step); it is rendered lazily, when the student
@@ -100,6 +102,7 @@ impl NavTask {
         let weights = cfg.weights_at(0);
         let levels = cfg.levels;
         let camera = cfg.camera;
+        let critic_ahead = cfg.critic_scan_ahead;
         Self {
             cfg,
             weights,
@@ -129,6 +132,7 @@ impl NavTask {
                 crate::geometry::TagSet::ALL,
             ),
             scanner: HeightScanner::default(),
+            critic_scanner: HeightScanner::default().with_ahead(critic_ahead),
             depth: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_noisy: Box::new([obs::DEPTH_MAX; DEPTH_LEN]),
             depth_due: true,
@@ -462,7 +466,7 @@ impl Env for NavTask {
             critic[nav::CRITIC_CYLINDER.range()].copy_from_slice(&cyl);
             let scan: &mut [f32; SCAN_LEN] =
                 (&mut critic[nav::CRITIC_SCAN.range()]).try_into().expect("scan slot");
-            self.scanner.scan(&self.world, &self.robot.base.world_pose(), scan);
+            self.critic_scanner.scan(&self.world, &self.robot.base.world_pose(), scan);
         }
     }
 

@@ -37,6 +37,9 @@ pub struct HeightScanner {
     pub tags: TagSet,
     /// Subtracted from `base_z − hit_z` (default [`SCAN_OFFSET`]).
     pub offset: f32,
+    /// How far ahead of the base the grid's centre sits, metres (default [`SCAN_AHEAD`], the
+    /// authors' 0.8: the grid spans 0 to 1.6 m ahead; 0 centres it on the base).
+    pub ahead: f32,
     cand: Vec<u32>,
 }
 
@@ -52,11 +55,23 @@ impl Default for HeightScanner {
 impl HeightScanner {
     /// A scanner with the given filter and offset.
     pub fn new(tags: TagSet, offset: f32) -> Self {
-        HeightScanner { tags, offset, cand: Vec::new() }
+        HeightScanner { tags, offset, ahead: SCAN_AHEAD, cand: Vec::new() }
     }
 
-    /// The world-frame ray origins, in output order, for a base at `base`.
+    /// The same scanner with its grid centred `ahead` metres ahead of the base.
+    pub fn with_ahead(self, ahead: f32) -> Self {
+        HeightScanner { ahead, ..self }
+    }
+
+    /// The world-frame ray origins, in output order, for a base at `base` and the authors' grid
+    /// position ([`SCAN_AHEAD`]).
     pub fn ray_origins(base: &Pose, out: &mut [Vec3; SCAN_LEN]) {
+        Self::ray_origins_ahead(base, SCAN_AHEAD, out);
+    }
+
+    /// The world-frame ray origins, in output order, for a base at `base` and a grid centred
+    /// `ahead` metres ahead of it.
+    pub fn ray_origins_ahead(base: &Pose, ahead: f32, out: &mut [Vec3; SCAN_LEN]) {
         // Yaw only: the heading of the base's x axis (IsaacLab's yaw_quat), without trigonometry.
         let f = base.rotation * Vec3::X;
         let norm = (f.x * f.x + f.y * f.y).sqrt();
@@ -66,7 +81,7 @@ impl HeightScanner {
         for iy in 0..SCAN_SIDE {
             let ly = (iy as f32 - half) * SCAN_SPACING;
             for ix in 0..SCAN_SIDE {
-                let lx = SCAN_AHEAD + (ix as f32 - half) * SCAN_SPACING;
+                let lx = ahead + (ix as f32 - half) * SCAN_SPACING;
                 out[iy * SCAN_SIDE + ix] = Vec3::new(
                     base.translation.x + c * lx - s * ly,
                     base.translation.y + s * lx + c * ly,
@@ -80,7 +95,7 @@ impl HeightScanner {
     /// bit-identical to [`HeightScanner::scan_naive`]).
     pub fn scan(&mut self, scene: &Scene, base: &Pose, out: &mut [f32; SCAN_LEN]) {
         let mut origins = [Vec3::ZERO; SCAN_LEN];
-        Self::ray_origins(base, &mut origins);
+        Self::ray_origins_ahead(base, self.ahead, &mut origins);
         let grid = origins.iter().fold(Aabb { min: origins[0], max: origins[0] }, |b, &p| {
             b.union(&Aabb { min: p, max: p })
         });
@@ -115,7 +130,7 @@ impl HeightScanner {
     /// [`HeightScanner::scan`] through [`Scene::cast_ray_filtered`], no culling (the reference).
     pub fn scan_naive(&self, scene: &Scene, base: &Pose, out: &mut [f32; SCAN_LEN]) {
         let mut origins = [Vec3::ZERO; SCAN_LEN];
-        Self::ray_origins(base, &mut origins);
+        Self::ray_origins_ahead(base, self.ahead, &mut origins);
         for (v, &o) in out.iter_mut().zip(&origins) {
             let t = scene
                 .cast_ray_filtered(o, -Vec3::Z, f32::INFINITY, self.tags)
