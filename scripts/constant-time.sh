@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v valgrind >/dev/null || { echo "constant-time: valgrind missing (apt-get install valgrind)" >&2; exit 1; }
-cargo build --release -q -p ramm-sim-host
+cargo build --release -q -p ramm
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 steps=5

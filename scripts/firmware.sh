@@ -53,7 +53,7 @@ $mismatch
 # --- the paper-profile int8 blob (no trained paper student exists: untrained weights, quantised
 # on episodes the shipped student drives; it shows the size and the work, not a policy) ----------
 PAPER="$OUT/paper"
-(cd "$ROOT" && cargo build --release -q -p ramm-sim-host \
+(cd "$ROOT" && cargo build --release -q -p ramm \
     && target/release/ramm export --untrained --arch nav-student-paper --out "$PAPER" --force > /dev/null \
     && target/release/ramm export --int8 --weights "$PAPER/nav-student-paper.rmw" \
         --episodes 8 --check-episodes 2 --out "$PAPER" --force > "$PAPER/export.log") \

@@ -23,7 +23,7 @@ if ! "$VENV/bin/python" -c "import onnxruntime, numpy; assert onnxruntime.__vers
         "onnxruntime==$ORT_VERSION" "numpy==$NUMPY_VERSION"
 fi
 cd "$ROOT"
-cargo build --release -q -p ramm-sim-host
+cargo build --release -q -p ramm
 target/release/ramm export --onnx --weights weights/blobs/nav-student-cpu.rmw --out "$OUT" --force
 "$VENV/bin/python" scripts/onnx-check.py "$OUT/nav-student-cpu.onnx" "$OUT/nav-student-cpu.onnx-check.json" "$@"
 log "PASS"

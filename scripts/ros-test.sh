@@ -102,7 +102,7 @@ export RAMM_ROS_MASTER="$ROS_MASTER_URI" RAMM_ROS_RECORD="$RECORD"
 cargo test --release -p ramm-hal --features ros --locked --test ros_live -- --ignored \
     --test-threads=1 --nocapture --skip a_dead_master
 # `ramm deploy` end to end: refusal, head, goal, refusals, SIGTERM.
-cargo build --release -p ramm-sim-host --locked --bin ramm
+cargo build --release -p ramm --locked --bin ramm
 $PY hal/tests/ros/deploy_check.py "$ROOT/target/release/ramm" "$RECORD"
 RAMM_ROSCORE_PID="$MASTER" cargo test --release -p ramm-hal --features ros --locked \
     --test ros_live -- --ignored --nocapture --exact a_dead_master_stops_the_base_and_latches

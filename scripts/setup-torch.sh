@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Install libtorch for the `train` feature of ramm-sim-host, from PyPI only:
+# Install libtorch for ramm-train's `torch` feature (the `ramm` program's `train`), from PyPI only:
 # the CPU subset of the pinned torch wheel into the git-ignored venv <repo>/.venv-torch.
 #
 #   torch 2.15.0 is the libtorch that tch 0.27.0 is pinned to; bump both together

@@ -48,8 +48,10 @@ cargo clippy -p ramm-hal --features ros --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features socketcan --no-deps --locked
 RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-hal --features ros --no-deps --locked
-cargo clippy -p ramm-sim-host --features train --all-targets --locked -- -D warnings
-RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-sim-host --features train --no-deps --locked
+cargo clippy -p ramm-train --features torch --all-targets --locked -- -D warnings
+cargo clippy -p ramm --features train --all-targets --locked -- -D warnings
+cargo clippy -p ramm-benches --features tch --all-targets --locked -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc -p ramm-train --features torch --no-deps --locked
 
 stage "host tests"
 # The processor and the kernel levels the kernel tests run at. RAMM_EXPECT_LEVEL (baseline,
@@ -61,7 +63,8 @@ cargo test --workspace --locked
 cargo test -p ramm-tests --locked --test kernel_levels -- --nocapture 2>&1 | grep -E 'kernel_levels|test result'
 cargo test -p ramm-core --locked --test quant the_kernel_levels -- --nocapture 2>&1 | grep -E 'quant: |test result'
 cargo test -p ramm-hal --features socketcan --locked
-cargo test -p ramm-sim-host --features train --locked --test train --test train_resume --test critic --test fused_encoder --test fused_critic
+cargo test -p ramm-train --features torch --locked --test train --test fused_encoder --test fused_critic
+cargo test -p ramm --features train --locked --test train_resume --test critic
 cargo test --release -p ramm-tests --locked --test loop_in_sim
 scripts/onnx-check.sh
 

@@ -12,7 +12,7 @@ use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::cpu::{self, Level};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
-use ramm_sim_host::onnx;
+use ramm_host::onnx;
 use ramm_tests::NaivePolicy;
 use std::hint::black_box;
 use tract_onnx::prelude::*;
@@ -75,7 +75,7 @@ fn engines(c: &mut Criterion) {
 
     #[cfg(feature = "tch")]
     {
-        use ramm_sim_host::train::{export::load_blob, model::Actor};
+        use ramm_train::{export::load_blob, model::Actor};
         tch::set_num_threads(1);
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let actor = Actor::new(&(vs.root() / "student"), *spec, 1.0, [-20.0, 4.0]);

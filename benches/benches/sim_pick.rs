@@ -10,13 +10,13 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::action::Gripper;
-use ramm_sim_host::env::pick::reach::{GRASP_HEIGHT, posture};
-use ramm_sim_host::env::pick::world::{PickWorld, Table, max_opening};
-use ramm_sim_host::env::pick::{PickConfig, PickPhysics, PickTask, ScriptedPicker};
-use ramm_sim_host::env::rng::Rng;
-use ramm_sim_host::env::vec_env::{Env, Groups};
-use ramm_sim_host::geometry::{Pose, Vec3};
-use ramm_sim_host::robot::{ArmJoints, Hand, LinkPoses, SUBSTEP_DT, SUBSTEPS, opening_width};
+use ramm_sim::env::pick::reach::{GRASP_HEIGHT, posture};
+use ramm_sim::env::pick::world::{PickWorld, Table, max_opening};
+use ramm_sim::env::pick::{PickConfig, PickPhysics, PickTask, ScriptedPicker};
+use ramm_sim::env::rng::Rng;
+use ramm_sim::env::vec_env::{Env, Groups};
+use ramm_sim::geometry::{Pose, Vec3};
+use ramm_sim::robot::{ArmJoints, Hand, LinkPoses, SUBSTEP_DT, SUBSTEPS, opening_width};
 use std::hint::black_box;
 use std::sync::Arc;
 

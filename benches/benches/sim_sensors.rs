@@ -8,8 +8,8 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::obs::{DEPTH_LEN, SCAN_LEN};
-use ramm_sim_host::geometry::{Pose, Primitive, Quat, Scene, Shape, Tag, TagSet, Vec3};
-use ramm_sim_host::sensors::{DepthCamera, HeightScanner, Intrinsics, optical_pose};
+use ramm_sim::geometry::{Pose, Primitive, Quat, Scene, Shape, Tag, TagSet, Vec3};
+use ramm_sim::sensors::{DepthCamera, HeightScanner, Intrinsics, optical_pose};
 use std::hint::black_box;
 
 /// A deterministic LCG in [0, 1).

@@ -1,4 +1,4 @@
-"""The pick scene of `sim-host/src/env/pick/world.rs` rebuilt in MuJoCo: a speed anchor.
+"""The pick scene of `sim-host/sim/src/env/pick/world.rs` rebuilt in MuJoCo: a speed anchor.
 
 docs/reference/simulation.md §2.2a compares rapier's steps/s on the pick scene with MuJoCo's on the same
 scene. This script builds that scene as MJCF, runs the scripted grasp episode on it, checks that
@@ -6,7 +6,7 @@ the grasp holds (slip and penetration, as the Rust pick tests report them) and t
 stepping. Run it through `run.sh`, which makes the venv and installs `requirements.txt`.
 
 Scene (every number is the rapier world's; `PickPhysics` defaults are in
-`sim-host/src/env/pick/config.rs`, the rest in `world.rs` unless noted):
+`sim-host/sim/src/env/pick/config.rs`, the rest in `world.rs` unless noted):
 
 - timestep 1/120 s: `world::DT` = `robot::SUBSTEP_DT`; gravity (0, 0, -9.81): `PickWorld::new`.
 - floor: fixed box, half extents (20, 20, 0.05), top at z = 0, mu 0.5 (`FLOOR_HALF`,
@@ -57,7 +57,7 @@ Where MuJoCo differs by necessity:
   Newton solver. Settings follow docs/reference/simulation.md §2.2a's MuJoCo anchor: `implicitfast`, elliptic
   friction cone, impratio 10, condim 3 (sliding friction only, like rapier).
 
-Episode (600 steps, 5 s): `grasp_lift_hold_carry` of `sim-host/tests/pick.rs`. The palm has the
+Episode (600 steps, 5 s): `grasp_lift_hold_carry` of `sim-host/sim/tests/pick.rs`. The palm has the
 side-grasp orientation of `reach::posture(0.3, pi/2)` (palm z along world +x, palm y along
 world -y, palm x up); the TCP (palm + 0.065 z) aims 0.015 m above the cube centre
 (`reach::GRASP_HEIGHT`). The hand motor follows `robot::Hand` (first-order lag 0.05 s, 1 rad/s,

@@ -15,7 +15,7 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c 'import torch' 2>/dev/
 fi
 cd "$ROOT"
 . scripts/torch-env.sh
-cargo build --release --locked -p ramm-sim-host --features train
+cargo build --release --locked -p ramm --features train
 for round in 1 2; do
     echo "--- round $round"
     target/release/ramm bench update "$@"

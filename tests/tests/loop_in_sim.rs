@@ -28,10 +28,10 @@
 //! long.
 
 use ramm_core::obs::Task;
-use ramm_sim_host::env::config::NavConfig;
-use ramm_sim_host::env::pick::config::PickConfig;
-use ramm_sim_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
-use ramm_sim_host::quantize::{self, Recording};
+use ramm_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
+use ramm_host::quantize::{self, Recording};
+use ramm_sim::env::config::NavConfig;
+use ramm_sim::env::pick::config::PickConfig;
 
 /// How far from the recorded success and time-out rates a replay may land, either way (the
 /// replay is deterministic; the margin leaves room for benign floating-point changes).
@@ -239,7 +239,7 @@ fn the_int8_error_of_each_action_stays_within_its_report_on_the_check_episodes()
     ignore = "release only: cargo test --release -p ramm-tests --test loop_in_sim"
 )]
 fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instance() {
-    use ramm_sim_host::eval::report;
+    use ramm_host::eval::report;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let v = summary(RECORDED_PICK_HARD);
     let protocol = protocol(&v, Task::Pick);

@@ -6,9 +6,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use ramm_sim_host::env::config::NavConfig;
-use ramm_sim_host::env::pick::config::PickConfig;
-use ramm_sim_host::train::config::TrainConfig;
+use ramm_sim::env::config::NavConfig;
+use ramm_sim::env::pick::config::PickConfig;
+use ramm_train::config::TrainConfig;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

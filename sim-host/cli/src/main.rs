@@ -1,0 +1,178 @@
+//! `ramm`: the command-line program of ramm's host side.
+//!
+//! ```text
+//! ramm run        navigation episodes in the simulator (scripted controller or the shipped student)
+//! ramm render     one episode as a PNG picture (top-down view and depth image)
+//! ramm replay     the shipped student through the 30 Hz control loop on the reference input
+//! ramm bench      time the control step and compare it with this machine's roofline
+//! ramm export     write a weights blob + manifest (untrained, int8, ONNX)
+//! ramm eval       the paper's evaluation protocol: rollouts per β, intervals, summary, figures
+//! ramm figure     success, failure rate and CVaR-20 against β from recorded summaries
+//! ramm train      train a teacher with PPO or distributional PPO (feature `train`: libtorch)
+//! ramm distill    distil a teacher into the depth student by DAgger (feature `train`)
+//! ramm deploy     the navigation student on a real HSR-B over ROS 1
+//! ramm sim-ros    the simulated HSR-B behind a ROS 1 façade (the robot side of deploy)
+//! ramm replay-bag a recorded deploy session through the controller again, commands compared
+//! ```
+
+mod bench;
+mod deploy;
+mod eval_cmd;
+mod export;
+mod quantize_cmd;
+mod replay;
+mod run;
+mod session;
+mod sim_ros;
+#[cfg(feature = "train")]
+mod train_cmd;
+
+// The simulator is `ramm_sim`, the deployment path `ramm_host`, the trainer `ramm_train`; the
+// command modules live beside this file.
+
+use clap::{Parser, Subcommand};
+use ramm_core::obs::Task;
+
+/// The system allocator, counted, so `ramm bench sim` can report the heap held per env.
+#[global_allocator]
+static ALLOCATOR: cap::Cap<std::alloc::System> = cap::Cap::new(std::alloc::System, usize::MAX);
+
+/// Risk-aware mobile manipulation: host tools.
+#[derive(Debug, Parser)]
+#[command(name = "ramm", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run navigation episodes in the simulator at several β and print an outcome table.
+    Run(run::Args),
+    /// Run one navigation episode and write its picture (top-down view and depth image) as PNG.
+    Render(run::RenderArgs),
+    /// Replay the reference input through the shipped student's 30 Hz control loop, with faults.
+    Replay(replay::Args),
+    /// Benchmark the control step against this machine's single-core roofline.
+    Bench(bench::Args),
+    /// Write a weights blob and its manifest.
+    Export(export::Args),
+    /// Evaluate policies with the paper's protocol (instances × rollouts per β, bootstrap
+    /// intervals, IQM, CVaR-20) and write a summary, the rollouts and figures.
+    Eval(eval_cmd::Args),
+    /// Draw success, failure rate and CVaR-20 of return against β from recorded evaluation
+    /// summaries (teacher and student, several instance seeds, side by side).
+    Figure(eval_cmd::FigureArgs),
+    #[cfg(feature = "train")]
+    /// Train a teacher (PPO or DPPO) in the simulator; needs the `train` feature.
+    Train(train_cmd::Args),
+    #[cfg(feature = "train")]
+    /// Plot the return distribution a trained pick critic predicts along an episode at several
+    /// β; needs the `train` feature.
+    Critic(train_cmd::CriticArgs),
+    #[cfg(feature = "train")]
+    /// Redraw the curves of a training or distillation log; needs the `train` feature.
+    Plot(train_cmd::PlotArgs),
+    #[cfg(feature = "train")]
+    /// Distil a trained teacher into the depth student (DAgger); needs the `train` feature.
+    Distill(train_cmd::DistillArgs),
+    /// Drive a real HSR-B over ROS 1 with the navigation student (β and the goal from ROS topics)
+    Deploy(deploy::Args),
+    /// The simulated HSR-B behind a ROS 1 façade, in real time (the robot side of `ramm deploy`)
+    SimRos(sim_ros::Args),
+    /// Replay a recorded `ramm deploy` session (a ROS bag) through the controller and compare
+    /// its commands
+    ReplayBag(session::Args),
+    /// Without the `train` feature: the trainer's commands, refused with how to build them.
+    #[cfg(not(feature = "train"))]
+    #[command(external_subcommand)]
+    Other(Vec<String>),
+}
+
+/// The commands that need the `train` feature (libtorch).
+#[cfg(not(feature = "train"))]
+const TRAIN_COMMANDS: [&str; 4] = ["train", "distill", "critic", "plot"];
+
+/// The source commit this program was built from (`-dirty` when the build's tracked files
+/// differed from it; `unknown` outside a git checkout): the provenance of weights it writes.
+/// Fixed at build time by `build.rs`, so a binary kept for a long run names its own source, not
+/// the checkout's state when the run ends.
+fn git_commit() -> String {
+    env!("RAMM_BUILD_COMMIT").to_string()
+}
+
+/// The command line's task: `nav` or `pick` ([`Task::name`]), parsed into the core's task.
+fn task_parser() -> impl clap::builder::TypedValueParser<Value = Task> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new([
+        PossibleValue::new(Task::Navigation.name())
+            .help("Reach a 3-D goal past static obstacles and a moving cylinder"),
+        PossibleValue::new(Task::Pick.name())
+            .help("Grasp a cube from a table and hold it at a goal"),
+    ])
+    .map(|s| Task::from_name(&s).expect("one of the possible values"))
+}
+
+/// A β on the command line: a finite number (negative ones written as they are, `-1`).
+fn finite_beta(s: &str) -> Result<f32, String> {
+    let b: f32 = s.trim().parse().map_err(|e| format!("β {s:?}: {e}"))?;
+    if b.is_finite() { Ok(b) } else { Err(format!("β {s:?} is not a finite number")) }
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    #[cfg(feature = "train")]
+    settle_openmp();
+    match cli.command {
+        Command::Run(a) => run::main(&a),
+        Command::Replay(a) => replay::main(&a),
+        Command::Render(a) => run::render(&a),
+        Command::Bench(a) => bench::main(&a),
+        Command::Export(a) => export::main(&a),
+        Command::Eval(a) => eval_cmd::main(&a),
+        Command::Figure(a) => eval_cmd::figure(&a),
+        #[cfg(feature = "train")]
+        Command::Train(a) => train_cmd::main(&a),
+        #[cfg(feature = "train")]
+        Command::Distill(a) => train_cmd::distill(&a),
+        #[cfg(feature = "train")]
+        Command::Critic(a) => train_cmd::critic(&a),
+        #[cfg(feature = "train")]
+        Command::Plot(a) => train_cmd::plot(&a),
+        #[cfg(not(feature = "train"))]
+        Command::Other(args) => match args.first().map(String::as_str) {
+            Some(c) if TRAIN_COMMANDS.contains(&c) => anyhow::bail!(
+                "`ramm {c}` needs the `train` feature (libtorch); build it with \
+                 `. scripts/torch-env.sh && cargo run --release -p ramm --features train -- {c} …`"
+            ),
+            other => anyhow::bail!(
+                "unknown command {:?}; `ramm --help` lists them",
+                other.unwrap_or_default()
+            ),
+        },
+        Command::Deploy(a) => deploy::main(&a),
+        Command::SimRos(a) => sim_ros::main(&a),
+        Command::ReplayBag(a) => session::main(&a),
+    }
+}
+
+/// libtorch's OpenMP workers spin after every parallel operation before they sleep (libgomp's
+/// default: 300 000 spins), and the trainer's own kernels (the fused convolutions, the quantile
+/// loss, the simulator) run on rayon's workers between libtorch's operations: with as many
+/// threads as cores, the spinning workers take the cores those kernels need. libgomp reads its
+/// spin count only when it loads, before `main`, so the program runs itself again with a short
+/// one (`GOMP_SPINCOUNT=10000`; measured in docs/BENCHMARKS.md, "Training"). A value already
+/// in the environment is kept; `exec` keeps the process id.
+#[cfg(feature = "train")]
+fn settle_openmp() {
+    use std::os::unix::process::CommandExt;
+    if std::env::var_os("GOMP_SPINCOUNT").is_some() {
+        return;
+    }
+    let Ok(exe) = std::env::current_exe() else { return };
+    let err = std::process::Command::new(exe)
+        .args(std::env::args_os().skip(1))
+        .env("GOMP_SPINCOUNT", "10000")
+        .exec();
+    eprintln!("ramm: running without GOMP_SPINCOUNT (could not restart with it: {err})");
+}

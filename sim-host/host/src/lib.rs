@@ -1,0 +1,19 @@
+//! `ramm-host`: the deployment path on the host — the simulated HSR behind the HAL's sim
+//! backend, the paper's evaluation protocol, weight export (ONNX) and int8 quantisation, and the
+//! file handling they share (policy blobs with their manifests, atomic writes, input checks).
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`hal_sim`] | the navigation task as the HAL's `SimWorld`; the student through `ControlLoop → Cycle → SimBackend` |
+//! | [`eval`] | rollouts per β, stratified-bootstrap intervals, IQM, CVaR-20, summaries and figures |
+//! | [`quantize`] | the int8 student: calibration, error report |
+//! | [`onnx`] | the student as an ONNX model |
+//! | [`blob_file`], [`input`], [`atomic`] | reading blobs and manifests, classifying inputs, writing files atomically |
+
+pub mod atomic;
+pub mod blob_file;
+pub mod eval;
+pub mod hal_sim;
+pub mod input;
+pub mod onnx;
+pub mod quantize;

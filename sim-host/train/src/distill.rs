@@ -1,0 +1,682 @@
+//! DAgger distillation of a teacher into the depth student (docs/reference/rl-spec.md §3).
+//!
+//! - **Student** = a new depth encoder + the teacher's LSTM and MLP, initialised from the
+//!   teacher: the LSTM input weights of the shared inputs (encoder features and the student's
+//!   proprio, which is the teacher's minus its privileged tail) are copied, the privileged
+//!   columns dropped; the normaliser is the teacher's (frozen).
+//! - **Phase A** (`phase_a_iterations`): the env is stepped with the teacher's actions and
+//!   only the depth encoder learns (the LSTM and MLP get no gradient).
+//! - **Phase B**: everything learns and the env is stepped with the student's actions (DAgger):
+//!   its mean plus Gaussian noise of `student_noise_std` (rsl_rl's student samples too).
+//! - **Loss**: L2 between the student's and the teacher's deterministic actions (same β, the
+//!   env's), the teacher's clipped to `[−1, 1]` as post-processing clips it; each rollout is
+//!   replayed in time order from the student's state at its start, with an optimiser step every
+//!   `gradient_length` steps (truncated BPTT), the last, shorter chunk included.
+//! - Curriculum from the top level (the curriculum's rule from there), episodes staggered over
+//!   their phase, domain randomisation and depth noise as in training.
+
+use super::adam::Adam;
+use super::checkpoint;
+use super::config::SizeProfile;
+use super::export::{self, Origin};
+use super::log;
+use super::model::{self, Actor, Hidden, reset_done};
+use super::ppo::{rows, to_vec};
+use anyhow::{Context, Result, ensure};
+use ramm_core::action::sanitise;
+use ramm_core::arch::PolicySpec;
+use ramm_core::obs::{Role, Task};
+use ramm_core::weights::{Blob, Manifest};
+use ramm_sim::env::config::{BetaSampling, ConfigError, NavConfig};
+use ramm_sim::env::nav::NavTask;
+use ramm_sim::env::pick::config::PickConfig;
+use ramm_sim::env::pick::task::PickTask;
+use ramm_sim::env::rng::Rng;
+use ramm_sim::env::vec_env::{Env, Groups, VecEnv};
+use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use tch::nn::{self, LSTMState};
+use tch::{Kind, Tensor};
+
+/// Seed offset of the student's action noise.
+const NOISE_STREAM: u64 = 0x4e4f_4953;
+
+/// Distillation settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DistillConfig {
+    /// Task.
+    pub task: Task,
+    /// Network sizes (the teacher's).
+    pub profile: SizeProfile,
+    /// Seed.
+    pub seed: u64,
+    /// Parallel envs (the paper: 256).
+    pub envs: usize,
+    /// Rollout length per iteration.
+    pub steps_per_env: usize,
+    /// Iterations in all.
+    pub iterations: u32,
+    /// Iterations of phase A (teacher acts, only the encoder learns; the paper: 600).
+    pub phase_a_iterations: u32,
+    /// Standard deviation of the Gaussian noise on the student's actions when it acts (phase
+    /// B; rsl_rl's student samples with its `init_noise_std`, 0.1 in its distillation configs;
+    /// 0: the mean).
+    pub student_noise_std: f32,
+    /// Spread the first episodes over the episode phase (as in teacher training).
+    pub random_episode_start: bool,
+    /// Truncated-BPTT length (rsl_rl: 15).
+    pub gradient_length: usize,
+    /// Replays of each rollout.
+    pub epochs: usize,
+    /// Adam learning rate (rsl_rl: 1e-3).
+    pub learning_rate: f64,
+    /// Global gradient-norm clip (0: none, rsl_rl's default).
+    pub max_grad_norm: f64,
+    /// Threads (0: all cores).
+    pub threads: usize,
+    /// Checkpoint every this many iterations.
+    pub checkpoint_every: u32,
+    /// Navigation env config (β sampling comes from the teacher's manifest).
+    pub nav: NavConfig,
+    /// Pick env config.
+    pub pick: PickConfig,
+}
+
+impl Default for DistillConfig {
+    fn default() -> Self {
+        Self {
+            task: Task::Navigation,
+            profile: SizeProfile::Cpu,
+            seed: 1,
+            envs: 64,
+            steps_per_env: 96,
+            iterations: 300,
+            phase_a_iterations: 100,
+            student_noise_std: 0.1,
+            random_episode_start: true,
+            gradient_length: 15,
+            epochs: 1,
+            learning_rate: 1e-3,
+            max_grad_norm: 0.0,
+            threads: 0,
+            checkpoint_every: 10,
+            nav: NavConfig::default(),
+            pick: PickConfig::default(),
+        }
+    }
+}
+
+impl DistillConfig {
+    /// This config with the fields of a TOML document replaced, validated.
+    ///
+    /// # Errors
+    /// Parser or validation errors.
+    pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
+        let c = super::config::overlay(self, text)?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.envs == 0
+            || self.steps_per_env == 0
+            || self.epochs == 0
+            || self.gradient_length == 0
+        {
+            return Err(ConfigError(
+                "envs, steps_per_env, epochs and gradient_length must be > 0".into(),
+            ));
+        }
+        if !(self.learning_rate.is_finite()
+            && self.learning_rate > 0.0
+            && self.max_grad_norm >= 0.0)
+        {
+            return Err(ConfigError("learning_rate must be > 0 and max_grad_norm ≥ 0".into()));
+        }
+        if !(self.student_noise_std.is_finite() && self.student_noise_std >= 0.0) {
+            return Err(ConfigError("student_noise_std must be finite and ≥ 0".into()));
+        }
+        if self.checkpoint_every == 0 {
+            return Err(ConfigError("checkpoint_every must be > 0".into()));
+        }
+        super::config::check_rollout(self.envs, self.steps_per_env)?;
+        super::config::check_threads(self.threads)?;
+        self.nav.validate()?;
+        self.pick.validate()
+    }
+
+    fn specs(&self) -> (PolicySpec, PolicySpec) {
+        let p = self.profile.arch();
+        (PolicySpec::new(self.task, Role::Teacher, p), PolicySpec::new(self.task, Role::Student, p))
+    }
+}
+
+/// The scalar state of a distillation run (in its checkpoint).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct State {
+    iteration: u32,
+    adam_steps: i64,
+    wall_s: f64,
+    samples: u64,
+    levels: Vec<u32>,
+}
+
+/// Teacher and student, their optimiser and env.
+pub struct Distiller<T: Env> {
+    /// Settings.
+    pub cfg: DistillConfig,
+    /// Teacher variables (`teacher.…`), never trained.
+    pub teacher_vs: nn::VarStore,
+    /// Student variables (`student.…`).
+    pub vs: nn::VarStore,
+    teacher: Actor,
+    /// The student.
+    pub student: Actor,
+    head: Adam,
+    encoder: Adam,
+    /// The envs (teacher-actor and student groups).
+    pub env: VecEnv<T>,
+    t_hidden: Hidden,
+    s_hidden: Hidden,
+    /// Completed iterations.
+    pub iteration: u32,
+}
+
+impl<T: Env> std::fmt::Debug for Distiller<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Distiller").field("iteration", &self.iteration).finish()
+    }
+}
+
+/// One recorded rollout: student observations, teacher labels, dones, the student's state at
+/// its start.
+#[derive(Debug)]
+pub struct Rollout {
+    obs: Vec<f32>,
+    labels: Vec<f32>,
+    dones: Vec<bool>,
+    start: Hidden,
+    /// Episodes that ended during it.
+    pub episodes: Vec<ramm_sim::env::vec_env::EpisodeInfo>,
+    sim_s: f64,
+}
+
+impl Rollout {
+    /// The student observations, `T × E × student` (time-major).
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+    /// The teacher's labels, `T × E × actions`.
+    pub fn labels(&self) -> &[f32] {
+        &self.labels
+    }
+}
+
+/// Metrics of one distillation iteration.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DistillStats {
+    /// Mean L2 action loss over the replay.
+    pub loss: f64,
+    /// Phase (A or B) as 0 / 1.
+    pub phase_b: bool,
+    /// Seconds stepping the simulator.
+    pub sim_s: f64,
+    /// Seconds of the whole iteration.
+    pub iter_s: f64,
+    /// Optimiser steps (truncated-BPTT chunks) taken.
+    pub chunks: usize,
+}
+
+impl<T: Env> Distiller<T> {
+    /// A distiller of the teacher `blob` into a fresh student over `env`.
+    ///
+    /// # Errors
+    /// A teacher blob of another architecture.
+    pub fn new(cfg: DistillConfig, blob: &Blob<'_>, env: VecEnv<T>) -> Result<Self> {
+        let (tspec, sspec) = cfg.specs();
+        let (teacher_vs, mut teacher, vs, student) = model::seeded(cfg.seed, || {
+            let teacher_vs = nn::VarStore::new(tch::Device::Cpu);
+            let teacher = Actor::new(&(teacher_vs.root() / "teacher"), tspec, 1.0, [-20.0, 4.0]);
+            let vs = nn::VarStore::new(tch::Device::Cpu);
+            let student = Actor::new(&(vs.root() / "student"), sspec, 1.0, [-20.0, 4.0]);
+            (teacher_vs, teacher, vs, student)
+        });
+        export::load_blob(&teacher_vs.variables(), "teacher", &tspec, blob)?;
+        // The teacher only labels (no gradients): its scan convolutions in Rust, the core's
+        // operations, so the labels' features are the exported teacher's bits.
+        teacher.fuse_encoder();
+        init_student_from_teacher(&teacher_vs, &vs, &tspec, &sspec)?;
+        let mut head = Vec::new();
+        let mut encoder = Vec::new();
+        let enc = Actor::encoder_prefix("student");
+        let mut vars: Vec<(String, Tensor)> = vs
+            .variables()
+            .into_iter()
+            .filter(|(n, t)| t.requires_grad() && !n.ends_with("log_std"))
+            .collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        for (n, t) in vars {
+            if n.starts_with(&enc) { encoder.push((n, t)) } else { head.push((n, t)) }
+        }
+        let e = env.len() as i64;
+        Ok(Self {
+            t_hidden: teacher.zero_state(e),
+            s_hidden: student.zero_state(e),
+            head: Adam::new(head, cfg.learning_rate),
+            encoder: Adam::new(encoder, cfg.learning_rate),
+            cfg,
+            teacher_vs,
+            vs,
+            teacher,
+            student,
+            env,
+            iteration: 0,
+        })
+    }
+
+    /// Phase B from this iteration on?
+    pub fn phase_b(&self) -> bool {
+        self.iteration >= self.cfg.phase_a_iterations
+    }
+
+    /// One iteration: collect a rollout (teacher labels every step), then replay it with
+    /// truncated BPTT.
+    pub fn iterate(&mut self) -> (DistillStats, Vec<ramm_sim::env::vec_env::EpisodeInfo>) {
+        let t0 = Instant::now();
+        let phase_b = self.phase_b();
+        let ro = self.collect(phase_b);
+        let (loss, chunks) = self.replay(&ro, phase_b, true);
+        self.iteration += 1;
+        let stats = DistillStats {
+            loss,
+            phase_b,
+            sim_s: ro.sim_s,
+            iter_s: t0.elapsed().as_secs_f64(),
+            chunks,
+        };
+        (stats, ro.episodes)
+    }
+
+    /// Steps the envs for one rollout (with the student's actions if `student_acts`, else the
+    /// teacher's), labelling every step with the teacher's deterministic action clipped to what
+    /// post-processing keeps of it ([`sanitise`]). The student acts with its mean plus Gaussian
+    /// noise of `student_noise_std`, drawn from a stream of its own per iteration and step.
+    pub fn collect(&mut self, student_acts: bool) -> Rollout {
+        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let dims = self.env.dims();
+        let LSTMState((h, c)) = &self.s_hidden;
+        let mut ro = Rollout {
+            obs: Vec::with_capacity(t_len * e * dims.student),
+            labels: Vec::with_capacity(t_len * e * self.student.spec.actions),
+            dones: Vec::with_capacity(t_len * e),
+            start: LSTMState((h.detach().copy(), c.detach().copy())),
+            episodes: Vec::new(),
+            sim_s: 0.0,
+        };
+        let sigma = self.cfg.student_noise_std;
+        tch::no_grad(|| {
+            for k in 0..t_len {
+                let (ta, tnext) =
+                    self.teacher.step(&rows(self.env.actor_obs(), dims.actor), &self.t_hidden);
+                let so = rows(self.env.student_obs(), dims.student);
+                let (sa, snext) = self.student.step(&so, &self.s_hidden);
+                ro.obs.extend_from_slice(self.env.student_obs());
+                let teacher_actions: Vec<f32> = to_vec(&ta).into_iter().map(sanitise).collect();
+                ro.labels.extend_from_slice(&teacher_actions);
+                let act = if student_acts {
+                    let mut a = to_vec(&sa);
+                    if sigma > 0.0 {
+                        let mut rng = Rng::for_episode(
+                            self.cfg.seed ^ NOISE_STREAM,
+                            u64::from(self.iteration),
+                            k as u64,
+                        );
+                        a.iter_mut().for_each(|x| *x += sigma * rng.gaussian());
+                    }
+                    a
+                } else {
+                    teacher_actions
+                };
+                let s0 = Instant::now();
+                self.env.step(&act);
+                ro.sim_s += s0.elapsed().as_secs_f64();
+                let d = self.env.dones();
+                self.t_hidden = reset_done(tnext, &d);
+                self.s_hidden = reset_done(snext, &d);
+                ro.dones.extend_from_slice(&d);
+                ro.episodes.extend(self.env.finished().copied());
+            }
+        });
+        ro
+    }
+
+    /// Replays `ro` with learning (phase B: the whole student, else the encoder only); returns
+    /// the mean loss and the optimiser steps taken.
+    pub fn train_on(&mut self, ro: &Rollout, phase_b: bool) -> (f64, usize) {
+        self.replay(ro, phase_b, true)
+    }
+
+    /// The student's mean imitation loss on a recorded rollout, without learning.
+    pub fn loss(&mut self, ro: &Rollout) -> f64 {
+        self.replay(ro, false, false).0
+    }
+
+    fn replay(&mut self, ro: &Rollout, phase_b: bool, learn: bool) -> (f64, usize) {
+        let (obs, labels, dones, start) = (&ro.obs, &ro.labels, &ro.dones, &ro.start);
+        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let d = self.env.dims().student;
+        let a = self.student.spec.actions;
+        let obs = rows(obs, d).view([t_len as i64, e as i64, d as i64]);
+        let labels = rows(labels, a).view([t_len as i64, e as i64, a as i64]);
+        let (mut total, mut chunks) = (0.0, 0usize);
+        let _guard = (!learn).then(tch::no_grad_guard);
+        let epochs = if learn { self.cfg.epochs } else { 1 };
+        for _ in 0..epochs {
+            let LSTMState((h, c)) = &start;
+            let mut state = LSTMState((h.shallow_clone(), c.shallow_clone()));
+            let mut t = 0;
+            while t < t_len {
+                let len = self.cfg.gradient_length.min(t_len - t);
+                let x = self.student.lstm_input(
+                    &obs.narrow(0, t as i64, len as i64).reshape([(len * e) as i64, d as i64]),
+                );
+                let x = x.view([len as i64, e as i64, -1]);
+                let mut losses = Vec::with_capacity(len);
+                for l in 0..len {
+                    let (mu, next) = self.student.step_inputs(&x.get(l as i64), &state);
+                    losses.push((mu - labels.get((t + l) as i64)).square().mean(Kind::Float));
+                    let k = t + l;
+                    state = reset_done(next, &dones[k * e..(k + 1) * e]);
+                }
+                let loss = Tensor::stack(&losses, 0).mean(Kind::Float);
+                if learn {
+                    self.learn(&loss, phase_b);
+                }
+                total += loss.double_value(&[]);
+                chunks += 1;
+                let LSTMState((h, c)) = state;
+                state = LSTMState((h.detach(), c.detach()));
+                t += len;
+            }
+        }
+        (total / chunks.max(1) as f64, chunks)
+    }
+
+    /// One optimiser step on `loss`: the encoder always, the head in phase B.
+    fn learn(&mut self, loss: &Tensor, phase_b: bool) {
+        self.head.zero_grad();
+        self.encoder.zero_grad();
+        loss.backward();
+        if self.cfg.max_grad_norm > 0.0 {
+            self.encoder.clip_grad_norm(self.cfg.max_grad_norm);
+            if phase_b {
+                self.head.clip_grad_norm(self.cfg.max_grad_norm);
+            }
+        }
+        self.encoder.step();
+        if phase_b {
+            self.head.step();
+        }
+    }
+}
+
+/// Copies the teacher's LSTM (shared input columns), MLP and normaliser (shared entries) into
+/// the student; the student's encoder keeps its fresh initialisation.
+///
+/// # Errors
+/// A variable missing.
+pub fn init_student_from_teacher(
+    teacher: &nn::VarStore,
+    student: &nn::VarStore,
+    tspec: &PolicySpec,
+    sspec: &PolicySpec,
+) -> Result<()> {
+    let tv = teacher.variables();
+    let sv = student.variables();
+    let get = |m: &std::collections::HashMap<String, Tensor>, k: &str| {
+        m.get(k).map(Tensor::shallow_clone).with_context(|| format!("no variable {k}"))
+    };
+    ensure!(
+        tspec.encoder.out == sspec.encoder.out && tspec.hidden == sspec.hidden,
+        "teacher and student disagree on widths"
+    );
+    let (table, n) = sspec.tensors();
+    tch::no_grad(|| -> Result<()> {
+        for desc in table.iter().take(n) {
+            if desc.name.starts_with("encoder.") {
+                continue;
+            }
+            let src = get(&tv, &super::model::var_name("teacher", desc.name))?;
+            let mut dst = get(&sv, &super::model::var_name("student", desc.name))?;
+            let src = match desc.name {
+                "lstm.weight_ih" => src.narrow(1, 0, sspec.lstm_input() as i64),
+                "obs_norm.mean" | "obs_norm.std" => src.narrow(0, 0, sspec.proprio as i64),
+                _ => src,
+            };
+            ensure!(
+                src.size() == dst.size(),
+                "{}: {:?} vs {:?}",
+                desc.name,
+                src.size(),
+                dst.size()
+            );
+            dst.copy_(&src);
+        }
+        Ok(())
+    })
+}
+
+/// How to run a distillation.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The teacher's blob (its manifest beside it, `.json`).
+    pub teacher: PathBuf,
+    /// Run directory.
+    pub dir: PathBuf,
+    /// Continue from the checkpoint in `dir`.
+    pub resume: bool,
+    /// Wall-time limit.
+    pub time_limit: Option<Duration>,
+    /// Print only errors.
+    pub quiet: bool,
+    /// On resume: the run's new length, replacing the saved config's `iterations` (and saved
+    /// into its `config.toml`); a fresh run takes its length from the config.
+    pub iterations: Option<u32>,
+    /// The source commit of the program running it, written into the weights' provenance.
+    pub commit: String,
+}
+
+const LOG_HEADER: &str = "iteration,wall_s,samples,phase,loss,episodes,mean_return,success_rate,iter_s,sim_s,samples_per_s";
+
+/// Runs `ramm distill`; returns the exported student's path.
+///
+/// # Errors
+/// Configuration, teacher, I/O and checkpoint errors.
+pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
+    let cfg = if opts.resume {
+        let p = opts.dir.join("config.toml");
+        let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)
+            .context("resume")?;
+        let mut cfg = DistillConfig::default()
+            .overlay(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
+            cfg.iterations = n;
+            ramm_host::atomic::write(&p, toml::to_string(&cfg)?.as_bytes())?;
+        }
+        cfg
+    } else {
+        cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
+        cfg
+    };
+    let (store, mtext) = ramm_host::input::read_policy(&opts.teacher)?;
+    let blob = Blob::parse(store.bytes())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", opts.teacher.display()))?;
+    let mpath = opts.teacher.with_extension("json");
+    let manifest =
+        ramm_host::input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
+    let (tspec, _) = cfg.specs();
+    manifest.check(&blob, &tspec).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
+    let risk = manifest.risk;
+    if cfg.threads > 0 {
+        tch::set_num_threads(cfg.threads as i32);
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+    }
+    let beta = BetaSampling { distortion: risk.distortion, min: risk.beta_min, max: risk.beta_max };
+    match cfg.task {
+        Task::Navigation => {
+            let mut nav = cfg.nav.clone();
+            nav.beta = beta;
+            let tasks = NavTask::many(&nav, cfg.envs);
+            run(cfg, tasks, &blob, &manifest, opts)
+        }
+        Task::Pick => {
+            let mut pick = cfg.pick.clone();
+            pick.beta = beta;
+            let tasks = PickTask::many(&pick, cfg.envs);
+            run(cfg, tasks, &blob, &manifest, opts)
+        }
+    }
+}
+
+fn run<T: Env>(
+    cfg: DistillConfig,
+    tasks: Vec<T>,
+    blob: &Blob<'_>,
+    teacher: &Manifest<'_>,
+    opts: &Options,
+) -> Result<PathBuf> {
+    std::fs::create_dir_all(&opts.dir)?;
+    let ckpt = opts.dir.join("checkpoint.ckpt");
+    let logp = opts.dir.join("log.csv");
+    let levels = tasks.len();
+    let top = match cfg.task {
+        Task::Navigation => cfg.nav.levels - 1,
+        Task::Pick => cfg.pick.levels - 1,
+    };
+    let resumed = if opts.resume { Some(checkpoint::read::<State>(&ckpt)?) } else { None };
+    let start = resumed.as_ref().map_or(0, |(_, s)| s.iteration);
+    let mut env =
+        VecEnv::new(tasks, cfg.seed.wrapping_add(u64::from(start) << 20), Groups::DISTILL);
+    env.restore_levels(&vec![top; levels]);
+    let mut d = Distiller::new(cfg.clone(), blob, env)?;
+    let (mut wall0, mut samples) = (0.0, 0u64);
+    if let Some((map, st)) = resumed {
+        checkpoint::restore(&d.vs, &map, &ckpt)?;
+        d.head.load_state(&map, st.adam_steps)?;
+        d.encoder.load_state(&map, st.adam_steps)?;
+        d.iteration = st.iteration;
+        wall0 = st.wall_s;
+        samples = st.samples;
+        d.env.restore_levels(&st.levels);
+        log::truncate(&logp, st.iteration)?;
+    } else {
+        ensure!(
+            !ckpt.exists(),
+            "{} already holds a run; pass --resume or choose another --out",
+            opts.dir.display()
+        );
+        ramm_host::atomic::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
+        ramm_host::atomic::write(&logp, format!("{LOG_HEADER}\n"))?;
+    }
+    if cfg.random_episode_start {
+        d.env.stagger_episodes();
+    }
+    let commit = opts.commit.clone();
+    let t0 = Instant::now();
+    let per = (cfg.envs * cfg.steps_per_env) as u64;
+    let tty = std::io::stderr().is_terminal();
+    let save = |d: &Distiller<T>, wall: f64, samples: u64| -> Result<()> {
+        let mut named: Vec<(String, Tensor)> = d.vs.variables().into_iter().collect();
+        named.extend(d.head.state());
+        named.extend(d.encoder.state());
+        let st = State {
+            iteration: d.iteration,
+            adam_steps: d.head.steps.max(d.encoder.steps),
+            wall_s: wall,
+            samples,
+            levels: d.env.levels(),
+        };
+        checkpoint::write(&ckpt, named, &st)
+    };
+    while d.iteration < cfg.iterations {
+        if opts.time_limit.is_some_and(|l| t0.elapsed() >= l) {
+            break;
+        }
+        let (s, eps) = d.iterate();
+        samples += per;
+        let n = eps.len().max(1) as f64;
+        let ret = eps.iter().map(|e| f64::from(e.ret)).sum::<f64>() / n;
+        let succ = eps.iter().filter(|e| e.success).count() as f64 / n;
+        let line = format!(
+            "{},{:.3},{},{},{:.6},{},{:.5},{:.5},{:.4},{:.4},{:.1}",
+            d.iteration,
+            wall0 + t0.elapsed().as_secs_f64(),
+            samples,
+            if s.phase_b { "B" } else { "A" },
+            s.loss,
+            eps.len(),
+            ret,
+            succ,
+            s.iter_s,
+            s.sim_s,
+            per as f64 / s.iter_s.max(1e-9)
+        );
+        append_line(&logp, &line)?;
+        if !opts.quiet {
+            let msg = format!(
+                "distill {}/{} phase {}  loss {:.5}  ret {ret:.3}  succ {:.1}%  {:.0} samples/s",
+                d.iteration,
+                cfg.iterations,
+                if s.phase_b { 'B' } else { 'A' },
+                s.loss,
+                100.0 * succ,
+                per as f64 / s.iter_s.max(1e-9)
+            );
+            if tty { eprint!("\r{msg}") } else { eprintln!("{msg}") }
+        }
+        if d.iteration.is_multiple_of(cfg.checkpoint_every) {
+            save(&d, wall0 + t0.elapsed().as_secs_f64(), samples)?;
+        }
+    }
+    save(&d, wall0 + t0.elapsed().as_secs_f64(), samples)?;
+    if tty && !opts.quiet {
+        eprintln!();
+    }
+    log::plot_columns(
+        &logp,
+        &opts.dir.join("curves.png"),
+        &["loss", "mean_return", "success_rate"],
+    )?;
+    let (_, sspec) = cfg.specs();
+    let origin = Origin {
+        source: "ramm distill",
+        run: format!("distill-{}-seed{}", teacher.provenance.run, cfg.seed),
+        commit,
+        config: "config.toml".into(),
+        samples: teacher.normaliser.samples,
+        reward_env_steps: teacher.provenance.reward_env_steps.unwrap_or(0),
+        risk: teacher.risk,
+        camera: (cfg.task == Task::Navigation
+            && cfg.nav.camera != ramm_sim::sensors::CameraModel::HsrHead)
+            .then_some(cfg.nav.camera),
+    };
+    export::write(&d.vs.variables(), "student", &sspec, &origin, &opts.dir)
+}
+
+fn append_line(path: &Path, line: &str) -> Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| path.display().to_string())?;
+    writeln!(f, "{line}")?;
+    Ok(())
+}
