@@ -162,10 +162,7 @@ pub fn main(a: &Args) -> Result<()> {
     } else {
         (a.instances, a.rollouts)
     };
-    let levels = match task {
-        Task::Navigation => nav.levels,
-        Task::Pick => pick.levels,
-    };
+    let levels = ramm_sim::env::levels(task, &nav, &pick);
     let level = a.level.unwrap_or(levels - 1);
     if level >= levels {
         bail!("--level {level} is beyond the {levels} curriculum levels");

@@ -557,10 +557,7 @@ fn run<T: Env>(
     let ckpt = opts.dir.join("checkpoint.ckpt");
     let logp = opts.dir.join("log.csv");
     let levels = tasks.len();
-    let top = match cfg.task {
-        Task::Navigation => cfg.nav.levels - 1,
-        Task::Pick => cfg.pick.levels - 1,
-    };
+    let top = ramm_sim::env::levels(cfg.task, &cfg.nav, &cfg.pick) - 1;
     let resumed = if opts.resume { Some(checkpoint::read::<State>(&ckpt)?) } else { None };
     let start = resumed.as_ref().map_or(0, |(_, s)| s.iteration);
     let mut env =

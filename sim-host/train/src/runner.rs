@@ -230,10 +230,7 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
 }
 
 fn level_top(cfg: &TrainConfig) -> u32 {
-    match cfg.task {
-        Task::Navigation => cfg.nav.levels - 1,
-        Task::Pick => cfg.pick.levels - 1,
-    }
+    ramm_sim::env::levels(cfg.task, &cfg.nav, &cfg.pick) - 1
 }
 
 fn progress(r: &Row, total: u32, secs_per_iter: f64, tty: bool) {
