@@ -28,7 +28,8 @@
 //! long.
 
 use ramm_core::obs::Task;
-use ramm_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
+use ramm_host::eval::{self, Configs, Protocol, TaskMetrics};
+use ramm_host::policy_file::PolicyFile;
 use ramm_host::quantize::{self, Recording};
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::pick::config::PickConfig;
@@ -86,7 +87,7 @@ const INT8: Student =
 
 /// Success and time-out rates of the shipped `student` at `beta` under `protocol`.
 fn replay(student: Student, protocol: &Protocol, beta: f32) -> (f64, f64) {
-    let student = EvalPolicy::from_bytes("student", "ramm-weights", student.0, student.1)
+    let student = PolicyFile::from_bytes("student", "ramm-weights", student.0, student.1)
         .expect("the shipped student loads");
     let at = student.reward_env_steps.expect("the shipped student records its reward point");
     let configs = Configs::at(&NavConfig::default(), &PickConfig::default(), at);
@@ -244,7 +245,7 @@ fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instanc
     let v = summary(RECORDED_PICK_HARD);
     let protocol = protocol(&v, Task::Pick);
     assert!(protocol.hard, "the recorded summary is not of the hard instance");
-    let student = EvalPolicy::load("student", &root.join("weights/blobs/pick-student-cpu.rmw"))
+    let student = PolicyFile::load("student", &root.join("weights/blobs/pick-student-cpu.rmw"))
         .expect("the shipped pick student loads");
     let at = student.reward_env_steps.expect("the shipped student records its reward point");
     let gated = std::fs::read_to_string(root.join("sim-host/configs/gated-pick.toml")).unwrap();

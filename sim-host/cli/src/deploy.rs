@@ -42,7 +42,7 @@ use ramm_hal::runner::{Periodic, Runner, RunnerConfig, StdTime, TickInfo};
 use ramm_hal::safety::SafetyConfig;
 use ramm_hal::types::Odometry;
 use ramm_hal::units::Instant;
-use ramm_host::eval::EvalPolicy;
+use ramm_host::policy_file::PolicyFile;
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -171,7 +171,7 @@ impl LoopBuffers {
 /// configuration, β within the manifest's range starting at `beta`, rate-limited (`BetaRule::HSR`).
 /// `ramm replay-bag` builds the same one.
 pub fn deployed_loop<'a>(
-    policy: &EvalPolicy,
+    policy: &PolicyFile,
     blob: &'a ramm_core::weights::Blob<'a>,
     beta: f32,
     b: &'a mut LoopBuffers,
@@ -407,7 +407,7 @@ fn wait_ready(hsr: &mut RosHsr, clock: &mut StdTime, within: Duration) -> Result
 }
 
 pub fn main(a: &Args) -> Result<()> {
-    let policy = EvalPolicy::load("deploy", &a.weights)?;
+    let policy = PolicyFile::load("deploy", &a.weights)?;
     if !policy.spec.name().starts_with("nav-student") {
         bail!(
             "{} is a {} policy: ramm deploy drives the navigation student (a pick student needs \
@@ -539,8 +539,7 @@ pub fn main(a: &Args) -> Result<()> {
         }
     }
 
-    let blob = ramm_core::weights::Blob::parse(policy.blob_bytes())
-        .map_err(|e| anyhow::anyhow!("blob: {e}"))?;
+    let blob = policy.blob();
     let mut buffers = LoopBuffers::new(policy.spec);
     let ctl = deployed_loop(&policy, &blob, beta, &mut buffers)?;
     let mut cycle = Cycle::new(SafetyConfig::HSR);

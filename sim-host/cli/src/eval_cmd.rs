@@ -5,8 +5,9 @@ use anyhow::{Context, Result, bail};
 use ramm_core::obs::{Role, Task};
 use ramm_core::risk::Distortion;
 use ramm_host::eval::report::{self, DifferenceReport, PolicyReport, Report};
-use ramm_host::eval::{self, Configs, EVAL_SEED, EvalPolicy, Protocol, TaskMetrics};
+use ramm_host::eval::{self, Configs, EVAL_SEED, Protocol, TaskMetrics};
 use ramm_host::input;
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::pick::config::PickConfig;
 use std::path::PathBuf;
@@ -147,7 +148,7 @@ pub fn main(a: &Args) -> Result<()> {
                 (stem.unwrap_or_else(|| p.clone()), path)
             }
         };
-        policies.push(EvalPolicy::load(&label, &path)?);
+        policies.push(PolicyFile::load(&label, &path)?);
     }
     let betas = match &a.betas {
         Some(b) => b.clone(),
@@ -309,7 +310,7 @@ pub fn main(a: &Args) -> Result<()> {
 
 /// Writes `r`'s headline results into `p`'s manifest; returns the manifest's path.
 fn record(
-    p: &EvalPolicy,
+    p: &PolicyFile,
     r: &PolicyReport,
     task: Task,
     summary: &std::path::Path,
@@ -338,7 +339,7 @@ fn record(
 }
 
 /// The paper's grid for the policies' distortion (policies trained at one β do not choose).
-fn default_grid(policies: &[EvalPolicy]) -> Result<Vec<f32>> {
+fn default_grid(policies: &[PolicyFile]) -> Result<Vec<f32>> {
     let mut kinds = policies
         .iter()
         .filter(|p| p.risk.beta_min < p.risk.beta_max)
@@ -356,7 +357,7 @@ fn default_grid(policies: &[EvalPolicy]) -> Result<Vec<f32>> {
 }
 
 /// Indices of the (teacher, student) pairs.
-fn pairs(a: &Args, policies: &[EvalPolicy]) -> Result<Vec<(usize, usize)>> {
+fn pairs(a: &Args, policies: &[PolicyFile]) -> Result<Vec<(usize, usize)>> {
     let find = |label: &str| {
         policies.iter().position(|p| p.label == label).with_context(|| format!("no policy {label}"))
     };

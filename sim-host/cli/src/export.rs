@@ -2,7 +2,7 @@
 //! or the int8 quantisation of a trained f32 student (calibrated on recorded episodes).
 
 use anyhow::{Context, Result, bail};
-use ramm_core::arch::{self, PolicySpec};
+
 use ramm_core::weights::{Blob, f32_blob_len};
 use ramm_weights::untrained;
 use std::path::PathBuf;
@@ -50,13 +50,6 @@ pub struct Args {
     pub(crate) force: bool,
 }
 
-fn find(name: &str) -> Result<&'static PolicySpec> {
-    arch::ALL.iter().find(|s| s.name() == name).with_context(|| {
-        let names: Vec<_> = arch::ALL.iter().map(|s| s.name()).collect();
-        format!("unknown architecture {name:?}; one of {names:?}")
-    })
-}
-
 /// Runs `ramm export`.
 pub fn main(args: &Args) -> Result<()> {
     if args.int8 {
@@ -70,7 +63,7 @@ pub fn main(args: &Args) -> Result<()> {
             "say what to export: --untrained, --int8 --weights <f32 blob> or --onnx --weights <f32 blob>"
         );
     }
-    let spec = find(&args.arch)?;
+    let spec = ramm_host::policy_file::spec_named(&args.arch)?;
     let (bp, jp) = (
         args.out.join(format!("{}.rmw", spec.name())),
         args.out.join(format!("{}.json", spec.name())),
@@ -103,14 +96,14 @@ fn as_bytes(store: &mut [u128]) -> &mut [u8] {
 fn onnx(args: &Args) -> Result<()> {
     use ramm_host::onnx;
     let path = args.weights.as_ref().context("--onnx needs --weights")?;
-    let policy = ramm_host::eval::EvalPolicy::load("onnx", path)?;
+    let policy = ramm_host::policy_file::PolicyFile::load("onnx", path)?;
     let spec = policy.spec;
     let (mp, cp) = (
         args.out.join(format!("{}.onnx", spec.name())),
         args.out.join(format!("{}.onnx-check.json", spec.name())),
     );
     ramm_host::atomic::refuse_existing(&[&mp, &cp], args.force)?;
-    let blob = Blob::parse(policy.blob_bytes())?;
+    let blob = policy.blob();
     let model = onnx::export(spec, &blob)?;
     let check = onnx::check_data(spec, &blob, 8)?;
     std::fs::create_dir_all(&args.out)?;

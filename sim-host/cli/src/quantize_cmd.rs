@@ -2,29 +2,24 @@
 
 use crate::export::Args;
 use anyhow::{Context, Result, anyhow, bail};
-use ramm_core::arch::{self, NAV_STUDENT_CPU};
+use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
 use ramm_core::weights::{Blob, Manifest, Provenance, Quantisation};
 use ramm_host::blob_file::AlignedBlob;
-use ramm_host::input;
+use ramm_host::policy_file::PolicyFile;
 use ramm_host::quantize::{self, Recording};
 use std::fmt::Write as _;
 use std::time::Instant;
 
 pub fn main(a: &Args) -> Result<()> {
     let path = a.weights.as_ref().context("--int8 needs --weights")?;
-    let (bytes_in, mtext) = input::read_policy(path)?;
-    let mpath = path.with_extension("json");
-    let f32_manifest =
-        input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
-    let spec = arch::ALL
-        .iter()
-        .find(|s| s.name() == f32_manifest.arch)
-        .with_context(|| format!("unknown architecture {}", f32_manifest.arch))?;
+    let policy = PolicyFile::load("f32", path)?;
+    let spec = policy.spec;
     if (spec.task, spec.role) != (Task::Navigation, Role::Student) {
         bail!("--int8 quantises navigation students; {} is not one", spec.name());
     }
+    let f32_manifest = policy.manifest();
     let name = format!("{}-int8", spec.name());
     let (bp, jp, rp) = (
         a.out.join(format!("{name}.rmw")),
@@ -32,11 +27,11 @@ pub fn main(a: &Args) -> Result<()> {
         a.out.join(format!("{name}-report.json")),
     );
     ramm_host::atomic::refuse_existing(&[&bp, &jp, &rp], a.force)?;
-    let blob = Blob::parse(bytes_in.bytes())?;
-    f32_manifest.check(&blob, spec).map_err(|e| anyhow!("{}: {e}", mpath.display()))?;
+    let blob = policy.blob();
     // The calibration episodes are driven by the shipped student unless this is that student.
     let own = spec.name() == NAV_STUDENT_CPU.name();
-    let driver = Blob::parse(if own { bytes_in.bytes() } else { ramm_weights::NAV_STUDENT_CPU })?;
+    let driver =
+        Blob::parse(if own { policy.blob_bytes() } else { ramm_weights::NAV_STUDENT_CPU })?;
     let range = (f32_manifest.risk.beta_min, f32_manifest.risk.beta_max);
     let calib = Recording::top_level(a.calibration_seed, a.episodes, range);
     let check = Recording::top_level(a.calibration_seed + 1, a.check_episodes, range);
@@ -147,7 +142,7 @@ pub fn main(a: &Args) -> Result<()> {
     print!("{table}");
     let report = serde_json::json!({
         "source": source, "int8": bp.display().to_string(),
-        "f32_bytes": bytes_in.bytes().len(), "int8_bytes": bytes.len(),
+        "f32_bytes": policy.blob_bytes().len(), "int8_bytes": bytes.len(),
         "calibration": {"episodes": a.episodes, "seed": a.calibration_seed, "frames": ranges.frames,
                         "cell_max_abs": ranges.cell,
                         "cell_frac": quantize::cell_frac(ranges.cell)},
@@ -159,7 +154,7 @@ pub fn main(a: &Args) -> Result<()> {
         "wrote {} ({} bytes, f32 {} bytes), {} and {}",
         bp.display(),
         bytes.len(),
-        bytes_in.bytes().len(),
+        policy.blob_bytes().len(),
         jp.display(),
         rp.display()
     );

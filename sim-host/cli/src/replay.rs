@@ -6,12 +6,10 @@
 //! deployment path end to end — blob → manifest check → policy → 30 Hz control loop with β as a
 //! live input — and the loop's safety rules on injected faults.
 
-use anyhow::{Context, Result};
-use ramm_core::arch::NAV_STUDENT_CPU;
+use anyhow::Result;
 use ramm_core::control::{ControlLoop, Mode};
 use ramm_core::obs::DEPTH_LEN;
 use ramm_core::policy::Policy;
-use ramm_core::weights::{Blob, Manifest};
 use ramm_weights::reference;
 
 /// Arguments of `ramm replay`.
@@ -30,10 +28,8 @@ pub struct Args {
 
 /// Runs `ramm replay`.
 pub fn main(args: &Args) -> Result<()> {
-    let spec = &NAV_STUDENT_CPU;
-    let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).context("embedded blob")?;
-    let manifest = Manifest::parse(ramm_weights::NAV_STUDENT_CPU_MANIFEST).context("manifest")?;
-    manifest.check(&blob, spec).context("manifest does not match the blob")?;
+    let policy = ramm_host::policy_file::PolicyFile::shipped_nav_student("student");
+    let (spec, blob, manifest) = (policy.spec, policy.blob(), policy.manifest());
     println!(
         "weights: {} ({} bytes, crc32 {:08x}), trained: {}, source: {}",
         manifest.arch,

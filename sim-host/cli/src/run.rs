@@ -3,11 +3,11 @@
 //! several β, and an outcome table.
 
 use anyhow::{Context, Result, bail};
-use ramm_core::arch::{NAV_STUDENT_CPU, NAV_TEACHER_CPU};
-use ramm_core::obs::Task;
+use ramm_core::obs::{Role, Task};
 use ramm_core::weights::Blob;
 use ramm_host::hal_sim::{EpisodeId, StudentBuffers, student_episode};
 use ramm_host::input;
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim::env::rng::Rng;
@@ -179,24 +179,20 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
-    let file = match &args.weights {
-        Some(p) => Some(input::read_policy(p)?),
-        None => None,
-    };
-    let (blob_bytes, manifest_bytes) = match &file {
-        Some((b, m)) => (b.bytes(), m.as_slice()),
-        None => (ramm_weights::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_MANIFEST),
-    };
-    if controller == Controller::Teacher && file.is_none() {
+    if controller == Controller::Teacher && args.weights.is_none() {
         bail!(
             "--controller teacher needs --weights <teacher blob> (e.g. weights/blobs/nav-teacher-cpu-wang.rmw)"
         );
     }
-    let spec = if controller == Controller::Teacher { &NAV_TEACHER_CPU } else { &NAV_STUDENT_CPU };
-    let blob = Blob::parse(blob_bytes).context("policy blob")?;
-    let manifest = input::parse_manifest(manifest_bytes).context("policy manifest")?;
-    manifest.check(&blob, spec).context("manifest does not match the blob")?;
-    let risk = manifest.risk;
+    let policy = match &args.weights {
+        Some(p) => PolicyFile::load("policy", p)?,
+        None => PolicyFile::shipped_nav_student("student"),
+    };
+    let role = if controller == Controller::Teacher { Role::Teacher } else { Role::Student };
+    policy.expect(Task::Navigation, role)?;
+    let blob = policy.blob();
+    let manifest = policy.manifest();
+    let risk = policy.risk;
     println!(
         "navigation, level {}, {} episodes per β, controller: {:?}",
         level, args.episodes, controller
@@ -220,7 +216,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
         "steps→goal",
         "Δtwist/tick"
     );
-    let mut policy_buffers = StudentBuffers::new(&NAV_STUDENT_CPU);
+    let mut policy_buffers = StudentBuffers::new(policy.spec);
     for &beta in &args.betas {
         let mut t = Tally::default();
         for ep in 0..args.episodes {
@@ -229,7 +225,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                 Controller::Teacher => {
                     // As the control loop does for a student: β clamped to the trained range.
                     let b = beta.max(risk.beta_min).min(risk.beta_max);
-                    teacher_episode(&cfg, level, args.seed, ep, b, &blob)?
+                    teacher_episode(&cfg, level, args.seed, ep, b, policy.spec, &blob)?
                 }
                 Controller::Student => {
                     use ramm_core::control::BetaRule;
@@ -402,6 +398,7 @@ fn teacher_episode(
     seed: u64,
     ep: u64,
     beta: f32,
+    spec: &'static ramm_core::arch::PolicySpec,
     blob: &Blob<'_>,
 ) -> Result<Episode> {
     let mut task = NavTask::new(cfg.clone());
@@ -412,7 +409,7 @@ fn teacher_episode(
     let mut trace = EpisodeTrace::default();
     let (ret, steps, _) = ramm_host::eval::play(
         &mut task,
-        &NAV_TEACHER_CPU,
+        spec,
         blob,
         &mut rng,
         |t| &t.terms().0,

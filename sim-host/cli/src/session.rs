@@ -170,7 +170,7 @@ fn header_stamp(data: &[u8]) -> Option<Time> {
 
 pub fn main(a: &Args) -> Result<()> {
     let bag = Bag::open(&a.bag).map_err(|e| anyhow::anyhow!("{}: {e}", a.bag.display()))?;
-    let policy = ramm_host::eval::EvalPolicy::load("replay", &a.weights)?;
+    let policy = ramm_host::policy_file::PolicyFile::load("replay", &a.weights)?;
     let t = Topics::default();
     fn by_stamp<'b>(bag: &'b Bag, topic: &'b str) -> BTreeMap<Time, &'b [u8]> {
         bag.on(topic)
@@ -202,8 +202,7 @@ pub fn main(a: &Args) -> Result<()> {
         bail!("ticks {} to {} are missing from the bag", w[0].k + 1, w[1].k - 1);
     }
 
-    let blob = ramm_core::weights::Blob::parse(policy.blob_bytes())
-        .map_err(|e| anyhow::anyhow!("blob: {e}"))?;
+    let blob = policy.blob();
     let mut buffers = crate::deploy::LoopBuffers::new(policy.spec);
     let mut ctl = crate::deploy::deployed_loop(&policy, &blob, first.beta, &mut buffers)?;
     let mut cycle = Cycle::new(SafetyConfig::HSR);

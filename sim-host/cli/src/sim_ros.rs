@@ -195,7 +195,7 @@ pub fn main(a: &Args) -> Result<()> {
     let reference = match &a.policy {
         None => None,
         Some(p) => {
-            let policy = ramm_host::eval::EvalPolicy::load("policy", p)?;
+            let policy = ramm_host::policy_file::PolicyFile::load("policy", p)?;
             if policy.camera != camera {
                 bail!(
                     "{} was trained with the {} camera, not {}",
@@ -204,8 +204,7 @@ pub fn main(a: &Args) -> Result<()> {
                     camera.name()
                 );
             }
-            let blob = ramm_core::weights::Blob::parse(policy.blob_bytes())
-                .map_err(|e| anyhow::anyhow!("blob: {e}"))?;
+            let blob = policy.blob();
             let mut b = StudentBuffers::new(policy.spec);
             let shared = Arc::new(cfg.clone());
             let range = (policy.risk.beta_min, policy.risk.beta_max);

@@ -174,7 +174,7 @@ pub struct CriticArgs {
 pub fn critic(a: &CriticArgs) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
     use anyhow::Context;
-    use ramm_host::eval::EvalPolicy;
+    use ramm_host::policy_file::PolicyFile;
     use ramm_train::inspect;
     let teacher = match &a.teacher {
         Some(t) => t.clone(),
@@ -184,7 +184,7 @@ pub fn critic(a: &CriticArgs) -> anyhow::Result<()> {
             .find(|p| p.extension().is_some_and(|x| x == "rmw"))
             .with_context(|| format!("{} holds no exported teacher (.rmw)", a.run.display()))?,
     };
-    let policy = EvalPolicy::load("teacher", &teacher)?;
+    let policy = PolicyFile::load("teacher", &teacher)?;
     let traces = inspect::critic_traces(&a.run, &policy, &a.betas, !a.drawn, a.seed, a.rollout)?;
     for t in &traces {
         println!("β {:>5.2}: {} steps, {}, return {:.2}", t.beta, t.steps, t.outcome, t.ret);

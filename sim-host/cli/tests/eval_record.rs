@@ -1,6 +1,6 @@
 //! `ramm eval --record`: the evaluation written into a policy's manifest, and the refusals.
 
-use ramm_host::eval::EvalPolicy;
+use ramm_host::policy_file::PolicyFile;
 use std::path::PathBuf;
 
 fn shipped(name: &str) -> PathBuf {
@@ -41,7 +41,7 @@ fn record_writes_the_evaluation_into_the_manifest() {
     assert_eq!(e.episodes, 2);
     assert_eq!(e.betas, [-1.0, -0.5, 0.0, 0.5, 1.0]);
     assert!(e.success.iter().chain(&e.collision).all(|v| (0.0..=1.0).contains(v)));
-    let policy = EvalPolicy::load("t", &dir.join("nav-teacher-cpu.rmw")).unwrap();
+    let policy = PolicyFile::load("t", &dir.join("nav-teacher-cpu.rmw")).unwrap();
     assert_eq!(policy.risk.distortion, ramm_core::risk::Distortion::Wang);
     // Refused before any rollout: a smaller evaluation over the recorded one, an absolute
     // record path, an --out directory that already holds files.

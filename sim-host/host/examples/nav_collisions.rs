@@ -11,8 +11,9 @@
 //! ```
 use ramm_core::obs::Role;
 use ramm_core::weights::Blob;
-use ramm_host::eval::{EvalPolicy, play};
+use ramm_host::eval::play;
 use ramm_host::hal_sim::rollout_streams;
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::{NavOutcome, NavTask};
 use ramm_sim::env::vec_env::Env;
@@ -22,7 +23,7 @@ use std::sync::Arc;
 
 fn main() -> anyhow::Result<()> {
     let a: Vec<String> = std::env::args().collect();
-    let policy = EvalPolicy::load("t", std::path::Path::new(&a[1]))?;
+    let policy = PolicyFile::load("t", std::path::Path::new(&a[1]))?;
     let seed: u64 = a[2].parse()?;
     let n: u64 = a[3].parse()?;
     let beta: f32 = a[4].parse()?;
@@ -31,7 +32,7 @@ fn main() -> anyhow::Result<()> {
         &NavConfig::default(),
         policy.reward_env_steps.unwrap_or(u64::MAX),
     ));
-    let blob = Blob::parse(policy.blob_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let blob = policy.blob();
     let mut counts: BTreeMap<String, u32> = BTreeMap::new();
     for i in 0..n {
         let mut task = NavTask::new(cfg.clone());

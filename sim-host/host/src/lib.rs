@@ -8,6 +8,7 @@
 //! | [`eval`] | rollouts per β, stratified-bootstrap intervals, IQM, CVaR-20, summaries and figures |
 //! | [`quantize`] | the int8 student: calibration, error report |
 //! | [`onnx`] | the student as an ONNX model |
+//! | [`policy_file`] | the one policy loader: blob + manifest read as a pair, checked, architecture looked up |
 //! | [`blob_file`], [`input`], [`atomic`] | reading blobs and manifests, classifying inputs, writing files atomically |
 
 pub mod atomic;
@@ -16,4 +17,5 @@ pub mod eval;
 pub mod hal_sim;
 pub mod input;
 pub mod onnx;
+pub mod policy_file;
 pub mod quantize;

@@ -2,8 +2,9 @@
 
 use ramm_core::obs::Task;
 use ramm_host::eval::report::{self, Report};
-use ramm_host::eval::{self, Configs, EvalPolicy, Protocol, TaskMetrics};
+use ramm_host::eval::{self, Configs, Protocol, TaskMetrics};
 use ramm_host::hal_sim::rollout_streams;
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::NavTask;
 use ramm_sim::env::pick::config::PickConfig;
@@ -50,7 +51,7 @@ fn rollouts_share_their_instance_and_redraw_the_robot() {
 /// itself is exactly zero (the pairing is by instance and rollout).
 #[test]
 fn evaluation_is_deterministic_and_pairs_rollouts() {
-    let teacher = EvalPolicy::load("teacher", &shipped("nav-teacher-cpu-wang.rmw")).unwrap();
+    let teacher = PolicyFile::load("teacher", &shipped("nav-teacher-cpu-wang.rmw")).unwrap();
     let (p, c) = (protocol(2, 2), configs());
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -79,7 +80,7 @@ fn evaluation_is_deterministic_and_pairs_rollouts() {
 /// deployment path.
 #[test]
 fn a_report_of_the_shipped_student() {
-    let student = EvalPolicy::load("student", &shipped("nav-student-cpu.rmw")).unwrap();
+    let student = PolicyFile::load("student", &shipped("nav-student-cpu.rmw")).unwrap();
     let p = protocol(1, 2);
     let rs = eval::rollouts(&student, &p, &configs(), 0.0).unwrap();
     // A collision is either of the two kinds.
@@ -162,7 +163,7 @@ fn the_hard_pick_instance_is_one_instance() {
 /// terms.
 #[test]
 fn the_reward_is_the_one_at_the_manifests_schedule_point() {
-    let teacher = EvalPolicy::load("teacher", &shipped("pick-teacher-cpu-wang.rmw")).unwrap();
+    let teacher = PolicyFile::load("teacher", &shipped("pick-teacher-cpu-wang.rmw")).unwrap();
     let (nav, pick) = (NavConfig::default(), PickConfig::default());
     let own = teacher.reward_env_steps.expect("the shipped teacher records its schedule point");
     assert_eq!(pick.weights_at(own).arm_vel, -0.03, "trained before the arm-velocity change");

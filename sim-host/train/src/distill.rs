@@ -22,11 +22,12 @@ use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
 use super::ppo::{rows, to_vec};
-use anyhow::{Context, Result, ensure};
+use anyhow::{Context, Result, bail, ensure};
 use ramm_core::action::sanitise;
 use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task};
 use ramm_core::weights::{Blob, Manifest};
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::{BetaSampling, ConfigError, NavConfig};
 use ramm_sim::env::nav::NavTask;
 use ramm_sim::env::pick::config::PickConfig;
@@ -516,14 +517,17 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
         cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
         cfg
     };
-    let (store, mtext) = ramm_host::input::read_policy(&opts.teacher)?;
-    let blob = Blob::parse(store.bytes())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", opts.teacher.display()))?;
-    let mpath = opts.teacher.with_extension("json");
-    let manifest =
-        ramm_host::input::parse_manifest(&mtext).with_context(|| mpath.display().to_string())?;
+    let teacher = PolicyFile::load("teacher", &opts.teacher)?;
     let (tspec, _) = cfg.specs();
-    manifest.check(&blob, &tspec).map_err(|e| anyhow::anyhow!("{}: {e}", mpath.display()))?;
+    if teacher.spec.fingerprint() != tspec.fingerprint() {
+        bail!(
+            "{}: the config distils a {} teacher, this blob is {}",
+            opts.teacher.display(),
+            tspec.name(),
+            teacher.spec.name()
+        );
+    }
+    let (blob, manifest) = (teacher.blob(), teacher.manifest());
     let risk = manifest.risk;
     if cfg.threads > 0 {
         tch::set_num_threads(cfg.threads as i32);

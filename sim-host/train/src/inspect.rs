@@ -14,8 +14,9 @@ use super::runner::load_critic;
 use anyhow::{Context, Result, ensure};
 use ramm_core::obs::{Role, Task as ObsTask};
 use ramm_core::policy::Policy;
-use ramm_host::eval::{EvalPolicy, hard_pick_config, pick_config_at};
+use ramm_host::eval::{hard_pick_config, pick_config_at};
 use ramm_host::hal_sim::rollout_streams;
+use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::pick::task::PickTask;
 use ramm_sim::env::vec_env::{Env, Groups};
 use ramm_sim::render::chart::{PALETTE, Panel, Point, Series, figure};
@@ -60,7 +61,7 @@ pub struct CriticTrace {
 /// A run that is not a pick DPPO run, or a teacher that does not match it.
 pub fn critic_traces(
     run_dir: &Path,
-    teacher: &EvalPolicy,
+    teacher: &PolicyFile,
     betas: &[f32],
     hard: bool,
     seed: u64,
@@ -84,7 +85,7 @@ pub fn critic_traces(
     let pick = pick_config_at(&cfg.pick, at);
     let pick = Arc::new(if hard { hard_pick_config(&pick) } else { pick });
     let spec = teacher.spec;
-    let blob = ramm_core::weights::Blob::parse(teacher.blob_bytes())?;
+    let blob = teacher.blob();
     let mut out = Vec::new();
     for &beta in betas {
         let beta = teacher.applied_beta(beta);

@@ -27,13 +27,13 @@
 pub mod report;
 pub mod stats;
 
-use crate::blob_file::AlignedBlob;
 use crate::hal_sim::{EpisodeId, StudentBuffers, rollout_streams, student_episode};
+use crate::policy_file::PolicyFile;
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
 use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Policy;
-use ramm_core::weights::{Blob, RiskInfo};
+use ramm_core::weights::Blob;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::{NavOutcome, NavTask};
 use ramm_sim::env::pick::config::PickConfig;
@@ -42,11 +42,7 @@ use ramm_sim::env::reward::NAV_TERM_NAMES;
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Env, Groups};
 use rayon::prelude::*;
-use std::path::Path;
 use std::sync::Arc;
-
-/// Every architecture, for looking one up by name (`'static`, as [`Policy`] wants).
-static SPECS: [PolicySpec; 8] = ramm_core::arch::ALL;
 
 /// The default evaluation seed (training runs use small seeds).
 pub const EVAL_SEED: u64 = 1000;
@@ -141,112 +137,6 @@ pub struct Protocol {
     pub hard: bool,
 }
 
-/// A policy to evaluate: its blob, manifest and architecture.
-#[derive(Debug)]
-pub struct EvalPolicy {
-    /// Name in tables, files and legends.
-    pub label: String,
-    /// Where the blob came from.
-    pub path: String,
-    /// Architecture.
-    pub spec: &'static PolicySpec,
-    /// The trained distortion and β range.
-    pub risk: RiskInfo,
-    /// Provenance: trained, source, run, commit.
-    pub provenance: [String; 4],
-    /// The schedule point of the reward it was trained on (manifest), if recorded.
-    pub reward_env_steps: Option<u64>,
-    /// Episodes per β of the evaluation its manifest records, if any.
-    pub recorded_episodes: Option<u32>,
-    /// The depth sensor a student was trained with (its manifest's `camera`; the authors' head
-    /// camera when absent): the simulator renders it for the student.
-    pub camera: ramm_sim::sensors::CameraModel,
-    blob: AlignedBlob,
-}
-
-/// The sensor model a manifest names, its intrinsics checked against the model's.
-///
-/// # Errors
-/// An unknown model name, or intrinsics that are not the model's.
-pub fn camera_of(
-    manifest: &ramm_core::weights::Manifest<'_>,
-) -> Result<ramm_sim::sensors::CameraModel> {
-    use ramm_sim::sensors::CameraModel;
-    let Some(c) = manifest.camera else { return Ok(CameraModel::HsrHead) };
-    let model = CameraModel::from_name(c.model)
-        .with_context(|| format!("manifest camera model {:?} is not hsr-head or xtion", c.model))?;
-    let want = model.camera();
-    let close = |a: f32, b: f32| (a - b).abs() <= 1e-3 * b.abs().max(1.0);
-    if !(close(c.fx, want.fx)
-        && close(c.fy, want.fy)
-        && close(c.cx, want.cx)
-        && close(c.cy, want.cy))
-    {
-        bail!("manifest camera intrinsics {c:?} are not those of the {} model {want:?}", c.model);
-    }
-    Ok(model)
-}
-
-impl EvalPolicy {
-    /// Loads the blob at `path` and its manifest (`.json` beside it), checks them against each
-    /// other and finds the architecture.
-    ///
-    /// # Errors
-    /// Unreadable or corrupt files, or an architecture this build does not know.
-    pub fn load(label: &str, path: &Path) -> Result<Self> {
-        let (blob, manifest) = crate::input::read_policy(path)?;
-        Self::from_bytes(label, &path.display().to_string(), blob.bytes(), &manifest)
-            .with_context(|| path.display().to_string())
-    }
-
-    /// A policy from its blob and manifest bytes (embedded weights); `path` names it.
-    ///
-    /// # Errors
-    /// Corrupt bytes, a manifest of another blob, or an unknown architecture.
-    pub fn from_bytes(label: &str, path: &str, blob: &[u8], manifest: &[u8]) -> Result<Self> {
-        let blob = AlignedBlob::new(blob);
-        let manifest = crate::input::parse_manifest(manifest).context("manifest")?;
-        let spec = SPECS
-            .iter()
-            .find(|s| s.name() == manifest.arch)
-            .with_context(|| format!("unknown architecture {}", manifest.arch))?;
-        let parsed = Blob::parse(blob.bytes()).context("blob")?;
-        manifest.check(&parsed, spec).context("manifest does not match the blob")?;
-        let camera = camera_of(&manifest)?;
-        let p = &manifest.provenance;
-        Ok(Self {
-            label: label.to_string(),
-            path: path.to_string(),
-            spec,
-            risk: manifest.risk,
-            provenance: [p.trained.to_string(), p.source.into(), p.run.into(), p.commit.into()],
-            reward_env_steps: p.reward_env_steps,
-            recorded_episodes: manifest.evaluation.map(|e| e.episodes),
-            camera,
-            blob,
-        })
-    }
-
-    /// Teacher or student.
-    pub fn role(&self) -> Role {
-        self.spec.role
-    }
-
-    /// β as the policy sees it: clamped to its trained range.
-    pub fn applied_beta(&self, beta: f32) -> f32 {
-        beta.max(self.risk.beta_min).min(self.risk.beta_max)
-    }
-
-    /// The blob's bytes.
-    pub fn blob_bytes(&self) -> &[u8] {
-        self.blob.bytes()
-    }
-
-    fn blob(&self) -> Blob<'_> {
-        Blob::parse(self.blob.bytes()).expect("checked at load")
-    }
-}
-
 /// One evaluated episode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rollout {
@@ -336,7 +226,7 @@ impl Configs {
 /// # Errors
 /// A policy of another task, or a policy error.
 pub fn rollouts(
-    policy: &EvalPolicy,
+    policy: &PolicyFile,
     protocol: &Protocol,
     configs: &Configs,
     beta: f32,
@@ -406,7 +296,7 @@ fn nav_metrics(outcome: NavOutcome, ret: f64, steps: u32) -> (Vec<f64>, &'static
 }
 
 fn nav_rollout(
-    policy: &EvalPolicy,
+    policy: &PolicyFile,
     blob: &Blob<'_>,
     protocol: &Protocol,
     cfg: &Arc<NavConfig>,
@@ -445,7 +335,7 @@ fn nav_rollout(
 }
 
 fn pick_rollout(
-    policy: &EvalPolicy,
+    policy: &PolicyFile,
     blob: &Blob<'_>,
     protocol: &Protocol,
     cfg: &Arc<PickConfig>,

@@ -1,7 +1,8 @@
 //! Summaries of evaluated rollouts, their JSON and CSV files, and the figures.
 
 use super::stats::{Interval, cvar, iqm, mean, stratified_bootstrap};
-use super::{EvalPolicy, Protocol, Rollout, TaskMetrics};
+use super::{Protocol, Rollout, TaskMetrics};
+use crate::policy_file::PolicyFile;
 use anyhow::{Context, Result};
 use ramm_core::obs::Task;
 use ramm_sim::render::chart::{PALETTE, Panel, Point, Series, figure};
@@ -159,7 +160,7 @@ pub struct PolicyReport {
 
 impl PolicyReport {
     /// The report of `p`, scored with the reward at `reward_env_steps`, with `results`.
-    pub fn new(p: &EvalPolicy, reward_env_steps: u64, results: Vec<BetaResult>) -> Self {
+    pub fn new(p: &PolicyFile, reward_env_steps: u64, results: Vec<BetaResult>) -> Self {
         Self {
             label: p.label.clone(),
             path: p.path.clone(),
