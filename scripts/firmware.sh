@@ -54,8 +54,8 @@ $mismatch
 # on episodes the shipped student drives; it shows the size and the work, not a policy) ----------
 PAPER="$OUT/paper"
 (cd "$ROOT" && cargo build --release -q -p ramm \
-    && target/release/ramm export --untrained --arch nav-student-paper --out "$PAPER" --force > /dev/null \
-    && target/release/ramm export --int8 --weights "$PAPER/nav-student-paper.rmw" \
+    && target/release/ramm export untrained --arch nav-student-paper --out "$PAPER" --force > /dev/null \
+    && target/release/ramm export int8 --weights "$PAPER/nav-student-paper.rmw" \
         --episodes 8 --check-episodes 2 --out "$PAPER" --force > "$PAPER/export.log") \
     || fail "could not make the paper-profile int8 blob (log: $PAPER/export.log)"
 export RAMM_PAPER_INT8_BLOB="$PAPER/nav-student-paper-int8.rmw"

@@ -1,4 +1,4 @@
-"""Runs an exported ramm policy (`ramm export --onnx`) in ONNX Runtime and compares it with
+"""Runs an exported ramm policy (`ramm export onnx`) in ONNX Runtime and compares it with
 ramm-core's outputs recorded beside it (`<name>.onnx-check.json`), step after step with the
 recurrent state fed back. Prints the worst differences; exits 1 above the tolerance. Optional
 --bench N: median seconds of one step (batch 1, one thread) over N runs.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Exports the shipped navigation student as ONNX (`ramm export --onnx`) and runs it in ONNX
+# Exports the shipped navigation student as ONNX (`ramm export onnx`) and runs it in ONNX
 # Runtime from PyPI, step after step against ramm-core's own outputs (scripts/onnx-check.py).
 # ONNX Runtime and numpy go into the git-ignored venv <repo>/.venv-ort.
 #
@@ -24,6 +24,6 @@ if ! "$VENV/bin/python" -c "import onnxruntime, numpy; assert onnxruntime.__vers
 fi
 cd "$ROOT"
 cargo build --release -q -p ramm
-target/release/ramm export --onnx --weights weights/blobs/nav-student-cpu.rmw --out "$OUT" --force
+target/release/ramm export onnx --weights weights/blobs/nav-student-cpu.rmw --out "$OUT" --force
 "$VENV/bin/python" scripts/onnx-check.py "$OUT/nav-student-cpu.onnx" "$OUT/nav-student-cpu.onnx-check.json" "$@"
 log "PASS"

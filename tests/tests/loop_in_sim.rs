@@ -20,7 +20,7 @@
 //!
 //! The int8 student's error against the f32 one, action by action, is checked on the episodes
 //! its quantisation report measured it on (`weights/blobs/nav-student-cpu-int8-report.json`,
-//! written by `ramm export --int8`): the same seed and count of recorded episodes, the same
+//! written by `ramm export int8`): the same seed and count of recorded episodes, the same
 //! steps, and no action's largest error above the report's bound for that action.
 //!
 //! It runs in release builds only (`cargo test --release -p ramm-tests --test loop_in_sim`,

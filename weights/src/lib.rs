@@ -4,7 +4,7 @@
 //! | blob | architecture | trained | produced by |
 //! |---|---|---|---|
 //! | [`NAV_STUDENT_CPU`] | `nav-student-cpu` | **yes** — distilled by DAgger from the DPPO-Wang teacher | `ramm distill` (run, commit and config in its manifest; `docs/RESULTS.md`) |
-//! | [`NAV_STUDENT_CPU_INT8`] | `nav-student-cpu` | **yes** — the int8 quantisation of [`NAV_STUDENT_CPU`] | `ramm export --int8` (calibration in its manifest's `quantisation`; `docs/RESULTS.md`) |
+//! | [`NAV_STUDENT_CPU_INT8`] | `nav-student-cpu` | **yes** — the int8 quantisation of [`NAV_STUDENT_CPU`] | `ramm export int8` (calibration in its manifest's `quantisation`; `docs/RESULTS.md`) |
 //! | [`UNTRAINED_NAV_STUDENT_CPU`] | `nav-student-cpu` | **no** — deterministic untrained weights | [`untrained::write`] with [`untrained::SEED`] |
 //!
 //! The trained teachers are committed beside it but not embedded (the robot runs the student):

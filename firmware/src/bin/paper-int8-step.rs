@@ -2,7 +2,7 @@
 //! 1.73 M parameters) in int8, run through the control loop on the reference input. It proves
 //! that the profile whose f32 weights (6.9 MB) cannot fit a 2 MiB flash does fit in int8, and
 //! measures its instructions per tick. `scripts/firmware.sh` quantises a deterministic untrained
-//! blob of that profile (`ramm export --untrained`, then `--int8`; no trained paper-profile
+//! blob of that profile (`ramm export untrained`, then `ramm export int8`; no trained paper-profile
 //! student exists) and passes it in `RAMM_PAPER_INT8_BLOB`; there is no golden trace for it.
 #![no_std]
 #![no_main]

@@ -1,8 +1,7 @@
 //! `ramm`: the command-line program of ramm's host side.
 //!
 //! ```text
-//! ramm run        navigation episodes in the simulator (scripted controller or the shipped student)
-//! ramm render     one episode as a PNG picture (top-down view and depth image)
+//! ramm run        episodes in the simulator (scripted, student or teacher), an outcome table, pictures
 //! ramm replay     the shipped student through the 30 Hz control loop on the reference input
 //! ramm bench      time the control step and compare it with this machine's roofline
 //! ramm export     write a weights blob + manifest (untrained, int8, ONNX)
@@ -49,8 +48,6 @@ struct Cli {
 enum Command {
     /// Run navigation episodes in the simulator at several β and print an outcome table.
     Run(run::Args),
-    /// Run one navigation episode and write its picture (top-down view and depth image) as PNG.
-    Render(run::RenderArgs),
     /// Replay the reference input through the shipped student's 30 Hz control loop, with faults.
     Replay(replay::Args),
     /// Benchmark the control step against this machine's single-core roofline.
@@ -126,7 +123,6 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Run(a) => run::main(&a),
         Command::Replay(a) => replay::main(&a),
-        Command::Render(a) => run::render(&a),
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
         Command::Eval(a) => eval_cmd::main(&a),

@@ -1,7 +1,7 @@
-//! `ramm export --int8`: calibrate, quantise, check and write the int8 student.
+//! `ramm export int8`: calibrate, quantise, check and write the int8 student.
 
-use crate::export::Args;
-use anyhow::{Context, Result, anyhow, bail};
+use crate::export::Int8Args;
+use anyhow::{Result, anyhow, bail};
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
@@ -12,21 +12,21 @@ use ramm_host::quantize::{self, Recording};
 use std::fmt::Write as _;
 use std::time::Instant;
 
-pub fn main(a: &Args) -> Result<()> {
-    let path = a.weights.as_ref().context("--int8 needs --weights")?;
+pub fn main(a: &Int8Args) -> Result<()> {
+    let path = &a.weights;
     let policy = PolicyFile::load("f32", path)?;
     let spec = policy.spec;
     if (spec.task, spec.role) != (Task::Navigation, Role::Student) {
-        bail!("--int8 quantises navigation students; {} is not one", spec.name());
+        bail!("export int8 quantises navigation students; {} is not one", spec.name());
     }
     let f32_manifest = policy.manifest();
     let name = format!("{}-int8", spec.name());
     let (bp, jp, rp) = (
-        a.out.join(format!("{name}.rmw")),
-        a.out.join(format!("{name}.json")),
-        a.out.join(format!("{name}-report.json")),
+        a.output.out.join(format!("{name}.rmw")),
+        a.output.out.join(format!("{name}.json")),
+        a.output.out.join(format!("{name}-report.json")),
     );
-    ramm_host::atomic::refuse_existing(&[&bp, &jp, &rp], a.force)?;
+    ramm_host::atomic::refuse_existing(&[&bp, &jp, &rp], a.output.force)?;
     let blob = policy.blob();
     // The calibration episodes are driven by the shipped student unless this is that student.
     let own = spec.name() == NAV_STUDENT_CPU.name();
@@ -92,7 +92,7 @@ pub fn main(a: &Args) -> Result<()> {
     json.truncate(n);
     json.push(b'\n');
 
-    std::fs::create_dir_all(&a.out)?;
+    std::fs::create_dir_all(&a.output.out)?;
     ramm_host::atomic::write_pair(&bp, &bytes, &jp, &json)?;
 
     // Report.

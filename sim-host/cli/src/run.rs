@@ -28,49 +28,6 @@ pub enum Controller {
     Teacher,
 }
 
-/// Arguments of `ramm render`: one episode, one picture.
-#[derive(Debug, clap::Args)]
-pub struct RenderArgs {
-    /// Who drives.
-    #[arg(long, value_enum, default_value_t = Controller::Scripted)]
-    controller: Controller,
-    /// β of the episode.
-    #[arg(long, default_value_t = 0.0)]
-    beta: f32,
-    /// Curriculum level.
-    #[arg(long, default_value_t = 9)]
-    level: u32,
-    /// Episode seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Task config (TOML).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Output path prefix; writes `<out>-beta<β>.png`.
-    #[arg(long, default_value = "episode")]
-    out: PathBuf,
-    /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
-    #[arg(long)]
-    weights: Option<PathBuf>,
-}
-
-/// Runs `ramm render`.
-pub fn render(a: &RenderArgs) -> Result<()> {
-    main(&Args {
-        task: Task::Navigation,
-        controller: Some(a.controller),
-        episodes: 1,
-        betas: vec![a.beta],
-        level: Some(a.level),
-        seed: a.seed,
-        config: a.config.clone(),
-        picture: Some(a.out.clone()),
-        weights: a.weights.clone(),
-        beta_plan: BetaPlanArg::Constant,
-        beta_rule: None,
-    })
-}
-
 /// Arguments of `ramm run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -103,7 +60,9 @@ pub struct Args {
     /// Task config (TOML); defaults to the paper's settings.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Write a picture of the first episode of each β here (`<path>-beta<β>.png`).
+    /// Navigation: write a picture of the first episode of each β (top-down view of the path,
+    /// the room, the cylinder's track, and the student's last depth image) to
+    /// `<path>-beta<β>.png`; one picture: `--episodes 1 --betas 0`.
     #[arg(long)]
     picture: Option<PathBuf>,
     /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
@@ -325,6 +284,9 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
     let level = args.level.unwrap_or(cfg.levels - 1);
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
+    }
+    if args.picture.is_some() {
+        bail!("--picture draws navigation episodes; pick has no picture");
     }
     if controller != Controller::Scripted {
         let spec = PolicySpec::new(Task::Pick, Role::Student, Profile::Cpu);

@@ -73,7 +73,7 @@ fn export_refuses_to_replace_files_without_force() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let d = dir.to_str().unwrap();
-    let args = ["export", "--untrained", "--arch", "nav-student-cpu", "--out", d];
+    let args = ["export", "untrained", "--arch", "nav-student-cpu", "--out", d];
     let (ok, err) = ramm(&args);
     assert!(ok, "{err}");
     let blob = dir.join("nav-student-cpu.rmw");

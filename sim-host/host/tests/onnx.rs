@@ -1,4 +1,4 @@
-//! `ramm export --onnx`: the shipped student as ONNX, run in tract (an independent ONNX
+//! `ramm export onnx`: the shipped student as ONNX, run in tract (an independent ONNX
 //! implementation), must give `ramm-core`'s f32 actions and recurrent state step after step.
 
 use ramm_core::arch::NAV_STUDENT_CPU;

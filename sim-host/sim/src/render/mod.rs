@@ -1,6 +1,6 @@
 //! Pictures of episodes: a top-down view (room, obstacles, the cylinder's track, the robot's
 //! footprint and links, the base and end-effector tracks, the goal) with the depth image the
-//! student saw next to it. Written as PNG by `ramm render`.
+//! student saw next to it. Written as PNG by `ramm run --picture`.
 
 pub mod canvas;
 pub mod chart;
