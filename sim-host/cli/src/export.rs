@@ -20,13 +20,15 @@ pub struct Args {
 enum What {
     /// The deterministic untrained weights of an architecture.
     Untrained(UntrainedArgs),
-    /// The int8 quantisation of a trained f32 navigation student: calibrate on `--episodes`
-    /// recorded episodes, measure the error on `--check-episodes` others, write
-    /// `<out>/<name>-int8.rmw`, its manifest and `<name>-int8-report.json`.
+    /// The int8 quantisation of a trained f32 navigation student.
+    ///
+    /// Calibrates on `--episodes` recorded episodes, measures the error on `--check-episodes`
+    /// others, writes `<out>/<name>-int8.rmw`, its manifest and `<name>-int8-report.json`.
     Int8(Int8Args),
-    /// An f32 policy as an ONNX model (opset 13): `<out>/<name>.onnx`, and
-    /// `<name>.onnx-check.json` with an input sequence and `ramm-core`'s outputs on it, which
-    /// `scripts/onnx-check.sh` replays in ONNX Runtime.
+    /// An f32 policy as an ONNX model (opset 13).
+    ///
+    /// Writes `<out>/<name>.onnx`, and `<name>.onnx-check.json` with an input sequence and
+    /// `ramm-core`'s outputs on it, which `scripts/onnx-check.sh` replays in ONNX Runtime.
     Onnx(OnnxArgs),
 }
 
