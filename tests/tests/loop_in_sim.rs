@@ -43,7 +43,7 @@ const INT8_MARGIN: f64 = 0.02;
 
 const RECORDED: &str = include_str!("../../weights/eval/nav-wang.json");
 const RECORDED_INT8: &str = include_str!("../../weights/eval/nav-int8.json");
-const RECORDED_PICK_HARD: &str = include_str!("../../weights/eval/pick-wang-hard.json");
+const RECORDED_PICK_HARD: &str = include_str!("../../weights/eval/pick-wang-deployed-hard.json");
 const INT8_REPORT: &str = include_str!("../../weights/blobs/nav-student-cpu-int8-report.json");
 
 /// A recorded summary.
@@ -226,14 +226,14 @@ fn the_int8_error_of_each_action_stays_within_its_report_on_the_check_episodes()
 }
 
 /// The shipped pick student's risk ordering on the hard instance, from its recorded
-/// evaluation (`weights/eval/pick-wang-hard.json`: the teacher and the student, 800 rollouts
-/// per β, scored with the grasp-gated reward of `sim-host/configs/gated-pick.toml`, which they
+/// evaluation (`weights/eval/pick-wang-deployed-hard.json`: the teacher and the student, 800
+/// rollouts per β, scored with the grasp-gated reward of `sim-host/configs/gated-pick.toml`, which they
 /// trained on). Replayed at β = −1 and +1 with the same protocol: success and failure
 /// terminations within [`SUCCESS_MARGIN`] of the recorded rates, and the ordering the
 /// evaluation resolved — fewer terminations and a higher CVaR-20 of return at β = +1 than at
-/// β = −1 — kept with at least half the recorded gap. The pick student is stepped by the
-/// evaluation's own loop (observation → `ramm-core` policy → post-processing → simulator), not
-/// through the HAL's cycle: the HAL drives the navigation base and arm only.
+/// β = −1 — kept with at least half the recorded gap. The pick student runs the deployment
+/// path, as the navigation student does: `ramm-core`'s control loop, the HAL's cycle and safety
+/// layer, the sim backend over the pick task.
 #[test]
 #[cfg_attr(
     debug_assertions,

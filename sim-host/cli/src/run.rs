@@ -1,6 +1,7 @@
-//! `ramm run`: episodes of the navigation task in the simulator, with the scripted controller or
-//! the shipped student policy (`ramm-core` f32 on the simulator's student observations), at
-//! several β, and an outcome table.
+//! `ramm run`: episodes of either task in the simulator, with the scripted controller, a student
+//! on the deployment path (`ramm-core`'s control loop, the HAL's cycle and safety layer, the sim
+//! backend) or a teacher on its privileged observations, at several β, and an outcome table;
+//! `--picture` draws navigation episodes.
 
 use anyhow::{Context, Result, bail};
 use ramm_core::obs::{Role, Task};
@@ -21,10 +22,10 @@ use std::sync::Arc;
 pub enum Controller {
     /// The privileged, hand-written controller (shows the task is solvable).
     Scripted,
-    /// The shipped navigation student on `ramm-core`.
+    /// A student (default for navigation: the shipped one) on the deployment path.
     Student,
-    /// A trained navigation teacher (`--weights`) on `ramm-core`, fed the privileged
-    /// observations directly (no HAL: the robot has no height scanner).
+    /// A trained teacher (`--weights`) on `ramm-core`, fed the privileged observations
+    /// directly (no HAL: the robot has no height scanner).
     Teacher,
 }
 
@@ -34,9 +35,8 @@ pub struct Args {
     /// Which task.
     #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
     task: Task,
-    /// Who drives (default: the shipped student for navigation, the scripted picker for pick:
-    /// `run` steps pick with the scripted picker only; `ramm eval --task pick` plays the shipped
-    /// pick policies).
+    /// Who drives (default: the shipped student for navigation, the scripted picker for pick;
+    /// a pick student or teacher needs `--weights`, e.g. `weights/blobs/pick-student-cpu.rmw`).
     #[arg(long, value_enum)]
     controller: Option<Controller>,
     /// Episodes per β.
@@ -65,7 +65,8 @@ pub struct Args {
     /// `<path>-beta<β>.png`; one picture: `--episodes 1 --betas 0`.
     #[arg(long)]
     picture: Option<PathBuf>,
-    /// The student's weights blob (its manifest `.json` beside it); default: the shipped one.
+    /// The policy's weights blob (its manifest `.json` beside it); default for the navigation
+    /// student: the shipped one.
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Student: how the requested β moves within an episode — `constant`, `switch` (to −β at
@@ -205,13 +206,13 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                     };
                     let range = (risk.beta_min, risk.beta_max);
                     let mut trace = EpisodeTrace::default();
-                    let e = student_episode(
+                    let e = student_episode::<NavTask>(
                         &cfg,
                         id,
                         &blob,
                         range,
                         &mut policy_buffers,
-                        Some(&mut trace),
+                        Some(&mut |t: &NavTask| trace.record(t)),
                         None,
                     )?;
                     t.twist_change += e.twist_change;
@@ -266,13 +267,16 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
     Ok(())
 }
 
-/// `ramm run --task pick`.
+/// `ramm run --task pick`: the scripted picker, a pick student on the deployment path (control
+/// loop, HAL, sim backend) or a pick teacher on its privileged observations.
 fn pick(args: &Args, controller: Controller) -> Result<()> {
-    use ramm_core::arch::{PolicySpec, Profile};
-    use ramm_core::obs::{PICK_ACTIONS, Role};
+    use ramm_core::obs::PICK_ACTIONS;
     use ramm_sim::env::pick::config::PickConfig;
     use ramm_sim::env::pick::scripted::ScriptedPicker;
     use ramm_sim::env::pick::task::{PickOutcome, PickTask};
+    if args.picture.is_some() {
+        bail!("--picture draws navigation episodes; pick has no picture");
+    }
     let cfg = match &args.config {
         None => PickConfig::default(),
         Some(p) => {
@@ -285,43 +289,80 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
     if level >= cfg.levels {
         bail!("--level {level} is beyond the {} curriculum levels", cfg.levels);
     }
-    if args.picture.is_some() {
-        bail!("--picture draws navigation episodes; pick has no picture");
-    }
-    if controller != Controller::Scripted {
-        let spec = PolicySpec::new(Task::Pick, Role::Student, Profile::Cpu);
-        bail!(
-            "ramm run steps pick with --controller scripted only; play the pick policies ({} and \
-             its teacher) with ramm eval --task pick",
-            spec.name()
-        );
-    }
+    let policy = match (controller, &args.weights) {
+        (Controller::Scripted, None) => None,
+        (Controller::Scripted, Some(_)) => bail!("--weights needs --controller student or teacher"),
+        (c, None) => bail!(
+            "--controller {} on pick needs --weights (e.g. weights/blobs/pick-{}-cpu{}.rmw)",
+            if c == Controller::Teacher { "teacher" } else { "student" },
+            if c == Controller::Teacher { "teacher" } else { "student" },
+            if c == Controller::Teacher { "-wang" } else { "" },
+        ),
+        (c, Some(p)) => {
+            let role = if c == Controller::Teacher { Role::Teacher } else { Role::Student };
+            let policy = PolicyFile::load("policy", p)?;
+            policy.expect(Task::Pick, role)?;
+            Some(policy)
+        }
+    };
     println!("pick, level {level}, {} episodes per β, controller: {:?}", args.episodes, controller);
     println!();
     println!(
         "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12}",
         "β", "eps", "grasped", "lifted", "at goal", "terminated", "return", "steps→goal"
     );
+    let mut buffers = policy.as_ref().map(|p| StudentBuffers::new(p.spec));
     for &beta in &args.betas {
         let (mut n, mut grasped, mut lifted, mut at_goal, mut terminated) =
             (0u32, 0u32, 0u32, 0u32, 0u32);
         let (mut ret, mut to_goal) = (0.0f64, 0.0f64);
         for ep in 0..args.episodes {
-            let mut task = PickTask::new(cfg.clone());
-            task.set_level(level);
-            let mut rng = Rng::for_episode(args.seed, 0, ep);
-            task.reset(&mut rng);
-            task.set_beta(beta);
-            let mut script = ScriptedPicker::new();
-            loop {
-                let a: [f32; PICK_ACTIONS] = script.action(&task);
-                let r = task.step(&a, &mut rng);
-                ret += f64::from(r.reward);
-                if r.terminated || r.truncated {
-                    break;
+            let (task, r) = match (&policy, buffers.as_mut()) {
+                (None, _) | (_, None) => {
+                    let mut task = PickTask::new(cfg.clone());
+                    task.set_level(level);
+                    let mut rng = Rng::for_episode(args.seed, 0, ep);
+                    task.reset(&mut rng);
+                    task.set_beta(beta);
+                    let mut script = ScriptedPicker::new();
+                    let mut r = 0.0f64;
+                    loop {
+                        let a: [f32; PICK_ACTIONS] = script.action(&task);
+                        let s = task.step(&a, &mut rng);
+                        r += f64::from(s.reward);
+                        if s.terminated || s.truncated {
+                            break;
+                        }
+                    }
+                    (task, r)
                 }
-            }
+                (Some(p), Some(b)) if p.role() == Role::Student => {
+                    let id = EpisodeId::new(level, args.seed, ep, beta);
+                    let range = (p.risk.beta_min, p.risk.beta_max);
+                    let e =
+                        student_episode::<PickTask>(&cfg, id, &p.blob(), range, b, None, None)?;
+                    (e.task, e.ret)
+                }
+                (Some(p), Some(_)) => {
+                    let mut task = PickTask::new(cfg.clone());
+                    task.set_level(level);
+                    let mut rng = Rng::for_episode(args.seed, 0, ep);
+                    task.reset(&mut rng);
+                    // As the control loop does for a student: β clamped to the trained range.
+                    task.set_beta(p.applied_beta(beta));
+                    let (r, _, _) = ramm_host::eval::play(
+                        &mut task,
+                        p.spec,
+                        &p.blob(),
+                        &mut rng,
+                        |t| &t.terms().0,
+                        |_| {},
+                    )?;
+                    (task, r)
+                }
+            };
             let e = task.episode();
+            ret += r;
             n += 1;
             grasped += u32::from(e.grasped_ever);
             lifted += u32::from(e.lifted_ever);

@@ -211,7 +211,7 @@ pub fn main(a: &Args) -> Result<()> {
             let mut out = Vec::new();
             for ep in 0..a.episodes {
                 let id = EpisodeId::new(level, a.seed, ep, a.beta);
-                out.push(student_episode(&shared, id, &blob, range, &mut b, None, None)?.outcome);
+                out.push(student_episode::<ramm_sim::env::nav::NavTask>(&shared, id, &blob, range, &mut b, None, None)?.outcome);
             }
             eprintln!("sim-ros: in-process, the same episodes: {out:?}");
             Some(out)

@@ -121,7 +121,7 @@ impl Recording {
         let mut keep = |o: &[f32]| frames.push(o.to_vec());
         let id = EpisodeId::new(self.level, self.seed, k, self.beta(k));
         let mut buffers = StudentBuffers::new(&ramm_core::arch::NAV_STUDENT_CPU);
-        student_episode(
+        student_episode::<ramm_sim::env::nav::NavTask>(
             &self.cfg,
             id,
             driver,

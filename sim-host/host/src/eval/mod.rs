@@ -10,10 +10,10 @@
 //!   ([`hard_pick_config`]), and plays 1 × 800 rollouts of it.
 //! - **Held out.** The default seed (1000) is not a training seed; instance `i` of seed `s` is
 //!   the room of `ramm run --seed s`'s episode `i`.
-//! - **Drivers.** A navigation student runs the deployment path (`ramm-core`'s 30 Hz control
-//!   loop, the HAL's cycle and safety layer, the sim backend: [`student_episode`]); teachers
-//!   (privileged observations: no HAL) and the pick student step the task directly on
-//!   `ramm-core`'s f32 policy. β is clamped to the manifest's trained range, as the control
+//! - **Drivers.** A student runs the deployment path (`ramm-core`'s 30 Hz control loop, the
+//!   HAL's cycle and safety layer, the sim backend: [`student_episode`]), for both tasks;
+//!   teachers (privileged observations: no HAL) step the task directly on `ramm-core`'s f32
+//!   policy ([`play`]). β is clamped to the manifest's trained range, as the control
 //!   loop does; a single-point range is evaluated once and reported at every requested β.
 //! - **Rewards** are the weights in force where the policy's training ended: its manifest's
 //!   `provenance.reward_env_steps` on the task's schedule ([`Configs::at`]); a student carries
@@ -30,7 +30,7 @@ pub mod stats;
 use crate::hal_sim::{EpisodeId, StudentBuffers, rollout_streams, student_episode};
 use crate::policy_file::PolicyFile;
 use anyhow::{Context, Result, bail};
-use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
+use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
@@ -252,7 +252,7 @@ pub fn rollouts(
                         nav_rollout(policy, &blob, protocol, &configs.nav, beta, (i, r), buffers)?
                     }
                     Task::Pick => {
-                        pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r))?
+                        pick_rollout(policy, &blob, protocol, &configs.pick, beta, (i, r), buffers)?
                     }
                 };
                 let unscheduled = metrics[at] - scheduled.iter().map(|&k| terms[k]).sum::<f64>();
@@ -305,9 +305,6 @@ fn nav_rollout(
     buffers: &mut StudentBuffers,
 ) -> Result<Played> {
     if policy.role() == Role::Student {
-        if policy.spec.name() != NAV_STUDENT_CPU.name() {
-            bail!("{}: the deployment path runs {} only", policy.label, NAV_STUDENT_CPU.name());
-        }
         // The student sees through the camera it was trained with.
         let own;
         let cfg = if policy.camera == cfg.camera {
@@ -321,9 +318,9 @@ fn nav_rollout(
             ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
         };
         let range = (policy.risk.beta_min, policy.risk.beta_max);
-        let e = student_episode(cfg, id, blob, range, buffers, None, None)?;
+        let e = student_episode::<NavTask>(cfg, id, blob, range, buffers, None, None)?;
         let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
-        return Ok((m, e.terms.to_vec(), name));
+        return Ok((m, e.terms, name));
     }
     let (mut task, mut rng) = start(NavTask::new(cfg.clone()), protocol, instance, rollout);
     task.set_beta(beta);
@@ -341,11 +338,24 @@ fn pick_rollout(
     cfg: &Arc<PickConfig>,
     beta: f32,
     (instance, rollout): (u32, u32),
+    buffers: &mut StudentBuffers,
 ) -> Result<Played> {
-    let (mut task, mut rng) = start(PickTask::new(cfg.clone()), protocol, instance, rollout);
-    task.set_beta(beta);
-    let (ret, _, terms) = play(&mut task, policy.spec, blob, &mut rng, |t| &t.terms().0, |_| {})
-        .with_context(|| policy.label.clone())?;
+    let (task, ret, terms) = if policy.role() == Role::Student {
+        let id = EpisodeId {
+            rollout: Some(u64::from(rollout)),
+            ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
+        };
+        let range = (policy.risk.beta_min, policy.risk.beta_max);
+        let e = student_episode::<PickTask>(cfg, id, blob, range, buffers, None, None)?;
+        (e.task, e.ret, e.terms)
+    } else {
+        let (mut task, mut rng) = start(PickTask::new(cfg.clone()), protocol, instance, rollout);
+        task.set_beta(beta);
+        let (ret, _, terms) =
+            play(&mut task, policy.spec, blob, &mut rng, |t| &t.terms().0, |_| {})
+                .with_context(|| policy.label.clone())?;
+        (task, ret, terms)
+    };
     let e = *task.episode();
     let outcome = task.outcome();
     let failed = !matches!(outcome, PickOutcome::TimeOut | PickOutcome::Running);

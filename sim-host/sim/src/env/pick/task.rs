@@ -58,7 +58,7 @@
 
 use std::sync::Arc;
 
-use ramm_core::action::{HSR, Postprocessor};
+use ramm_core::action::{HSR, Postprocessor, Setpoint};
 use ramm_core::obs::{
     self, DEPTH_LEN, PICK_ACTIONS, RobotState, SCAN_LEN, TaskInput, pick, write_student_proprio,
 };
@@ -214,6 +214,87 @@ impl PickTask {
     pub fn many(cfg: &PickConfig, n: usize) -> Vec<Self> {
         let cfg = Arc::new(cfg.clone());
         (0..n).map(|_| Self::new(cfg.clone())).collect()
+    }
+
+    /// The last step's raw action (zero after a reset).
+    pub fn previous_action(&self) -> &[f32; PICK_ACTIONS] {
+        &self.prev_raw
+    }
+
+    /// One 30 Hz step under a post-processed setpoint `sp` (what the HAL hands a robot:
+    /// bounded, with [`Gripper::Hold`](ramm_core::action::Gripper::Hold) keeping the hand's
+    /// target), `raw` the action it stands for (the action-rate term and the next observation's
+    /// previous action). [`Env::step`] is this after `ramm-core`'s post-processing of the raw
+    /// action.
+    pub fn step_setpoint(&mut self, sp: &Setpoint, raw: [f32; PICK_ACTIONS]) -> StepResult {
+        let sp = *sp;
+        let table = *self.world.table();
+        let r_base = base_radius();
+        let mut collided = false;
+        for _ in 0..SUBSTEPS {
+            self.robot.substep(&sp);
+            self.refresh_kinematics();
+            let palm = self.palm_world();
+            self.world.drive(&palm, opening_width(self.robot.hand.angle()));
+            self.world.step();
+            let b = self.robot.base.planar();
+            collided |= table.overlaps_disc(b.x, b.y, r_base);
+        }
+        self.t += 1;
+        let cfg = &self.cfg;
+        self.grasped = self.world.grasped(&cfg.grasp);
+        let cube = self.world.cube_pose().translation;
+        let dropped = self.world.dropped(cfg.drop_below);
+        let displaced = self.world.displacement_xy() > cfg.displace_limit;
+        let failed = collided || dropped || displaced;
+        let diff = raw.iter().zip(&self.prev_raw).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
+        let facts = PickStepFacts {
+            ee_obj_dist: (self.ee_world() - cube).length(),
+            grasped: self.grasped,
+            obj_goal_dist: (cube - self.goal).length(),
+            obj_speed: self.world.cube_velocity().length(),
+            arm_vel: norm(self.robot.arm.velocities()),
+            base_vel: norm(self.robot.base.twist()),
+            terminated: failed,
+            action_rate: diff.sqrt(),
+        };
+        let dt = if cfg.reward_dt_is_control_period { CONTROL_DT } else { SUBSTEP_DT };
+        self.terms = pick_terms(&self.weights, &facts, &self.thresholds, dt);
+        let at_goal = pick_success(&facts, &self.thresholds);
+        let timed_out = !failed && self.t >= cfg.episode_steps;
+        self.outcome = if collided {
+            PickOutcome::BaseCollision
+        } else if dropped {
+            PickOutcome::CubeDropped
+        } else if displaced {
+            PickOutcome::CubeDisplaced
+        } else if timed_out {
+            PickOutcome::TimeOut
+        } else {
+            PickOutcome::Running
+        };
+        let e = &mut self.episode;
+        e.steps = self.t;
+        if self.grasped {
+            e.grasped_ever = true;
+            e.first_grasp.get_or_insert(self.t);
+            let rest = self.world.table().top + 0.5 * cfg.physics.cube_size;
+            e.lifted_ever |= cube.z > rest + LIFT_HEIGHT;
+        }
+        if at_goal {
+            e.success_steps += 1;
+            e.first_success.get_or_insert(self.t);
+        }
+        self.prev_raw = raw;
+        if self.t.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS) {
+            self.depth_due = true;
+        }
+        StepResult {
+            reward: self.terms.total(),
+            terminated: failed,
+            truncated: timed_out,
+            success: timed_out && at_goal,
+        }
     }
 
     /// The configuration.
@@ -472,73 +553,7 @@ impl Env for PickTask {
         let mut raw = [0.0f32; PICK_ACTIONS];
         raw.iter_mut().zip(action).for_each(|(r, &a)| *r = a);
         let sp = self.post.apply(&raw, self.robot.arm.positions(), CONTROL_DT);
-        let table = *self.world.table();
-        let r_base = base_radius();
-        let mut collided = false;
-        for _ in 0..SUBSTEPS {
-            self.robot.substep(&sp);
-            self.refresh_kinematics();
-            let palm = self.palm_world();
-            self.world.drive(&palm, opening_width(self.robot.hand.angle()));
-            self.world.step();
-            let b = self.robot.base.planar();
-            collided |= table.overlaps_disc(b.x, b.y, r_base);
-        }
-        self.t += 1;
-        let cfg = &self.cfg;
-        self.grasped = self.world.grasped(&cfg.grasp);
-        let cube = self.world.cube_pose().translation;
-        let dropped = self.world.dropped(cfg.drop_below);
-        let displaced = self.world.displacement_xy() > cfg.displace_limit;
-        let failed = collided || dropped || displaced;
-        let diff = raw.iter().zip(&self.prev_raw).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-        let facts = PickStepFacts {
-            ee_obj_dist: (self.ee_world() - cube).length(),
-            grasped: self.grasped,
-            obj_goal_dist: (cube - self.goal).length(),
-            obj_speed: self.world.cube_velocity().length(),
-            arm_vel: norm(self.robot.arm.velocities()),
-            base_vel: norm(self.robot.base.twist()),
-            terminated: failed,
-            action_rate: diff.sqrt(),
-        };
-        let dt = if cfg.reward_dt_is_control_period { CONTROL_DT } else { SUBSTEP_DT };
-        self.terms = pick_terms(&self.weights, &facts, &self.thresholds, dt);
-        let at_goal = pick_success(&facts, &self.thresholds);
-        let timed_out = !failed && self.t >= cfg.episode_steps;
-        self.outcome = if collided {
-            PickOutcome::BaseCollision
-        } else if dropped {
-            PickOutcome::CubeDropped
-        } else if displaced {
-            PickOutcome::CubeDisplaced
-        } else if timed_out {
-            PickOutcome::TimeOut
-        } else {
-            PickOutcome::Running
-        };
-        let e = &mut self.episode;
-        e.steps = self.t;
-        if self.grasped {
-            e.grasped_ever = true;
-            e.first_grasp.get_or_insert(self.t);
-            let rest = self.world.table().top + 0.5 * cfg.physics.cube_size;
-            e.lifted_ever |= cube.z > rest + LIFT_HEIGHT;
-        }
-        if at_goal {
-            e.success_steps += 1;
-            e.first_success.get_or_insert(self.t);
-        }
-        self.prev_raw = raw;
-        if self.t.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS) {
-            self.depth_due = true;
-        }
-        StepResult {
-            reward: self.terms.total(),
-            terminated: failed,
-            truncated: timed_out,
-            success: timed_out && at_goal,
-        }
+        self.step_setpoint(&sp, raw)
     }
 
     fn observe(
