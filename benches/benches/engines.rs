@@ -13,7 +13,7 @@ use ramm_core::cpu::{self, Level};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
 use ramm_host::onnx;
-use ramm_tests::NaivePolicy;
+use ramm_testkit::NaivePolicy;
 use std::hint::black_box;
 use tract_onnx::prelude::*;
 

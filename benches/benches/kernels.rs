@@ -4,7 +4,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::nn::{Conv2d, Linear, Lstm, reference};
-use ramm_tests::values;
+use ramm_testkit::values;
 use std::hint::black_box;
 
 fn linear(c: &mut Criterion) {

@@ -6,7 +6,7 @@ use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
 use ramm_core::obs::DEPTH_LEN;
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
-use ramm_tests::{NaivePolicy, ShippedStudent, obs_at, random_blob};
+use ramm_testkit::{NaivePolicy, ShippedStudent, obs_at, random_blob};
 use ramm_weights::reference;
 use std::hint::black_box;
 

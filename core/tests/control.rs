@@ -10,7 +10,7 @@ use ramm_core::control::{
 use ramm_core::obs::{DEPTH_LEN, RobotState, TaskInput};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
-use ramm_tests::{AlignedBuf, blob_for, random_blob};
+use ramm_testkit::{AlignedBuf, blob_for, random_blob};
 
 const P: Micros = PERIOD_30HZ_US;
 

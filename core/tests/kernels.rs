@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
 use ramm_core::nn::{self, Conv2d, Linear, Lstm, reference};
-use ramm_tests::{Tol, values};
+use ramm_testkit::{Tol, values};
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]

@@ -18,7 +18,7 @@ use ramm_hal::runner::{Periodic, RunReport, Runner, RunnerConfig, StdTime, TickI
 use ramm_hal::safety::SafetyConfig;
 use ramm_hal::units::{Instant, PERIOD};
 use ramm_hal::vbus::{Bus, Port};
-use ramm_tests::ShippedStudent;
+use ramm_testkit::ShippedStudent;
 use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -19,7 +19,7 @@ use ramm_hal::ros::msg::Text;
 use ramm_hal::ros::node::{NodeConfig, Publisher};
 use ramm_hal::safety::{SafetyConfig, StopReason};
 use ramm_hal::units::Instant;
-use ramm_tests::ShippedStudent;
+use ramm_testkit::ShippedStudent;
 use ramm_weights::reference;
 use std::sync::Mutex;
 use std::time::{Duration, Instant as StdInstant, SystemTime, UNIX_EPOCH};

@@ -15,7 +15,7 @@ use ramm_hal::safety::{SafetyConfig, StopReason};
 use ramm_hal::sim::{SimBackend, SimWorld};
 use ramm_hal::types::{ArmPose, ArmRates, JointState, Odometry, Stamped, Twist};
 use ramm_hal::units::{Instant, Metres, PERIOD, Radians};
-use ramm_tests::ShippedStudent;
+use ramm_testkit::ShippedStudent;
 use ramm_weights::reference;
 
 /// A kinematic HSR: the base follows the commanded twist under its acceleration limits, the arm

@@ -4,7 +4,7 @@
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::weights::Blob;
 use ramm_host::onnx;
-use ramm_tests::{max_abs_diff, worse};
+use ramm_testkit::{max_abs_diff, worse};
 use tract_onnx::prelude::*;
 
 #[test]

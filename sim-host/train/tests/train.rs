@@ -10,7 +10,7 @@ use ramm_core::risk::{Distortion, RiskWeights};
 use ramm_core::weights::Blob;
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Dims, Env, Groups, StepResult, VecEnv};
-use ramm_tests::{max_abs_diff, worse};
+use ramm_testkit::{max_abs_diff, worse};
 use ramm_train::algo::{dppo, kl};
 use ramm_train::config::{Algorithm, SizeProfile, TrainConfig};
 use ramm_train::normaliser::Normaliser;

@@ -1,7 +1,8 @@
 //! Shared helpers of ramm's tests and benchmarks: named tolerance tiers, blob builders with
 //! deterministic random weights, and the naive whole-network reference policy.
 //!
-//! The workspace integration tests themselves live in `tests/tests/`.
+//! The workspace integration tests themselves are the `ramm-tests` package beside it
+//! (`tests/tests/`).
 #![allow(clippy::missing_panics_doc)]
 
 use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
@@ -281,7 +282,8 @@ pub fn golden_trace(bytes: &'static [u8]) -> String {
 /// The golden trace file `file` (in `tests/golden/`); with `RAMM_BLESS=1` (that value only:
 /// `0` or an empty value compare as usual), `got` is written to it first.
 pub fn golden_file(got: &str, file: &str) -> String {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden").join(file);
+    // The golden files are the data of the integration tests beside this crate (`tests/golden`).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../golden").join(file);
     if std::env::var("RAMM_BLESS").as_deref() == Ok("1") {
         std::fs::write(&path, got).expect("writing the golden file");
     }
