@@ -196,6 +196,8 @@ impl core::fmt::Display for CameraError {
     }
 }
 
+impl core::error::Error for CameraError {}
+
 /// Reprojects the depth image `src` of camera `from` (rows `step` elements apart; readings
 /// valid within `range` metres) into the policy's 87×58 z-depth `out` as camera `to` would see
 /// it, by the rules of the module documentation. Returns what was covered.

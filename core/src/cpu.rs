@@ -120,6 +120,8 @@ impl core::fmt::Display for ExpectedLevelError {
     }
 }
 
+impl core::error::Error for ExpectedLevelError {}
+
 /// The kernel level a test run must exercise, from the value of `RAMM_EXPECT_LEVEL`
 /// (`baseline`, `avx2`, `avx512-vnni`; `None`: what this processor offers).
 ///

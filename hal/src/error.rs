@@ -61,6 +61,8 @@ impl fmt::Display for ErrorKind {
     }
 }
 
+impl core::error::Error for ErrorKind {}
+
 /// A HAL error: anything that can say which [`ErrorKind`] it is.
 pub trait Error: fmt::Debug {
     /// The kind of this error.

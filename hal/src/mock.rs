@@ -35,6 +35,14 @@ impl crate::error::Error for MockError {
     }
 }
 
+impl core::fmt::Display for MockError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "mock robot: {}", self.0)
+    }
+}
+
+impl std::error::Error for MockError {}
+
 /// A scriptable robot.
 #[derive(Debug, Default)]
 pub struct MockRobot {

@@ -1,7 +1,8 @@
 //! The sim backend: the device traits over any simulated world, in simulated time.
 //!
-//! `ramm-host` implements [`SimWorld`] for the simulator's navigation task (`ramm_host::hal_sim`);
-//! the loop-in-sim tests and the main job drive that world through [`SimBackend`], the
+//! `ramm-host` implements [`SimWorld`] for the simulator's navigation and pick tasks
+//! (`ramm_host::hal_sim`); the loop-in-sim tests, the evaluation and the main job drive those
+//! worlds through [`SimBackend`], the
 //! [`Cycle`](crate::cycle::Cycle) and the [`Safety`](crate::safety::Safety) layer exactly as
 //! they drive the robot over CAN. The simulator cannot fail: the error type is
 //! [`Infallible`].

@@ -40,6 +40,19 @@ pub enum VbusError {
     Full,
 }
 
+impl core::fmt::Display for VbusError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            VbusError::Empty => f.write_str("virtual bus: nothing deliverable"),
+            VbusError::ErrorFrame(k) => write!(f, "virtual bus: error frame ({k})"),
+            VbusError::BusOff => f.write_str("virtual bus: the port is bus-off"),
+            VbusError::Full => f.write_str("virtual bus: no free port"),
+        }
+    }
+}
+
+impl core::error::Error for VbusError {}
+
 impl embedded_can::Error for VbusError {
     fn kind(&self) -> embedded_can::ErrorKind {
         match self {

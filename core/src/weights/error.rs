@@ -196,6 +196,8 @@ impl fmt::Display for ManifestError {
     }
 }
 
+impl core::error::Error for ManifestError {}
+
 /// Every way reading, writing or checking weights can fail.
 ///
 /// Every malformed input maps to one of these; no input makes the weights module panic.

@@ -56,6 +56,19 @@ pub enum ParseError {
     Data,
 }
 
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ParseError::Timestamp => "candump record: timestamp is not (SECONDS.MICROS)",
+            ParseError::Interface => "candump record: no interface name",
+            ParseError::Identifier => "candump record: no `#` or a bad identifier",
+            ParseError::Data => "candump record: bad data",
+        })
+    }
+}
+
+impl core::error::Error for ParseError {}
+
 fn hex(c: u8) -> Option<u8> {
     match c {
         b'0'..=b'9' => Some(c - b'0'),

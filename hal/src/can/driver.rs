@@ -80,6 +80,27 @@ impl Error for HsrCanError {
     }
 }
 
+impl core::fmt::Display for HsrCanError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            HsrCanError::BusOff => f.write_str("the CAN controller is bus-off"),
+            HsrCanError::Link(LinkFault::NoFrame) => f.write_str("CAN link: no frame in time"),
+            HsrCanError::Link(LinkFault::ErrorFrame(k)) => write!(f, "CAN link: error frame ({k})"),
+            HsrCanError::Link(LinkFault::BusOff) => f.write_str("CAN link: bus-off"),
+            HsrCanError::Link(LinkFault::TxFull) => f.write_str("CAN link: transmit queue full"),
+            HsrCanError::Link(LinkFault::Io) => f.write_str("CAN link: I/O error"),
+            HsrCanError::Protocol(p) => write!(f, "CAN protocol: {p}"),
+            HsrCanError::RobotFault(c) => write!(f, "robot fault: {c}"),
+            HsrCanError::EStop => f.write_str("the robot engaged its e-stop"),
+            HsrCanError::VersionMismatch { theirs } => {
+                write!(f, "the robot speaks protocol version {theirs}, expected {VERSION}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for HsrCanError {}
+
 impl HsrCanError {
     /// Ordering for "the most severe event of a poll".
     fn severity(&self) -> u8 {

@@ -169,6 +169,8 @@ impl fmt::Display for ProtocolError {
     }
 }
 
+impl core::error::Error for ProtocolError {}
+
 impl Message {
     /// The message's spec.
     pub const fn spec(&self) -> &'static MessageSpec {

@@ -423,6 +423,19 @@ impl FaultCode {
     }
 }
 
+impl core::fmt::Display for FaultCode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::CommandTimeout => "command timeout",
+            Self::HeartbeatLost => "controller heartbeat lost",
+            Self::VersionMismatch => "protocol version mismatch",
+            Self::MalformedCommand => "malformed command",
+            Self::DriveFault => "drive fault",
+            Self::LimitExceeded => "joint limit exceeded",
+        })
+    }
+}
+
 /// The controller's state in [`CTRL_HEARTBEAT`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CtrlState {

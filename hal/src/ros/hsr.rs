@@ -318,6 +318,8 @@ impl core::fmt::Display for ImageError {
     }
 }
 
+impl std::error::Error for ImageError {}
+
 /// The policy's 87×58 z-depth from a ROS depth image of camera `from` (its `CameraInfo`),
 /// reprojected into `to` with readings outside `range` invalid (NaN).
 ///

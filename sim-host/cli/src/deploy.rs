@@ -177,10 +177,9 @@ pub fn deployed_loop<'a>(
     b: &'a mut LoopBuffers,
 ) -> Result<ControlLoop<'a, 'a>> {
     let range = (policy.risk.beta_min, policy.risk.beta_max);
-    let net = Policy::new(policy.spec, blob, &mut b.memory, &mut b.scratch)
-        .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
+    let net = Policy::new(policy.spec, blob, &mut b.memory, &mut b.scratch).context("policy")?;
     let config = ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr(range, beta) };
-    ControlLoop::new(net, config, &mut b.obs).map_err(|e| anyhow::anyhow!("control loop: {e:?}"))
+    ControlLoop::new(net, config, &mut b.obs).context("control loop")
 }
 
 /// A point of the base frame in the odometry frame of `odom`.
@@ -220,7 +219,7 @@ fn coverage(robot: &Camera, policy: &Camera) -> Result<f32> {
         &policy.at_policy_size(),
         &mut out,
     )
-    .map_err(|e| anyhow::anyhow!("camera: {e}"))?;
+    .context("camera")?;
     Ok(c.covered_fraction())
 }
 
@@ -375,7 +374,7 @@ fn wait_ready(hsr: &mut RosHsr, clock: &mut StdTime, within: Duration) -> Result
     let mut depth = vec![0.0; DEPTH_LEN];
     loop {
         let now = clock.now();
-        hsr.poll(now).map_err(|e| anyhow::anyhow!("{e}"))?;
+        hsr.poll(now)?;
         let fresh =
             |s: Option<Instant>| s.is_some_and(|s| now.saturating_since(s).as_micros() < 200_000);
         let j = fresh(hsr.joint_state().ok().flatten().map(|s| s.stamp));
@@ -442,7 +441,6 @@ pub fn main(a: &Args) -> Result<()> {
         ..defaults
     };
     let mut hsr = RosHsr::connect(node, cfg.clone())
-        .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("connecting to the ROS master at {master}"))?;
     eprintln!("deploy: connected to {master} as {}", hsr.node().uri());
 
@@ -450,42 +448,34 @@ pub fn main(a: &Args) -> Result<()> {
     let op = Arc::clone(&operator);
     let (lo, hi) = (risk.beta_min, risk.beta_max);
     let subs = hsr.node();
-    let _beta = subs
-        .subscribe("/ramm/beta", move |m: Float64| {
-            let b = m.0 as f32;
-            let mut o = lock(&op);
-            if b.is_finite() && (lo..=hi).contains(&b) {
-                o.beta = Some(b);
-            } else {
-                o.beta_refused += 1;
-            }
-        })
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let _beta = subs.subscribe("/ramm/beta", move |m: Float64| {
+        let b = m.0 as f32;
+        let mut o = lock(&op);
+        if b.is_finite() && (lo..=hi).contains(&b) {
+            o.beta = Some(b);
+        } else {
+            o.beta_refused += 1;
+        }
+    })?;
     let op = Arc::clone(&operator);
-    let _goal = subs
-        .subscribe("/ramm/goal", move |m: PointStamped| {
-            let p = m.point.map(|v| v as f32);
-            let mut o = lock(&op);
-            if !p.iter().all(|v| v.is_finite()) {
-                o.goal_refused += 1;
-                return;
-            }
-            match m.header.frame_id.trim_start_matches('/') {
-                "odom" => o.goal_odom = Some(p),
-                "base_footprint" | "base_link" => o.goal_base_pending = Some(p),
-                _ => o.goal_refused += 1,
-            }
-        })
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let _goal = subs.subscribe("/ramm/goal", move |m: PointStamped| {
+        let p = m.point.map(|v| v as f32);
+        let mut o = lock(&op);
+        if !p.iter().all(|v| v.is_finite()) {
+            o.goal_refused += 1;
+            return;
+        }
+        match m.header.frame_id.trim_start_matches('/') {
+            "odom" => o.goal_odom = Some(p),
+            "base_footprint" | "base_link" => o.goal_base_pending = Some(p),
+            _ => o.goal_refused += 1,
+        }
+    })?;
     let op = Arc::clone(&operator);
-    let _start = subs
-        .subscribe("/ramm/episode_start", move |_: Empty| lock(&op).episode_start = true)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let status =
-        subs.advertise::<Text>("/ramm/status", true).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let trace = subs
-        .advertise::<Text>(crate::session::TICK_TOPIC, false)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let _start =
+        subs.subscribe("/ramm/episode_start", move |_: Empty| lock(&op).episode_start = true)?;
+    let status = subs.advertise::<Text>("/ramm/status", true)?;
+    let trace = subs.advertise::<Text>(crate::session::TICK_TOPIC, false)?;
 
     // The head pose of training: pan 0, tilt −30°.
     let head = [0.0, -std::f64::consts::FRAC_PI_6];
@@ -494,7 +484,7 @@ pub fn main(a: &Args) -> Result<()> {
     let t0 = std::time::Instant::now();
     loop {
         use ramm_hal::device::Clock;
-        hsr.poll(clock.now()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        hsr.poll(clock.now())?;
         let [pan, tilt] = hsr.head_pose();
         if (f64::from(pan) - head[0]).abs() < 0.02 && (f64::from(tilt) - head[1]).abs() < 0.02 {
             break;

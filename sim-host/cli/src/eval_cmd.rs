@@ -333,7 +333,7 @@ fn record(
         collision: five(&collision)?,
     });
     let mut buf = vec![0u8; 4096];
-    let n = m.write(&mut buf).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let n = m.write(&mut buf).with_context(|| path.display().to_string())?;
     ramm_host::atomic::write(&path, &buf[..n])?;
     Ok(path)
 }

@@ -1,7 +1,7 @@
 //! `ramm export int8`: calibrate, quantise, check and write the int8 student.
 
 use crate::export::Int8Args;
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use ramm_core::arch::NAV_STUDENT_CPU;
 use ramm_core::obs::{Role, Task};
 use ramm_core::policy::Tap;
@@ -86,7 +86,7 @@ pub fn main(a: &Int8Args) -> Result<()> {
         scale: q.map(|(s, _)| s),
         zero_point: q.map(|(_, z)| z),
     });
-    m.check(&qblob, spec).map_err(|e| anyhow!("int8 manifest: {e}"))?;
+    m.check(&qblob, spec).context("int8 manifest")?;
     let mut json = vec![0u8; 8192];
     let n = m.write(&mut json)?;
     json.truncate(n);

@@ -339,8 +339,7 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                 (Some(p), Some(b)) if p.role() == Role::Student => {
                     let id = EpisodeId::new(level, args.seed, ep, beta);
                     let range = (p.risk.beta_min, p.risk.beta_max);
-                    let e =
-                        student_episode::<PickTask>(&cfg, id, &p.blob(), range, b, None, None)?;
+                    let e = student_episode::<PickTask>(&cfg, id, &p.blob(), range, b, None, None)?;
                     (e.task, e.ret)
                 }
                 (Some(p), Some(_)) => {

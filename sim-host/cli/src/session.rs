@@ -169,7 +169,7 @@ fn header_stamp(data: &[u8]) -> Option<Time> {
 }
 
 pub fn main(a: &Args) -> Result<()> {
-    let bag = Bag::open(&a.bag).map_err(|e| anyhow::anyhow!("{}: {e}", a.bag.display()))?;
+    let bag = Bag::open(&a.bag).with_context(|| a.bag.display().to_string())?;
     let policy = ramm_host::policy_file::PolicyFile::load("replay", &a.weights)?;
     let t = Topics::default();
     fn by_stamp<'b>(bag: &'b Bag, topic: &'b str) -> BTreeMap<Time, &'b [u8]> {
@@ -186,8 +186,7 @@ pub fn main(a: &Args) -> Result<()> {
     let deploy_node =
         bag.on(TICK_TOPIC).next().map(|(c, _)| c.callerid.clone()).unwrap_or_default();
     for (_, m) in bag.on(TICK_TOPIC) {
-        let line =
-            msg::Text::from_bytes(&m.data).map_err(|e| anyhow::anyhow!("{TICK_TOPIC}: {e}"))?;
+        let line = msg::Text::from_bytes(&m.data).context(TICK_TOPIC)?;
         ticks.push(
             TickTrace::parse(&line.0).with_context(|| format!("{TICK_TOPIC}: {:?}", line.0))?,
         );
@@ -248,10 +247,10 @@ pub fn main(a: &Args) -> Result<()> {
                         format!("tick {}: no camera_info before the image", tr.k)
                     })?;
                 let info = msg::CameraInfo::from_bytes(info)?;
-                let from = Camera::from_ros(info.width, info.height, &info.k)
-                    .map_err(|e| anyhow::anyhow!("camera_info: {e}"))?;
+                let from =
+                    Camera::from_ros(info.width, info.height, &info.k).context("camera_info")?;
                 depth = depth_of(&img, &from, &to, depth_range)
-                    .map_err(|e| anyhow::anyhow!("tick {}: {e}", tr.k))?;
+                    .with_context(|| format!("tick {}", tr.k))?;
                 depth_id = Some(id);
             }
             depth_stamp = Instant::from_micros(us);

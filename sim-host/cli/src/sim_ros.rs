@@ -88,20 +88,16 @@ struct Robot {
 
 impl Robot {
     fn new(node: &Node, camera: CameraModel) -> Result<Self> {
-        let e = |e: ramm_hal::ros::node::NodeError| anyhow::anyhow!("{e}");
         let t = ramm_hal::ros::hsr::Topics::default();
         Ok(Self {
-            joints: node.advertise(&t.joint_states, false).map_err(e)?,
-            odom: node.advertise(&t.odom, false).map_err(e)?,
-            depth: node.advertise(&t.depth_image, false).map_err(e)?,
-            info: node.advertise(&t.camera_info, false).map_err(e)?,
-            runstop: node.advertise(&t.runstop, false).map_err(e)?,
-            bumpers: [
-                node.advertise(&t.bumpers[0], false).map_err(e)?,
-                node.advertise(&t.bumpers[1], false).map_err(e)?,
-            ],
-            goal: node.advertise("/ramm/goal", true).map_err(e)?,
-            start: node.advertise("/ramm/episode_start", false).map_err(e)?,
+            joints: node.advertise(&t.joint_states, false)?,
+            odom: node.advertise(&t.odom, false)?,
+            depth: node.advertise(&t.depth_image, false)?,
+            info: node.advertise(&t.camera_info, false)?,
+            runstop: node.advertise(&t.runstop, false)?,
+            bumpers: [node.advertise(&t.bumpers[0], false)?, node.advertise(&t.bumpers[1], false)?],
+            goal: node.advertise("/ramm/goal", true)?,
+            start: node.advertise("/ramm/episode_start", false)?,
             camera: camera.camera(),
         })
     }
@@ -211,7 +207,12 @@ pub fn main(a: &Args) -> Result<()> {
             let mut out = Vec::new();
             for ep in 0..a.episodes {
                 let id = EpisodeId::new(level, a.seed, ep, a.beta);
-                out.push(student_episode::<ramm_sim::env::nav::NavTask>(&shared, id, &blob, range, &mut b, None, None)?.outcome);
+                out.push(
+                    student_episode::<ramm_sim::env::nav::NavTask>(
+                        &shared, id, &blob, range, &mut b, None, None,
+                    )?
+                    .outcome,
+                );
             }
             eprintln!("sim-ros: in-process, the same episodes: {out:?}");
             Some(out)
@@ -222,20 +223,17 @@ pub fn main(a: &Args) -> Result<()> {
     if let Some(m) = &a.master {
         nc.master_uri = m.clone();
     }
-    let node = Node::start(nc).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let node = Node::start(nc)?;
     let robot = Robot::new(&node, camera)?;
     let cmds = Arc::new(Mutex::new(Commands { head: [0.0, 0.0], ..Default::default() }));
     let t = ramm_hal::ros::hsr::Topics::default();
-    let e = |e: ramm_hal::ros::node::NodeError| anyhow::anyhow!("{e}");
     let c = Arc::clone(&cmds);
-    let _twist = node
-        .subscribe(&t.command_velocity, move |m: msg::Twist| {
-            let mut c = lock(&c);
-            let now = StdInstant::now();
-            c.twist = Some(([m.linear[0] as f32, m.linear[1] as f32, m.angular[2] as f32], now));
-            c.any = Some(now);
-        })
-        .map_err(e)?;
+    let _twist = node.subscribe(&t.command_velocity, move |m: msg::Twist| {
+        let mut c = lock(&c);
+        let now = StdInstant::now();
+        c.twist = Some(([m.linear[0] as f32, m.linear[1] as f32, m.angular[2] as f32], now));
+        c.any = Some(now);
+    })?;
     let by_name = |m: &msg::JointTrajectory, names: &[&str]| -> Option<Vec<f32>> {
         let p = m.points.first()?;
         names
@@ -247,33 +245,27 @@ pub fn main(a: &Args) -> Result<()> {
             .collect()
     };
     let c = Arc::clone(&cmds);
-    let _arm = node
-        .subscribe(&t.arm_command, move |m: msg::JointTrajectory| {
-            if let Some(q) = by_name(&m, &ARM_JOINT_NAMES) {
-                let mut c = lock(&c);
-                c.arm = q.try_into().ok();
-                c.any = Some(StdInstant::now());
-            }
-        })
-        .map_err(e)?;
+    let _arm = node.subscribe(&t.arm_command, move |m: msg::JointTrajectory| {
+        if let Some(q) = by_name(&m, &ARM_JOINT_NAMES) {
+            let mut c = lock(&c);
+            c.arm = q.try_into().ok();
+            c.any = Some(StdInstant::now());
+        }
+    })?;
     let c = Arc::clone(&cmds);
-    let _head = node
-        .subscribe(&t.head_command, move |m: msg::JointTrajectory| {
-            if let Some(h) = by_name(&m, &HEAD_JOINTS) {
-                let mut c = lock(&c);
-                c.head = [h[0], h[1]];
-                c.any = Some(StdInstant::now());
-            }
-        })
-        .map_err(e)?;
+    let _head = node.subscribe(&t.head_command, move |m: msg::JointTrajectory| {
+        if let Some(h) = by_name(&m, &HEAD_JOINTS) {
+            let mut c = lock(&c);
+            c.head = [h[0], h[1]];
+            c.any = Some(StdInstant::now());
+        }
+    })?;
     let c = Arc::clone(&cmds);
-    let _gripper = node
-        .subscribe(&t.gripper_command, move |m: msg::JointTrajectory| {
-            if let Some(g) = by_name(&m, &[HAND_JOINT]) {
-                lock(&c).gripper = Some(if g[0] > 0.0 { Gripper::Open } else { Gripper::Close });
-            }
-        })
-        .map_err(e)?;
+    let _gripper = node.subscribe(&t.gripper_command, move |m: msg::JointTrajectory| {
+        if let Some(g) = by_name(&m, &[HAND_JOINT]) {
+            lock(&c).gripper = Some(if g[0] > 0.0 { Gripper::Open } else { Gripper::Close });
+        }
+    })?;
 
     let mut world = NavWorld::new(cfg, level, a.seed);
     let period = Duration::from_micros(33_333);

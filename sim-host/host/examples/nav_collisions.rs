@@ -10,7 +10,6 @@
 //! VERBOSE=1 ...     # also one line per collision
 //! ```
 use ramm_core::obs::Role;
-use ramm_core::weights::Blob;
 use ramm_host::eval::play;
 use ramm_host::hal_sim::rollout_streams;
 use ramm_host::policy_file::PolicyFile;

@@ -24,8 +24,8 @@
 
 use ramm_core::action::{Gripper, HSR, Setpoint};
 use ramm_core::obs::{
-    ARM_JOINTS, BASE_ACTIONS, DEPTH_EVERY_TICKS, NAV_ACTIONS, PICK_ACTIONS, TaskInput, common,
-    nav, pick,
+    ARM_JOINTS, BASE_ACTIONS, DEPTH_EVERY_TICKS, NAV_ACTIONS, PICK_ACTIONS, TaskInput, common, nav,
+    pick,
 };
 use ramm_hal::sim::SimWorld;
 use ramm_hal::types::{ArmPose, ArmRates, JointState, Odometry, Twist};
@@ -536,6 +536,7 @@ pub fn student_episode<T: DeployTask>(
     mut on_obs: Option<&mut ObsHook<'_>>,
 ) -> anyhow::Result<DeployedEpisode<T>> {
     let EpisodeId { level, seed, episode: ep, beta, rollout, beta_plan, beta_rule } = id;
+    use anyhow::Context;
     use ramm_core::control::{ControlConfig, ControlLoop};
     use ramm_core::policy::Policy;
     use ramm_hal::cycle::{Cycle, TickInput};
@@ -552,27 +553,23 @@ pub fn student_episode<T: DeployTask>(
     if world.task_input().task() != b.spec.task {
         anyhow::bail!("{} is not a student of this task", b.spec.name());
     }
-    let policy = Policy::new(b.spec, blob, &mut b.memory, &mut b.scratch)
-        .map_err(|e| anyhow::anyhow!("student: {e}"))?;
+    let policy = Policy::new(b.spec, blob, &mut b.memory, &mut b.scratch).context("student")?;
     let config = ControlConfig { beta_rule, ..ControlConfig::hsr(beta_range, 0.0) };
-    let mut ctl = ControlLoop::new(policy, config, &mut b.obs)
-        .map_err(|e| anyhow::anyhow!("control loop: {e:?}"))?;
+    let mut ctl = ControlLoop::new(policy, config, &mut b.obs).context("control loop")?;
     let mut robot = SimBackend::new(&mut world);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut now = Instant::from_micros(1_000_000);
     let mut depth_stamp = now;
     let mut ret = 0.0f64;
     let mut terms = vec![0.0f64; robot.world().task().step_terms().len()];
-    robot.poll(now).map_err(|e| anyhow::anyhow!("sim backend: {e:?}"))?;
+    robot.poll(now).context("sim backend")?;
     let mut first = true;
     let (mut twist_change, mut last_twist) = (0.0f64, [0.0f32; 3]);
     while !robot.world().done() {
         if let Some(f) = on_tick.as_deref_mut() {
             f(robot.world().task());
         }
-        if let Some(t) =
-            robot.depth_frame(&mut b.depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?
-        {
+        if let Some(t) = robot.depth_frame(&mut b.depth).context("depth")? {
             depth_stamp = t;
         }
         let input = TickInput {
@@ -629,7 +626,8 @@ mod pick_tests {
     #[test]
     fn raw_pick_action_for_keeps_the_gripper_on_hold() {
         let q = [0.3, -1.57, 0.2, -0.1, 0.5];
-        let mut sp = Setpoint { base_twist: [0.1, 0.0, 0.0], arm_targets: q, gripper: Gripper::Hold };
+        let mut sp =
+            Setpoint { base_twist: [0.1, 0.0, 0.0], arm_targets: q, gripper: Gripper::Hold };
         assert_eq!(raw_pick_action_for(&sp, &q, 0.7)[NAV_ACTIONS], 0.7);
         sp.gripper = Gripper::Open;
         assert_eq!(raw_pick_action_for(&sp, &q, -1.0)[NAV_ACTIONS], 1.0);
@@ -714,7 +712,10 @@ mod pick_tests {
             assert_eq!(cycle.safety().stats().safe_ticks, 0);
             let (d, h) = (direct.episode(), robot.world().task().episode());
             assert_eq!(robot.world().outcome(), direct.outcome(), "episode {episode}");
-            assert!(h.first_success.is_some(), "episode {episode}: the cube never reached the goal");
+            assert!(
+                h.first_success.is_some(),
+                "episode {episode}: the cube never reached the goal"
+            );
             assert_eq!(d.grasped_ever, h.grasped_ever, "episode {episode}");
         }
     }

@@ -4,7 +4,7 @@
 //!
 //! | module | owns |
 //! |---|---|
-//! | [`hal_sim`] | the navigation task as the HAL's `SimWorld`; the student through `ControlLoop → Cycle → SimBackend` |
+//! | [`hal_sim`] | both tasks as the HAL's `SimWorld`; a student of either through `ControlLoop → Cycle → SimBackend` |
 //! | [`eval`] | rollouts per β, stratified-bootstrap intervals, IQM, CVaR-20, summaries and figures |
 //! | [`quantize`] | the int8 student: calibration, error report |
 //! | [`onnx`] | the student as an ONNX model |

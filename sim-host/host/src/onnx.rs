@@ -18,7 +18,7 @@
 //! The protobuf is written by hand (ONNX's `ModelProto`, the few fields used), so the export
 //! needs no code generator.
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result};
 use ramm_core::arch::PolicySpec;
 use ramm_core::obs::NORM_EPS;
 use ramm_core::weights::Blob;
@@ -164,9 +164,9 @@ fn onnx_gates(w: &[f32]) -> Vec<f32> {
 /// # Errors
 /// A blob that is not an f32 policy of `spec`.
 pub fn export(spec: &PolicySpec, blob: &Blob<'_>) -> Result<Vec<u8>> {
-    blob.check_spec(spec).map_err(|e| anyhow!("the f32 blob: {e}"))?;
+    blob.check_spec(spec).context("the f32 blob")?;
     let t = |name: &str| -> Result<&[f32]> {
-        blob.tensor(name).and_then(|t| t.as_f32()).map_err(|e| anyhow!("{name}: {e}"))
+        blob.tensor(name).and_then(|t| t.as_f32()).with_context(|| name.to_string())
     };
     let (p, hn, enc) = (spec.proprio, spec.hidden, &spec.encoder);
     let (ih, iw) = enc.image.dims();

@@ -15,7 +15,7 @@
 //!    f32 value quantised with the same parameters (in LSBs), and the action error.
 
 use crate::hal_sim::{EpisodeId, StudentBuffers, student_episode};
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use ramm_core::arch::PolicySpec;
 use ramm_core::math::elu;
 use ramm_core::policy::{Format, Policy, Tap};
@@ -140,7 +140,7 @@ fn load<'w, 'm>(
     memory: &'m mut [f32],
     scratch: &'m mut [f32],
 ) -> Result<Policy<'w, 'm>> {
-    Policy::new(spec, blob, memory, scratch).map_err(|e| anyhow!("{}: {e}", spec.name()))
+    Policy::new(spec, blob, memory, scratch).context(spec.name())
 }
 
 /// The activation ranges of the f32 policy `blob` over the episodes of `rec`, recorded with
@@ -295,7 +295,7 @@ pub fn quantize(spec: &'static PolicySpec, blob: &Blob<'_>, r: &Ranges) -> Resul
         }
     }
     let f = |name: &str| -> Result<&[f32]> {
-        blob.tensor(name).and_then(|t| t.as_f32()).map_err(|e| anyhow!("{name}: {e}"))
+        blob.tensor(name).and_then(|t| t.as_f32()).with_context(|| name.to_string())
     };
     let q = activation_qparams(spec, r);
     let qp = |t: Tap| q[t.id()];
@@ -307,7 +307,7 @@ pub fn quantize(spec: &'static PolicySpec, blob: &Blob<'_>, r: &Ranges) -> Resul
     let mut descs = table.iter().take(n);
     let mut put = |bytes: &[u8]| -> Result<()> {
         let d = descs.next().context("tensor table")?;
-        w.add_raw(d.name, d.dtype, d.dims(), bytes).map_err(|e| anyhow!("{}: {e}", d.name))
+        w.add_raw(d.name, d.dtype, d.dims(), bytes).context(d.name)
     };
     let i32b = |v: &[i32]| bytemuck::cast_slice::<i32, u8>(v).to_vec();
     let i8b = |v: &[i8]| bytemuck::cast_slice::<i8, u8>(v).to_vec();
@@ -388,7 +388,7 @@ pub fn quantize(spec: &'static PolicySpec, blob: &Blob<'_>, r: &Ranges) -> Resul
     put(&f32b(&l.acc_scale.iter().map(|&s| s as f32).collect::<Vec<_>>()))?;
     let used = w.finish()?;
     let bytes = bytemuck::cast_slice::<u128, u8>(&store)[..used].to_vec();
-    Blob::parse(&bytes).map_err(|e| anyhow!("written int8 blob: {e}"))?;
+    Blob::parse(&bytes).context("written int8 blob")?;
     Ok(bytes)
 }
 

@@ -47,7 +47,7 @@ pub fn blob_bytes(
     let mut w = BlobWriter::new(&mut buf, spec.fingerprint(), tensors.len())?;
     for ((_, t), desc) in tensors.iter().zip(table.iter()) {
         let data = Vec::<f32>::try_from(t.view([-1])).context("tensor to f32")?;
-        w.add_tensor(desc, &data).map_err(|e| anyhow::anyhow!("{}: {e}", desc.name))?;
+        w.add_tensor(desc, &data).context(desc.name)?;
     }
     let n = w.finish()?;
     buf.truncate(n);
@@ -68,9 +68,8 @@ pub fn write(
 ) -> Result<PathBuf> {
     let bytes = blob_bytes(vars, prefix, spec)?;
     let aligned = AlignedBlob::new(&bytes);
-    let blob = Blob::parse(aligned.bytes())
-        .map_err(|e| anyhow::anyhow!("exported blob does not parse: {e}"))?;
-    blob.check_spec(spec).map_err(|e| anyhow::anyhow!("exported blob: {e}"))?;
+    let blob = Blob::parse(aligned.bytes()).context("exported blob does not parse")?;
+    blob.check_spec(spec).context("exported blob")?;
     let manifest = Manifest::new(
         spec,
         &blob,
@@ -110,12 +109,12 @@ pub fn load_blob(
     spec: &PolicySpec,
     blob: &Blob<'_>,
 ) -> Result<()> {
-    blob.check_spec(spec).map_err(|e| anyhow::anyhow!("teacher blob: {e}"))?;
+    blob.check_spec(spec).context("teacher blob")?;
     let (table, n) = spec.tensors();
     for desc in table.iter().take(n) {
         let key = super::model::var_name(prefix, desc.name);
         let var = vars.get(&key).ok_or_else(|| anyhow::anyhow!("no variable {key}"))?;
-        let data = blob.f32_tensor(desc).map_err(|e| anyhow::anyhow!("{}: {e}", desc.name))?;
+        let data = blob.f32_tensor(desc).context(desc.name)?;
         let t = Tensor::from_slice(data).view(var.size().as_slice());
         let mut v = var.shallow_clone();
         tch::no_grad(|| v.copy_(&t));

@@ -97,7 +97,7 @@ pub fn critic_traces(
         let (mut memory, mut scratch) =
             (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
         let mut net = Policy::new(spec, &blob, &mut memory, &mut scratch)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", teacher.label))?;
+            .with_context(|| teacher.label.clone())?;
         let dims = task.dims();
         let (mut actor, mut crit) = (vec![0.0f32; dims.actor], vec![0.0f32; dims.critic]);
         let mut action = vec![0.0f32; dims.action];
@@ -197,7 +197,5 @@ pub fn write_figure(path: &Path, traces: &[CriticTrace]) -> Result<()> {
         })
         .collect();
     let f = std::fs::File::create(path).with_context(|| path.display().to_string())?;
-    figure(&panels, panels.len().min(3))
-        .write_png(std::io::BufWriter::new(f))
-        .map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(figure(&panels, panels.len().min(3)).write_png(std::io::BufWriter::new(f))?)
 }

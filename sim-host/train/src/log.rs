@@ -229,5 +229,5 @@ pub fn plot_columns(log: &Path, png: &Path, columns: &[&str]) -> Result<()> {
         });
     }
     let f = std::fs::File::create(png).with_context(|| png.display().to_string())?;
-    figure(&panels, 3).write_png(std::io::BufWriter::new(f)).map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(figure(&panels, 3).write_png(std::io::BufWriter::new(f))?)
 }

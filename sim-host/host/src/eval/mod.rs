@@ -407,8 +407,7 @@ pub fn play<T: Env>(
     mut on_step: impl FnMut(&T),
 ) -> Result<(f64, u32, Vec<f64>)> {
     let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut net = Policy::new(spec, blob, &mut memory, &mut scratch)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", spec.name()))?;
+    let mut net = Policy::new(spec, blob, &mut memory, &mut scratch).context(spec.name())?;
     let mut obs = vec![0.0f32; spec.obs_len()];
     let mut action = vec![0.0f32; spec.actions];
     let (mut ret, mut steps) = (0.0f64, 0u32);
@@ -422,7 +421,7 @@ pub fn play<T: Env>(
             }
             Role::Student => task.observe(Groups::STUDENT, rng, &mut [], &mut [], &mut obs),
         }
-        net.step(&obs, &mut action).map_err(|e| anyhow::anyhow!("{}: {e}", spec.name()))?;
+        net.step(&obs, &mut action).context(spec.name())?;
         let r = task.step(&action, rng);
         ret += f64::from(r.reward);
         terms.iter_mut().zip(terms_of(task)).for_each(|(s, &t)| *s += f64::from(t));

@@ -340,7 +340,7 @@ fn with_interval(i: Interval, scale: f64) -> (f64, Option<(f64, f64)>) {
 
 fn write_png(path: &Path, panels: &[Panel], cols: usize) -> Result<()> {
     let f = std::fs::File::create(path).with_context(|| path.display().to_string())?;
-    figure(panels, cols).write_png(std::io::BufWriter::new(f)).map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(figure(panels, cols).write_png(std::io::BufWriter::new(f))?)
 }
 
 /// Writes the figures into `dir`: `rates.png` (task rates against β), `returns.png` (mean
