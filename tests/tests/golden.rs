@@ -7,7 +7,7 @@
 //! Overwrite switch: `RAMM_BLESS=1 cargo test -p ramm-tests --test golden`.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_tests::{golden_commands as commands, golden_file, golden_trace as trace_of};
+use ramm_testkit::{golden_commands as commands, golden_file, golden_trace as trace_of};
 use ramm_weights::reference;
 
 fn trace() -> String {

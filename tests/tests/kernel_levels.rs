@@ -5,12 +5,12 @@
 //! `RAMM_EXPECT_LEVEL` names (default: what this processor offers) did not run.
 
 use ramm_core::cpu::{self, Level};
-use ramm_tests::{golden_file, golden_trace};
+use ramm_testkit::{golden_file, golden_trace};
 
 #[test]
 fn every_kernel_level_reproduces_the_golden_traces() {
     let have = cpu::detected();
-    let expect = ramm_tests::expected_level();
+    let expect = ramm_testkit::expected_level();
     let mut ran = Vec::new();
     for level in Level::ALL {
         if level > have {

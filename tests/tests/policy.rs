@@ -1,10 +1,10 @@
 //! The policy against the naive forward pass built from the reference kernels
-//! (`ramm_tests::NaivePolicy`), and its loading errors.
+//! (`ramm_testkit::NaivePolicy`), and its loading errors.
 
 use ramm_core::arch::{self, NAV_STUDENT_CPU, NAV_TEACHER_CPU, PolicySpec};
 use ramm_core::policy::{Policy, PolicyError};
 use ramm_core::weights::{Blob, WeightsError};
-use ramm_tests::{NaivePolicy, Tol, obs_at, random_blob, values};
+use ramm_testkit::{NaivePolicy, Tol, obs_at, random_blob, values};
 
 fn parity(spec: &'static PolicySpec, steps: u64) {
     let buf = random_blob(spec, 7);
@@ -103,7 +103,7 @@ fn loading_errors_are_typed() {
     let err = Policy::new(spec, &blob, &mut small, &mut scr).unwrap_err();
     assert!(matches!(err, PolicyError::BufferTooSmall { which: "memory", .. }), "{err:?}");
 
-    let nan = ramm_tests::blob_for(spec, |i, name, n| {
+    let nan = ramm_testkit::blob_for(spec, |i, name, n| {
         let mut v = values(i as u64, n, 0.1);
         if name == "lstm.weight_hh" {
             v[17] = f32::NAN;
@@ -117,7 +117,7 @@ fn loading_errors_are_typed() {
     let err = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap_err();
     assert_eq!(err, PolicyError::NonFiniteWeight { tensor: "lstm.weight_hh" });
 
-    let neg = ramm_tests::blob_for(spec, |i, name, n| {
+    let neg = ramm_testkit::blob_for(spec, |i, name, n| {
         let v = values(i as u64, n, 0.1);
         if name == "obs_norm.std" { v.iter().map(|x| -x.abs() - 0.1).collect() } else { v }
     });
