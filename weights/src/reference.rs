@@ -37,9 +37,12 @@ pub fn frame(step: usize) -> (obs::RobotState, obs::TaskInput) {
     (robot, task)
 }
 
-/// The depth frame at `step` (it changes every third step).
+/// Control ticks per depth frame (the camera's 10 Hz against the loop's 30 Hz).
+const DEPTH_EVERY: usize = ramm_core::obs::DEPTH_EVERY_TICKS as usize;
+
+/// The depth frame at `step` (it changes every [`DEPTH_EVERY`]th step).
 pub fn depth(step: usize, out: &mut [f32]) {
-    let k = (step / 3) as f32;
+    let k = (step / DEPTH_EVERY) as f32;
     for (i, d) in out.iter_mut().take(DEPTH_LEN).enumerate() {
         let (row, col) = ((i / DEPTH_W) as f32, (i % DEPTH_W) as f32);
         // Floor seen 30° down: nearer towards the bottom rows.
@@ -60,9 +63,9 @@ pub fn now(step: usize) -> Micros {
     step as Micros * PERIOD_30HZ_US
 }
 
-/// Capture time of the depth frame in use at `step` (a new frame every third step).
+/// Capture time of the depth frame in use at `step` (a new frame every [`DEPTH_EVERY`]th step).
 pub fn depth_stamp(step: usize) -> Micros {
-    now(step - step % 3)
+    now(step - step % DEPTH_EVERY)
 }
 
 /// The sensor frame of `step`; `depth` must hold the output of [`depth`] for `step`.

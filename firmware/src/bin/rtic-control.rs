@@ -111,9 +111,9 @@ mod app {
             let lag = now - next.as_ticks();
             max_lag = max_lag.max(lag);
             // The sensors of this tick: the reference sequence, stamped by our clock (a new depth
-            // frame every third tick, as the 10 Hz camera under 30 Hz control).
+            // frame every `DEPTH_EVERY_TICKS` ticks, as the 10 Hz camera under 30 Hz control).
             reference::depth(step, depth);
-            if step % 3 == 0 {
+            if step.is_multiple_of(ramm_core::obs::DEPTH_EVERY_TICKS as usize) {
                 depth_stamp = now;
             }
             let mut frame = reference::sensor_frame(step, depth);

@@ -67,7 +67,7 @@ pub fn main(args: &Args) -> Result<()> {
             let mut frame = reference::sensor_frame(step, &depth);
             let now = reference::now(t);
             frame.proprio_stamp = now;
-            frame.depth_stamp = reference::now(t - t % 3);
+            frame.depth_stamp = reference::depth_stamp(t);
             frame.episode_start = step == 0;
             if args.fault_every > 0 && t > 0 && t % args.fault_every == 0 {
                 if (t / args.fault_every) % 2 == 1 {
