@@ -30,8 +30,9 @@ pub const MAX_CONV: usize = 3;
 /// Most tensors a policy blob holds (normaliser 2, convs 2·3, fc 2, LSTM 4, MLP 6).
 pub const MAX_TENSORS: usize = 20;
 
-/// Size profile.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Size profile (training configs name it `cpu` or `paper`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Profile {
     /// Small: trains on two CPU cores (LSTM 128).
     Cpu,

@@ -181,13 +181,14 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     use ramm_core::obs::Task;
     use ramm_sim::env::nav::NavTask;
     use ramm_sim::env::vec_env::{Groups, VecEnv};
-    use ramm_train::config::{SizeProfile, TrainConfig};
+    use ramm_core::arch::Profile;
+    use ramm_train::config::TrainConfig;
     use ramm_train::{ppo::Learner, runner};
     ramm_train::keep_freed_memory();
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1 (the warm-up is not counted)");
     tch::set_num_threads(threads);
     let (a, d) = runner::parse_algo(algo)?;
-    let mut cfg = TrainConfig::preset(Task::Navigation, a, d, SizeProfile::Cpu);
+    let mut cfg = TrainConfig::preset(Task::Navigation, a, d, Profile::Cpu);
     cfg.envs = envs;
     cfg.steps_per_env = steps;
     cfg.schedule = ramm_train::config::LrSchedule::Fixed;

@@ -48,12 +48,13 @@ pub struct Args {
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
     use anyhow::bail;
-    use ramm_train::config::{SizeProfile, TrainConfig};
+    use ramm_core::arch::Profile;
+    use ramm_train::config::TrainConfig;
     use ramm_train::runner;
     let task = a.task;
     let profile = match a.profile.as_str() {
-        "cpu" => SizeProfile::Cpu,
-        "paper" => SizeProfile::Paper,
+        "cpu" => Profile::Cpu,
+        "paper" => Profile::Paper,
         p => bail!("unknown profile {p:?}: cpu or paper"),
     };
     let (algo, distortion) = runner::parse_algo(&a.algo)?;

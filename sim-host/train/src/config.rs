@@ -1,7 +1,7 @@
 //! Typed training configuration (TOML), with two profiles of defaults.
 //!
 //! [`TrainConfig::preset`] gives the paper's hyperparameter table (docs/reference/rl-spec.md §1.8)
-//! for [`SizeProfile::Paper`] and a version sized for a 2-core CPU for [`SizeProfile::Cpu`]; a TOML
+//! for [`Profile::Paper`] and a version sized for a 2-core CPU for [`Profile::Cpu`]; a TOML
 //! file overrides any field, and unknown fields are errors. The resolved config is saved with every
 //! run (`config.toml` in the run directory) and is what a resumed run reads back.
 //!
@@ -27,26 +27,6 @@ pub enum Algorithm {
     Dppo,
 }
 
-/// Size profile of the networks (the core's [`Profile`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SizeProfile {
-    /// LSTM 128, sized for two CPU cores.
-    Cpu,
-    /// The paper's sizes.
-    Paper,
-}
-
-impl SizeProfile {
-    /// The core's profile.
-    pub fn arch(self) -> Profile {
-        match self {
-            SizeProfile::Cpu => Profile::Cpu,
-            SizeProfile::Paper => Profile::Paper,
-        }
-    }
-}
-
 /// Learning-rate schedule.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -69,7 +49,7 @@ pub struct TrainConfig {
     /// (PPO and neutral DPPO draw β = 0, the actor still sees the input).
     pub distortion: Distortion,
     /// Network sizes.
-    pub profile: SizeProfile,
+    pub profile: Profile,
     /// Seed of the envs, the initial weights and the action noise.
     pub seed: u64,
     /// Parallel envs.
@@ -144,7 +124,7 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self::preset(Task::Navigation, Algorithm::Dppo, Distortion::Wang, SizeProfile::Cpu)
+        Self::preset(Task::Navigation, Algorithm::Dppo, Distortion::Wang, Profile::Cpu)
     }
 }
 
@@ -193,11 +173,11 @@ impl TrainConfig {
         task: Task,
         algorithm: Algorithm,
         distortion: Distortion,
-        profile: SizeProfile,
+        profile: Profile,
     ) -> Self {
         let nav = task == Task::Navigation;
         let distortion = if algorithm == Algorithm::Ppo { Distortion::Neutral } else { distortion };
-        let paper = profile == SizeProfile::Paper;
+        let paper = profile == Profile::Paper;
         let mut c = Self {
             task,
             algorithm,
@@ -423,7 +403,7 @@ mod tests {
                 (Algorithm::Dppo, Distortion::Wang),
                 (Algorithm::Dppo, Distortion::Cvar),
             ] {
-                for p in [SizeProfile::Cpu, SizeProfile::Paper] {
+                for p in [Profile::Cpu, Profile::Paper] {
                     let c = TrainConfig::preset(task, a, d, p);
                     c.validate().unwrap();
                     let back = TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap();
@@ -451,13 +431,13 @@ mod tests {
             Task::Navigation,
             Algorithm::Dppo,
             Distortion::Wang,
-            SizeProfile::Paper,
+            Profile::Paper,
         );
         assert_eq!((n.envs, n.steps_per_env, n.minibatches, n.epochs), (4096, 96, 128, 5));
         assert_eq!((n.clip, n.entropy_coef, n.value_loss_coef), (0.2, -1e-3, 0.9));
         assert_eq!((n.quantiles, n.sr_lambda, n.gamma, n.gae_lambda), (200, 0.95, 0.99, 0.95));
         let p =
-            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Wang, SizeProfile::Paper);
+            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Wang, Profile::Paper);
         assert_eq!(
             (p.steps_per_env, p.minibatches, p.clip, p.entropy_coef),
             (48, 256, 0.15, -5e-4)
@@ -468,7 +448,7 @@ mod tests {
             Task::Navigation,
             Algorithm::Dppo,
             Distortion::Cvar,
-            SizeProfile::Paper,
+            Profile::Paper,
         );
         assert_eq!((c.nav.beta.min, c.nav.beta.max), (0.01, 1.0));
     }
@@ -487,7 +467,7 @@ mod tests {
     #[test]
     fn an_overlay_replaces_only_the_fields_it_names() {
         let base =
-            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Cvar, SizeProfile::Cpu);
+            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Cvar, Profile::Cpu);
         let c = base.overlay("envs = 8\n[pick]\nepisode_steps = 77\n").unwrap();
         assert_eq!((c.envs, c.pick.episode_steps), (8, 77));
         assert_eq!(c.pick.levels, base.pick.levels);

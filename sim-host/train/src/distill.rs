@@ -17,7 +17,7 @@
 
 use super::adam::Adam;
 use super::checkpoint;
-use super::config::SizeProfile;
+use ramm_core::arch::Profile;
 use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
@@ -51,7 +51,7 @@ pub struct DistillConfig {
     /// Task.
     pub task: Task,
     /// Network sizes (the teacher's).
-    pub profile: SizeProfile,
+    pub profile: Profile,
     /// Seed.
     pub seed: u64,
     /// Parallel envs (the paper: 256).
@@ -90,7 +90,7 @@ impl Default for DistillConfig {
     fn default() -> Self {
         Self {
             task: Task::Navigation,
-            profile: SizeProfile::Cpu,
+            profile: Profile::Cpu,
             seed: 1,
             envs: 64,
             steps_per_env: 96,
@@ -154,7 +154,7 @@ impl DistillConfig {
     }
 
     fn specs(&self) -> (PolicySpec, PolicySpec) {
-        let p = self.profile.arch();
+        let p = self.profile;
         (PolicySpec::new(self.task, Role::Teacher, p), PolicySpec::new(self.task, Role::Student, p))
     }
 }

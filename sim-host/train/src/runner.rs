@@ -72,7 +72,7 @@ pub struct RunState {
 
 /// The teacher spec of a config.
 pub fn teacher_spec(cfg: &TrainConfig) -> PolicySpec {
-    PolicySpec::new(cfg.task, Role::Teacher, cfg.profile.arch())
+    PolicySpec::new(cfg.task, Role::Teacher, cfg.profile)
 }
 
 /// What a finished (or stopped) run reports.

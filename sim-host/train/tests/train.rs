@@ -12,7 +12,8 @@ use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Dims, Env, Groups, StepResult, VecEnv};
 use ramm_testkit::{max_abs_diff, worse};
 use ramm_train::algo::{dppo, kl};
-use ramm_train::config::{Algorithm, SizeProfile, TrainConfig};
+use ramm_core::arch::Profile;
+use ramm_train::config::{Algorithm, TrainConfig};
 use ramm_train::normaliser::Normaliser;
 use ramm_train::{adam::Adam, export, loss, model::Actor, ppo};
 use tch::{Kind, Tensor, nn};
@@ -262,7 +263,7 @@ fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
         ramm_core::obs::Task::Navigation,
         algorithm,
         distortion,
-        SizeProfile::Cpu,
+        Profile::Cpu,
     );
     cfg.envs = 16;
     cfg.steps_per_env = 16;
