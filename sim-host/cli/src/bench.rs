@@ -12,7 +12,6 @@
 
 use anyhow::{Context, Result};
 use ramm_core::arch::{NAV_STUDENT_CPU, NAV_STUDENT_PAPER, PolicySpec};
-use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, f32_blob_len};
 use ramm_host::input;
 use std::hint::black_box;
@@ -108,8 +107,8 @@ fn step_time(spec: &'static PolicySpec, seconds: f64) -> Result<Duration> {
     let bytes: &mut [u8] = &mut bytemuck::cast_slice_mut(&mut store)[..len];
     ramm_weights::untrained::write(spec, 1, &mut values, bytes)?;
     let blob = Blob::parse(bytes)?;
-    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
+    let mut buffers = ramm_host::policy_file::PolicyBuffers::new(spec);
+    let mut p = buffers.policy(&blob)?;
     let obs: Vec<f32> = (0..spec.obs_len()).map(|i| 1.0 + (i % 7) as f32 * 0.1).collect();
     let mut a = vec![0.0; spec.actions];
     Ok(median_time(seconds, || p.step(black_box(&obs), &mut a).unwrap_or(())))
@@ -284,8 +283,8 @@ fn ir(
     let bytes =
         if int8 { ramm_weights::NAV_STUDENT_CPU_INT8 } else { ramm_weights::NAV_STUDENT_CPU };
     let blob = Blob::parse(bytes)?;
-    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut p = Policy::new(spec, &blob, &mut mem, &mut scr)?;
+    let mut buffers = ramm_host::policy_file::PolicyBuffers::new(spec);
+    let mut p = buffers.policy(&blob)?;
     let mut rng = 0x2545_f491_4f6c_dd1du64;
     let mut synthetic = |i: usize| match input {
         0 => 1.0 + (i % 7) as f32 * 0.1,

@@ -32,7 +32,6 @@ use anyhow::{Context, Result, bail};
 use ramm_core::camera::{self, Camera, DepthImage};
 use ramm_core::control::{BetaRule, ControlConfig, ControlLoop, Mode};
 use ramm_core::obs::{DEPTH_LEN, TaskInput};
-use ramm_core::policy::Policy;
 use ramm_hal::cycle::{Cycle, TickInput};
 use ramm_hal::device::{DepthCamera, EStop, JointSensor, OdometrySensor, Poll};
 use ramm_hal::ros::hsr::{HsrRosConfig, RosHsr, Topics};
@@ -42,7 +41,7 @@ use ramm_hal::runner::{Periodic, Runner, RunnerConfig, StdTime, TickInfo};
 use ramm_hal::safety::SafetyConfig;
 use ramm_hal::types::Odometry;
 use ramm_hal::units::Instant;
-use ramm_host::policy_file::PolicyFile;
+use ramm_host::policy_file::{LoopBuffers, PolicyFile};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -149,24 +148,6 @@ struct Operator {
     goal_refused: u64,
 }
 
-/// Heap buffers of a deployed student's control loop (policy memory, scratch, observation).
-pub struct LoopBuffers {
-    memory: Vec<f32>,
-    scratch: Vec<f32>,
-    obs: Vec<f32>,
-}
-
-impl LoopBuffers {
-    /// Buffers for `spec`.
-    pub fn new(spec: &ramm_core::arch::PolicySpec) -> Self {
-        Self {
-            memory: vec![0.0; spec.memory_len()],
-            scratch: vec![0.0; spec.scratch_len()],
-            obs: vec![0.0; spec.obs_len()],
-        }
-    }
-}
-
 /// The control loop `ramm deploy` runs `policy` in (its parsed `blob`): the HSR's 30 Hz
 /// configuration, β within the manifest's range starting at `beta`, rate-limited (`BetaRule::HSR`).
 /// `ramm replay-bag` builds the same one.
@@ -177,9 +158,8 @@ pub fn deployed_loop<'a>(
     b: &'a mut LoopBuffers,
 ) -> Result<ControlLoop<'a, 'a>> {
     let range = (policy.risk.beta_min, policy.risk.beta_max);
-    let net = Policy::new(policy.spec, blob, &mut b.memory, &mut b.scratch).context("policy")?;
     let config = ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr(range, beta) };
-    ControlLoop::new(net, config, &mut b.obs).context("control loop")
+    b.control_loop(blob, config).context("policy")
 }
 
 /// A point of the base frame in the odometry frame of `odom`.

@@ -7,9 +7,8 @@
 //! live input — and the loop's safety rules on injected faults.
 
 use anyhow::Result;
-use ramm_core::control::{ControlLoop, Mode};
+use ramm_core::control::Mode;
 use ramm_core::obs::DEPTH_LEN;
-use ramm_core::policy::Policy;
 use ramm_weights::reference;
 
 /// Arguments of `ramm replay`.
@@ -53,13 +52,8 @@ pub fn main(args: &Args) -> Result<()> {
     );
     let mut depth = vec![0.0; DEPTH_LEN];
     for &beta in &args.betas {
-        let (mut mem, mut scr, mut obs) = (
-            vec![0.0; spec.memory_len()],
-            vec![0.0; spec.scratch_len()],
-            vec![0.0; spec.obs_len()],
-        );
-        let policy = Policy::new(spec, &blob, &mut mem, &mut scr)?;
-        let mut ctl = ControlLoop::new(policy, config, &mut obs)?;
+        let mut buffers = ramm_host::policy_file::LoopBuffers::new(spec);
+        let mut ctl = buffers.control_loop(&blob, config)?;
         let (mut policy_ticks, mut v, mut w, mut dq) = (0usize, 0.0f64, 0.0f64, 0.0f64);
         for t in 0..args.ticks {
             let step = t % reference::STEPS;

@@ -202,7 +202,7 @@ pub fn main(a: &Args) -> Result<()> {
     }
 
     let blob = policy.blob();
-    let mut buffers = crate::deploy::LoopBuffers::new(policy.spec);
+    let mut buffers = ramm_host::policy_file::LoopBuffers::new(policy.spec);
     let mut ctl = crate::deploy::deployed_loop(&policy, &blob, first.beta, &mut buffers)?;
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     cycle.safety_mut().reset(false);

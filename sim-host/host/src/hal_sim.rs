@@ -37,6 +37,7 @@ use ramm_sim::env::pick::task::{PickOutcome, PickTask};
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Env, Groups, StepResult};
 use ramm_sim::robot::Robot;
+use crate::policy_file::LoopBuffers;
 use std::sync::Arc;
 
 /// The raw navigation action whose post-processing (from the same previous command, at the
@@ -403,27 +404,18 @@ mod tests {
 /// A callback that sees each observation a policy stepped on.
 pub type ObsHook<'a> = dyn FnMut(&[f32]) + 'a;
 
-/// Buffers of a student's control loop (policy memory and scratch, the observation, the depth
-/// frame) for one architecture, reused across episodes.
+/// Buffers of a student's control loop ([`LoopBuffers`]) and its depth frame, for one
+/// architecture, reused across episodes.
 #[derive(Debug)]
 pub struct StudentBuffers {
-    spec: &'static ramm_core::arch::PolicySpec,
-    memory: Vec<f32>,
-    scratch: Vec<f32>,
-    obs: Vec<f32>,
+    looped: LoopBuffers,
     depth: Vec<f32>,
 }
 
 impl StudentBuffers {
     /// Buffers for `spec`, the student [`student_episode`] then runs.
     pub fn new(spec: &'static ramm_core::arch::PolicySpec) -> Self {
-        Self {
-            spec,
-            memory: vec![0.0; spec.memory_len()],
-            scratch: vec![0.0; spec.scratch_len()],
-            obs: vec![0.0; spec.obs_len()],
-            depth: vec![0.0; ramm_core::obs::DEPTH_LEN],
-        }
+        Self { looped: LoopBuffers::new(spec), depth: vec![0.0; ramm_core::obs::DEPTH_LEN] }
     }
 }
 
@@ -537,8 +529,7 @@ pub fn student_episode<T: DeployTask>(
 ) -> anyhow::Result<DeployedEpisode<T>> {
     let EpisodeId { level, seed, episode: ep, beta, rollout, beta_plan, beta_rule } = id;
     use anyhow::Context;
-    use ramm_core::control::{ControlConfig, ControlLoop};
-    use ramm_core::policy::Policy;
+    use ramm_core::control::ControlConfig;
     use ramm_hal::cycle::{Cycle, TickInput};
     use ramm_hal::device::{DepthCamera, Poll};
     use ramm_hal::safety::SafetyConfig;
@@ -550,12 +541,12 @@ pub fn student_episode<T: DeployTask>(
         Some(r) => world.reset_rollout(ep, r),
     }
     world.set_beta(beta);
-    if world.task_input().task() != b.spec.task {
-        anyhow::bail!("{} is not a student of this task", b.spec.name());
+    let spec = b.looped.spec();
+    if world.task_input().task() != spec.task {
+        anyhow::bail!("{} is not a student of this task", spec.name());
     }
-    let policy = Policy::new(b.spec, blob, &mut b.memory, &mut b.scratch).context("student")?;
     let config = ControlConfig { beta_rule, ..ControlConfig::hsr(beta_range, 0.0) };
-    let mut ctl = ControlLoop::new(policy, config, &mut b.obs).context("control loop")?;
+    let mut ctl = b.looped.control_loop(blob, config).context("student")?;
     let mut robot = SimBackend::new(&mut world);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut now = Instant::from_micros(1_000_000);

@@ -296,8 +296,8 @@ pub fn check_data(
     blob: &Blob<'_>,
     steps: usize,
 ) -> Result<serde_json::Value> {
-    let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut p = ramm_core::policy::Policy::new(spec, blob, &mut mem, &mut scr)?;
+    let mut buffers = crate::policy_file::PolicyBuffers::new(spec);
+    let mut p = buffers.policy(blob)?;
     let (mut obs_all, mut act_all, mut h_all, mut c_all) = (vec![], vec![], vec![], vec![]);
     let (mut h, mut c) = (vec![0.0; spec.hidden], vec![0.0; spec.hidden]);
     for k in 0..steps {

@@ -169,3 +169,72 @@ impl PolicyFile {
         Manifest::parse(&self.manifest).expect("checked at load")
     }
 }
+
+/// Heap buffers of one policy (its recurrent memory and per-step scratch), sized for `spec`:
+/// the host's counterpart of `ramm_core::policy::Buffers`, whose sizes are constants so that
+/// firmware can keep them in statics.
+#[derive(Debug)]
+pub struct PolicyBuffers {
+    spec: &'static PolicySpec,
+    memory: Vec<f32>,
+    scratch: Vec<f32>,
+}
+
+impl PolicyBuffers {
+    /// Buffers for `spec`.
+    pub fn new(spec: &'static PolicySpec) -> Self {
+        Self { spec, memory: vec![0.0; spec.memory_len()], scratch: vec![0.0; spec.scratch_len()] }
+    }
+
+    /// The architecture the buffers are sized for.
+    pub fn spec(&self) -> &'static PolicySpec {
+        self.spec
+    }
+
+    /// The policy of `blob` in these buffers (a fresh recurrent state).
+    ///
+    /// # Errors
+    /// A blob of another architecture, or weights that do not load.
+    pub fn policy<'w>(
+        &mut self,
+        blob: &Blob<'w>,
+    ) -> Result<ramm_core::policy::Policy<'w, '_>, ramm_core::policy::PolicyError> {
+        ramm_core::policy::Policy::new(self.spec, blob, &mut self.memory, &mut self.scratch)
+    }
+}
+
+/// Heap buffers of a policy's 30 Hz control loop: the policy's ([`PolicyBuffers`]) and the
+/// observation the loop assembles.
+#[derive(Debug)]
+pub struct LoopBuffers {
+    policy: PolicyBuffers,
+    obs: Vec<f32>,
+}
+
+impl LoopBuffers {
+    /// Buffers for `spec`.
+    pub fn new(spec: &'static PolicySpec) -> Self {
+        Self { policy: PolicyBuffers::new(spec), obs: vec![0.0; spec.obs_len()] }
+    }
+
+    /// The architecture the buffers are sized for.
+    pub fn spec(&self) -> &'static PolicySpec {
+        self.policy.spec
+    }
+
+    /// The control loop running the policy of `blob` with `config`, in these buffers.
+    ///
+    /// # Errors
+    /// A blob of another architecture, weights that do not load, or a configuration the loop
+    /// refuses.
+    pub fn control_loop<'w>(
+        &mut self,
+        blob: &Blob<'w>,
+        config: ramm_core::control::ControlConfig,
+    ) -> Result<ramm_core::control::ControlLoop<'w, '_>> {
+        let Self { policy, obs } = self;
+        let spec = policy.spec;
+        let net = policy.policy(blob).with_context(|| spec.name())?;
+        ramm_core::control::ControlLoop::new(net, config, obs).context("control loop")
+    }
+}

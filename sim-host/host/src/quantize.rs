@@ -14,11 +14,12 @@
 //!    lockstep on the same observations; per activation, the int8 value's distance from the
 //!    f32 value quantised with the same parameters (in LSBs), and the action error.
 
+use crate::policy_file::PolicyBuffers;
 use crate::hal_sim::{EpisodeId, StudentBuffers, student_episode};
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::PolicySpec;
 use ramm_core::math::elu;
-use ramm_core::policy::{Format, Policy, Tap};
+use ramm_core::policy::{Format, Tap};
 use ramm_core::quant::quantize_multiplier;
 use ramm_core::quant::table::{N_ACTIVATIONS, blob_len, tensors};
 use ramm_core::weights::{Blob, BlobWriter};
@@ -134,15 +135,6 @@ impl Recording {
     }
 }
 
-fn load<'w, 'm>(
-    spec: &'static PolicySpec,
-    blob: &Blob<'w>,
-    memory: &'m mut [f32],
-    scratch: &'m mut [f32],
-) -> Result<Policy<'w, 'm>> {
-    Policy::new(spec, blob, memory, scratch).context(spec.name())
-}
-
 /// The activation ranges of the f32 policy `blob` over the episodes of `rec`, recorded with
 /// the navigation student `driver` (the policy itself when it is that student; any student
 /// spec sees the same observations), played in parallel, each replayed from a reset state.
@@ -159,8 +151,8 @@ pub fn calibrate(
         .into_par_iter()
         .map(|k| {
             let episode = rec.record(driver, k)?;
-            let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-            let mut p = load(spec, blob, &mut mem, &mut scr)?;
+            let mut buffers = PolicyBuffers::new(spec);
+            let mut p = buffers.policy(blob).context(spec.name())?;
             if p.format() != Format::F32 {
                 bail!("calibration needs the f32 policy");
             }
@@ -460,10 +452,9 @@ pub fn compare(
         .into_par_iter()
         .map(|k| {
             let episode = rec.record(driver, k)?;
-            let (mut m0, mut s0) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-            let (mut m1, mut s1) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-            let mut pf = load(spec, f32_blob, &mut m0, &mut s0)?;
-            let mut pq = load(spec, q_blob, &mut m1, &mut s1)?;
+            let (mut b0, mut b1) = (PolicyBuffers::new(spec), PolicyBuffers::new(spec));
+            let mut pf = b0.policy(f32_blob).context(spec.name())?;
+            let mut pq = b1.policy(q_blob).context(spec.name())?;
             if pq.format() != Format::Int8 {
                 bail!("the second blob is not int8");
             }

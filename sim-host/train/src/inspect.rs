@@ -13,10 +13,9 @@ use super::ppo::risk_weights;
 use super::runner::load_critic;
 use anyhow::{Context, Result, ensure};
 use ramm_core::obs::{Role, Task as ObsTask};
-use ramm_core::policy::Policy;
 use ramm_host::eval::{hard_pick_config, pick_config_at};
 use ramm_host::hal_sim::rollout_streams;
-use ramm_host::policy_file::PolicyFile;
+use ramm_host::policy_file::{PolicyBuffers, PolicyFile};
 use ramm_sim::env::pick::task::PickTask;
 use ramm_sim::env::vec_env::{Env, Groups};
 use ramm_sim::render::chart::{PALETTE, Panel, Point, Series, figure};
@@ -94,10 +93,8 @@ pub fn critic_traces(
         let (mut inst, mut rng) = rollout_streams(seed, 0, rollout);
         task.reset_split(&mut inst, &mut rng);
         task.set_beta(beta);
-        let (mut memory, mut scratch) =
-            (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-        let mut net = Policy::new(spec, &blob, &mut memory, &mut scratch)
-            .with_context(|| teacher.label.clone())?;
+        let mut buffers = PolicyBuffers::new(spec);
+        let mut net = buffers.policy(&blob).with_context(|| teacher.label.clone())?;
         let dims = task.dims();
         let (mut actor, mut crit) = (vec![0.0f32; dims.actor], vec![0.0f32; dims.critic]);
         let mut action = vec![0.0f32; dims.action];

@@ -32,7 +32,6 @@ use crate::policy_file::PolicyFile;
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task};
-use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
 use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::{NavOutcome, NavTask};
@@ -406,8 +405,8 @@ pub fn play<T: Env>(
     terms_of: impl Fn(&T) -> &[f32],
     mut on_step: impl FnMut(&T),
 ) -> Result<(f64, u32, Vec<f64>)> {
-    let (mut memory, mut scratch) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-    let mut net = Policy::new(spec, blob, &mut memory, &mut scratch).context(spec.name())?;
+    let mut buffers = crate::policy_file::PolicyBuffers::new(spec);
+    let mut net = buffers.policy(blob).context(spec.name())?;
     let mut obs = vec![0.0f32; spec.obs_len()];
     let mut action = vec![0.0f32; spec.actions];
     let (mut ret, mut steps) = (0.0f64, 0u32);
