@@ -308,14 +308,16 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
     println!("pick, level {level}, {} episodes per β, controller: {:?}", args.episodes, controller);
     println!();
     println!(
-        "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12}",
-        "β", "eps", "grasped", "lifted", "at goal", "terminated", "return", "steps→goal"
+        "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12} {:>10}",
+        "β", "eps", "grasped", "lifted", "at goal", "terminated", "return", "steps→goal", "safe/ep"
     );
     let mut buffers = policy.as_ref().map(|p| StudentBuffers::new(p.spec));
     for &beta in &args.betas {
         let (mut n, mut grasped, mut lifted, mut at_goal, mut terminated) =
             (0u32, 0u32, 0u32, 0u32, 0u32);
         let (mut ret, mut to_goal) = (0.0f64, 0.0f64);
+        // Student: ticks on which the control loop or the HAL's safety layer overrode the policy.
+        let mut safe: Option<u64> = None;
         for ep in 0..args.episodes {
             let (task, r) = match (&policy, buffers.as_mut()) {
                 (None, _) | (_, None) => {
@@ -340,6 +342,7 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                     let id = EpisodeId::new(level, args.seed, ep, beta);
                     let range = (p.risk.beta_min, p.risk.beta_max);
                     let e = student_episode::<PickTask>(&cfg, id, &p.blob(), range, b, None, None)?;
+                    *safe.get_or_insert(0) += e.safe_ticks + e.hal_stops;
                     (e.task, e.ret)
                 }
                 (Some(p), Some(_)) => {
@@ -375,8 +378,9 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
         let pct = |k: u32| 100.0 * f64::from(k) / f64::from(n.max(1));
         let stg =
             if at_goal > 0 { format!("{:.0}", to_goal / f64::from(at_goal)) } else { "-".into() };
+        let safe = safe.map_or("-".into(), |k| format!("{:.2}", k as f64 / f64::from(n.max(1))));
         println!(
-            "{:>6.2} {:>5} {:>7.0}% {:>7.0}% {:>8.0}% {:>10.0}% {:>9.2} {:>12}",
+            "{:>6.2} {:>5} {:>7.0}% {:>7.0}% {:>8.0}% {:>10.0}% {:>9.2} {:>12} {:>10}",
             beta,
             n,
             pct(grasped),
@@ -384,7 +388,8 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
             pct(at_goal),
             pct(terminated),
             ret / f64::from(n.max(1)),
-            stg
+            stg,
+            safe
         );
     }
     Ok(())
