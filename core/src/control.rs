@@ -4,9 +4,10 @@
 //! code runs in an RTIC task on the robot, in the HAL's real-time runner and in simulated time.
 //! Each tick:
 //!
-//! 1. **Schedule.** Ticks are expected every [`ControlConfig::period_us`]; a tick that arrives a
+//! 1. **Schedule.** Ticks are expected every [`ControlConfig::period`]; a tick that arrives a
 //!    whole period or more after its deadline counts the missed ticks as overruns, and the next
-//!    deadline advances by whole periods (`next += k·period`), so the schedule never drifts.
+//!    deadline advances by whole periods (`next += k·period`), so the schedule never drifts —
+//!    the overrun rule of [`crate::time::Schedule`], which the loop drives as an observer.
 //! 2. **Episode start.** `frame.episode_start` resets the LSTM state and the rate limiters.
 //! 3. **β.** NaN β keeps the last valid β (initially the neutral β of the manifest's distortion);
 //!    β outside the trained range is clamped to it; then [`ControlConfig::beta_rule`] decides
@@ -17,20 +18,20 @@
 //!    counted, with its
 //!    [`SafeReason`]:
 //!    - the clock: a tick earlier than the previous one (the schedule re-anchors there);
-//!    - proprioception older than [`ControlConfig::max_proprio_age_us`] or stamped in the
+//!    - proprioception older than [`ControlConfig::max_proprio_age`] or stamped in the
 //!      future; a non-finite proprioceptive or task value;
 //!    - implausible proprioception, against the previous accepted sample: the base moved
 //!      farther than [`Plausibility::max_base_speed`] allows in the time between the samples
 //!      (plus [`Plausibility::base_jump_m`]), a joint moved faster than 1.5× its velocity limit
 //!      (plus [`Plausibility::joint_jump`]), or a joint reads outside its limits by more than
 //!      [`Plausibility::joint_margin`];
-//!    - a depth frame older than [`ControlConfig::max_depth_age_us`] or stamped in the future;
+//!    - a depth frame older than [`ControlConfig::max_depth_age`] or stamped in the future;
 //!      a depth buffer of the wrong size;
 //!    - a **blind** camera: at least [`Plausibility::blind_fraction`] of the pixels give no
 //!      usable return (NaN, ±∞, ≤ 0, or nearer than [`Plausibility::near_m`]: unplugged,
 //!      covered or saturated);
 //!    - a **frozen** camera: the same image (by a hash of its bits) for longer than
-//!      [`ControlConfig::max_depth_age_us`] since it was first captured, whatever its newer
+//!      [`ControlConfig::max_depth_age`] since it was first captured, whatever its newer
 //!      stamps say — a re-stamped unchanged frame is as stale as its first capture (a real
 //!      sensor's noise makes consecutive frames differ);
 //!    - the policy's raw action is non-finite or larger than [`Plausibility::max_raw_action`]
@@ -50,22 +51,17 @@
 use crate::action::{ActionLimits, Gripper, Postprocessor, Setpoint};
 use crate::obs::{self, DEPTH_LEN, DEPTH_MAX, DEPTH_MIN, PICK_ACTIONS, RobotState, TaskInput};
 use crate::policy::{Policy, PolicyError};
-
-/// Microseconds on the controller's monotonic clock.
-pub type Micros = u64;
-
-/// One control period at 30 Hz, in µs (33 333 µs; 30 ticks take 999 990 µs).
-pub const PERIOD_30HZ_US: Micros = 33_333;
+use crate::time::{Duration, Instant, PERIOD_30HZ, Schedule};
 
 /// Tunables of the control loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlConfig {
     /// Control period.
-    pub period_us: Micros,
+    pub period: Duration,
     /// Oldest acceptable proprioception.
-    pub max_proprio_age_us: Micros,
+    pub max_proprio_age: Duration,
     /// Oldest acceptable depth frame (depth runs at 10 Hz: 100 ms between frames).
-    pub max_depth_age_us: Micros,
+    pub max_depth_age: Duration,
     /// Trained β range (from the weights manifest); β is clamped into it.
     pub beta_range: (f32, f32),
     /// β used until the first valid β arrives.
@@ -139,9 +135,9 @@ impl ControlConfig {
     /// 30 Hz, proprioception ≤ 2 periods old, depth ≤ 150 ms old (1.5 depth periods), HSR limits.
     pub const fn hsr(beta_range: (f32, f32), beta_default: f32) -> Self {
         Self {
-            period_us: PERIOD_30HZ_US,
-            max_proprio_age_us: 2 * PERIOD_30HZ_US,
-            max_depth_age_us: 150_000,
+            period: PERIOD_30HZ,
+            max_proprio_age: PERIOD_30HZ.saturating_mul(2),
+            max_depth_age: Duration::from_millis(150),
             beta_range,
             beta_default,
             beta_rule: BetaRule::HSR,
@@ -155,13 +151,13 @@ impl ControlConfig {
 #[derive(Clone, Copy, Debug)]
 pub struct SensorFrame<'a> {
     /// When the proprioception was measured.
-    pub proprio_stamp: Micros,
+    pub proprio_stamp: Instant,
     /// The measured robot state.
     pub robot: RobotState,
     /// The task input.
     pub task: TaskInput,
     /// When the depth frame was captured.
-    pub depth_stamp: Micros,
+    pub depth_stamp: Instant,
     /// The latest depth frame, row-major 87×58 z-depth in metres.
     pub depth: &'a [f32],
     /// True on the first tick of an episode.
@@ -265,28 +261,29 @@ pub struct ControlLoop<'w, 'm> {
     obs: &'m mut [f32],
     prev_raw: [f32; PICK_ACTIONS],
     beta: f32,
-    next_deadline: Option<Micros>,
-    last_tick: Option<Micros>,
+    /// Observes the ticks' start times: the overrun rule ([`crate::time`]).
+    schedule: Schedule,
+    last_tick: Option<Instant>,
     /// The last joint positions that passed the proprioception rules (where a safe stop holds
     /// the arm).
     last_joints: Option<[f32; obs::ARM_JOINTS]>,
     /// The last proprioceptive sample that passed the plausibility rules.
     last_sample: Option<Sample>,
     /// The hash of the last depth image checked and the capture stamp it was first seen with.
-    last_image: Option<(u64, Micros)>,
+    last_image: Option<(u64, Instant)>,
     stats: Stats,
 }
 
 /// What the plausibility rules compare a proprioceptive sample with.
 #[derive(Clone, Copy, Debug)]
 struct Sample {
-    stamp: Micros,
+    stamp: Instant,
     position: [f32; 3],
     joints: [f32; obs::ARM_JOINTS],
 }
 
-fn fresh(now: Micros, stamp: Micros, max_age: Micros) -> bool {
-    stamp <= now && now - stamp <= max_age
+fn fresh(now: Instant, stamp: Instant, max_age: Duration) -> bool {
+    now.checked_since(stamp).is_some_and(|age| age <= max_age)
 }
 
 /// What one pass over a depth image finds: pixels without a usable return and the image's
@@ -305,7 +302,7 @@ fn survey(depth: &[f32], near_m: f32) -> (usize, u64) {
 
 /// Seconds from `prev` to `next` (0 for samples out of order).
 fn seconds_between(prev: &Sample, next: &Sample) -> f32 {
-    next.stamp.saturating_sub(prev.stamp) as f32 * 1e-6
+    next.stamp.saturating_since(prev.stamp).as_secs_f32()
 }
 
 /// Whether the base can have moved from `prev` to `next` (module docs, step 4).
@@ -358,7 +355,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             obs,
             prev_raw: [0.0; PICK_ACTIONS],
             beta,
-            next_deadline: None,
+            schedule: Schedule::new(config.period),
             last_tick: None,
             last_joints: None,
             last_sample: None,
@@ -386,20 +383,6 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
     /// it).
     pub fn observation(&self) -> &[f32] {
         self.obs
-    }
-
-    fn schedule(&mut self, now: Micros) {
-        let p = self.config.period_us.max(1);
-        let next = match self.next_deadline {
-            None => now,
-            Some(d) if now >= d + p => {
-                let missed = (now - d) / p;
-                self.stats.overruns += missed;
-                d + missed * p
-            }
-            Some(d) => d,
-        };
-        self.next_deadline = Some(next + p);
     }
 
     fn resolve_beta(&mut self, beta: f32, dt: f32, episode_start: bool) -> bool {
@@ -437,20 +420,20 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
     }
 
     /// One control tick at time `now` (see the module docs for the rules).
-    pub fn tick(&mut self, now: Micros, frame: &SensorFrame<'_>, beta: f32) -> Command {
+    pub fn tick(&mut self, now: Instant, frame: &SensorFrame<'_>, beta: f32) -> Command {
         self.stats.ticks += 1;
         if self.last_tick.is_some_and(|t| now < t) {
             self.stats.clock_backwards += 1;
-            self.next_deadline = None;
+            self.schedule.restart();
             self.last_tick = Some(now);
             return self.safe(SafeReason::ClockBackwards, false);
         }
-        self.schedule(now);
+        self.stats.overruns += self.schedule.observe(now);
         // The loop's first tick starts its β as an episode start does.
         let first = self.last_tick.is_none();
-        let dt = self.last_tick.map_or(self.config.period_us, |t| now.saturating_sub(t).max(1));
+        let dt = self.last_tick.map_or(self.config.period, |t| now.saturating_since(t));
         self.last_tick = Some(now);
-        let dt = (dt as f32) * 1e-6;
+        let dt = dt.max(Duration::from_micros(1)).as_secs_f32();
 
         if frame.episode_start {
             self.policy.reset();
@@ -467,7 +450,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         if frame.task.task() != spec.task {
             return self.safe(SafeReason::WrongTask, beta_adjusted);
         }
-        if !fresh(now, frame.proprio_stamp, self.config.max_proprio_age_us) {
+        if !fresh(now, frame.proprio_stamp, self.config.max_proprio_age) {
             self.stats.stale_proprio += 1;
             return self.safe(SafeReason::StaleProprio, beta_adjusted);
         }
@@ -506,7 +489,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
         }
         // Only a fresh, finite, plausible reading becomes where a safe stop holds the arm.
         self.last_joints = Some(frame.robot.joint_pos);
-        if !fresh(now, frame.depth_stamp, self.config.max_depth_age_us) {
+        if !fresh(now, frame.depth_stamp, self.config.max_depth_age) {
             self.stats.stale_depth += 1;
             return self.safe(SafeReason::StaleDepth, beta_adjusted);
         }
@@ -523,7 +506,7 @@ impl<'w, 'm> ControlLoop<'w, 'm> {
             _ => frame.depth_stamp,
         };
         self.last_image = Some((hash, since));
-        if !fresh(now, since, self.config.max_depth_age_us) {
+        if !fresh(now, since, self.config.max_depth_age) {
             self.stats.depth_frozen += 1;
             return self.safe(SafeReason::DepthFrozen, beta_adjusted);
         }

@@ -36,4 +36,5 @@ pub mod obs;
 pub mod policy;
 pub mod quant;
 pub mod risk;
+pub mod time;
 pub mod weights;

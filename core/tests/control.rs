@@ -4,15 +4,19 @@
 //! frozen camera, and implausible raw actions from corrupt but loadable weights.
 
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::control::{
-    ControlConfig, ControlLoop, Micros, Mode, PERIOD_30HZ_US, SafeReason, SensorFrame,
-};
+use ramm_core::control::{ControlConfig, ControlLoop, Mode, SafeReason, SensorFrame};
 use ramm_core::obs::{DEPTH_LEN, RobotState, TaskInput};
 use ramm_core::policy::Policy;
+use ramm_core::time::{Instant, PERIOD_30HZ_US};
 use ramm_core::weights::Blob;
 use ramm_testkit::{AlignedBuf, blob_for, random_blob};
 
-const P: Micros = PERIOD_30HZ_US;
+const P: u64 = PERIOD_30HZ_US;
+
+/// The instant `us` microseconds after the clock's origin.
+fn at(us: u64) -> Instant {
+    Instant::from_micros(us)
+}
 
 fn robot() -> RobotState {
     RobotState {
@@ -23,12 +27,12 @@ fn robot() -> RobotState {
     }
 }
 
-fn frame<'a>(now: Micros, depth: &'a [f32]) -> SensorFrame<'a> {
+fn frame<'a>(now: u64, depth: &'a [f32]) -> SensorFrame<'a> {
     SensorFrame {
-        proprio_stamp: now,
+        proprio_stamp: at(now),
         robot: robot(),
         task: TaskInput::Navigation { ee_target: [1.0, 0.5, 0.7] },
-        depth_stamp: now,
+        depth_stamp: at(now),
         depth,
         episode_start: false,
     }
@@ -62,7 +66,7 @@ fn valid_ticks_run_the_policy() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
         for k in 0..5 {
-            let cmd = ctl.tick(k * P, &frame(k * P, &depth), 0.3);
+            let cmd = ctl.tick(at(k * P), &frame(k * P, &depth), 0.3);
             assert_eq!(cmd.mode, Mode::Policy);
             assert!(!cmd.beta_adjusted);
             assert_eq!(cmd.beta, 0.3);
@@ -76,13 +80,13 @@ fn valid_ticks_run_the_policy() {
 fn late_ticks_count_overruns_and_the_schedule_does_not_drift() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
-        ctl.tick(0, &frame(0, &depth), 0.0);
-        ctl.tick(P + 100, &frame(P + 100, &depth), 0.0); // a little late: fine
+        ctl.tick(at(0), &frame(0, &depth), 0.0);
+        ctl.tick(at(P + 100), &frame(P + 100, &depth), 0.0); // a little late: fine
         assert_eq!(ctl.stats().overruns, 0);
         // The next deadline is 2P (not P + 100 + P). Arriving at 4P + 5 misses 2P and 3P.
-        ctl.tick(4 * P + 5, &frame(4 * P + 5, &depth), 0.0);
+        ctl.tick(at(4 * P + 5), &frame(4 * P + 5, &depth), 0.0);
         assert_eq!(ctl.stats().overruns, 2);
-        ctl.tick(5 * P, &frame(5 * P, &depth), 0.0);
+        ctl.tick(at(5 * P), &frame(5 * P, &depth), 0.0);
         assert_eq!(ctl.stats().overruns, 2, "back on schedule");
     });
 }
@@ -91,14 +95,14 @@ fn late_ticks_count_overruns_and_the_schedule_does_not_drift() {
 fn beta_is_clamped_and_nan_keeps_the_last_valid_beta() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
-        let c = ctl.tick(0, &frame(0, &depth), 3.0);
+        let c = ctl.tick(at(0), &frame(0, &depth), 3.0);
         assert_eq!((c.beta, c.beta_adjusted), (1.0, true));
         // An episode start takes the requested β at once, whatever the rate rule.
         let mut f = frame(P, &depth);
         f.episode_start = true;
-        let c = ctl.tick(P, &f, -0.25);
+        let c = ctl.tick(at(P), &f, -0.25);
         assert_eq!((c.beta, c.beta_adjusted), (-0.25, false));
-        let c = ctl.tick(2 * P, &frame(2 * P, &depth), f32::NAN);
+        let c = ctl.tick(at(2 * P), &frame(2 * P, &depth), f32::NAN);
         assert_eq!((c.beta, c.beta_adjusted), (-0.25, true));
         assert_eq!(c.mode, Mode::Policy);
         assert_eq!(ctl.stats().beta_adjusted, 2);
@@ -110,37 +114,37 @@ fn stale_or_future_inputs_give_the_safe_command() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
         let now = 10 * P;
-        ctl.tick(now, &frame(now, &depth), 0.0);
+        ctl.tick(at(now), &frame(now, &depth), 0.0);
         let mut f = frame(now + P, &depth);
-        f.proprio_stamp = now + P - 3 * P;
-        let c = ctl.tick(now + P, &f, 0.0);
+        f.proprio_stamp = at(now + P - 3 * P);
+        let c = ctl.tick(at(now + P), &f, 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::StaleProprio));
         assert!(c.base_stopped() && c.gripper_held());
         assert_eq!(c.setpoint.arm_targets, robot().joint_pos, "arm held where it is measured");
 
         let mut f = frame(now + 2 * P, &depth);
-        f.depth_stamp = now + 2 * P - 200_000;
-        assert_eq!(ctl.tick(now + 2 * P, &f, 0.0).mode, Mode::Safe(SafeReason::StaleDepth));
+        f.depth_stamp = at(now + 2 * P - 200_000);
+        assert_eq!(ctl.tick(at(now + 2 * P), &f, 0.0).mode, Mode::Safe(SafeReason::StaleDepth));
 
         let mut f = frame(now + 3 * P, &depth);
-        f.depth_stamp = now + 4 * P;
-        assert_eq!(ctl.tick(now + 3 * P, &f, 0.0).mode, Mode::Safe(SafeReason::StaleDepth));
+        f.depth_stamp = at(now + 4 * P);
+        assert_eq!(ctl.tick(at(now + 3 * P), &f, 0.0).mode, Mode::Safe(SafeReason::StaleDepth));
 
         let f = frame(now + 4 * P, &depth[..100]);
-        assert_eq!(ctl.tick(now + 4 * P, &f, 0.0).mode, Mode::Safe(SafeReason::BadDepthShape));
+        assert_eq!(ctl.tick(at(now + 4 * P), &f, 0.0).mode, Mode::Safe(SafeReason::BadDepthShape));
 
         let mut f = frame(now + 5 * P, &depth);
         f.task =
             TaskInput::Pick { obj_target: [0.0; 3], obj_position: [0.0; 3], obj_visible: false };
-        assert_eq!(ctl.tick(now + 5 * P, &f, 0.0).mode, Mode::Safe(SafeReason::WrongTask));
+        assert_eq!(ctl.tick(at(now + 5 * P), &f, 0.0).mode, Mode::Safe(SafeReason::WrongTask));
 
         let s = ctl.stats();
         assert_eq!((s.stale_proprio, s.stale_depth, s.safe_ticks), (1, 2, 5));
         // Depth captured within 150 ms is fine (held 10 Hz frame).
         let next = image(1);
         let mut f = frame(now + 6 * P, &next);
-        f.depth_stamp = now + 6 * P - 100_000;
-        assert_eq!(ctl.tick(now + 6 * P, &f, 0.0).mode, Mode::Policy);
+        f.depth_stamp = at(now + 6 * P - 100_000);
+        assert_eq!(ctl.tick(at(now + 6 * P), &f, 0.0).mode, Mode::Policy);
     });
 }
 
@@ -149,15 +153,15 @@ fn non_finite_proprio_is_safe_and_nan_depth_is_sanitised() {
     let mut depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
         for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY].into_iter().enumerate() {
-            let mut f = frame(i as Micros * P, &depth);
+            let mut f = frame(i as u64 * P, &depth);
             f.robot.joint_vel[2] = bad;
-            let c = ctl.tick(i as Micros * P, &f, 0.0);
+            let c = ctl.tick(at(i as u64 * P), &f, 0.0);
             assert_eq!(c.mode, Mode::Safe(SafeReason::NonFiniteProprio));
             assert!(c.base_stopped());
         }
         let mut f = frame(3 * P, &depth);
         f.task = TaskInput::Navigation { ee_target: [f32::NAN, 0.0, 0.0] };
-        assert_eq!(ctl.tick(3 * P, &f, 0.0).mode, Mode::Safe(SafeReason::NonFiniteProprio));
+        assert_eq!(ctl.tick(at(3 * P), &f, 0.0).mode, Mode::Safe(SafeReason::NonFiniteProprio));
         assert_eq!(ctl.stats().nonfinite_proprio, 4);
     });
     depth[0] = f32::NAN;
@@ -165,7 +169,7 @@ fn non_finite_proprio_is_safe_and_nan_depth_is_sanitised() {
     depth[2] = -3.0;
     depth[3] = 0.05;
     with_loop(|ctl| {
-        let c = ctl.tick(0, &frame(0, &depth), 0.0);
+        let c = ctl.tick(at(0), &frame(0, &depth), 0.0);
         assert_eq!(c.mode, Mode::Policy);
         assert!(c.raw_action.iter().all(|a| a.is_finite()));
         assert_eq!(ctl.stats().depth_pixels_sanitised, 4);
@@ -180,9 +184,9 @@ fn nan_depth_reads_as_max_range() {
     let mut far = vec![2.0; DEPTH_LEN];
     far[500] = 10.0;
     let mut a = None;
-    with_loop(|ctl| a = Some(ctl.tick(0, &frame(0, &nan), 0.0).raw_action));
+    with_loop(|ctl| a = Some(ctl.tick(at(0), &frame(0, &nan), 0.0).raw_action));
     let mut b = None;
-    with_loop(|ctl| b = Some(ctl.tick(0, &frame(0, &far), 0.0).raw_action));
+    with_loop(|ctl| b = Some(ctl.tick(at(0), &frame(0, &far), 0.0).raw_action));
     assert_eq!(a, b);
 }
 
@@ -192,9 +196,9 @@ fn episode_start_resets_the_recurrent_state() {
     with_loop(|ctl| {
         let mut f = frame(0, &depth);
         f.episode_start = true;
-        let first = ctl.tick(0, &f, 0.0);
+        let first = ctl.tick(at(0), &f, 0.0);
         for k in 1..4 {
-            ctl.tick(k * P, &frame(k * P, &depth), 0.0);
+            ctl.tick(at(k * P), &frame(k * P, &depth), 0.0);
         }
         let hn = ctl.policy().spec().hidden;
         let (mut h, mut c) = (vec![0.0; hn], vec![0.0; hn]);
@@ -202,7 +206,7 @@ fn episode_start_resets_the_recurrent_state() {
         assert!(h.iter().any(|&h| h != 0.0));
         let mut f = frame(4 * P, &depth);
         f.episode_start = true;
-        let again = ctl.tick(4 * P, &f, 0.0);
+        let again = ctl.tick(at(4 * P), &f, 0.0);
         assert_eq!(again.raw_action, first.raw_action, "same input after a reset, same action");
         assert_eq!(ctl.stats().resets, 2);
     });
@@ -215,18 +219,18 @@ fn safe_command_before_any_policy_command_holds_the_measured_arm() {
     let depth = vec![2.0; DEPTH_LEN];
     with_loop(|ctl| {
         let mut f = frame(10 * P, &depth);
-        f.depth_stamp = 0; // stale from the start: no policy command yet
-        let c = ctl.tick(10 * P, &f, 0.0);
+        f.depth_stamp = at(0); // stale from the start: no policy command yet
+        let c = ctl.tick(at(10 * P), &f, 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::StaleDepth));
         assert_eq!(c.setpoint.arm_targets, robot().joint_pos);
         // A NaN joint then: hold at the last finite measurement.
         let mut g = frame(11 * P, &depth);
         g.robot.joint_pos[1] = f32::NAN;
-        let c = ctl.tick(11 * P, &g, 0.0);
+        let c = ctl.tick(at(11 * P), &g, 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::NonFiniteProprio));
         assert_eq!(c.setpoint.arm_targets, robot().joint_pos);
         // The first policy command ramps from the held pose, not from zeros.
-        let c = ctl.tick(12 * P, &frame(12 * P, &depth), 0.0);
+        let c = ctl.tick(at(12 * P), &frame(12 * P, &depth), 0.0);
         assert_eq!(c.mode, Mode::Policy);
         for (t, q) in c.setpoint.arm_targets.iter().zip(robot().joint_pos) {
             assert!((t - q).abs() <= 0.1 + 1e-6, "target {t} vs measured {q}");
@@ -238,15 +242,15 @@ fn safe_command_before_any_policy_command_holds_the_measured_arm() {
 fn a_clock_going_back_stops_and_the_schedule_re_anchors() {
     with_loop(|ctl| {
         let t = 400 * P;
-        assert_eq!(ctl.tick(t, &frame(t, &image((t) / P)), 0.0).mode, Mode::Policy);
+        assert_eq!(ctl.tick(at(t), &frame(t, &image((t) / P)), 0.0).mode, Mode::Policy);
         // Back by 10 s, with stamps that follow the clock.
         let back = t - 300 * P;
-        let c = ctl.tick(back, &frame(back, &image((back) / P)), 0.0);
+        let c = ctl.tick(at(back), &frame(back, &image((back) / P)), 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::ClockBackwards));
         assert!(c.base_stopped());
         assert_eq!(ctl.stats().clock_backwards, 1);
         assert_eq!(
-            ctl.tick(back + P, &frame(back + P, &image((back + P) / P)), 0.0).mode,
+            ctl.tick(at(back + P), &frame(back + P, &image((back + P) / P)), 0.0).mode,
             Mode::Policy
         );
         assert_eq!(ctl.stats().overruns, 0, "re-anchored: no phantom overruns");
@@ -262,12 +266,12 @@ fn an_odometry_jump_stops_one_tick_and_real_motion_does_not() {
             let mut f = frame(k * P, &img);
             f.robot.base_pose[0] = 0.5 * (k * P) as f32 * 1e-6;
             f.robot.base_pose[1] = 0.5 * (k * P) as f32 * 1e-6;
-            assert_eq!(ctl.tick(k * P, &f, 0.0).mode, Mode::Policy, "tick {k}");
+            assert_eq!(ctl.tick(at(k * P), &f, 0.0).mode, Mode::Policy, "tick {k}");
         }
         let img = image((4 * P) / P);
         let mut f = frame(4 * P, &img);
         f.robot.base_pose[0] = 5.0;
-        let c = ctl.tick(4 * P, &f, 0.0);
+        let c = ctl.tick(at(4 * P), &f, 0.0);
         assert_eq!(c.mode, Mode::Safe(SafeReason::OdometryJump));
         assert!(c.base_stopped());
         assert_eq!(ctl.stats().odometry_jumps, 1);
@@ -275,13 +279,13 @@ fn an_odometry_jump_stops_one_tick_and_real_motion_does_not() {
         let img = image((5 * P) / P);
         let mut f = frame(5 * P, &img);
         f.robot.base_pose[0] = 5.0;
-        assert_eq!(ctl.tick(5 * P, &f, 0.0).mode, Mode::Policy);
+        assert_eq!(ctl.tick(at(5 * P), &f, 0.0).mode, Mode::Policy);
         // A repeated sample (same stamp) is not a motion.
         let img = image((6 * P) / P);
         let mut f = frame(6 * P, &img);
-        f.proprio_stamp = 5 * P;
+        f.proprio_stamp = at(5 * P);
         f.robot.base_pose[0] = 5.0;
-        assert_eq!(ctl.tick(6 * P, &f, 0.0).mode, Mode::Policy);
+        assert_eq!(ctl.tick(at(6 * P), &f, 0.0).mode, Mode::Policy);
     });
 }
 
@@ -298,7 +302,7 @@ fn joints_that_jump_or_read_outside_their_limits_stop_and_the_hold_is_the_last_p
         let mut tick = |k: u64, lift: f32, flex: f32| {
             let img = image(k);
             let f = SensorFrame { depth: &img, ..arm(k, lift, flex) };
-            ctl.tick(k * P, &f, 0.0)
+            ctl.tick(at(k * P), &f, 0.0)
         };
         assert_eq!(tick(0, 0.0, -1.57).mode, Mode::Policy);
         // Noise at a limit (2 cm below it) is fine.
@@ -329,7 +333,7 @@ fn a_blind_camera_stops_and_a_partly_empty_view_does_not() {
     ] {
         with_loop(|ctl| {
             for k in 0..3 {
-                let c = ctl.tick(k * P, &frame(k * P, &frame_of_blind), 0.0);
+                let c = ctl.tick(at(k * P), &frame(k * P, &frame_of_blind), 0.0);
                 assert_eq!(c.mode, Mode::Safe(SafeReason::DepthBlind), "{what}");
                 assert!(c.base_stopped(), "{what}");
             }
@@ -339,7 +343,7 @@ fn a_blind_camera_stops_and_a_partly_empty_view_does_not() {
     // 90 % without a return (open space beyond the range): the policy runs.
     let mut far = vec![f32::NAN; DEPTH_LEN];
     far[..DEPTH_LEN / 10 + 1].fill(1.5);
-    with_loop(|ctl| assert_eq!(ctl.tick(0, &frame(0, &far), 0.0).mode, Mode::Policy));
+    with_loop(|ctl| assert_eq!(ctl.tick(at(0), &frame(0, &far), 0.0).mode, Mode::Policy));
 }
 
 /// The blind-camera rule on real camera frames: 640×480 Xtion images reprojected into the
@@ -365,7 +369,7 @@ fn xtion_frames_that_see_nothing_stop_as_a_blind_camera() {
         ] {
             let depth = reprojected(img, &to);
             with_loop(|ctl| {
-                let c = ctl.tick(0, &frame(0, &depth), 0.0);
+                let c = ctl.tick(at(0), &frame(0, &depth), 0.0);
                 assert_eq!(c.mode, Mode::Safe(SafeReason::DepthBlind), "{what}, {to:?}");
                 assert!(c.base_stopped());
             });
@@ -373,7 +377,7 @@ fn xtion_frames_that_see_nothing_stop_as_a_blind_camera() {
     }
     let wall = vec![2.0f32; n];
     let depth = reprojected(DepthImage::Metres(&wall), &xtion.at_policy_size());
-    with_loop(|ctl| assert_eq!(ctl.tick(0, &frame(0, &depth), 0.0).mode, Mode::Policy));
+    with_loop(|ctl| assert_eq!(ctl.tick(at(0), &frame(0, &depth), 0.0).mode, Mode::Policy));
 }
 
 #[test]
@@ -382,24 +386,24 @@ fn a_frozen_camera_stops_once_its_image_is_older_than_the_depth_limit() {
         let frozen = image(0);
         // Re-stamped every tick, unchanged: fine for 150 ms from its first capture.
         for k in 0..=4 {
-            assert_eq!(ctl.tick(k * P, &frame(k * P, &frozen), 0.0).mode, Mode::Policy, "{k}");
+            assert_eq!(ctl.tick(at(k * P), &frame(k * P, &frozen), 0.0).mode, Mode::Policy, "{k}");
         }
         for k in 5..300 {
-            let c = ctl.tick(k * P, &frame(k * P, &frozen), 0.0);
+            let c = ctl.tick(at(k * P), &frame(k * P, &frozen), 0.0);
             assert_eq!(c.mode, Mode::Safe(SafeReason::DepthFrozen), "tick {k}");
         }
         assert_eq!(ctl.stats().depth_frozen, 295);
         // A new image: the policy resumes.
         let live = image(1);
-        assert_eq!(ctl.tick(300 * P, &frame(300 * P, &live), 0.0).mode, Mode::Policy);
+        assert_eq!(ctl.tick(at(300 * P), &frame(300 * P, &live), 0.0).mode, Mode::Policy);
     });
     // A live camera: a new image every third tick, held in between, runs for ever.
     with_loop(|ctl| {
         for k in 0..300 {
             let cam = image(k / 3);
             let mut f = frame(k * P, &cam);
-            f.depth_stamp = (k - k % 3) * P;
-            assert_eq!(ctl.tick(k * P, &f, 0.0).mode, Mode::Policy, "tick {k}");
+            f.depth_stamp = at((k - k % 3) * P);
+            assert_eq!(ctl.tick(at(k * P), &f, 0.0).mode, Mode::Policy, "tick {k}");
         }
     });
 }
@@ -421,7 +425,7 @@ fn corrupt_but_loadable_weights_give_action_faults_not_motion() {
     let depth = vec![2.0; DEPTH_LEN];
     with_blob(bad, |ctl| {
         for k in 0..3 {
-            let c = ctl.tick(k * P, &frame(k * P, &depth), 0.0);
+            let c = ctl.tick(at(k * P), &frame(k * P, &depth), 0.0);
             assert_eq!(c.mode, Mode::Safe(SafeReason::ActionFault));
             assert!(c.base_stopped() && c.raw_action.iter().all(|&a| a == 0.0));
         }
@@ -453,7 +457,7 @@ fn beta_changes_within_an_episode_follow_the_rule() {
             let img = image(k);
             let mut f = frame(k * P, &img);
             f.episode_start = start;
-            let c = ctl.tick(k * P, &f, beta);
+            let c = ctl.tick(at(k * P), &f, beta);
             assert_eq!(c.mode, Mode::Policy);
             seen.push((c.beta, c.beta_adjusted));
         }

@@ -48,7 +48,7 @@ impl Periodic for Tick<'_, '_, '_> {
             episode_start: info.index == 0,
         };
         let ctl = &mut self.ctl;
-        self.cycle.tick(now, &mut self.robot, &input, |f| ctl.tick(now.as_micros(), f, 0.0));
+        self.cycle.tick(now, &mut self.robot, &input, |f| ctl.tick(now, f, 0.0));
         self.work_us.push(t0.elapsed().as_micros() as u64);
         ControlFlow::Continue(())
     }

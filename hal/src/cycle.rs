@@ -247,10 +247,10 @@ impl Cycle {
         let sensed = self.sense(now, robot);
         let command = sensed.robot.map(|r| {
             policy(&SensorFrame {
-                proprio_stamp: r.stamp.as_micros(),
+                proprio_stamp: r.stamp,
                 robot: r.value,
                 task: input.task,
-                depth_stamp: input.depth_stamp.as_micros(),
+                depth_stamp: input.depth_stamp,
                 depth: input.depth,
                 episode_start: input.episode_start,
             })

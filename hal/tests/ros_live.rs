@@ -144,8 +144,7 @@ impl Rig {
                 episode_start: self.ticks == 0,
             };
             self.ticks += 1;
-            let r =
-                self.cycle.tick(now, &mut self.hsr, &input, |f| ctl.tick(now.as_micros(), f, 0.0));
+            let r = self.cycle.tick(now, &mut self.hsr, &input, |f| ctl.tick(now, f, 0.0));
             out.push(Tick {
                 wall: wall(),
                 stop: r.verdict.stop,

@@ -104,7 +104,7 @@ fn the_student_drives_the_simulated_robot_through_the_hal() {
             depth_stamp = t;
         }
         let input = TickInput { task: TASK, depth: &depth, depth_stamp, episode_start: k == 0 };
-        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, 0.5));
+        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now, frame, 0.5));
         let cmd = r.command.expect("the sim always has a state");
         policy_ticks += usize::from(cmd.mode == Mode::Policy);
         assert_eq!(r.verdict.stop, None, "tick {k}: {:?}", r.verdict);
@@ -140,7 +140,7 @@ fn the_hal_holds_the_arm_where_it_is_when_the_core_falls_back_to_its_safe_comman
             depth_stamp = t;
         }
         let input = TickInput { task: TASK, depth: &depth, depth_stamp, episode_start: k == 0 };
-        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, 0.5));
+        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now, frame, 0.5));
         let core = r.command.unwrap();
         let q = r.sensed.joints.unwrap().value.position.to_array();
         let sent = r.verdict.arm.unwrap().to_array();
@@ -241,7 +241,7 @@ fn the_student_drives_the_virtual_robot_over_can() {
             depth_stamp: Instant::from_micros(depth_stamp),
             episode_start: k == 0,
         };
-        let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now.as_micros(), f, -0.5));
+        let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now, f, -0.5));
         // The first tick's state arrived before the receive queue was first seen empty: no
         // bound on its age, so it is not used and the tick stops.
         let want = (k == 0).then_some(StopReason::NoState);

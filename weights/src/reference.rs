@@ -6,8 +6,9 @@
 //! plane with a moving box-shaped obstacle and a few invalid pixels, refreshed every third step
 //! (10 Hz depth under 30 Hz control) — so it exercises sanitisation and the held frame.
 
-use ramm_core::control::{BetaRule, ControlConfig, Micros, PERIOD_30HZ_US, SensorFrame};
+use ramm_core::control::{BetaRule, ControlConfig, SensorFrame};
 use ramm_core::obs::{self, DEPTH_H, DEPTH_LEN, DEPTH_W};
+use ramm_core::time::{Instant, PERIOD_30HZ};
 
 /// Steps in the golden trace.
 pub const STEPS: usize = 12;
@@ -59,12 +60,12 @@ pub fn depth(step: usize, out: &mut [f32]) {
 }
 
 /// Control-loop time of `step` (30 Hz).
-pub fn now(step: usize) -> Micros {
-    step as Micros * PERIOD_30HZ_US
+pub fn now(step: usize) -> Instant {
+    Instant::ZERO + PERIOD_30HZ.saturating_mul(step as u64)
 }
 
 /// Capture time of the depth frame in use at `step` (a new frame every [`DEPTH_EVERY`]th step).
-pub fn depth_stamp(step: usize) -> Micros {
+pub fn depth_stamp(step: usize) -> Instant {
     now(step - step % DEPTH_EVERY)
 }
 

@@ -11,7 +11,7 @@
 //!   the time as an input (`Mono::now()` in µs).
 //!
 //! The monotonic is rtic-monotonics' SysTick at 1 MHz, so one tick is one µs of the core's
-//! `Micros` clock and the period is exactly `PERIOD_30HZ_US` (33 333 µs); 25 MHz SYSCLK / 1 MHz
+//! `Instant` clock and the period is exactly `PERIOD_30HZ_US` (33 333 µs); 25 MHz SYSCLK / 1 MHz
 //! divides evenly. The sensor input is the reference sequence of the golden trace, stamped with
 //! the task's own clock, and `tick` gets the real wake-up time (at most a µs after the deadline
 //! under QEMU), so the raw policy actions equal the host's golden lines bit for bit
@@ -27,7 +27,7 @@ systick_monotonic!(Mono, 1_000_000);
 
 /// One control period: 33 333 ticks of the 1 MHz monotonic.
 const PERIOD: fugit::MicrosDurationU64 =
-    fugit::MicrosDurationU64::from_ticks(ramm_core::control::PERIOD_30HZ_US);
+    fugit::MicrosDurationU64::from_ticks(ramm_core::time::PERIOD_30HZ_US);
 
 #[rtic::app(device = mps2_pac, peripherals = false, dispatchers = [I2S, TSC])]
 mod app {
@@ -35,7 +35,8 @@ mod app {
     use core::fmt::Write as _;
     use cortex_m_semihosting::{debug, hio, hprintln};
     use ramm_core::arch::NAV_STUDENT_CPU;
-    use ramm_core::control::{ControlLoop, Micros, Mode};
+    use ramm_core::control::{ControlLoop, Mode};
+    use ramm_core::time::Instant;
     use ramm_core::obs::DEPTH_LEN;
     use ramm_core::policy::{Policy, PolicyError};
     use ramm_core::weights::Blob;
@@ -103,12 +104,12 @@ mod app {
         let mut out = hio::hstdout().ok();
         let mut line = Line::<512>::new();
         let mut next = Mono::now();
-        let mut depth_stamp: Micros = 0;
+        let mut depth_stamp = Instant::ZERO;
         let mut max_lag = 0;
         for step in 0..reference::STEPS {
             Mono::delay_until(next).await;
-            let now: Micros = Mono::now().as_ticks();
-            let lag = now - next.as_ticks();
+            let now = Instant::from_micros(Mono::now().as_ticks());
+            let lag = now.as_micros() - next.as_ticks();
             max_lag = max_lag.max(lag);
             // The sensors of this tick: the reference sequence, stamped by our clock (a new depth
             // frame every `DEPTH_EVERY_TICKS` ticks, as the 10 Hz camera under 30 Hz control).
@@ -128,7 +129,7 @@ mod app {
             hprintln!(
                 "tick {} t {} us (lag {} us) beta {} twist {:.4} {:.4} {:.4} mode {}",
                 step,
-                now,
+                now.as_micros(),
                 lag,
                 cmd.beta,
                 vx,

@@ -177,10 +177,10 @@ pub fn main(args: &Args) -> Result<()> {
 
 #[cfg(feature = "train")]
 fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -> Result<()> {
+    use ramm_core::arch::Profile;
     use ramm_core::obs::Task;
     use ramm_sim::env::nav::NavTask;
     use ramm_sim::env::vec_env::{Groups, VecEnv};
-    use ramm_core::arch::Profile;
     use ramm_train::config::TrainConfig;
     use ramm_train::{ppo::Learner, runner};
     ramm_train::keep_freed_memory();

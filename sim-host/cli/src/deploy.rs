@@ -289,9 +289,7 @@ impl Periodic for Deploy<'_, '_> {
                     episode_start,
                 };
                 let (ctl, beta) = (&mut self.ctl, self.beta);
-                let r = self
-                    .cycle
-                    .tick(now, &mut self.hsr, &input, |f| ctl.tick(now.as_micros(), f, beta));
+                let r = self.cycle.tick(now, &mut self.hsr, &input, |f| ctl.tick(now, f, beta));
                 if let Some(Mode::Safe(reason)) = r.command.map(|c| c.mode) {
                     self.last_mode = format!("safe:{reason:?}");
                 } else if r.verdict.stop.is_none() {

@@ -67,7 +67,8 @@ pub fn main(args: &Args) -> Result<()> {
                 if (t / args.fault_every) % 2 == 1 {
                     frame.robot.joint_pos[1] = f32::NAN;
                 } else {
-                    frame.depth_stamp = now.saturating_sub(500_000);
+                    frame.depth_stamp =
+                        now.saturating_sub(ramm_core::time::Duration::from_millis(500));
                 }
             }
             let cmd = ctl.tick(now, &frame, beta);

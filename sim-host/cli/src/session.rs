@@ -266,7 +266,7 @@ pub fn main(a: &Args) -> Result<()> {
                     depth_stamp,
                     episode_start: tr.start,
                 };
-                cycle.tick(now, &mut robot, &input, |f| ctl.tick(now.as_micros(), f, tr.beta));
+                cycle.tick(now, &mut robot, &input, |f| ctl.tick(now, f, tr.beta));
             }
             None => {
                 let s = cycle.sense(now, &mut robot);

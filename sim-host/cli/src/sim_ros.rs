@@ -289,7 +289,11 @@ pub fn main(a: &Args) -> Result<()> {
             bail!("no command for {} s: is ramm deploy running on this master?", a.idle_timeout);
         }
         let head = lock(&cmds).head;
-        robot.publish(&mut world, head, k.is_multiple_of(u64::from(ramm_core::obs::DEPTH_EVERY_TICKS)));
+        robot.publish(
+            &mut world,
+            head,
+            k.is_multiple_of(u64::from(ramm_core::obs::DEPTH_EVERY_TICKS)),
+        );
         k += 1;
         std::thread::sleep(period);
     }
@@ -317,7 +321,11 @@ pub fn main(a: &Args) -> Result<()> {
         let mut k = 0u64;
         loop {
             let head = lock(&cmds).head;
-            robot.publish(&mut world, head, k.is_multiple_of(u64::from(ramm_core::obs::DEPTH_EVERY_TICKS)));
+            robot.publish(
+                &mut world,
+                head,
+                k.is_multiple_of(u64::from(ramm_core::obs::DEPTH_EVERY_TICKS)),
+            );
             if world.done() {
                 break;
             }

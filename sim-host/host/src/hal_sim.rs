@@ -22,6 +22,7 @@
 //! - **Time.** One [`SimWorld::advance`] is one 30 Hz control step (4 substeps at 120 Hz). A
 //!   depth frame is new after every [`DEPTH_EVERY_TICKS`]th step, as the tasks render it.
 
+use crate::policy_file::LoopBuffers;
 use ramm_core::action::{Gripper, HSR, Setpoint};
 use ramm_core::obs::{
     ARM_JOINTS, BASE_ACTIONS, DEPTH_EVERY_TICKS, NAV_ACTIONS, PICK_ACTIONS, TaskInput, common, nav,
@@ -37,7 +38,6 @@ use ramm_sim::env::pick::task::{PickOutcome, PickTask};
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Env, Groups, StepResult};
 use ramm_sim::robot::Robot;
-use crate::policy_file::LoopBuffers;
 use std::sync::Arc;
 
 /// The raw navigation action whose post-processing (from the same previous command, at the
@@ -573,8 +573,7 @@ pub fn student_episode<T: DeployTask>(
         let stepped = ctl.stats().ticks - ctl.stats().safe_ticks;
         // The loop counts its ticks: this one's index.
         let requested = beta_plan.at(ctl.stats().ticks as u32, beta);
-        let r = cycle
-            .tick(now, &mut robot, &input, |frame| ctl.tick(now.as_micros(), frame, requested));
+        let r = cycle.tick(now, &mut robot, &input, |frame| ctl.tick(now, frame, requested));
         let twist = r.verdict.twist.to_array();
         twist_change +=
             twist.iter().zip(&last_twist).map(|(a, b)| f64::from((a - b).abs())).sum::<f64>();

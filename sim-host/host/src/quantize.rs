@@ -14,8 +14,8 @@
 //!    lockstep on the same observations; per activation, the int8 value's distance from the
 //!    f32 value quantised with the same parameters (in LSBs), and the action error.
 
-use crate::policy_file::PolicyBuffers;
 use crate::hal_sim::{EpisodeId, StudentBuffers, student_episode};
+use crate::policy_file::PolicyBuffers;
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::PolicySpec;
 use ramm_core::math::elu;

@@ -436,8 +436,7 @@ mod tests {
         assert_eq!((n.envs, n.steps_per_env, n.minibatches, n.epochs), (4096, 96, 128, 5));
         assert_eq!((n.clip, n.entropy_coef, n.value_loss_coef), (0.2, -1e-3, 0.9));
         assert_eq!((n.quantiles, n.sr_lambda, n.gamma, n.gae_lambda), (200, 0.95, 0.99, 0.95));
-        let p =
-            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Wang, Profile::Paper);
+        let p = TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Wang, Profile::Paper);
         assert_eq!(
             (p.steps_per_env, p.minibatches, p.clip, p.entropy_coef),
             (48, 256, 0.15, -5e-4)
@@ -466,8 +465,7 @@ mod tests {
 
     #[test]
     fn an_overlay_replaces_only_the_fields_it_names() {
-        let base =
-            TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Cvar, Profile::Cpu);
+        let base = TrainConfig::preset(Task::Pick, Algorithm::Dppo, Distortion::Cvar, Profile::Cpu);
         let c = base.overlay("envs = 8\n[pick]\nepisode_steps = 77\n").unwrap();
         assert_eq!((c.envs, c.pick.episode_steps), (8, 77));
         assert_eq!(c.pick.levels, base.pick.levels);

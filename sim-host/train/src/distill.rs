@@ -17,7 +17,6 @@
 
 use super::adam::Adam;
 use super::checkpoint;
-use ramm_core::arch::Profile;
 use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
@@ -25,6 +24,7 @@ use super::ppo::{rows, to_vec};
 use anyhow::{Context, Result, bail, ensure};
 use ramm_core::action::sanitise;
 use ramm_core::arch::PolicySpec;
+use ramm_core::arch::Profile;
 use ramm_core::obs::{Role, Task};
 use ramm_core::weights::{Blob, Manifest};
 use ramm_host::policy_file::PolicyFile;

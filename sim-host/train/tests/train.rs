@@ -5,6 +5,7 @@
 mod torch_support;
 
 use ramm_core::arch::NAV_TEACHER_CPU;
+use ramm_core::arch::Profile;
 use ramm_core::policy::Policy;
 use ramm_core::risk::{Distortion, RiskWeights};
 use ramm_core::weights::Blob;
@@ -12,7 +13,6 @@ use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Dims, Env, Groups, StepResult, VecEnv};
 use ramm_testkit::{max_abs_diff, worse};
 use ramm_train::algo::{dppo, kl};
-use ramm_core::arch::Profile;
 use ramm_train::config::{Algorithm, TrainConfig};
 use ramm_train::normaliser::Normaliser;
 use ramm_train::{adam::Adam, export, loss, model::Actor, ppo};
@@ -259,12 +259,8 @@ impl Env for Bandit {
 fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
     let _rng = torch_rng();
     tch::set_num_threads(1);
-    let mut cfg = TrainConfig::preset(
-        ramm_core::obs::Task::Navigation,
-        algorithm,
-        distortion,
-        Profile::Cpu,
-    );
+    let mut cfg =
+        TrainConfig::preset(ramm_core::obs::Task::Navigation, algorithm, distortion, Profile::Cpu);
     cfg.envs = 16;
     cfg.steps_per_env = 16;
     cfg.minibatches = 2;
