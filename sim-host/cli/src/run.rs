@@ -321,10 +321,8 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
         for ep in 0..args.episodes {
             let (task, r) = match (&policy, buffers.as_mut()) {
                 (None, _) | (_, None) => {
-                    let mut task = PickTask::new(cfg.clone());
-                    task.set_level(level);
-                    let mut rng = Rng::for_episode(args.seed, 0, ep);
-                    task.reset(&mut rng);
+                    let (mut task, mut rng) =
+                        started(PickTask::new(cfg.clone()), level, args.seed, ep);
                     task.set_beta(beta);
                     let mut script = ScriptedPicker::new();
                     let mut r = 0.0f64;
@@ -346,10 +344,8 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                     (e.task, e.ret)
                 }
                 (Some(p), Some(_)) => {
-                    let mut task = PickTask::new(cfg.clone());
-                    task.set_level(level);
-                    let mut rng = Rng::for_episode(args.seed, 0, ep);
-                    task.reset(&mut rng);
+                    let (mut task, mut rng) =
+                        started(PickTask::new(cfg.clone()), level, args.seed, ep);
                     // As the control loop does for a student: β clamped to the trained range.
                     task.set_beta(p.applied_beta(beta));
                     let (r, _, _) = ramm_host::eval::play(
@@ -397,6 +393,15 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
 
 type Episode = (NavOutcome, f64, u32, EpisodeTrace, NavTask);
 
+/// `task` at curriculum `level`, reset into episode `ep` of `seed` (the stream a student's
+/// [`ramm_host::hal_sim::TaskWorld`] resets with), and the episode's stream to step it with.
+fn started<T: Env>(mut task: T, level: u32, seed: u64, ep: u64) -> (T, Rng) {
+    task.set_level(level);
+    let mut rng = Rng::for_episode(seed, 0, ep);
+    task.reset(&mut rng);
+    (task, rng)
+}
+
 /// One episode of a teacher on `ramm-core`, stepping the task directly with its privileged
 /// (noisy) actor observations.
 fn teacher_episode(
@@ -408,10 +413,7 @@ fn teacher_episode(
     spec: &'static ramm_core::arch::PolicySpec,
     blob: &Blob<'_>,
 ) -> Result<Episode> {
-    let mut task = NavTask::new(cfg.clone());
-    task.set_level(level);
-    let mut rng = Rng::for_episode(seed, 0, ep);
-    task.reset(&mut rng);
+    let (mut task, mut rng) = started(NavTask::new(cfg.clone()), level, seed, ep);
     task.set_beta(beta);
     let mut trace = EpisodeTrace::default();
     let (ret, steps, _) = ramm_host::eval::play(
@@ -428,10 +430,7 @@ fn teacher_episode(
 
 /// One episode of the scripted controller, stepping the task directly.
 fn scripted_episode(cfg: &Arc<NavConfig>, level: u32, seed: u64, ep: u64, beta: f32) -> Episode {
-    let mut task = NavTask::new(cfg.clone());
-    task.set_level(level);
-    let mut rng = Rng::for_episode(seed, 0, ep);
-    task.reset(&mut rng);
+    let (mut task, mut rng) = started(NavTask::new(cfg.clone()), level, seed, ep);
     task.set_beta(beta);
     let mut trace = EpisodeTrace::default();
     let (mut ret, mut steps) = (0.0f64, 0u32);
