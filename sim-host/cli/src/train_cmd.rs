@@ -23,6 +23,20 @@ pub struct RunArgs {
     quiet: bool,
 }
 
+impl RunArgs {
+    /// The run control of a run in `dir`.
+    fn options(&self, dir: PathBuf) -> ramm_train::runner::Options {
+        ramm_train::runner::Options {
+            dir,
+            resume: self.resume,
+            time_limit: self.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
+            quiet: self.quiet,
+            iterations: self.iterations,
+            commit: crate::git_commit(),
+        }
+    }
+}
+
 /// Arguments of `ramm train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -74,14 +88,7 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", cfg.run_name(), cfg.seed)));
-    let opts = runner::Options {
-        dir,
-        resume: a.run.resume,
-        time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
-        quiet: a.run.quiet,
-        iterations: a.run.iterations,
-        commit: crate::git_commit(),
-    };
+    let opts = a.run.options(dir);
     let s = runner::train(cfg, &opts)?;
     if let Some(k) = s.resumed_from {
         println!("resumed from the checkpoint of iteration {k}");
@@ -132,15 +139,7 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
     let dir = a.run.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!("runs/distill-{}-seed{}", a.task.name(), cfg.seed))
     });
-    let opts = distill::Options {
-        teacher: a.teacher.clone(),
-        dir,
-        resume: a.run.resume,
-        time_limit: a.run.minutes.map(|m| std::time::Duration::from_secs_f64(m * 60.0)),
-        quiet: a.run.quiet,
-        iterations: a.run.iterations,
-        commit: crate::git_commit(),
-    };
+    let opts = distill::Options { teacher: a.teacher.clone(), run: a.run.options(dir) };
     let out = distill::distill(cfg, &opts)?;
     println!("student: {}", out.display());
     Ok(())

@@ -37,7 +37,7 @@ use ramm_sim::env::vec_env::{Env, Groups, VecEnv};
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use tch::nn::{self, LSTMState};
 use tch::{Kind, Tensor};
 
@@ -474,24 +474,13 @@ pub fn init_student_from_teacher(
     })
 }
 
-/// How to run a distillation.
+/// How to run a distillation: the teacher, and the run control the trainer's runs share.
 #[derive(Clone, Debug)]
 pub struct Options {
     /// The teacher's blob (its manifest beside it, `.json`).
     pub teacher: PathBuf,
-    /// Run directory.
-    pub dir: PathBuf,
-    /// Continue from the checkpoint in `dir`.
-    pub resume: bool,
-    /// Wall-time limit.
-    pub time_limit: Option<Duration>,
-    /// Print only errors.
-    pub quiet: bool,
-    /// On resume: the run's new length, replacing the saved config's `iterations` (and saved
-    /// into its `config.toml`); a fresh run takes its length from the config.
-    pub iterations: Option<u32>,
-    /// The source commit of the program running it, written into the weights' provenance.
-    pub commit: String,
+    /// Run directory, resume, time limit, length, provenance.
+    pub run: super::runner::Options,
 }
 
 const LOG_HEADER: &str = "iteration,wall_s,samples,phase,loss,episodes,mean_return,success_rate,iter_s,sim_s,samples_per_s";
@@ -501,14 +490,14 @@ const LOG_HEADER: &str = "iteration,wall_s,samples,phase,loss,episodes,mean_retu
 /// # Errors
 /// Configuration, teacher, I/O and checkpoint errors.
 pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
-    let cfg = if opts.resume {
-        let p = opts.dir.join("config.toml");
+    let cfg = if opts.run.resume {
+        let p = opts.run.dir.join("config.toml");
         let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)
             .context("resume")?;
         let mut cfg = DistillConfig::default()
             .overlay(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
-        if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
+        if let Some(n) = opts.run.iterations.filter(|&n| n != cfg.iterations) {
             cfg.iterations = n;
             ramm_host::atomic::write(&p, toml::to_string(&cfg)?.as_bytes())?;
         }
@@ -557,12 +546,12 @@ fn run<T: Env>(
     teacher: &Manifest<'_>,
     opts: &Options,
 ) -> Result<PathBuf> {
-    std::fs::create_dir_all(&opts.dir)?;
-    let ckpt = opts.dir.join("checkpoint.ckpt");
-    let logp = opts.dir.join("log.csv");
+    std::fs::create_dir_all(&opts.run.dir)?;
+    let ckpt = opts.run.dir.join("checkpoint.ckpt");
+    let logp = opts.run.dir.join("log.csv");
     let levels = tasks.len();
     let top = ramm_sim::env::levels(cfg.task, &cfg.nav, &cfg.pick) - 1;
-    let resumed = if opts.resume { Some(checkpoint::read::<State>(&ckpt)?) } else { None };
+    let resumed = if opts.run.resume { Some(checkpoint::read::<State>(&ckpt)?) } else { None };
     let start = resumed.as_ref().map_or(0, |(_, s)| s.iteration);
     let mut env =
         VecEnv::new(tasks, cfg.seed.wrapping_add(u64::from(start) << 20), Groups::DISTILL);
@@ -582,15 +571,15 @@ fn run<T: Env>(
         ensure!(
             !ckpt.exists(),
             "{} already holds a run; pass --resume or choose another --out",
-            opts.dir.display()
+            opts.run.dir.display()
         );
-        ramm_host::atomic::write(opts.dir.join("config.toml"), toml::to_string(&cfg)?)?;
+        ramm_host::atomic::write(opts.run.dir.join("config.toml"), toml::to_string(&cfg)?)?;
         ramm_host::atomic::write(&logp, format!("{LOG_HEADER}\n"))?;
     }
     if cfg.random_episode_start {
         d.env.stagger_episodes();
     }
-    let commit = opts.commit.clone();
+    let commit = opts.run.commit.clone();
     let t0 = Instant::now();
     let per = (cfg.envs * cfg.steps_per_env) as u64;
     let tty = std::io::stderr().is_terminal();
@@ -608,7 +597,7 @@ fn run<T: Env>(
         checkpoint::write(&ckpt, named, &st)
     };
     while d.iteration < cfg.iterations {
-        if opts.time_limit.is_some_and(|l| t0.elapsed() >= l) {
+        if opts.run.time_limit.is_some_and(|l| t0.elapsed() >= l) {
             break;
         }
         let (s, eps) = d.iterate();
@@ -631,7 +620,7 @@ fn run<T: Env>(
             per as f64 / s.iter_s.max(1e-9)
         );
         append_line(&logp, &line)?;
-        if !opts.quiet {
+        if !opts.run.quiet {
             let msg = format!(
                 "distill {}/{} phase {}  loss {:.5}  ret {ret:.3}  succ {:.1}%  {:.0} samples/s",
                 d.iteration,
@@ -648,12 +637,12 @@ fn run<T: Env>(
         }
     }
     save(&d, wall0 + t0.elapsed().as_secs_f64(), samples)?;
-    if tty && !opts.quiet {
+    if tty && !opts.run.quiet {
         eprintln!();
     }
     log::plot_columns(
         &logp,
-        &opts.dir.join("curves.png"),
+        &opts.run.dir.join("curves.png"),
         &["loss", "mean_return", "success_rate"],
     )?;
     let (_, sspec) = cfg.specs();
@@ -669,7 +658,7 @@ fn run<T: Env>(
             && cfg.nav.camera != ramm_sim::sensors::CameraModel::HsrHead)
             .then_some(cfg.nav.camera),
     };
-    export::write(&d.vs.variables(), "student", &sspec, &origin, &opts.dir)
+    export::write(&d.vs.variables(), "student", &sspec, &origin, &opts.run.dir)
 }
 
 fn append_line(path: &Path, line: &str) -> Result<()> {

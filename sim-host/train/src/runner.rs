@@ -39,7 +39,7 @@ pub const CHECKPOINT: &str = "checkpoint.ckpt";
 /// The log's file name.
 pub const LOG: &str = "log.csv";
 
-/// How to run.
+/// How to run: the run control of training and distillation alike.
 #[derive(Clone, Debug)]
 pub struct Options {
     /// The run directory.
