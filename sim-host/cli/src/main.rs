@@ -80,15 +80,42 @@ enum Command {
     /// Replay a recorded `ramm deploy` session (a ROS bag) through the controller and compare
     /// its commands
     ReplayBag(session::Args),
-    /// Without the `train` feature: the trainer's commands, refused with how to build them.
+    /// Without the `train` feature: `ramm train`, refused with how to build it.
     #[cfg(not(feature = "train"))]
-    #[command(external_subcommand)]
-    Other(Vec<String>),
+    #[command(hide = true)]
+    Train(NeedsTrain),
+    /// Without the `train` feature: `ramm distill`, refused likewise.
+    #[cfg(not(feature = "train"))]
+    #[command(hide = true)]
+    Distill(NeedsTrain),
+    /// Without the `train` feature: `ramm critic`, refused likewise.
+    #[cfg(not(feature = "train"))]
+    #[command(hide = true)]
+    Critic(NeedsTrain),
+    /// Without the `train` feature: `ramm plot`, refused likewise.
+    #[cfg(not(feature = "train"))]
+    #[command(hide = true)]
+    Plot(NeedsTrain),
 }
 
-/// The commands that need the `train` feature (libtorch).
+/// The arguments of a trainer's command in a build without the `train` feature: anything, as
+/// the command is refused before it reads them (other unknown commands keep clap's error and
+/// its "did you mean" suggestion).
 #[cfg(not(feature = "train"))]
-const TRAIN_COMMANDS: [&str; 4] = ["train", "distill", "critic", "plot"];
+#[derive(Debug, clap::Args)]
+struct NeedsTrain {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    _args: Vec<String>,
+}
+
+/// The refusal of trainer command `c` in a build without the `train` feature.
+#[cfg(not(feature = "train"))]
+fn needs_train(c: &str) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "`ramm {c}` needs the `train` feature (libtorch); build it with \
+         `. scripts/torch-env.sh && cargo run --release -p ramm --features train -- {c} …`"
+    )
+}
 
 /// The source commit this program was built from (`-dirty` when the build's tracked files
 /// differed from it; `unknown` outside a git checkout): the provenance of weights it writes.
@@ -136,16 +163,13 @@ fn main() -> anyhow::Result<()> {
         #[cfg(feature = "train")]
         Command::Plot(a) => train_cmd::plot(&a),
         #[cfg(not(feature = "train"))]
-        Command::Other(args) => match args.first().map(String::as_str) {
-            Some(c) if TRAIN_COMMANDS.contains(&c) => anyhow::bail!(
-                "`ramm {c}` needs the `train` feature (libtorch); build it with \
-                 `. scripts/torch-env.sh && cargo run --release -p ramm --features train -- {c} …`"
-            ),
-            other => anyhow::bail!(
-                "unknown command {:?}; `ramm --help` lists them",
-                other.unwrap_or_default()
-            ),
-        },
+        Command::Train(_) => needs_train("train"),
+        #[cfg(not(feature = "train"))]
+        Command::Distill(_) => needs_train("distill"),
+        #[cfg(not(feature = "train"))]
+        Command::Critic(_) => needs_train("critic"),
+        #[cfg(not(feature = "train"))]
+        Command::Plot(_) => needs_train("plot"),
         Command::Deploy(a) => deploy::main(&a),
         Command::SimRos(a) => sim_ros::main(&a),
         Command::ReplayBag(a) => session::main(&a),

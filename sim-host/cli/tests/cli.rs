@@ -102,3 +102,21 @@ fn special_files_given_as_inputs_are_refused_without_reading_them() {
         assert!(!ok && err.contains(says), "{args:?}: {err}");
     }
 }
+
+/// Without the `train` feature the trainer's commands are refused with how to build them, and a
+/// mistyped command still gets clap's suggestion.
+#[cfg(not(feature = "train"))]
+#[test]
+fn trainer_commands_without_the_feature_say_how_to_build_them() {
+    for c in ["train", "distill", "critic", "plot"] {
+        let (ok, err) = ramm(&[c, "--task", "pick", "--minutes", "1"]);
+        assert!(
+            !ok && err.contains("needs the `train` feature") && err.contains("--features train"),
+            "{c}: {err}"
+        );
+    }
+    let (ok, err) = ramm(&["distil"]);
+    assert!(!ok && err.contains("similar subcommand exists: 'distill'"), "{err}");
+    let (ok, err) = ramm(&["render"]);
+    assert!(!ok && err.contains("unrecognized subcommand 'render'"), "{err}");
+}
