@@ -245,7 +245,7 @@ fn the_shipped_pick_student_keeps_its_recorded_risk_ordering_on_the_hard_instanc
     let v = summary(RECORDED_PICK_HARD);
     let protocol = protocol(&v, Task::Pick);
     assert!(protocol.hard, "the recorded summary is not of the hard instance");
-    let student = PolicyFile::load("student", &root.join("weights/blobs/pick-student-cpu.rmw"))
+    let student = PolicyFile::load("student", &ramm_testkit::shipped_blob("pick-student-cpu.rmw"))
         .expect("the shipped pick student loads");
     let at = student.reward_env_steps.expect("the shipped student records its reward point");
     let gated = std::fs::read_to_string(root.join("sim-host/configs/gated-pick.toml")).unwrap();

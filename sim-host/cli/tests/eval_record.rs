@@ -1,11 +1,7 @@
 //! `ramm eval --record`: the evaluation written into a policy's manifest, and the refusals.
 
 use ramm_host::policy_file::PolicyFile;
-use std::path::PathBuf;
-
-fn shipped(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/blobs").join(name)
-}
+use ramm_testkit::shipped_blob as shipped;
 
 /// `ramm eval --record` copies the summary and writes each policy's headline results into its
 /// manifest, which still checks against the blob.

@@ -11,12 +11,8 @@ use ramm_sim::env::pick::config::PickConfig;
 use ramm_sim::env::pick::task::PickTask;
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::Env as _;
-use std::path::PathBuf;
+use ramm_testkit::shipped_blob as shipped;
 use std::sync::Arc;
-
-fn shipped(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/blobs").join(name)
-}
 
 fn configs() -> Configs {
     Configs::at(&NavConfig::default(), &PickConfig::default(), 0)

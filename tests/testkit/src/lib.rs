@@ -12,6 +12,12 @@ use ramm_core::obs::NORM_EPS;
 use ramm_core::policy::Policy;
 use ramm_core::weights::{Blob, BlobWriter, f32_blob_len};
 
+/// The path of the shipped weights file `name` (`weights/blobs/<name>`; its manifest `.json`
+/// beside a blob), for tests that load what the repository ships.
+pub fn shipped_blob(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/blobs").join(name)
+}
+
 /// The largest `|a − b|`, NaN if any difference is NaN (`f32::max` drops a NaN, so an engine
 /// that outputs NaN would pass a bound on the largest difference).
 pub fn max_abs_diff<'a>(pairs: impl IntoIterator<Item = (&'a f32, &'a f32)>) -> f32 {
