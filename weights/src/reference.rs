@@ -41,7 +41,8 @@ pub fn frame(step: usize) -> (obs::RobotState, obs::TaskInput) {
 /// Control ticks per depth frame (the camera's 10 Hz against the loop's 30 Hz).
 const DEPTH_EVERY: usize = ramm_core::obs::DEPTH_EVERY_TICKS as usize;
 
-/// The depth frame at `step` (it changes every [`DEPTH_EVERY`]th step).
+/// The depth frame at `step` (it changes every
+/// [`DEPTH_EVERY_TICKS`](ramm_core::obs::DEPTH_EVERY_TICKS)th step).
 pub fn depth(step: usize, out: &mut [f32]) {
     let k = (step / DEPTH_EVERY) as f32;
     for (i, d) in out.iter_mut().take(DEPTH_LEN).enumerate() {
@@ -64,7 +65,8 @@ pub fn now(step: usize) -> Instant {
     Instant::ZERO + PERIOD_30HZ.saturating_mul(step as u64)
 }
 
-/// Capture time of the depth frame in use at `step` (a new frame every [`DEPTH_EVERY`]th step).
+/// Capture time of the depth frame in use at `step` (a new frame every
+/// [`DEPTH_EVERY_TICKS`](ramm_core::obs::DEPTH_EVERY_TICKS)th step).
 pub fn depth_stamp(step: usize) -> Instant {
     now(step - step % DEPTH_EVERY)
 }

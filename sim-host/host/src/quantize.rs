@@ -5,8 +5,9 @@
 //!    ([`student_episode`]: control loop, HAL, simulator) at β spread over its range; every
 //!    observation it stepped on is kept, episode by episode.
 //! 2. **Calibrate**: the f32 network replays each episode from a reset state and
-//!    [`Policy::step_observed`] reports every activation; the range of each ([`Tap`]), and the
-//!    largest `|c|` of the LSTM cell, are kept ([`Ranges`]).
+//!    [`Policy::step_observed`](ramm_core::policy::Policy::step_observed) reports every
+//!    activation; the range of each ([`Tap`]), and the largest `|c|` of the LSTM cell, are kept
+//!    ([`Ranges`]).
 //! 3. **Quantise** ([`quantize`]): asymmetric int8 per activation from its range (widened to hold
 //!    0), symmetric per-channel int8 weights, int32 biases with the input zero point folded in,
 //!    Q31 multipliers, ELU tables, the cell's fraction bits from its range.
