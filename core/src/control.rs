@@ -88,7 +88,7 @@ pub enum BetaRule {
 
 impl BetaRule {
     /// The rule of [`ControlConfig::hsr`]: at most 1 per second, so the full Wang range takes
-    /// 2 s. Chosen by experiment (`docs/RESULTS.md`, "β changed within an episode"): a β
+    /// 2 s. Chosen by experiment (`docs/results/beta-rule.md`): a β
     /// flapping between −1 and +1 every tick raised the commanded twist's change per tick by
     /// 13–22 % under the free rule and left it at the constant-β level under this one, while a
     /// switch still takes effect within 2 s (the episode-start rule ignores it for the rest of

@@ -512,7 +512,7 @@ static SCRIPTED_EE_OFFSET: std::sync::LazyLock<Vec3> = std::sync::LazyLock::new(
 /// with the arm held horizontal (flex −π/2) and the lift set for the goal height, drives the base
 /// so the end effector lands on the goal, and steers the base away from obstacles and the
 /// cylinder with a repulsive field. It shows the task is solvable; its success rate is recorded
-/// in `docs/RESULTS.md`.
+/// in `docs/results/scripted.md`.
 pub fn scripted_action(task: &NavTask) -> [f32; NAV_ACTIONS] {
     let base = task.robot.base.world_pose();
     let inv = base.inverse();
