@@ -6,7 +6,7 @@
 //! (its centre behind the height-scan grid's first row, `x < 0` in the base frame, or not).
 //!
 //! ```text
-//! cargo run --release -p ramm --example nav_collisions -- TEACHER.rmw SEED N BETA
+//! cargo run --release -p ramm-host --example nav_collisions -- TEACHER.rmw SEED N BETA
 //! VERBOSE=1 ...     # also one line per collision
 //! ```
 use ramm_core::obs::Role;
