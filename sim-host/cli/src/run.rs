@@ -292,12 +292,13 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
     let policy = match (controller, &args.weights) {
         (Controller::Scripted, None) => None,
         (Controller::Scripted, Some(_)) => bail!("--weights needs --controller student or teacher"),
-        (c, None) => bail!(
-            "--controller {} on pick needs --weights (e.g. weights/blobs/pick-{}-cpu{}.rmw)",
-            if c == Controller::Teacher { "teacher" } else { "student" },
-            if c == Controller::Teacher { "teacher" } else { "student" },
-            if c == Controller::Teacher { "-wang" } else { "" },
-        ),
+        (c, None) => {
+            let (who, file) = match c {
+                Controller::Teacher => ("teacher", "pick-teacher-cpu-wang"),
+                _ => ("student", "pick-student-cpu"),
+            };
+            bail!("--controller {who} on pick needs --weights (e.g. weights/blobs/{file}.rmw)")
+        }
         (c, Some(p)) => {
             let role = if c == Controller::Teacher { Role::Teacher } else { Role::Student };
             let policy = PolicyFile::load("policy", p)?;
@@ -311,7 +312,20 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
         "{:>6} {:>5} {:>8} {:>8} {:>9} {:>11} {:>9} {:>12} {:>10}",
         "β", "eps", "grasped", "lifted", "at goal", "terminated", "return", "steps→goal", "safe/ep"
     );
-    let mut buffers = policy.as_ref().map(|p| StudentBuffers::new(p.spec));
+    // Who drives, set up once: the blob parsed (its CRC checked) and a student's buffers made
+    // before the first episode.
+    enum Driver<'p> {
+        Scripted,
+        Student(&'p PolicyFile, Blob<'p>, StudentBuffers),
+        Teacher(&'p PolicyFile, Blob<'p>),
+    }
+    let mut driver = match &policy {
+        None => Driver::Scripted,
+        Some(p) if p.role() == Role::Student => {
+            Driver::Student(p, p.blob(), StudentBuffers::new(p.spec))
+        }
+        Some(p) => Driver::Teacher(p, p.blob()),
+    };
     for &beta in &args.betas {
         let (mut n, mut grasped, mut lifted, mut at_goal, mut terminated) =
             (0u32, 0u32, 0u32, 0u32, 0u32);
@@ -319,8 +333,8 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
         // Student: ticks on which the control loop or the HAL's safety layer overrode the policy.
         let mut safe: Option<u64> = None;
         for ep in 0..args.episodes {
-            let (task, r) = match (&policy, buffers.as_mut()) {
-                (None, _) | (_, None) => {
+            let (task, r) = match &mut driver {
+                Driver::Scripted => {
                     let (mut task, mut rng) =
                         started(PickTask::new(cfg.clone()), level, args.seed, ep);
                     task.set_beta(beta);
@@ -336,14 +350,14 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                     }
                     (task, r)
                 }
-                (Some(p), Some(b)) if p.role() == Role::Student => {
+                Driver::Student(p, blob, b) => {
                     let id = EpisodeId::new(level, args.seed, ep, beta);
                     let range = (p.risk.beta_min, p.risk.beta_max);
-                    let e = student_episode::<PickTask>(&cfg, id, &p.blob(), range, b, None, None)?;
+                    let e = student_episode::<PickTask>(&cfg, id, blob, range, b, None, None)?;
                     *safe.get_or_insert(0) += e.safe_ticks + e.hal_stops;
                     (e.task, e.ret)
                 }
-                (Some(p), Some(_)) => {
+                Driver::Teacher(p, blob) => {
                     let (mut task, mut rng) =
                         started(PickTask::new(cfg.clone()), level, args.seed, ep);
                     // As the control loop does for a student: β clamped to the trained range.
@@ -351,7 +365,7 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                     let (r, _, _) = ramm_host::eval::play(
                         &mut task,
                         p.spec,
-                        &p.blob(),
+                        blob,
                         &mut rng,
                         |t| &t.terms().0,
                         |_| {},
