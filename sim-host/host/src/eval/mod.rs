@@ -27,7 +27,9 @@
 pub mod report;
 pub mod stats;
 
-use crate::hal_sim::{EpisodeId, StudentBuffers, rollout_streams, student_episode};
+use crate::hal_sim::{
+    DeployTask, DeployedEpisode, EpisodeId, StudentBuffers, rollout_streams, student_episode,
+};
 use crate::policy_file::PolicyFile;
 use anyhow::{Context, Result, bail};
 use ramm_core::arch::PolicySpec;
@@ -312,12 +314,8 @@ fn nav_rollout(
             own = Arc::new(NavConfig { camera: policy.camera, ..(**cfg).clone() });
             &own
         };
-        let id = EpisodeId {
-            rollout: Some(u64::from(rollout)),
-            ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
-        };
-        let range = (policy.risk.beta_min, policy.risk.beta_max);
-        let e = student_episode::<NavTask>(cfg, id, blob, range, buffers, None, None)?;
+        let e: DeployedEpisode<NavTask> =
+            deployed(policy, blob, protocol, cfg, beta, (instance, rollout), buffers)?;
         let (m, name) = nav_metrics(e.outcome, e.ret, e.steps);
         return Ok((m, e.terms, name));
     }
@@ -340,12 +338,8 @@ fn pick_rollout(
     buffers: &mut StudentBuffers,
 ) -> Result<Played> {
     let (task, ret, terms) = if policy.role() == Role::Student {
-        let id = EpisodeId {
-            rollout: Some(u64::from(rollout)),
-            ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
-        };
-        let range = (policy.risk.beta_min, policy.risk.beta_max);
-        let e = student_episode::<PickTask>(cfg, id, blob, range, buffers, None, None)?;
+        let e: DeployedEpisode<PickTask> =
+            deployed(policy, blob, protocol, cfg, beta, (instance, rollout), buffers)?;
         (e.task, e.ret, e.terms)
     } else {
         let (mut task, mut rng) = start(PickTask::new(cfg.clone()), protocol, instance, rollout);
@@ -379,6 +373,25 @@ fn pick_rollout(
         if failed { seconds(e.steps) } else { f64::NAN },
     ];
     Ok((m, terms, name))
+}
+
+/// Rollout `rollout` of instance `instance` of the student `policy` on the deployment path
+/// ([`student_episode`]).
+fn deployed<T: DeployTask>(
+    policy: &PolicyFile,
+    blob: &Blob<'_>,
+    protocol: &Protocol,
+    cfg: &Arc<T::Config>,
+    beta: f32,
+    (instance, rollout): (u32, u32),
+    buffers: &mut StudentBuffers,
+) -> Result<DeployedEpisode<T>> {
+    let id = EpisodeId {
+        rollout: Some(u64::from(rollout)),
+        ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
+    };
+    let range = (policy.risk.beta_min, policy.risk.beta_max);
+    student_episode(cfg, id, blob, range, buffers, None, None)
 }
 
 /// `task` at the protocol's level, reset into rollout `rollout` of instance `instance`, and the
