@@ -633,8 +633,7 @@ mod pick_tests {
     #[test]
     fn the_pick_task_input_round_trips_through_the_core_layout() {
         use ramm_core::obs::{RobotState, write_student_proprio};
-        let mut seen = [false; 2];
-        // [hidden, visible]
+        let mut any_visible = false;
         for (level, seed) in [(0, 4), (19, 5), (19, 6), (10, 7)] {
             let mut world = PickWorld::new(PickConfig::default(), level, seed);
             for episode in 0..8 {
@@ -642,7 +641,7 @@ mod pick_tests {
                 let s = world.student.clone();
                 let input = world.task_input();
                 let TaskInput::Pick { obj_visible, .. } = input else { panic!("not pick") };
-                seen[usize::from(obj_visible)] = true;
+                any_visible |= obj_visible;
                 let robot = RobotState {
                     base_pose: span(&s, common::BASE_POSE),
                     base_vel: span(&s, common::BASE_VEL),
@@ -658,7 +657,7 @@ mod pick_tests {
                 assert_eq!(bits(&out), bits(&s[..pick::STUDENT_PROPRIO]), "level {level}");
             }
         }
-        assert!(seen[1], "a visible cube was drawn");
+        assert!(any_visible, "a visible cube was drawn");
     }
 
     /// The scripted picker drives the simulated HSR through the HAL (sim backend, `Cycle`,
