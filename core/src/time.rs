@@ -198,23 +198,21 @@ impl Schedule {
     }
 
     /// Called by an observer when a tick starts at `now` under someone else's schedule: the
-    /// first call anchors the grid at `now` (the observer cannot know how late that tick was); a tick starting a whole period or more after its
-    /// deadline skips (and counts) the deadlines it missed, as [`Schedule::finish`] would have;
-    /// an early or late-by-less-than-a-period tick keeps the grid. Returns the deadlines
-    /// skipped.
+    /// first call anchors the grid at `now` (the observer cannot know how late that tick was).
+    /// A tick starting a whole period or more after its deadline means the tick before it
+    /// finished at or after this one's deadline: [`Schedule::finish`] a period before `now`
+    /// skips (and counts) the deadlines it missed. An early or late-by-less-than-a-period tick
+    /// keeps the grid. Returns the deadlines skipped.
     pub fn observe(&mut self, now: Instant) -> u64 {
-        let p = self.period.as_micros();
-        let (deadline, missed) = match self.next {
-            None => (now, 0),
-            Some(d) if now.as_micros() >= d.as_micros().saturating_add(p) => {
-                let missed = now.saturating_since(d).as_micros() / p;
-                (d + self.period.saturating_mul(missed), missed)
+        let missed = match self.next {
+            None => {
+                self.next = Some(now);
+                0
             }
-            Some(d) => (d, 0),
+            Some(_) => self.finish(now.saturating_sub(self.period)),
         };
-        self.skipped += missed;
         self.ticks += 1;
-        self.next = Some(deadline + self.period);
+        self.next = self.next.map(|d| d + self.period);
         missed
     }
 
