@@ -31,7 +31,12 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 START=$SECONDS
-stage() { printf '\n=== %s (%ds) ===\n' "$*" $((SECONDS - START)); }
+# A one-shot build gains nothing from incremental state (2 GB of a 15 GB clean-clone build).
+export CARGO_INCREMENTAL=0
+stage() {
+    printf '\n=== %s (%ds) ===\n' "$*" $((SECONDS - START))
+    df -h --output=avail,target "$ROOT" | tail -n1 | awk '{print "disk: " $1 " free on " $2}'
+}
 
 stage "setup"
 scripts/setup-embedded.sh

@@ -4,8 +4,8 @@
 #
 #   1. tools: qemu-system-x86 and busybox-static from apt when missing (needs root);
 #   2. Debian's kernel: the version `linux-image-amd64` depends on, fetched with
-#      `apt-get download` through this machine's apt sources and unpacked with dpkg-deb; its
-#      modules can, can-raw, can-dev, vcan;
+#      `apt-get download` through this machine's apt sources; only its image and its modules
+#      can, can-raw, can-dev, vcan are unpacked;
 #   3. the test program `ramm-hal-vmtest` (hal/src/bin/vmtest.rs), built static
 #      (`-C target-feature=+crt-static`, host std target);
 #   4. an initramfs of busybox, the modules and the program (`busybox cpio -o -H newc`);
@@ -71,9 +71,18 @@ if [ ! -f "$KDIR/boot/vmlinuz-$KVER" ]; then
     (cd "$VM/debs" && apt-get download "$PKG" >/dev/null 2>&1) || cannot_start "apt-get download $PKG failed"
     DEB="$(ls "$VM/debs/${PKG}_"*.deb 2>/dev/null | head -n1)"
     [ -n "$DEB" ] || cannot_start "no .deb for $PKG after download"
+    # Only the kernel image and the four CAN modules are unpacked (about 15 MB of the
+    # package's 400 MB of modules), and the package is removed after.
     rm -rf "$KDIR.tmp"
-    dpkg-deb -x "$DEB" "$KDIR.tmp" || cannot_start "dpkg-deb -x $DEB failed"
+    mkdir -p "$KDIR.tmp"
+    dpkg-deb --fsys-tarfile "$DEB" \
+        | tar -x -C "$KDIR.tmp" --wildcards \
+            "./boot/vmlinuz-$KVER" './lib/modules/*/kernel/*/can.ko*' \
+            './lib/modules/*/kernel/*/can-raw.ko*' './lib/modules/*/kernel/*/can-dev.ko*' \
+            './lib/modules/*/kernel/*/vcan.ko*' \
+        || cannot_start "unpacking the kernel and the CAN modules from $DEB failed"
     mv "$KDIR.tmp" "$KDIR"
+    rm -f "$DEB"
 fi
 VMLINUZ="$KDIR/boot/vmlinuz-$KVER"
 [ -f "$VMLINUZ" ] || cannot_start "no kernel image in $PKG"
