@@ -9,7 +9,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::arch::NAV_STUDENT_CPU;
-use ramm_core::cpu::{self, Level};
+use ramm_core::kernels::{Kernels, Level};
 use ramm_core::policy::Policy;
 use ramm_core::weights::Blob;
 use ramm_host::onnx;
@@ -26,16 +26,15 @@ fn engines(c: &mut Criterion) {
 
     // `ramm-core` int8 on this processor's best kernels, and capped at AVX2 (what a processor
     // without AVX-512 VNNI runs; the same bits).
-    let best = cpu::level();
-    for (name, bytes, level) in [
+    let best = Kernels::detect();
+    for (name, bytes, kernels) in [
         ("ramm-core-f32", ramm_weights::NAV_STUDENT_CPU, best),
         ("ramm-core-int8", ramm_weights::NAV_STUDENT_CPU_INT8, best),
-        ("ramm-core-int8-avx2", ramm_weights::NAV_STUDENT_CPU_INT8, best.min(Level::Avx2)),
+        ("ramm-core-int8-avx2", ramm_weights::NAV_STUDENT_CPU_INT8, Kernels::at_most(Level::Avx2)),
     ] {
-        cpu::limit(level);
         let blob = Blob::parse(bytes).unwrap();
         let (mut mem, mut scr) = (vec![0.0; spec.memory_len()], vec![0.0; spec.scratch_len()]);
-        let mut p = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap();
+        let mut p = Policy::new(spec, &blob, &mut mem, &mut scr).unwrap().with_kernels(kernels);
         let mut a = vec![0.0; spec.actions];
         g.bench_function(BenchmarkId::new(name, id), |b| {
             b.iter(|| {
@@ -43,7 +42,6 @@ fn engines(c: &mut Criterion) {
                 p.step(black_box(&obs), &mut a).unwrap()
             })
         });
-        cpu::limit(best);
     }
 
     let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU).unwrap();

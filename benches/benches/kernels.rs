@@ -3,12 +3,14 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use ramm_core::arch::NAV_STUDENT_CPU;
+use ramm_core::kernels::Kernels;
 use ramm_core::nn::{Conv2d, Linear, Lstm, reference};
 use ramm_testkit::values;
 use std::hint::black_box;
 
 fn linear(c: &mut Criterion) {
     let mut g = c.benchmark_group("linear");
+    let kernels = Kernels::detect();
     for (i, o) in [(288, 64), (128, 128), (1344, 512)] {
         let (w, b, x) = (values(1, i * o, 0.1), values(2, o, 0.1), values(3, i, 1.0));
         let l = Linear::new(&w, &b, i, o).unwrap();
@@ -16,7 +18,7 @@ fn linear(c: &mut Criterion) {
         g.throughput(Throughput::Elements((i * o) as u64));
         let id = format!("{i}x{o}");
         g.bench_function(BenchmarkId::new("optimised", &id), |bch| {
-            bch.iter(|| l.forward(black_box(&x), &mut y).unwrap())
+            bch.iter(|| l.forward(kernels, black_box(&x), &mut y).unwrap())
         });
         g.bench_function(BenchmarkId::new("reference", &id), |bch| {
             bch.iter(|| reference::linear(&w, &b, black_box(&x), &mut y))
@@ -27,6 +29,7 @@ fn linear(c: &mut Criterion) {
 
 fn conv2d(c: &mut Criterion) {
     let mut g = c.benchmark_group("conv2d");
+    let kernels = Kernels::detect();
     let enc = NAV_STUDENT_CPU.encoder;
     for i in 0..enc.n_conv {
         let spec = enc.convs[i];
@@ -40,7 +43,7 @@ fn conv2d(c: &mut Criterion) {
         g.throughput(Throughput::Elements((co * ho * wo * k) as u64));
         let id = format!("conv{i}_{}x{}x{}", input.0, input.1, input.2);
         g.bench_function(BenchmarkId::new("optimised", &id), |bch| {
-            bch.iter(|| conv.forward(black_box(&x), &mut y, &mut cols).unwrap())
+            bch.iter(|| conv.forward(kernels, black_box(&x), &mut y, &mut cols).unwrap())
         });
         g.bench_function(BenchmarkId::new("reference", &id), |bch| {
             bch.iter(|| reference::conv2d(&w, &b, spec, input, black_box(&x), &mut y))
@@ -51,6 +54,7 @@ fn conv2d(c: &mut Criterion) {
 
 fn lstm(c: &mut Criterion) {
     let mut g = c.benchmark_group("lstm");
+    let kernels = Kernels::detect();
     let (i, hn) = (NAV_STUDENT_CPU.lstm_input(), NAV_STUDENT_CPU.hidden);
     let (w_ih, w_hh) = (values(1, 4 * hn * i, 0.1), values(2, 4 * hn * hn, 0.1));
     let (b_ih, b_hh, x) = (values(3, 4 * hn, 0.1), values(4, 4 * hn, 0.1), values(5, i, 1.0));
@@ -61,7 +65,7 @@ fn lstm(c: &mut Criterion) {
     g.throughput(Throughput::Elements((4 * hn * (i + hn)) as u64));
     let id = format!("{i}x{hn}");
     g.bench_function(BenchmarkId::new("optimised", &id), |bch| {
-        bch.iter(|| cell.step(black_box(&x), &bias, &mut h, &mut cs, &mut gates).unwrap())
+        bch.iter(|| cell.step(kernels, black_box(&x), &bias, &mut h, &mut cs, &mut gates).unwrap())
     });
     g.bench_function(BenchmarkId::new("reference", &id), |bch| {
         bch.iter(|| reference::lstm(&w_ih, &w_hh, &b_ih, &b_hh, black_box(&x), &mut h, &mut cs))

@@ -4,8 +4,20 @@
 
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
+use ramm_core::kernels::{self, Kernels, Level};
 use ramm_core::nn::{self, Conv2d, Linear, Lstm, reference};
 use ramm_testkit::{Tol, values};
+
+/// Every kernel family this processor runs, the portable one first (what a Cortex-M runs):
+/// each must give the portable one's bits.
+fn kernels_here() -> impl Iterator<Item = Kernels> {
+    Level::ALL.into_iter().filter(|&l| l <= kernels::detected()).map(Kernels::at_most)
+}
+
+/// `a` and `b` hold the same bits.
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.iter().map(|x| x.to_bits()).eq(b.iter().map(|x| x.to_bits()))
+}
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
@@ -24,10 +36,15 @@ proptest! {
         let w = values(seed, i * o, 1.0);
         let b = values(seed ^ 2, o, 1.0);
         let x = values(seed ^ 3, i, 1.0);
-        let (mut got, mut want) = (vec![0.0; o], vec![0.0; o]);
-        Linear::new(&w, &b, i, o).unwrap().forward(&x, &mut got).unwrap();
+        let (mut got, mut want, mut portable) = (vec![0.0; o], vec![0.0; o], vec![0.0; o]);
+        let layer = Linear::new(&w, &b, i, o).unwrap();
         reference::linear(&w, &b, &x, &mut want);
-        Tol::reordered_sum(i, 1.0).check(&got, &want).map_err(TestCaseError::fail)?;
+        layer.forward(Kernels::PORTABLE, &x, &mut portable).unwrap();
+        for k in kernels_here() {
+            layer.forward(k, &x, &mut got).unwrap();
+            Tol::reordered_sum(i, 1.0).check(&got, &want).map_err(TestCaseError::fail)?;
+            prop_assert!(same_bits(&got, &portable), "{}", k.level().name());
+        }
     }
 
     #[test]
@@ -42,13 +59,19 @@ proptest! {
         let x = values(seed ^ 3, c * h * w, 1.0);
         let conv = Conv2d::new(&wt, &b, spec, (c, h, w)).unwrap();
         let (co, ho, wo) = conv.output();
-        let (mut got, mut want) = (vec![0.0; co * ho * wo], vec![0.0; co * ho * wo]);
+        let n = co * ho * wo;
+        let (mut got, mut want, mut portable) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        reference::conv2d(&wt, &b, spec, (c, h, w), &x, &mut want);
         // NaN scratch: an element read before it is written would show in the output.
         let mut cols = vec![f32::NAN; conv.scratch_len()];
-        conv.forward(&x, &mut got, &mut cols).unwrap();
-        reference::conv2d(&wt, &b, spec, (c, h, w), &x, &mut want);
-        // Same accumulation order as the reference: equal up to the sign of zero.
-        Tol::Ulp(0).check(&got, &want).map_err(TestCaseError::fail)?;
+        conv.forward(Kernels::PORTABLE, &x, &mut portable, &mut cols).unwrap();
+        for k in kernels_here() {
+            cols.fill(f32::NAN);
+            conv.forward(k, &x, &mut got, &mut cols).unwrap();
+            // Same accumulation order as the reference: equal up to the sign of zero.
+            Tol::Ulp(0).check(&got, &want).map_err(TestCaseError::fail)?;
+            prop_assert!(same_bits(&got, &portable), "{}", k.level().name());
+        }
     }
 
     #[test]
@@ -64,7 +87,7 @@ proptest! {
         let (mut hr, mut cr) = (vec![0.0; hn], vec![0.0; hn]);
         for t in 0..steps {
             let x = values(seed ^ (10 + t as u64), i, 1.0);
-            cell.step(&x, &bias, &mut h, &mut c, &mut gates).unwrap();
+            cell.step(Kernels::detect(), &x, &bias, &mut h, &mut c, &mut gates).unwrap();
             reference::lstm(&w_ih, &w_hh, &b_ih, &b_hh, &x, &mut hr, &mut cr);
         }
         // Sums of ~(i + H) products of magnitude ≤ 0.5, then σ/tanh (≤ 4e-7 each), per step.
@@ -84,7 +107,7 @@ fn conv2d_rectangular_stride_example() {
     let conv = Conv2d::new(&w, &[0.5], spec, (1, 2, 3)).unwrap();
     assert_eq!(conv.output(), (1, 1, 2));
     let mut y = [0.0; 2];
-    conv.forward(&x, &mut y, &mut vec![0.0; conv.scratch_len()]).unwrap();
+    conv.forward(Kernels::detect(), &x, &mut y, &mut vec![0.0; conv.scratch_len()]).unwrap();
     assert_eq!(y, [12.5, 16.5]);
 }
 
@@ -98,7 +121,7 @@ fn lstm_hand_calculated_step() {
     let mut bias = [0.0; 4];
     cell.fold_bias(&[0.0, 0.0, half_ln3, 0.0], &[0.0; 4], &mut bias).unwrap();
     let (mut h, mut c) = ([0.0], [0.0]);
-    cell.step(&[1.0], &bias, &mut h, &mut c, &mut [0.0; 4]).unwrap();
+    cell.step(Kernels::detect(), &[1.0], &bias, &mut h, &mut c, &mut [0.0; 4]).unwrap();
     assert!((c[0] - 0.25).abs() < 1e-6, "c = {}", c[0]);
     assert!((h[0] - 0.122_459_6).abs() < 1e-6, "h = {}", h[0]);
 }
@@ -107,12 +130,22 @@ fn lstm_hand_calculated_step() {
 fn shape_errors_are_reported_not_panics() {
     assert!(Linear::new(&[0.0; 5], &[0.0; 2], 3, 2).is_err());
     let l = Linear::new(&[0.0; 6], &[0.0; 2], 3, 2).unwrap();
-    assert!(l.forward(&[0.0; 2], &mut [0.0; 2]).is_err());
-    assert!(l.forward(&[0.0; 3], &mut [0.0; 3]).is_err());
+    assert!(l.forward(Kernels::detect(), &[0.0; 2], &mut [0.0; 2]).is_err());
+    assert!(l.forward(Kernels::detect(), &[0.0; 3], &mut [0.0; 3]).is_err());
     let spec = ConvSpec { out_channels: 1, kernel_h: 5, kernel_w: 5, stride: 1, padding: 0 };
     assert!(Conv2d::new(&[0.0; 25], &[0.0], spec, (1, 3, 3)).is_err(), "kernel larger than image");
     let spec = ConvSpec { stride: 0, ..spec };
     assert!(Conv2d::new(&[0.0; 25], &[0.0], spec, (1, 9, 9)).is_err(), "stride 0");
     let cell = Lstm::new(&[0.0; 16], &[0.0; 16], 2, 2).unwrap();
-    assert!(cell.step(&[0.0; 3], &[0.0; 8], &mut [0.0; 2], &mut [0.0; 2], &mut [0.0; 8]).is_err());
+    assert!(
+        cell.step(
+            Kernels::detect(),
+            &[0.0; 3],
+            &[0.0; 8],
+            &mut [0.0; 2],
+            &mut [0.0; 2],
+            &mut [0.0; 8]
+        )
+        .is_err()
+    );
 }

@@ -3,11 +3,10 @@
 
 use proptest::prelude::*;
 use ramm_core::arch::ConvSpec;
-use ramm_core::cpu::Level;
-use ramm_core::quant::layers::{CellParams, QConv2d, QLinear, QLstm, Requant, Table};
-use ramm_core::quant::{
-    multiply_by_quantized_multiplier, quantize_f32, quantize_multiplier, reference,
-    rounding_divide_by_pot,
+use ramm_core::kernels::{Kernels, Level};
+use ramm_core::qnn::{
+    CellParams, QConv2d, QLinear, QLstm, Requant, Table, multiply_by_quantized_multiplier,
+    quantize_f32, quantize_multiplier, reference, rounding_divide_by_pot,
 };
 
 /// `⌊n / d + ½⌋` exactly (nearest, halves up), for `d > 0`.
@@ -86,9 +85,11 @@ proptest! {
         let l = QLinear::new(&w, &b, Requant { multiplier: &mult, shift: &shift }, n, m, zp).unwrap();
         let (mut y, mut r) = (vec![0i8; m], vec![0i8; m]);
         let mut xw = vec![0i16; n];
-        l.forward(&x, &mut y, &mut xw).unwrap();
         reference::linear(&w, &b, &mult, &shift, &x, zp, &mut r);
-        prop_assert_eq!(y, r);
+        for level in levels_here() {
+            l.forward(Kernels::at_most(level), &x, &mut y, &mut xw).unwrap();
+            prop_assert_eq!(&y, &r, "level {}", level.name());
+        }
     }
 }
 
@@ -140,7 +141,7 @@ fn conv_case() -> impl Strategy<Value = ConvCase> {
 
 /// The kernel levels this processor runs, highest first.
 fn levels_here() -> impl Iterator<Item = Level> {
-    Level::ALL.into_iter().rev().filter(|&l| l <= ramm_core::cpu::detected())
+    Level::ALL.into_iter().rev().filter(|&l| l <= ramm_core::kernels::detected())
 }
 
 /// Which levels the property tests below exercise here, printed (`--nocapture`); fails when
@@ -148,7 +149,7 @@ fn levels_here() -> impl Iterator<Item = Level> {
 /// test the VNNI kernels cannot pass having tested AVX2 only.
 #[test]
 fn the_kernel_levels_exercised_here_include_the_expected_one() {
-    let have = ramm_core::cpu::detected();
+    let have = ramm_core::kernels::detected();
     let ran: Vec<&str> = levels_here().map(Level::name).collect();
     let skipped: Vec<&str> =
         Level::ALL.into_iter().filter(|&l| l > have).map(Level::name).collect();
@@ -157,7 +158,7 @@ fn the_kernel_levels_exercised_here_include_the_expected_one() {
         have.name()
     );
     let value = std::env::var("RAMM_EXPECT_LEVEL").ok();
-    if let Err(e) = ramm_core::cpu::expected_level(value.as_deref()) {
+    if let Err(e) = ramm_core::kernels::expected_level(value.as_deref()) {
         panic!("RAMM_EXPECT_LEVEL={}: {e}", value.unwrap_or_default());
     }
 }
@@ -171,16 +172,16 @@ proptest! {
         let (co, ho, wo) = conv.output();
         // Dirty scratch: the kernel must write every element it reads.
         let mut cols = vec![0x5a5ai16; conv.cols_len()];
-        let mut filter = vec![-1i16; ramm_core::quant::layers::padded(conv.taps())];
+        let mut filter = vec![-1i16; ramm_core::qnn::dot::padded(conv.taps())];
         let (mut y, mut want) = (vec![0i8; co * ho * wo], vec![0i8; co * ho * wo]);
         reference::conv2d(&k.w, &k.b, &k.mult, &k.shift, k.spec, k.input, &k.x, k.in_zp, k.out_zp, &mut want);
-        // Every kernel family this processor has (only those: `forward_with` would run a
-        // lower one under a higher name), then the portable path (what a Cortex-M runs, also
-        // what the baseline level takes).
+        // Every kernel family this processor has (only those: `at_most` would run a lower
+        // one under a higher name), then the portable path (what a Cortex-M runs, also what
+        // the baseline level takes).
         for level in levels_here() {
             cols.fill(0x5a5a);
             y.fill(0);
-            conv.forward_with(level, &k.x, &mut y, &mut cols, &mut filter).unwrap();
+            conv.forward(Kernels::at_most(level), &k.x, &mut y, &mut cols, &mut filter).unwrap();
             prop_assert_eq!(&y, &want, "level {}", level.name());
         }
         cols.fill(0x5a5a);
@@ -190,7 +191,7 @@ proptest! {
         // Short scratch is an error on every level, even one whose kernel needs none.
         let short = conv.cols_len() - 1;
         for level in levels_here() {
-            let r = conv.forward_with(level, &k.x, &mut y, &mut cols[..short], &mut filter);
+            let r = conv.forward(Kernels::at_most(level), &k.x, &mut y, &mut cols[..short], &mut filter);
             prop_assert!(r.is_err(), "level {}", level.name());
         }
     }
@@ -198,10 +199,13 @@ proptest! {
     #[test]
     fn table_equals_reference(t in prop::collection::vec(any::<i8>(), 256), x in i8s(300)) {
         let t: [i8; 256] = t.try_into().unwrap();
-        let (mut a, mut b) = (x.clone(), x);
-        Table(&t).apply(&mut a);
-        reference::table(&t, &mut b);
-        prop_assert_eq!(a, b);
+        let mut want = x.clone();
+        reference::table(&t, &mut want);
+        for level in levels_here() {
+            let mut got = x.clone();
+            Table(&t).apply(Kernels::at_most(level), &mut got);
+            prop_assert_eq!(&got, &want, "level {}", level.name());
+        }
     }
 }
 
@@ -249,14 +253,18 @@ proptest! {
         let rih = Requant { multiplier: &ih.1, shift: &ih.2 };
         let rhh = Requant { multiplier: &hh.1, shift: &hh.2 };
         let l = QLstm::new(&k.w_ih, &k.w_hh, &ih.0, &hh.0, rih, rhh, k.cell, k.inputs, k.hidden).unwrap();
-        let (mut h, mut c, mut g) = (vec![k.cell.h_zp as i8; k.hidden], vec![0i16; k.hidden], vec![0i16; 4 * k.hidden]);
+        let (h, c, mut g) = (vec![k.cell.h_zp as i8; k.hidden], vec![0i16; k.hidden], vec![0i16; 4 * k.hidden]);
         let (mut hr, mut cr) = (h.clone(), c.clone());
         let mut xw = vec![0i16; k.inputs + k.hidden];
+        // One state per kernel family, all stepped on the same inputs.
+        let mut states: Vec<_> = levels_here().map(|l| (l, h.clone(), c.clone())).collect();
         for x in &k.xs {
-            l.step(x, &mut h, &mut c, &mut g, &mut xw).unwrap();
             reference::lstm(&k.w_ih, &k.w_hh, &ih.0, &hh.0, (&ih.1, &ih.2), (&hh.1, &hh.2), k.cell, x, &mut hr, &mut cr);
-            prop_assert_eq!(&h, &hr);
-            prop_assert_eq!(&c, &cr);
+            for (level, h, c) in &mut states {
+                l.step(Kernels::at_most(*level), x, h, c, &mut g, &mut xw).unwrap();
+                prop_assert_eq!(&*h, &hr, "level {}", level.name());
+                prop_assert_eq!(&*c, &cr, "level {}", level.name());
+            }
         }
     }
 }
@@ -282,7 +290,7 @@ fn the_cell_saturates_instead_of_wrapping() {
     let mut last = 0i16;
     let mut xw = vec![0i16; 2];
     for _ in 0..20 {
-        l.step(&[0], &mut h, &mut c, &mut g, &mut xw).unwrap();
+        l.step(Kernels::detect(), &[0], &mut h, &mut c, &mut g, &mut xw).unwrap();
         assert!(c[0] >= last, "c wrapped: {} after {}", c[0], last);
         last = c[0];
     }
@@ -293,7 +301,7 @@ fn the_cell_saturates_instead_of_wrapping() {
 #[test]
 fn int8_scratch_fits_the_f32_scratch_of_every_spec() {
     for spec in &ramm_core::arch::ALL {
-        let need = ramm_core::quant::table::scratch_bytes(spec);
+        let need = ramm_core::qnn::layout::scratch_bytes(spec);
         assert!(
             need <= 4 * spec.scratch_len(),
             "{}: {need} > {}",

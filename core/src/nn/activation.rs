@@ -1,5 +1,6 @@
 //! Element-wise activations over slices, in place (see [`crate::math`] for their error bounds).
 
+use crate::kernels::Kernels;
 use crate::math;
 
 /// Activation functions used by the policies.
@@ -32,18 +33,21 @@ impl Activation {
 
     /// Applies the activation to every element of `xs`.
     ///
-    /// On x86-64 with AVX ([`crate::cpu`]) the same code is compiled for 256-bit registers:
-    /// the same operations per element, so the same bits.
-    pub fn apply_slice(self, xs: &mut [f32]) {
+    /// Where `kernels` allows AVX2 the same code is compiled for 256-bit registers: the same
+    /// operations per element, so the same bits.
+    pub fn apply_slice(self, kernels: Kernels, xs: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
-        if crate::cpu::avx2() {
+        if kernels.avx2() {
             #[allow(unsafe_code)]
-            // SAFETY: `avx2()` said the processor and OS support AVX (implied by AVX2).
+            // SAFETY: `kernels` allows AVX2 (which implies AVX) only where the processor and
+            // OS support it.
             unsafe {
                 self.apply_slice_avx(xs)
             };
             return;
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = kernels;
         self.apply_slice_portable(xs);
     }
 
@@ -94,10 +98,13 @@ mod tests {
             Activation::Tanh,
             Activation::Sigmoid,
         ] {
-            let (mut a, mut b) = (xs, xs);
-            act.apply_slice(&mut a);
+            let mut b = xs;
             act.apply_slice_portable(&mut b);
-            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "{act:?}");
+            for level in crate::kernels::Level::ALL {
+                let mut a = xs;
+                act.apply_slice(Kernels::at_most(level), &mut a);
+                assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "{act:?} {}", level.name());
+            }
         }
     }
 }

@@ -2,6 +2,8 @@
 
 use super::{ShapeError, check};
 use crate::arch::{CONV_BLOCK, Chw, ConvSpec, PhaseGrid};
+use crate::kernels::{Kernels, portable};
+use crate::phase::{Taps, fill_phases, keep_valid};
 
 /// A 2-D convolution with equal stride and zero padding on both axes, `H ≠ W` allowed.
 ///
@@ -9,7 +11,7 @@ use crate::arch::{CONV_BLOCK, Chw, ConvSpec, PhaseGrid};
 /// ([`PhaseGrid`]), in which every kernel tap reads one contiguous run over the output pixels.
 /// Each output is `b + Σ_k W[oc, k] · x_k` accumulated in the reference order (bias, then taps
 /// in weight order), vectorised across [`CONV_BLOCK`] output pixels and several filters at a
-/// time — 4 filters with AVX on x86-64 ([`crate::cpu`]), 2 otherwise. The optimised and the
+/// time — 4 filters with AVX2 where the [`Kernels`] allow it, 2 otherwise. The optimised and the
 /// naive convolution therefore agree up to the sign of zero, and every path gives the same bits.
 #[derive(Clone, Copy, Debug)]
 pub struct Conv2d<'w> {
@@ -60,14 +62,20 @@ impl<'w> Conv2d<'w> {
         self.spec.scratch(self.input)
     }
 
-    /// `y = conv(x) + b`.
+    /// `y = conv(x) + b` with the widest of `kernels` (the same bits with any).
     ///
     /// # Shapes
     /// `x: [in, h, w]`, `y: [out, h', w']`, `scratch: ≥ scratch_len()`.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[f32], y: &mut [f32], scratch: &mut [f32]) -> Result<(), ShapeError> {
+    pub fn forward(
+        &self,
+        kernels: Kernels,
+        x: &[f32],
+        y: &mut [f32],
+        scratch: &mut [f32],
+    ) -> Result<(), ShapeError> {
         let (c, h, w) = self.input;
         let (co, ho, wo) = self.output;
         check("conv input", c * h * w, x.len())?;
@@ -94,9 +102,12 @@ impl<'w> Conv2d<'w> {
         // unchecked, so its bounds are checked here, once per call.
         let k_len = taps.len();
         #[cfg(target_arch = "x86_64")]
-        let avx = crate::cpu::avx2() && taps.fits([k_len; 4], planes.len());
+        let avx = kernels.avx2() && taps.fits([k_len; 4], planes.len());
         #[cfg(not(target_arch = "x86_64"))]
-        let avx = false;
+        let avx = {
+            let _ = kernels;
+            false
+        };
         let group = if avx { 4 } else { 2 };
         let mut outs = staging.chunks_exact_mut(g.span);
         let mut filters = self.weight.chunks_exact(k_len).zip(self.bias);
@@ -132,277 +143,6 @@ impl<'w> Conv2d<'w> {
 
         keep_valid(staging, y, &g, (ho, wo), |v| v);
         Ok(())
-    }
-}
-
-/// Copies the valid columns (`ox < w'`) of each staged output row (rows `grid.width` apart in
-/// `staging`, one channel every `grid.span`) into the CHW output `y`, converted by `f`.
-pub(crate) fn keep_valid<S: Copy, T>(
-    staging: &[S],
-    y: &mut [T],
-    grid: &PhaseGrid,
-    (ho, wo): (usize, usize),
-    f: impl Fn(S) -> T,
-) {
-    if ho * wo == 0 || grid.span == 0 {
-        return;
-    }
-    for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(grid.span)) {
-        for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(grid.width.max(1))) {
-            yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = f(v));
-        }
-    }
-}
-
-/// Fills the phase planes of `x` ([`PhaseGrid`]): padding and the positions past the input hold
-/// `pad`, the rest the input converted to `T` (f32 as is, int8 widened to int16).
-pub(crate) fn fill_phases<S: Copy, T: Copy + From<S>>(
-    x: &[S],
-    input: Chw,
-    spec: &ConvSpec,
-    grid: &PhaseGrid,
-    planes: &mut [T],
-    pad: T,
-) {
-    let (c, h, w) = input;
-    let (s, p, wp) = (grid.stride, spec.padding, grid.width);
-    if wp == 0 || grid.plane == 0 {
-        return;
-    }
-    // Splitting whole input rows pays for the widening int8 → int16 copy; for f32 the per-plane
-    // strided copy measured faster (criterion, the shipped student: 47 vs 53 µs).
-    if p == 0 && s <= 4 && core::mem::size_of::<S>() < core::mem::size_of::<T>() {
-        planes.fill(pad);
-        match s {
-            1 => split_rows::<S, T, 1>(x, input, grid, planes),
-            2 => split_rows::<S, T, 2>(x, input, grid, planes),
-            3 => split_rows::<S, T, 3>(x, input, grid, planes),
-            _ => split_rows::<S, T, 4>(x, input, grid, planes),
-        }
-        return;
-    }
-    let mut it = planes.chunks_exact_mut(grid.plane);
-    for ic in 0..c {
-        for py in 0..s {
-            for px in 0..s {
-                let Some(plane) = it.next() else { return };
-                plane.fill(pad);
-                // First column q whose padded x = q·s + px is inside the input (x ≥ p).
-                let q0 = p.saturating_sub(px).div_ceil(s);
-                let ix0 = (q0 * s + px).saturating_sub(p);
-                for (r, row) in plane.chunks_mut(wp).enumerate() {
-                    let iy = (r * s + py).wrapping_sub(p);
-                    if iy >= h {
-                        continue;
-                    }
-                    let line = x.get((ic * h + iy) * w..(ic * h + iy + 1) * w).unwrap_or_default();
-                    let src = line.get(ix0..).unwrap_or_default();
-                    let dst = row.get_mut(q0..).unwrap_or_default();
-                    match s {
-                        1 => strided::<S, T, 1>(dst, src),
-                        2 => strided::<S, T, 2>(dst, src),
-                        3 => strided::<S, T, 3>(dst, src),
-                        4 => strided::<S, T, 4>(dst, src),
-                        _ => dst.iter_mut().zip(src.iter().step_by(s)).for_each(|(d, &v)| {
-                            *d = T::from(v);
-                        }),
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// [`fill_phases`] without padding, for stride `N`: each input row once, split into its `N`
-/// phase rows (element `q·N + px` to column `q` of phase `px`). The planes are already filled
-/// with the pad value.
-#[inline(always)]
-fn split_rows<S: Copy, T: Copy + From<S>, const N: usize>(
-    x: &[S],
-    input: Chw,
-    grid: &PhaseGrid,
-    planes: &mut [T],
-) {
-    let (c, h, w) = input;
-    let (wp, pl) = (grid.width, grid.plane);
-    for (i, line) in x.chunks_exact(w.max(1)).take(c * h).enumerate() {
-        let (ic, iy) = (i / h.max(1), i % h.max(1));
-        let (py, r) = (iy % N, iy / N);
-        // Phase (ic, py, px)'s row r starts at `base + px·pl`.
-        let base = (ic * N + py) * N * pl + r * wp;
-        let (chunks, rest) = line.as_chunks::<N>();
-        let Some(region) = planes.get_mut(base..) else { continue };
-        for (px, row) in region.chunks_mut(pl).take(N).enumerate() {
-            let row = row.get_mut(..wp).unwrap_or_default();
-            let (body, tail) = row.split_at_mut(chunks.len().min(wp));
-            match px {
-                0 => lane::<S, T, N, 0>(body, chunks),
-                1 => lane::<S, T, N, 1>(body, chunks),
-                2 => lane::<S, T, N, 2>(body, chunks),
-                _ => lane::<S, T, N, 3>(body, chunks),
-            }
-            if let (Some(d), Some(&v)) = (tail.first_mut(), rest.get(px)) {
-                *d = T::from(v);
-            }
-        }
-    }
-}
-
-/// `dst[q] = chunks[q][PX]` converted (a compile-time lane, so the copy is a fixed shuffle).
-#[inline(always)]
-fn lane<S: Copy, T: Copy + From<S>, const N: usize, const PX: usize>(
-    dst: &mut [T],
-    chunks: &[[S; N]],
-) {
-    if PX >= N {
-        return;
-    }
-    let n = dst.len().min(chunks.len());
-    let (d, c) = (dst.as_mut_ptr(), chunks.as_ptr().cast::<S>());
-    for q in 0..n {
-        #[allow(unsafe_code)]
-        // SAFETY: `q < n ≤ dst.len()`, and `q·N + PX < chunks.len()·N` (the flattened chunks)
-        // since `q < chunks.len()` and `PX < N`. (With iterators LLVM re-derived both
-        // addresses for every element.)
-        unsafe {
-            *d.add(q) = T::from(*c.add(q * N + PX));
-        }
-    }
-}
-
-/// `dst[j] = src[j·N]` converted, for as many `j` as both hold: a fixed stride over equal
-/// lengths, so the copy has no bounds checks.
-#[inline(always)]
-fn strided<S: Copy, T: Copy + From<S>, const N: usize>(dst: &mut [T], src: &[S]) {
-    let (chunks, rest) = src.as_chunks::<N>();
-    let n = dst.len().min(chunks.len());
-    let (body, tail) = dst.split_at_mut(n);
-    for (o, c) in body.iter_mut().zip(chunks) {
-        *o = T::from(c[0]);
-    }
-    if let (Some(o), Some(&v)) = (tail.first_mut(), rest.first()) {
-        *o = T::from(v);
-    }
-}
-
-/// Tap offsets the int8 AVX2 convolution keeps in a table on the stack (x86-64 only; the f32
-/// convolution keeps its table in its scratch): enough for every profile (the `paper`
-/// encoder's widest filter has 576 taps).
-#[cfg(target_arch = "x86_64")]
-pub(crate) const TAP_TABLE: usize = 1024;
-/// The taps of a convolution over its phase planes, in weight order `(ic, ky, kx)`, with their
-/// offsets walked ([`Taps::for_each`]) or read from a table ([`Taps::tabulated`]).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Taps<'t> {
-    pub(crate) c: usize,
-    pub(crate) kh: usize,
-    pub(crate) kw: usize,
-    pub(crate) grid: PhaseGrid,
-    /// The offsets, when tabulated (then exactly `len()` of them); else empty.
-    pub(crate) table: &'t [u32],
-}
-
-impl<'t> Taps<'t> {
-    /// The same taps with their offsets written to `buf` and read from there, when they fit it
-    /// (and in `u32`); else unchanged.
-    pub(crate) fn tabulated(self, buf: &'t mut [u32]) -> Taps<'t> {
-        let n = self.len();
-        let Some(table) = buf.get_mut(..n) else { return self };
-        let mut ok = true;
-        self.walk(|k, off| match (table.get_mut(k), u32::try_from(off)) {
-            (Some(t), Ok(o)) => *t = o,
-            _ => ok = false,
-        });
-        if ok { Taps { table, ..self } } else { self }
-    }
-
-    /// [`Taps::for_each`] over tap pairs `(2j, 2j + 1)`: `f(j, offset₀, offset₁)`; an odd last tap
-    /// comes as `(j, offset, offset)`.
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    pub(crate) fn for_each_pair(&self, mut f: impl FnMut(usize, usize, usize)) {
-        if self.table.len() == self.len() {
-            let (pairs, last) = self.table.as_chunks::<2>();
-            for (j, &[a, b]) in pairs.iter().enumerate() {
-                f(j, a as usize, b as usize);
-            }
-            if let Some(&a) = last.first() {
-                f(pairs.len(), a as usize, a as usize);
-            }
-            return;
-        }
-        let mut first = 0;
-        self.walk(|k, off| {
-            if k % 2 == 0 {
-                first = off;
-            } else {
-                f(k / 2, first, off);
-            }
-        });
-        if self.len() % 2 == 1 {
-            f(self.len() / 2, first, first);
-        }
-    }
-
-    /// Taps per filter, `in·kh·kw`.
-    pub(crate) const fn len(&self) -> usize {
-        self.c * self.kh * self.kw
-    }
-
-    /// Whether filters of these lengths and phase planes of `planes` elements hold everything
-    /// the taps read for any block of the span: the precondition of the unchecked kernels.
-    #[cfg(target_arch = "x86_64")]
-    pub(crate) fn fits<const F: usize>(&self, filters: [usize; F], planes: usize) -> bool {
-        let g = self.grid;
-        let s = g.stride;
-        let reach = self.kh.saturating_sub(1) / s * g.width + self.kw.saturating_sub(1) / s;
-        let last_plane = self.c.saturating_mul(s * s).saturating_sub(1);
-        filters.iter().all(|&n| n >= self.len())
-            && last_plane * g.plane + reach + g.span <= planes
-            && g.span.is_multiple_of(CONV_BLOCK)
-            && g.plane >= g.span + reach
-    }
-
-    /// Calls `f(k, offset)` for every tap `k` in weight order, `offset` being where the tap's
-    /// run starts in the phase planes (the run of output position `p` is `offset + p`): from
-    /// the table when there is one, else walked.
-    #[inline(always)]
-    pub(crate) fn for_each(&self, mut f: impl FnMut(usize, usize)) {
-        if self.table.len() == self.len() {
-            for (k, &o) in self.table.iter().enumerate() {
-                f(k, o as usize);
-            }
-        } else {
-            self.walk(f);
-        }
-    }
-
-    /// The walk behind [`Taps::for_each`]. No division: the phase and the plane shift of `ky`
-    /// and `kx` are counted along.
-    #[inline(always)]
-    fn walk(&self, mut f: impl FnMut(usize, usize)) {
-        let (s, wp, pl) = (self.grid.stride, self.grid.width, self.grid.plane);
-        // Stepping kx by one moves to the next phase plane (`+pl`) until the phase wraps, which
-        // moves back `s − 1` planes and one column on (`+1 − (s − 1)·pl`); likewise for ky with
-        // rows (`+wp`).
-        let (wrap_x, wrap_y) = ((s - 1) * pl, (s - 1) * s * pl);
-        let mut k = 0;
-        for ic in 0..self.c {
-            let (mut row, mut ry) = (ic * s * s * pl, 0);
-            for _ in 0..self.kh {
-                let (mut off, mut rx) = (row, 0);
-                for _ in 0..self.kw {
-                    f(k, off);
-                    k += 1;
-                    let carry = rx + 1 == s;
-                    rx = if carry { 0 } else { rx + 1 };
-                    off = if carry { off + 1 - wrap_x } else { off + pl };
-                }
-                let carry = ry + 1 == s;
-                ry = if carry { 0 } else { ry + 1 };
-                row = if carry { row + wp - wrap_y } else { row + s * pl };
-            }
-        }
     }
 }
 
@@ -449,96 +189,30 @@ fn block<const F: usize>(
             return [[0.0; CONV_BLOCK]; F];
         };
         #[allow(unsafe_code)]
-        // SAFETY: `avx` means the processor and OS support AVX (implied by AVX2) and `fits`
-        // held for these filters (each `taps.len()` long, from `chunks_exact`) and `planes`.
-        let acc = unsafe { avx::block4(w4, b4, planes, taps, p0) };
+        // SAFETY: `avx` means the kernels allow AVX2 (so the processor and OS support AVX)
+        // and `fits` held for these filters (each `taps.len()` long, from `chunks_exact`) and
+        // `planes`.
+        let acc = unsafe { crate::kernels::x86::avx2::conv_block4_f32(w4, b4, planes, taps, p0) };
         let mut out = [[0.0; CONV_BLOCK]; F];
         out.iter_mut().zip(acc).for_each(|(o, a)| *o = a);
         return out;
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = avx;
-    block_portable(w, b, planes, taps, p0)
-}
-
-/// The portable block (Cortex-M, x86-64 without AVX); the reference of the AVX one.
-#[inline(always)]
-pub(crate) fn block_portable<const F: usize>(
-    w: [&[f32]; F],
-    b: [f32; F],
-    planes: &[f32],
-    taps: &Taps<'_>,
-    p0: usize,
-) -> [[f32; CONV_BLOCK]; F] {
-    let mut acc = b.map(|b| [b; CONV_BLOCK]);
-    taps.for_each(|k, off| {
-        let Some(src) = planes.get(off + p0..).and_then(<[f32]>::first_chunk::<CONV_BLOCK>) else {
-            return;
-        };
-        for (a, f) in acc.iter_mut().zip(w) {
-            let wk = f.get(k).copied().unwrap_or(0.0);
-            for (x, &v) in a.iter_mut().zip(src) {
-                *x += wk * v;
-            }
-        }
-    });
-    acc
-}
-
-#[cfg(target_arch = "x86_64")]
-pub(crate) mod avx {
-    use super::{CONV_BLOCK, Taps};
-    use core::arch::x86_64::{
-        __m256, _mm256_add_ps, _mm256_broadcast_ss, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps,
-    };
-
-    /// [`super::block_portable`] for 4 filters with 256-bit registers: the same multiplies and
-    /// adds per output, in the same order.
-    ///
-    /// # Safety
-    /// AVX must be available, every filter at least `taps.len()` long, and `planes` must hold
-    /// every run the taps read from `p0`: `offset + p0 + CONV_BLOCK ≤ planes.len()` for each tap
-    /// offset (what [`crate::arch::PhaseGrid`] sizes the planes for; [`super::Conv2d`] checks
-    /// it before the call).
-    #[allow(unsafe_code)]
-    #[target_feature(enable = "avx")]
-    pub(crate) unsafe fn block4(
-        w: [&[f32]; 4],
-        b: [f32; 4],
-        planes: &[f32],
-        taps: &Taps<'_>,
-        p0: usize,
-    ) -> [[f32; CONV_BLOCK]; 4] {
-        let mut acc: [[__m256; 2]; 4] = b.map(|b| [_mm256_set1_ps(b); 2]);
-        let base = planes.as_ptr();
-        let wp = w.map(<[f32]>::as_ptr);
-        taps.for_each(|k, off| {
-            // SAFETY: in bounds by this function's contract.
-            let (x0, x1) = unsafe {
-                let src = base.add(off + p0);
-                (_mm256_loadu_ps(src), _mm256_loadu_ps(src.add(8)))
-            };
-            for (a, f) in acc.iter_mut().zip(wp) {
-                // SAFETY: `k < taps.len()` ≤ the filter's length, by this function's contract.
-                let wk = unsafe { _mm256_broadcast_ss(&*f.add(k)) };
-                a[0] = _mm256_add_ps(a[0], _mm256_mul_ps(wk, x0));
-                a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(wk, x1));
-            }
-        });
-        acc.map(bytemuck::cast)
-    }
+    portable::conv_block(w, b, planes, taps, p0)
 }
 
 #[cfg(all(test, target_arch = "x86_64"))]
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
+    use crate::kernels::x86::avx2;
 
     /// The AVX block (where the CPU has it) and the portable one give the same bits.
     #[test]
     fn avx_and_portable_blocks_are_bit_identical() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx2,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx2,
             concat!(module_path!(), "::avx_and_portable_blocks_are_bit_identical"),
         ) {
             return;
@@ -566,11 +240,11 @@ mod tests {
             assert!(taps.fits([45; 4], planes.len()));
             #[allow(unsafe_code)]
             // SAFETY: AVX2 (hence AVX) detected above; `fits` checked the bounds.
-            let fast = unsafe { avx::block4(wr, b, &planes, &taps, p0) };
-            let slow = block_portable(wr, b, &planes, &taps, p0);
+            let fast = unsafe { avx2::conv_block4_f32(wr, b, &planes, &taps, p0) };
+            let slow = portable::conv_block(wr, b, &planes, &taps, p0);
             #[allow(unsafe_code)]
             // SAFETY: as above.
-            let from_table = unsafe { avx::block4(wr, b, &planes, &tabled, p0) };
+            let from_table = unsafe { avx2::conv_block4_f32(wr, b, &planes, &tabled, p0) };
             assert_eq!(from_table.map(|r| r.map(f32::to_bits)), slow.map(|r| r.map(f32::to_bits)));
             assert_eq!(fast.map(|r| r.map(f32::to_bits)), slow.map(|r| r.map(f32::to_bits)));
         }

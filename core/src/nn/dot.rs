@@ -2,7 +2,7 @@
 
 /// Lanes of the accumulator: 8 independent partial sums, which LLVM keeps in SIMD registers
 /// (2×SSE or 1×AVX on x86-64, scalar VFP registers on a Cortex-M4F).
-pub(super) const LANES: usize = 8;
+pub(crate) const LANES: usize = 8;
 
 /// `Σ aᵢ·bᵢ` over `min(a.len(), b.len())` elements, in a fixed order: lane `j` sums the products
 /// at indices `≡ j (mod 8)`, the lanes are added as a balanced tree, then the tail sequentially.
@@ -17,7 +17,7 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     let (cb, tb) = b.as_chunks::<LANES>();
     let mut acc = [0.0f32; LANES];
     for (x, y) in ca.iter().zip(cb) {
-        super::gemv::mac(&mut acc, x, y);
+        crate::kernels::portable::mac(&mut acc, x, y);
     }
     super::gemv::reduce(acc, ta, tb)
 }

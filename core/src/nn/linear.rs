@@ -1,6 +1,7 @@
 //! Fully connected layer.
 
 use super::{ShapeError, check, gemv_acc};
+use crate::kernels::Kernels;
 
 /// `y = W x + b` with `W` in PyTorch layout `[out, in]`.
 #[derive(Clone, Copy, Debug)]
@@ -44,18 +45,18 @@ impl<'w> Linear<'w> {
         self.bias
     }
 
-    /// `y = W x + b`.
+    /// `y = W x + b` with the widest of `kernels` (the same bits with any).
     ///
     /// # Shapes
     /// `x: [in]`, `y: [out]`.
     ///
     /// # Errors
     /// [`ShapeError`] on a length mismatch (checked before any work).
-    pub fn forward(&self, x: &[f32], y: &mut [f32]) -> Result<(), ShapeError> {
+    pub fn forward(&self, kernels: Kernels, x: &[f32], y: &mut [f32]) -> Result<(), ShapeError> {
         check("linear input", self.inputs, x.len())?;
         check("linear output", self.outputs, y.len())?;
         y.iter_mut().zip(self.bias).for_each(|(yo, &b)| *yo = b);
-        gemv_acc(self.weight, self.inputs, x, y);
+        gemv_acc(kernels, self.weight, self.inputs, x, y);
         Ok(())
     }
 }

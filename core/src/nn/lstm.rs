@@ -1,6 +1,7 @@
 //! One LSTM cell step, PyTorch semantics.
 
 use super::{ShapeError, check, gemv_acc};
+use crate::kernels::Kernels;
 use crate::math::{sigmoid, tanh};
 
 /// A single-layer LSTM cell: gates `i, f, g, o` stacked in that order (PyTorch layout).
@@ -58,7 +59,7 @@ impl<'w> Lstm<'w> {
         Ok(())
     }
 
-    /// Advances `(h, c)` by one step on input `x`.
+    /// Advances `(h, c)` by one step on input `x`, with the widest of `kernels`.
     ///
     /// # Shapes
     /// `x: [in]`, `bias: [4H]` (folded), `h, c: [H]`, `gates: [4H]` scratch.
@@ -67,6 +68,7 @@ impl<'w> Lstm<'w> {
     /// [`ShapeError`] on a length mismatch (checked before any work).
     pub fn step(
         &self,
+        kernels: Kernels,
         x: &[f32],
         bias: &[f32],
         h: &mut [f32],
@@ -81,8 +83,8 @@ impl<'w> Lstm<'w> {
         check("lstm gates", 4 * hn, gates.len())?;
         // z = (b + W_ih x) + W_hh h, per row in that order.
         gates.iter_mut().zip(bias).for_each(|(z, &b)| *z = b);
-        gemv_acc(self.w_ih, self.inputs, x, gates);
-        gemv_acc(self.w_hh, hn, h, gates);
+        gemv_acc(kernels, self.w_ih, self.inputs, x, gates);
+        gemv_acc(kernels, self.w_hh, hn, h, gates);
         let gates: &[f32] = gates;
         let (zi, rest) = gates.split_at_checked(hn).unwrap_or_default();
         let (zf, rest) = rest.split_at_checked(hn).unwrap_or_default();

@@ -22,6 +22,9 @@ mod linear;
 mod lstm;
 pub mod reference;
 
+pub(crate) use dot::LANES as F32_LANES;
+pub(crate) use gemv::ROWS as GEMV_ROWS;
+
 pub use conv2d::Conv2d;
 pub use dot::dot;
 pub use gemv::gemv_acc;

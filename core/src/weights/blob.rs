@@ -439,6 +439,12 @@ impl<'a> Blob<'a> {
         }
     }
 
+    /// Whether the blob holds a quantised policy: it has the int8 activation table
+    /// (`quant.scale`, [`crate::qnn::layout`]).
+    pub fn is_quantised(&self) -> bool {
+        self.tensor("quant.scale").is_ok()
+    }
+
     /// The tensor called `name`.
     ///
     /// # Errors

@@ -32,7 +32,7 @@ use super::blob::{Blob, DType};
 use super::error::{ManifestError, WeightsError};
 use crate::arch::PolicySpec;
 use crate::camera::Camera;
-use crate::quant::table::{self as qtable, N_ACTIVATIONS};
+use crate::qnn::layout::{self as qtable, N_ACTIVATIONS};
 use crate::risk::Distortion;
 
 /// The manifest format version this module reads and writes.
@@ -218,7 +218,7 @@ impl<'a> Manifest<'a> {
             arch: spec.name(),
             arch_id: spec.fingerprint(),
             blob: BlobInfo { len, crc32: blob.crc32() },
-            dtype: if crate::quant::net::is_quantised(blob) {
+            dtype: if blob.is_quantised() {
                 DType::I8
             } else {
                 blob.iter().next().map_or(DType::F32, |t| t.dtype)

@@ -22,6 +22,7 @@
 //! flattened output and its gradient are channel-major (`[C, H, W]`, libtorch's `flatten(1)`).
 
 use ramm_core::arch::EncoderSpec;
+use ramm_core::kernels::Kernels;
 use ramm_core::nn::activation::Activation;
 use rayon::prelude::*;
 
@@ -212,7 +213,7 @@ impl ConvStack {
                 pad_into(s, x, xpl);
                 let yl = &mut y[..s.out_len()];
                 conv_forward(s, &self.w_taps[l], &self.bias[l], xpl, yl);
-                Activation::Elu.apply_slice(yl);
+                Activation::Elu.apply_slice(Kernels::detect(), yl);
                 if record {
                     tape.inputs[l].extend_from_slice(xpl);
                     tape.outputs[l].extend_from_slice(yl);
@@ -500,7 +501,7 @@ mod avx2 {
         xp: &[f32],
         y: &mut [f32],
     ) -> bool {
-        if !ramm_core::cpu::avx2() {
+        if !ramm_core::kernels::Kernels::detect().avx2() {
             return false;
         }
         // SAFETY: AVX2 is present (checked above).
@@ -578,7 +579,7 @@ mod avx2 {
         dz: &[f32],
         g: Grad<'a>,
     ) -> Option<Grad<'a>> {
-        if !ramm_core::cpu::avx2() || s.ho * s.wo > MAX_PIXELS {
+        if !ramm_core::kernels::Kernels::detect().avx2() || s.ho * s.wo > MAX_PIXELS {
             return Some(g);
         }
         // SAFETY: AVX2 is present (checked above).

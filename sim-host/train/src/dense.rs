@@ -21,6 +21,7 @@
 
 use super::convs::{ConvStack, Grads};
 use super::loss::SortedTargets;
+use ramm_core::kernels::Kernels;
 use ramm_core::nn::activation::Activation;
 use rayon::prelude::*;
 
@@ -113,7 +114,7 @@ fn elu_backward(d: &mut [f32], h: &[f32]) {
 
 /// `ELU(x)` in place, in parallel blocks.
 fn elu(x: &mut [f32]) {
-    x.par_chunks_mut(4096).for_each(|x| Activation::Elu.apply_slice(x));
+    x.par_chunks_mut(4096).for_each(|x| Activation::Elu.apply_slice(Kernels::detect(), x));
 }
 
 /// One linear layer, libtorch's layout: `w` `[out, in]`, `b` `[out]`.

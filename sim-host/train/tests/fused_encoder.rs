@@ -6,6 +6,7 @@
 mod torch_support;
 
 use ramm_core::arch::{ALL, ConvSpec, EncoderSpec};
+use ramm_core::kernels::Kernels;
 use ramm_core::nn::Conv2d;
 use ramm_core::nn::activation::Activation;
 use ramm_core::obs::Image;
@@ -61,8 +62,8 @@ fn core_forward(spec: &EncoderSpec, w: &[Vec<f32>], b: &[Vec<f32>], image: &[f32
         let (c, h, wd) = conv.output();
         let mut y = vec![0.0; c * h * wd];
         let mut scratch = vec![0.0; conv.scratch_len()];
-        conv.forward(&x, &mut y, &mut scratch).unwrap();
-        Activation::Elu.apply_slice(&mut y);
+        conv.forward(Kernels::detect(), &x, &mut y, &mut scratch).unwrap();
+        Activation::Elu.apply_slice(Kernels::detect(), &mut y);
         x = y;
     }
     x

@@ -7,6 +7,7 @@
 
 use ramm_core::arch::{NAV_STUDENT_CPU, PolicySpec};
 use ramm_core::control::{ControlConfig, ControlLoop};
+use ramm_core::kernels::Kernels;
 use ramm_core::nn::reference;
 use ramm_core::obs::NORM_EPS;
 use ramm_core::policy::Policy;
@@ -251,9 +252,20 @@ impl ShippedStudent {
         bytes: &'static [u8],
         config: ControlConfig,
     ) -> ControlLoop<'static, '_> {
+        self.control_loop_with(bytes, config, Kernels::detect())
+    }
+
+    /// [`ShippedStudent::control_loop_of`] stepping with `kernels`.
+    pub fn control_loop_with(
+        &mut self,
+        bytes: &'static [u8],
+        config: ControlConfig,
+        kernels: Kernels,
+    ) -> ControlLoop<'static, '_> {
         let blob = Blob::parse(bytes).expect("the embedded blob parses");
         let policy = Policy::new(&NAV_STUDENT_CPU, &blob, &mut self.memory, &mut self.scratch)
-            .expect("the embedded blob is the navigation student");
+            .expect("the embedded blob is the navigation student")
+            .with_kernels(kernels);
         ControlLoop::new(policy, config, &mut self.obs).expect("the buffers fit the student")
     }
 }
@@ -261,9 +273,17 @@ impl ShippedStudent {
 /// The commands of the embedded student `bytes` (f32 or int8) on the reference input sequence
 /// of the golden traces (`ramm_weights::reference`).
 pub fn golden_commands(bytes: &'static [u8]) -> Vec<ramm_core::control::Command> {
+    golden_commands_with(bytes, Kernels::detect())
+}
+
+/// [`golden_commands`] with the student stepping on `kernels`.
+pub fn golden_commands_with(
+    bytes: &'static [u8],
+    kernels: Kernels,
+) -> Vec<ramm_core::control::Command> {
     use ramm_weights::reference;
     let mut student = ShippedStudent::default();
-    let mut ctl = student.control_loop_of(bytes, reference::CONFIG);
+    let mut ctl = student.control_loop_with(bytes, reference::CONFIG, kernels);
     let mut depth = vec![0.0; ramm_core::obs::DEPTH_LEN];
     (0..reference::STEPS)
         .map(|step| {
@@ -276,8 +296,13 @@ pub fn golden_commands(bytes: &'static [u8]) -> Vec<ramm_core::control::Command>
 
 /// [`golden_commands`] as the lines of a golden trace file.
 pub fn golden_trace(bytes: &'static [u8]) -> String {
+    golden_trace_with(bytes, Kernels::detect())
+}
+
+/// [`golden_trace`] with the student stepping on `kernels`.
+pub fn golden_trace_with(bytes: &'static [u8], kernels: Kernels) -> String {
     let mut out = String::new();
-    for (step, cmd) in golden_commands(bytes).iter().enumerate() {
+    for (step, cmd) in golden_commands_with(bytes, kernels).iter().enumerate() {
         ramm_weights::reference::write_golden_line(step, cmd, NAV_STUDENT_CPU.actions, &mut out)
             .expect("writing to a String");
         out.push('\n');
@@ -302,9 +327,9 @@ pub fn golden_file(got: &str, file: &str) -> String {
 /// # Panics
 /// On a value that names no level, or a level above what this processor offers (the kernels it
 /// names cannot run here, and a test must not pass by skipping them).
-pub fn expected_level() -> ramm_core::cpu::Level {
+pub fn expected_level() -> ramm_core::kernels::Level {
     let value = std::env::var("RAMM_EXPECT_LEVEL").ok();
-    ramm_core::cpu::expected_level(value.as_deref()).unwrap_or_else(|e| {
+    ramm_core::kernels::expected_level(value.as_deref()).unwrap_or_else(|e| {
         panic!(
             "RAMM_EXPECT_LEVEL={}: {e} (no emulator here runs AVX-512: QEMU's TCG does not \
              implement it)",

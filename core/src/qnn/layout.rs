@@ -181,9 +181,9 @@ pub const fn conv_scratch(spec: &PolicySpec) -> (usize, usize) {
     while i < enc.n_conv && i < MAX_CONV {
         let (c, _, _) = enc.conv_in(i);
         let (_, ho, wo) = enc.conv_in(i + 1);
-        let taps = crate::quant::layers::padded(c * enc.convs[i].kernel_h * enc.convs[i].kernel_w);
+        let taps = crate::qnn::dot::padded(c * enc.convs[i].kernel_h * enc.convs[i].kernel_w);
         cols = max(cols, taps * ho * wo);
-        cols = max(cols, crate::quant::layers::phase_scratch(&enc.convs[i], enc.conv_in(i)));
+        cols = max(cols, crate::qnn::phase_scratch(&enc.convs[i], enc.conv_in(i)));
         filter = max(filter, taps);
         i += 1;
     }

@@ -1,4 +1,5 @@
-//! AVX2 versions of the int8 kernels (x86-64, chosen at run time by [`crate::cpu::avx2`]).
+//! The AVX2 kernels (x86-64, run where [`crate::kernels::Kernels`] allows AVX2): the int8 ones
+//! and, at the end, the two f32 ones (the matrix–vector block and the convolution block).
 //!
 //! Integer arithmetic is exact, so these equal the portable kernels and the reference element
 //! for element whatever order they sum in (`core/tests/quant.rs`, and the unit tests below).
@@ -7,7 +8,7 @@
 //! - [`conv_block4`]: a block of 16 output pixels of 4 filters over the int16 phase planes
 //!   ([`crate::arch::PhaseGrid`]), two taps per `vpmaddwd` (the taps' runs interleaved in
 //!   registers, the filters' weights pre-paired).
-//! - [`requantize8`]: [`super::requantize`] for 8 accumulators of one output channel, with the
+//! - [`requantize8`]: [`crate::qnn::requantize`] for 8 accumulators of one output channel, with the
 //!   64-bit rounding shift done on a biased unsigned value (AVX2 has no 64-bit arithmetic
 //!   shift).
 #![allow(unsafe_code)]
@@ -22,7 +23,13 @@ use core::arch::x86_64::{
     _mm256_srli_epi64, _mm256_sub_epi64, _mm256_unpackhi_epi16, _mm256_unpacklo_epi16,
 };
 
-use crate::nn::conv2d::Taps;
+use crate::arch::CONV_BLOCK;
+use crate::nn::{F32_LANES, GEMV_ROWS};
+use crate::phase::Taps;
+use core::arch::x86_64::{
+    __m256, _mm256_add_ps, _mm256_broadcast_ss, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps,
+    _mm256_setzero_ps,
+};
 
 /// Totals of four accumulators, lane `j` of the result the sum of `acc[j]`'s lanes.
 #[target_feature(enable = "avx2")]
@@ -72,12 +79,12 @@ pub(crate) fn dot4_i8_i16(rows: [&[i8]; 4], x: &[i16]) -> [i32; 4] {
     let mut out = totals4(acc);
     let xt = x.get(body..n).unwrap_or_default();
     for (o, r) in out.iter_mut().zip(rows) {
-        *o = o.wrapping_add(super::layers::dot_i8_i16(r.get(body..n).unwrap_or_default(), xt));
+        *o = o.wrapping_add(crate::qnn::dot::dot_i8_i16(r.get(body..n).unwrap_or_default(), xt));
     }
     out
 }
 
-/// [`super::requantize`] of `acc + bias` for 8 accumulators of one channel, as int32 lanes in
+/// [`crate::qnn::requantize`] of `acc + bias` for 8 accumulators of one channel, as int32 lanes in
 /// `−128..=127`. `zero_point` must be in `−128..=127` (then saturating to int32 first, as the
 /// scalar code does, cannot change the int8 result).
 #[target_feature(enable = "avx2")]
@@ -176,7 +183,7 @@ pub(crate) fn requantize16(
     bytemuck::cast(_mm256_packs_epi32(a, b))
 }
 
-/// [`super::quantize_slice`]: [`super::quantize_f32`]'s steps on 8 lanes (NaN → 0, clamp to
+/// [`crate::qnn::quantize_slice`]: [`crate::qnn::quantize_f32`]'s steps on 8 lanes (NaN → 0, clamp to
 /// ±1024, `+ 0.5`, truncate and correct to the floor, add the zero point, saturate), then the
 /// tail one by one.
 #[target_feature(enable = "avx2")]
@@ -210,22 +217,79 @@ pub(crate) fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_po
         *o = q.map(|v| v as i8);
     }
     for (q, &x) in ot.iter_mut().zip(xt) {
-        *q = super::quantize_f32(x, inv_scale, zero_point);
+        *q = crate::qnn::quantize_f32(x, inv_scale, zero_point);
     }
+}
+
+// --- f32 ------------------------------------------------------------------------------------
+
+/// [`crate::kernels::portable::block4`] with one 256-bit register per row: the same multiplies
+/// and adds.
+#[target_feature(enable = "avx")]
+pub(crate) fn block4_f32(
+    rows: [&[[f32; F32_LANES]]; GEMV_ROWS],
+    xc: &[[f32; F32_LANES]],
+) -> [[f32; F32_LANES]; GEMV_ROWS] {
+    let z = _mm256_setzero_ps();
+    let [c0, c1, c2, c3] = rows;
+    let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+    for ((((xv, w0), w1), w2), w3) in xc.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+        let x: __m256 = bytemuck::cast(*xv);
+        a0 = _mm256_add_ps(a0, _mm256_mul_ps(bytemuck::cast(*w0), x));
+        a1 = _mm256_add_ps(a1, _mm256_mul_ps(bytemuck::cast(*w1), x));
+        a2 = _mm256_add_ps(a2, _mm256_mul_ps(bytemuck::cast(*w2), x));
+        a3 = _mm256_add_ps(a3, _mm256_mul_ps(bytemuck::cast(*w3), x));
+    }
+    [bytemuck::cast(a0), bytemuck::cast(a1), bytemuck::cast(a2), bytemuck::cast(a3)]
+}
+
+/// [`crate::kernels::portable::conv_block`] for 4 filters with 256-bit registers: the same multiplies and
+/// adds per output, in the same order.
+///
+/// # Safety
+/// AVX must be available, every filter at least `taps.len()` long, and `planes` must hold
+/// every run the taps read from `p0`: `offset + p0 + CONV_BLOCK ≤ planes.len()` for each tap
+/// offset (what [`crate::arch::PhaseGrid`] sizes the planes for; [`crate::nn::Conv2d`] checks
+/// it before the call).
+#[target_feature(enable = "avx")]
+pub(crate) unsafe fn conv_block4_f32(
+    w: [&[f32]; 4],
+    b: [f32; 4],
+    planes: &[f32],
+    taps: &Taps<'_>,
+    p0: usize,
+) -> [[f32; CONV_BLOCK]; 4] {
+    let mut acc: [[__m256; 2]; 4] = b.map(|b| [_mm256_set1_ps(b); 2]);
+    let base = planes.as_ptr();
+    let wp = w.map(<[f32]>::as_ptr);
+    taps.for_each(|k, off| {
+        // SAFETY: in bounds by this function's contract.
+        let (x0, x1) = unsafe {
+            let src = base.add(off + p0);
+            (_mm256_loadu_ps(src), _mm256_loadu_ps(src.add(8)))
+        };
+        for (a, f) in acc.iter_mut().zip(wp) {
+            // SAFETY: `k < taps.len()` ≤ the filter's length, by this function's contract.
+            let wk = unsafe { _mm256_broadcast_ss(&*f.add(k)) };
+            a[0] = _mm256_add_ps(a[0], _mm256_mul_ps(wk, x0));
+            a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(wk, x1));
+        }
+    });
+    acc.map(bytemuck::cast)
 }
 
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
-    use crate::quant::requantize;
+    use crate::qnn::requantize;
 
-    use crate::quant::cases::{QUANT_PARAMS, quantisation_inputs, requant_cases, rng};
+    use crate::qnn::cases::{QUANT_PARAMS, quantisation_inputs, requant_cases, rng};
 
     #[test]
     fn vector_requantisation_equals_the_scalar_one() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx2,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx2,
             concat!(module_path!(), "::vector_requantisation_equals_the_scalar_one"),
         ) {
             return;
@@ -244,8 +308,8 @@ mod tests {
 
     #[test]
     fn vector_input_quantisation_equals_the_scalar_one() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx2,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx2,
             concat!(module_path!(), "::vector_input_quantisation_equals_the_scalar_one"),
         ) {
             return;
@@ -258,15 +322,15 @@ mod tests {
             unsafe {
                 quantize_slice(&xs, &mut got, inv, zp)
             };
-            let want = xs.map(|x| crate::quant::quantize_f32(x, inv, zp));
+            let want = xs.map(|x| crate::qnn::quantize_f32(x, inv, zp));
             assert_eq!(got, want, "inv {inv} zp {zp}");
         }
     }
 
     #[test]
     fn four_row_dot_equals_the_baseline() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx2,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx2,
             concat!(module_path!(), "::four_row_dot_equals_the_baseline"),
         ) {
             return;
@@ -280,7 +344,7 @@ mod tests {
             #[allow(unsafe_code)]
             // SAFETY: AVX2 detected above.
             let got = unsafe { dot4_i8_i16(r, &x[..n]) };
-            let want = r.map(|r| crate::quant::layers::dot_i8_i16(r, &x[..n]));
+            let want = r.map(|r| crate::qnn::dot::dot_i8_i16(r, &x[..n]));
             assert_eq!(got, want, "n = {n}");
         }
     }

@@ -1,10 +1,10 @@
-//! Naive integer kernels: the oracle for [`super::layers`].
+//! Naive integer kernels: the oracle for the layers of [`super`].
 //!
 //! Direct loops over the definitions (no im2col, no blocking), with the same arithmetic
 //! primitives ([`super::requantize`], [`super::lut`]). The optimised layers must equal these
 //! exactly, element for element (`core/tests/quant.rs`).
 
-use super::layers::{CellParams, cell_to_q3_12};
+use super::{CellParams, cell_to_q3_12};
 use super::{lut, multiply_wide, requantize, rounding_divide_by_pot};
 use crate::arch::{Chw, ConvSpec};
 
@@ -87,7 +87,7 @@ pub fn table(t: &[i8; 256], xs: &mut [i8]) {
     }
 }
 
-/// One LSTM step, written out gate by gate (see [`super::layers::QLstm`] for the equations).
+/// One LSTM step, written out gate by gate (see [`super::QLstm`] for the equations).
 #[allow(clippy::too_many_arguments)]
 pub fn lstm(
     w_ih: &[i8],

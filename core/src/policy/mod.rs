@@ -16,12 +16,15 @@
 //!   folded LSTM bias;
 //! - `scratch` — [`PolicySpec::scratch_len`] floats reused within a step.
 
-use crate::arch::{MAX_CONV, PolicySpec};
-use crate::nn::activation::Activation;
-use crate::nn::{Conv2d, Linear, Lstm, ShapeError};
-use crate::obs::NORM_EPS;
-use crate::quant::net::{self as qnet, QNet};
+mod f32;
+pub(crate) mod int8;
+
+use crate::arch::PolicySpec;
+use crate::kernels::Kernels;
+use crate::nn::ShapeError;
 use crate::weights::{Blob, WeightsError};
+use f32::F32Net;
+use int8::{self as qnet, QNet};
 
 /// Why a policy could not be built or stepped.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,7 +51,7 @@ pub enum PolicyError {
     /// A normaliser standard deviation is negative.
     BadNormaliser,
     /// A quantised blob's scales, zero points or fixed-point parameters are out of range.
-    Quantisation(crate::quant::QuantError),
+    Quantisation(crate::qnn::QuantError),
 }
 
 impl From<WeightsError> for PolicyError {
@@ -134,7 +137,7 @@ impl Tap {
             .chain([Tap::FcPre, Tap::LstmIn, Tap::Hidden, Tap::MlpIn(0), Tap::MlpPre(0)])
             .chain([Tap::MlpIn(1), Tap::MlpPre(1), Tap::MlpIn(2)])
     }
-    /// Index into the activation table (`0..`[`crate::quant::table::N_ACTIVATIONS`]).
+    /// Index into the activation table (`0..`[`crate::qnn::layout::N_ACTIVATIONS`]).
     pub const fn id(self) -> usize {
         match self {
             Tap::Image => 0,
@@ -154,7 +157,7 @@ impl Tap {
 pub enum Format {
     /// f32 weights and activations.
     F32,
-    /// TFLite-style int8 ([`crate::quant`]).
+    /// TFLite-style int8 ([`crate::qnn`]).
     Int8,
 }
 
@@ -162,6 +165,7 @@ pub enum Format {
 #[derive(Debug)]
 pub struct Policy<'w, 'm> {
     spec: &'static PolicySpec,
+    kernels: Kernels,
     net: Net<'w>,
     memory: &'m mut [f32],
     scratch: &'m mut [f32],
@@ -174,26 +178,7 @@ enum Net<'w> {
     Int8(QNet<'w>),
 }
 
-/// The f32 network's layers.
-#[derive(Debug)]
-struct F32Net<'w> {
-    norm_mean: &'w [f32],
-    norm_std: &'w [f32],
-    convs: [Option<Conv2d<'w>>; MAX_CONV],
-    fc: Linear<'w>,
-    lstm: Lstm<'w>,
-    mlp: [Linear<'w>; 3],
-}
-
-fn finite(tensor: &'static str, xs: &[f32]) -> Result<(), PolicyError> {
-    if xs.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(PolicyError::NonFiniteWeight { tensor })
-    }
-}
-
-fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32]), PolicyError> {
+pub(crate) fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32]), PolicyError> {
     buf.split_at_mut_checked(at).ok_or(PolicyError::BufferTooSmall {
         which: "scratch",
         needed: at,
@@ -203,7 +188,7 @@ fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32]), PolicyE
 
 impl<'w, 'm> Policy<'w, 'm> {
     /// Loads the policy of `spec` from `blob` into the caller's buffers. The blob's number
-    /// format selects the network: an int8 blob ([`crate::quant::table::tensors`]) loads the int8
+    /// format selects the network: an int8 blob ([`crate::qnn::layout::tensors`]) loads the int8
     /// network, an f32 blob ([`PolicySpec::tensors`]) the f32 one; both use the same buffers.
     ///
     /// # Errors
@@ -234,7 +219,7 @@ impl<'w, 'm> Policy<'w, 'm> {
         }
         let memory = memory.get_mut(..spec.memory_len()).unwrap_or_default();
         let scratch = scratch.get_mut(..spec.scratch_len()).unwrap_or_default();
-        let net = if qnet::is_quantised(blob) {
+        let net = if blob.is_quantised() {
             Net::Int8(QNet::new(spec, blob)?)
         } else {
             let (net, b_ih, b_hh) = F32Net::new(spec, blob)?;
@@ -242,14 +227,26 @@ impl<'w, 'm> Policy<'w, 'm> {
             net.lstm.fold_bias(b_ih, b_hh, bias)?;
             Net::F32(net)
         };
-        let mut p = Self { spec, net, memory, scratch };
+        let mut p = Self { spec, kernels: Kernels::detect(), net, memory, scratch };
         p.reset();
         Ok(p)
+    }
+
+    /// The same policy stepping with `kernels` instead of the widest this processor offers
+    /// (benchmarks compare the families of one machine with it): the same bits, other speed.
+    pub fn with_kernels(self, kernels: Kernels) -> Self {
+        Self { kernels, ..self }
     }
 
     /// The architecture.
     pub fn spec(&self) -> &'static PolicySpec {
         self.spec
+    }
+
+    /// The kernel families the steps run ([`Kernels::detect`] unless
+    /// [`Policy::with_kernels`] chose others).
+    pub fn kernels(&self) -> Kernels {
+        self.kernels
     }
 
     /// The number format the blob selected.
@@ -340,131 +337,12 @@ impl<'w, 'm> Policy<'w, 'm> {
         crate::nn::check_len("policy observation", spec.obs_len(), obs.len())?;
         crate::nn::check_len("policy action", spec.actions, action.len())?;
         match &self.net {
-            Net::F32(n) => n.step(spec, self.memory, self.scratch, obs, action, f32_tap),
-            Net::Int8(q) => q.step(spec, self.memory, self.scratch, obs, action, i8_tap),
+            Net::F32(n) => {
+                n.step(self.kernels, spec, self.memory, self.scratch, obs, action, f32_tap)
+            }
+            Net::Int8(q) => {
+                q.step(self.kernels, spec, self.memory, self.scratch, obs, action, i8_tap)
+            }
         }
-    }
-}
-
-impl<'w> F32Net<'w> {
-    /// The layers, and the two LSTM biases to fold into `memory`.
-    fn new(
-        spec: &'static PolicySpec,
-        blob: &Blob<'w>,
-    ) -> Result<(Self, &'w [f32], &'w [f32]), PolicyError> {
-        let (table, n) = spec.tensors();
-        let mut it = table.iter().take(n);
-        let mut next = || -> Result<&'w [f32], PolicyError> {
-            let desc = it.next().ok_or(PolicyError::Weights(WeightsError::BadTable))?;
-            let t = blob.f32_tensor(desc)?;
-            finite(desc.name, t)?;
-            Ok(t)
-        };
-        let norm_mean = next()?;
-        let norm_std = next()?;
-        if norm_std.iter().any(|&s| s < 0.0) {
-            return Err(PolicyError::BadNormaliser);
-        }
-        let enc = &spec.encoder;
-        let mut convs = [None; MAX_CONV];
-        for (i, (slot, cs)) in convs.iter_mut().zip(enc.convs.iter()).take(enc.n_conv).enumerate() {
-            let w = next()?;
-            let b = next()?;
-            *slot = Some(Conv2d::new(w, b, *cs, enc.conv_in(i))?);
-        }
-        let fc = Linear::new(next()?, next()?, enc.flat_len(), enc.out)?;
-        let lstm = Lstm::new(next()?, next()?, spec.lstm_input(), spec.hidden)?;
-        let (b_ih, b_hh) = (next()?, next()?);
-        let m0 = Linear::new(next()?, next()?, spec.hidden, spec.mlp[0])?;
-        let m1 = Linear::new(next()?, next()?, spec.mlp[0], spec.mlp[1])?;
-        let m2 = Linear::new(next()?, next()?, spec.mlp[1], spec.actions)?;
-        if blob.tensor_count() != n {
-            return Err(PolicyError::Weights(WeightsError::WrongTensorCount {
-                expected: n,
-                found: blob.tensor_count(),
-            }));
-        }
-        Ok((Self { norm_mean, norm_std, convs, fc, lstm, mlp: [m0, m1, m2] }, b_ih, b_hh))
-    }
-
-    fn step<F: FnMut(Tap, &[f32])>(
-        &self,
-        spec: &PolicySpec,
-        memory: &mut [f32],
-        scratch: &mut [f32],
-        obs: &[f32],
-        action: &mut [f32],
-        mut observe: F,
-    ) -> Result<(), PolicyError> {
-        let (proprio, image) = obs.split_at_checked(spec.proprio).unwrap_or_default();
-        let hn = spec.hidden;
-        let enc = &spec.encoder;
-        let act = spec.activation_len();
-        let (buf_a, rest) = split(scratch, act)?;
-        let (buf_b, rest) = split(rest, act)?;
-        let (cols, rest) = split(rest, enc.max_conv_scratch())?;
-        let (lstm_in, gates) = split(rest, spec.lstm_input())?;
-        observe(Tap::Image, image);
-
-        // Encoder: conv stack, ping-ponging between buf_a and buf_b; the image is read in place.
-        let mut src_is_image = true;
-        let mut in_a = false; // where the current activation lives when not the image
-        let mut len = image.len();
-        for (i, conv) in self.convs.iter().flatten().enumerate() {
-            let (c, h, w) = conv.output();
-            let out_len = c * h * w;
-            let (src, dst): (&[f32], &mut [f32]) = if src_is_image {
-                (image, buf_a.get_mut(..out_len).unwrap_or_default())
-            } else if in_a {
-                (buf_a.get(..len).unwrap_or_default(), buf_b.get_mut(..out_len).unwrap_or_default())
-            } else {
-                (buf_b.get(..len).unwrap_or_default(), buf_a.get_mut(..out_len).unwrap_or_default())
-            };
-            conv.forward(src, dst, cols)?;
-            observe(Tap::ConvPre(i), dst);
-            Activation::Elu.apply_slice(dst);
-            observe(Tap::ConvPost(i), dst);
-            in_a = src_is_image || !in_a;
-            src_is_image = false;
-            len = out_len;
-        }
-        let flat: &[f32] = if in_a { buf_a } else { buf_b };
-        let (features, normed) = split(lstm_in, enc.out)?;
-        self.fc.forward(flat.get(..len).unwrap_or_default(), features)?;
-        observe(Tap::FcPre, features);
-        Activation::Elu.apply_slice(features);
-
-        // Frozen observation normaliser.
-        for (((o, &x), &m), &s) in
-            normed.iter_mut().zip(proprio).zip(self.norm_mean).zip(self.norm_std)
-        {
-            *o = (x - m) / (s + NORM_EPS);
-        }
-        observe(Tap::LstmIn, lstm_in);
-
-        // LSTM.
-        let (h, rest) = split(memory, hn)?;
-        let (c, bias) = split(rest, hn)?;
-        self.lstm.step(lstm_in, bias, h, c, gates)?;
-        observe(Tap::Hidden, h);
-
-        // MLP head: ELU(h) → fc → ELU → fc → ELU → fc.
-        let [m0, m1, m2] = &self.mlp;
-        let x0 = buf_a.get_mut(..hn).unwrap_or_default();
-        x0.iter_mut().zip(h.iter()).for_each(|(x, &v)| *x = v);
-        Activation::Elu.apply_slice(x0);
-        observe(Tap::MlpIn(0), x0);
-        let x1 = buf_b.get_mut(..m0.outputs()).unwrap_or_default();
-        m0.forward(x0, x1)?;
-        observe(Tap::MlpPre(0), x1);
-        Activation::Elu.apply_slice(x1);
-        observe(Tap::MlpIn(1), x1);
-        let x2 = buf_a.get_mut(..m1.outputs()).unwrap_or_default();
-        m1.forward(x1, x2)?;
-        observe(Tap::MlpPre(1), x2);
-        Activation::Elu.apply_slice(x2);
-        observe(Tap::MlpIn(2), x2);
-        m2.forward(x2, action)?;
-        Ok(())
     }
 }

@@ -1,6 +1,6 @@
 //! AVX-512 versions of the int8 kernels with the VNNI dot product `vpdpbusd` (four u8 × i8
 //! products summed into each int32 lane) and the VBMI byte permutes (x86-64, chosen at run time
-//! by [`crate::cpu::vnni`]).
+//! by [`crate::kernels::Kernels::vnni`]).
 //!
 //! `vpdpbusd` multiplies an *unsigned* byte by a signed one, so one operand is moved to u8 by
 //! flipping its sign bit (`q ⊕ 0x80 = q + 128`) and the surplus `128·Σ` of the other operand
@@ -127,7 +127,7 @@ fn dots16<const FULL: bool>(w: &[i8], cols: usize, x: &[i8], r: usize) -> [__m51
 /// (16, or fewer in the last block). Nothing if `x` is shorter than a row.
 ///
 /// # Safety
-/// The processor must have AVX-512 F, BW and VNNI ([`crate::cpu::vnni`]).
+/// The processor must have AVX-512 F, BW and VNNI ([`crate::kernels::Kernels::vnni`]).
 pub(crate) unsafe fn row_blocks<'a>(
     w: &'a [i8],
     cols: usize,
@@ -160,7 +160,7 @@ fn sum_i8(s: &[i8]) -> i32 {
     _mm512_reduce_add_epi32(acc)
 }
 
-/// [`super::requantize`] of `acc + bias` for 16 accumulators of one channel, as bytes.
+/// [`crate::qnn::requantize`] of `acc + bias` for 16 accumulators of one channel, as bytes.
 /// `zero_point` must be in `−128..=127` (then saturating to int32 first, as the scalar code
 /// does, cannot change the int8 result).
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
@@ -383,7 +383,7 @@ pub(crate) fn table_apply(table: &[i8; 256], xs: &mut [i8]) {
     }
 }
 
-/// [`super::quantize_slice`]: [`super::quantize_f32`]'s steps on 16 lanes (NaN → 0, clamp to
+/// [`crate::qnn::quantize_slice`]: [`crate::qnn::quantize_f32`]'s steps on 16 lanes (NaN → 0, clamp to
 /// ±1024, `+ 0.5`, truncate and correct to the floor, add the zero point, saturate), the tail
 /// masked.
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
@@ -431,16 +431,16 @@ pub(crate) fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_po
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::quant::requantize;
+    use crate::qnn::requantize;
     extern crate std;
     use std::{vec, vec::Vec};
 
-    use crate::quant::cases::{QUANT_PARAMS, quantisation_inputs, requant_cases, rng};
+    use crate::qnn::cases::{QUANT_PARAMS, quantisation_inputs, requant_cases, rng};
 
     #[test]
     fn vector_requantisation_equals_the_scalar_one() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx512Vnni,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx512Vnni,
             concat!(module_path!(), "::vector_requantisation_equals_the_scalar_one"),
         ) {
             return;
@@ -459,8 +459,8 @@ mod tests {
     /// on odd shapes: tails of 16 pixels, a last tap group past the filter, 16 + 8 + 4 tiles.
     #[test]
     fn convolution_equals_the_reference() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx512Vnni,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx512Vnni,
             concat!(module_path!(), "::convolution_equals_the_reference"),
         ) {
             return;
@@ -498,7 +498,7 @@ mod tests {
             // SAFETY: AVX-512 VNNI and VBMI detected above.
             assert!(unsafe { conv2d(&x, &mut got, &wt, rq, &g) }, "{g:?} fits");
             let mut want = vec![0i8; co * ho * wo];
-            crate::quant::reference::conv2d(
+            crate::qnn::reference::conv2d(
                 &wt,
                 &bias,
                 &mult,
@@ -516,8 +516,8 @@ mod tests {
 
     #[test]
     fn vector_input_quantisation_equals_the_scalar_one() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx512Vnni,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx512Vnni,
             concat!(module_path!(), "::vector_input_quantisation_equals_the_scalar_one"),
         ) {
             return;
@@ -528,7 +528,7 @@ mod tests {
                 let mut got = [0i8; 203];
                 // SAFETY: AVX-512 detected above.
                 unsafe { quantize_slice(&xs[..n], &mut got[..n], inv, zp) };
-                let want = xs.map(|x| crate::quant::quantize_f32(x, inv, zp));
+                let want = xs.map(|x| crate::qnn::quantize_f32(x, inv, zp));
                 assert_eq!(got[..n], want[..n], "inv {inv} zp {zp} n {n}");
                 assert!(got[n..].iter().all(|&v| v == 0), "nothing past n written");
             }
@@ -538,8 +538,8 @@ mod tests {
     /// Whole blocks of 16 rows, a last partial block, and an input longer than the rows.
     #[test]
     fn row_blocks_equal_the_scalar_dots() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx512Vnni,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx512Vnni,
             concat!(module_path!(), "::row_blocks_equal_the_scalar_dots"),
         ) {
             return;
@@ -568,8 +568,8 @@ mod tests {
 
     #[test]
     fn table_lookup_equals_the_scalar_one() {
-        if crate::cpu::skip_test(
-            crate::cpu::Level::Avx512Vnni,
+        if crate::kernels::skip_test(
+            crate::kernels::Level::Avx512Vnni,
             concat!(module_path!(), "::table_lookup_equals_the_scalar_one"),
         ) {
             return;

@@ -30,17 +30,23 @@
 //! (naive loops, no im2col) are the oracle the optimised ones are tested against for exact
 //! equality. No kernel branches on data.
 
-#[cfg(target_arch = "x86_64")]
-mod avx2;
-#[cfg(target_arch = "x86_64")]
-mod avx512;
 #[cfg(all(test, target_arch = "x86_64"))]
-mod cases;
-pub mod layers;
+pub(crate) mod cases;
+mod conv2d;
+pub mod dot;
+pub mod layout;
+mod linear;
+mod lstm;
 pub mod lut;
-pub mod net;
 pub mod reference;
-pub mod table;
+mod table;
+
+pub use conv2d::{QConv2d, phase_scratch};
+pub use linear::{QLinear, Requant};
+pub use lstm::{CellParams, QLstm, cell_to_q3_12};
+pub use table::Table;
+
+use crate::kernels::Kernels;
 
 /// `clamp(x, lo, hi)` without a data-dependent branch, for bounds within ±2⁵³.
 ///
@@ -54,25 +60,16 @@ pub fn clamp_i64(x: i64, lo: i64, hi: i64) -> i64 {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
     {
         #[allow(unsafe_code)]
-        // SAFETY: `clamp_sse2` only requires SSE2, which this cfg guarantees at compile time.
+        // SAFETY: `sse::clamp_i64` only requires SSE2, which this cfg guarantees at compile
+        // time.
         unsafe {
-            clamp_sse2(x, lo, hi)
+            crate::kernels::x86::sse::clamp_i64(x, lo, hi)
         }
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     {
         x.clamp(lo, hi)
     }
-}
-
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[target_feature(enable = "sse2")]
-#[inline]
-fn clamp_sse2(x: i64, lo: i64, hi: i64) -> i64 {
-    use core::arch::x86_64::{_mm_cvtsd_f64, _mm_max_sd, _mm_min_sd, _mm_set_sd};
-    let v =
-        _mm_min_sd(_mm_max_sd(_mm_set_sd(x as f64), _mm_set_sd(lo as f64)), _mm_set_sd(hi as f64));
-    _mm_cvtsd_f64(v) as i64
 }
 
 /// [`clamp_i64`] for int32.
@@ -160,27 +157,35 @@ pub fn quantize_f32(x: f32, inv_scale: f32, zero_point: i32) -> i8 {
 }
 
 /// `out[i] = quantize_f32(xs[i], inv_scale, zero_point)` for every pair of elements: 16 at a
-/// time with AVX-512 or 8 with AVX2 on x86-64 (the same operations, so the same values), else
-/// one by one.
-pub fn quantize_slice(xs: &[f32], out: &mut [i8], inv_scale: f32, zero_point: i32) {
+/// time with AVX-512 or 8 with AVX2 where `kernels` allows them (the same operations, so the
+/// same values), else one by one.
+pub fn quantize_slice(
+    kernels: Kernels,
+    xs: &[f32],
+    out: &mut [i8],
+    inv_scale: f32,
+    zero_point: i32,
+) {
     #[cfg(target_arch = "x86_64")]
-    if crate::cpu::vnni() {
+    if kernels.vnni() {
         #[allow(unsafe_code)]
-        // SAFETY: AVX-512 detected just above.
+        // SAFETY: `kernels` allows AVX-512 VNNI only where the processor has it.
         unsafe {
-            avx512::quantize_slice(xs, out, inv_scale, zero_point)
+            crate::kernels::x86::avx512::quantize_slice(xs, out, inv_scale, zero_point)
         };
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if crate::cpu::avx2() {
+    if kernels.avx2() {
         #[allow(unsafe_code)]
-        // SAFETY: AVX2 detected just above.
+        // SAFETY: `kernels` allows AVX2 only where the processor has it.
         unsafe {
-            avx2::quantize_slice(xs, out, inv_scale, zero_point)
+            crate::kernels::x86::avx2::quantize_slice(xs, out, inv_scale, zero_point)
         };
         return;
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = kernels;
     for (q, &x) in out.iter_mut().zip(xs) {
         *q = quantize_f32(x, inv_scale, zero_point);
     }

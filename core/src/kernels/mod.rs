@@ -1,13 +1,31 @@
-//! Run-time selection of the host's vector kernels.
+//! The per-architecture kernels and the choice between them.
+//!
+//! ```text
+//! kernels/
+//!   mod.rs        Level, the detection, Kernels (the families a caller may run)
+//!   portable.rs   the plain loops a Cortex-M runs; the reference of every vector kernel
+//!   x86/sse.rs    the x86-64 baseline (always present): int16 dots, the f32 gemv block, clamp
+//!   x86/avx2.rs   int8 dots, convolution and requantisation; the f32 gemv and conv blocks
+//!   x86/avx512.rs int8 rows, convolution and tables with VNNI and VBMI
+//! ```
 //!
 //! The builds target each architecture's baseline (SSE2 on x86-64), so that one binary runs on
 //! any machine. On x86-64 the hot kernels also have AVX2 versions, and the int8 kernels
-//! AVX-512 versions with the VNNI dot-product instruction, chosen at run time when the
-//! processor and the operating system support them ([`level`]). Every AVX2 kernel performs the
-//! same floating-point operations, in the same order, as its portable counterpart (separate
-//! multiply and add, never fused), and the integer kernels are exact, so the choice never
-//! changes a result: host and Cortex-M stay bit-identical. The choice depends on the machine
-//! (and [`limit`]) only, never on data.
+//! AVX-512 versions with the VNNI dot-product instruction, run when the processor and the
+//! operating system support them. Every AVX2 kernel performs the same floating-point
+//! operations, in the same order, as its portable counterpart (separate multiply and add,
+//! never fused), and the integer kernels are exact, so the choice never changes a result: host
+//! and Cortex-M stay bit-identical.
+//!
+//! The choice is a value, not a global: a [`Kernels`] is made once (by a
+//! [`Policy`](crate::policy::Policy) when it is built, by a caller of the layers) and passed to
+//! every layer call. It can only be made from what this processor offers ([`Kernels::detect`],
+//! [`Kernels::at_most`]), which is what makes the vector kernels behind it sound to call. It
+//! depends on the machine and the caller's cap only, never on data.
+
+pub(crate) mod portable;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod x86;
 
 #[cfg(target_arch = "x86_64")]
 use core::sync::atomic::{AtomicU8, Ordering};
@@ -50,26 +68,59 @@ impl Level {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-static DETECTED: AtomicU8 = AtomicU8::new(0);
-#[cfg(target_arch = "x86_64")]
-static CAP: AtomicU8 = AtomicU8::new(Level::Avx512Vnni as u8);
+/// The kernel families a caller may run: a [`Level`] this processor offers (never above
+/// [`detected`]; the vector kernels rely on it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Kernels(Level);
 
-/// What the processor supports (detected once: CPUID and the OS's saved register state),
-/// capped by [`limit`]. Always [`Level::Baseline`] off x86-64.
-#[inline]
-pub fn level() -> Level {
-    #[cfg(target_arch = "x86_64")]
-    {
-        Level::from_u8(detected_u8().min(CAP.load(Ordering::Relaxed)))
+impl Kernels {
+    /// The portable kernels (the SSE2 baseline on x86-64): every machine runs them.
+    pub const PORTABLE: Self = Self(Level::Baseline);
+
+    /// The widest families this processor and operating system offer.
+    #[inline]
+    pub fn detect() -> Self {
+        Self(detected())
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        Level::Baseline
+
+    /// At most `max`: the lower of it and what this processor offers (benchmarks and tests
+    /// compare the families of one machine with it). Results do not change, only speed.
+    #[inline]
+    pub fn at_most(max: Level) -> Self {
+        Self(max.min(detected()))
+    }
+
+    /// The level these kernels run at.
+    #[inline]
+    pub const fn level(self) -> Level {
+        self.0
+    }
+
+    /// Whether the AVX2 kernels run.
+    #[inline]
+    pub fn avx2(self) -> bool {
+        self.0 >= Level::Avx2
+    }
+
+    /// Whether the AVX-512 VNNI int8 kernels run.
+    #[inline]
+    pub fn vnni(self) -> bool {
+        self.0 >= Level::Avx512Vnni
     }
 }
 
-/// The detected level as stored (detected on first use).
+impl Default for Kernels {
+    /// [`Kernels::detect`].
+    fn default() -> Self {
+        Self::detect()
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+static DETECTED: AtomicU8 = AtomicU8::new(0);
+
+/// The detected level as stored (detected on first use; a cache of a fact of the machine, the
+/// same for every thread).
 #[cfg(target_arch = "x86_64")]
 #[inline]
 fn detected_u8() -> u8 {
@@ -83,7 +134,8 @@ fn detected_u8() -> u8 {
     }
 }
 
-/// What this processor and operating system offer, whatever the cap of [`limit`].
+/// What this processor and operating system offer (CPUID and the OS's saved register state,
+/// read once). Always [`Level::Baseline`] off x86-64.
 pub fn detected() -> Level {
     #[cfg(target_arch = "x86_64")]
     {
@@ -162,27 +214,6 @@ pub(crate) fn skip_test(need: Level, test: &str) -> bool {
         have.name()
     );
     true
-}
-
-/// Caps the kernels chosen from now on at `max`, for every thread (benchmarks compare the
-/// kernel families of one machine with it). Results do not change, only speed.
-pub fn limit(max: Level) {
-    #[cfg(target_arch = "x86_64")]
-    CAP.store(max as u8, Ordering::Relaxed);
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = max;
-}
-
-/// Whether the AVX2 kernels run.
-#[inline]
-pub fn avx2() -> bool {
-    level() >= Level::Avx2
-}
-
-/// Whether the AVX-512 VNNI int8 kernels run.
-#[inline]
-pub fn vnni() -> bool {
-    level() >= Level::Avx512Vnni
 }
 
 /// CPUID leaf 1 (AVX, OSXSAVE), XCR0 (the OS saves the XMM and YMM state, and for AVX-512 the

@@ -13,18 +13,14 @@
 //! Buffers are the f32 policy's, reinterpreted: `memory` holds the int16 cell and the int8
 //! hidden state, `scratch` the int16 gates and the int8 activations, columns and LSTM input.
 
-use super::QuantError;
-use super::layers::{CellParams, QConv2d, QLinear, QLstm, Requant, Table};
-use super::table::{CONV_Q, MAX_QTENSORS, MLP_Q, QDesc, tensors};
+use super::{PolicyError, Tap};
 use crate::arch::{MAX_CONV, PolicySpec};
+use crate::kernels::Kernels;
 use crate::obs::NORM_EPS;
-use crate::policy::{PolicyError, Tap};
+use crate::qnn::dot::{dot_i8_i16, widen};
+use crate::qnn::layout::{self, CONV_Q, MAX_QTENSORS, MLP_Q, QDesc, tensors};
+use crate::qnn::{CellParams, QConv2d, QLinear, QLstm, QuantError, Requant, Table};
 use crate::weights::{Blob, TensorView, WeightsError};
-
-/// Does `blob` hold a quantised policy (it has the activation table)?
-pub fn is_quantised(blob: &Blob<'_>) -> bool {
-    blob.tensor("quant.scale").is_ok()
-}
 
 /// A loaded int8 network (weights borrowed from the blob).
 #[derive(Clone, Copy, Debug)]
@@ -108,7 +104,7 @@ impl<'w> QNet<'w> {
     /// [`PolicyError::BadNormaliser`] as for f32.
     pub fn new(spec: &'static PolicySpec, blob: &Blob<'w>) -> Result<Self, PolicyError> {
         blob.check_arch(spec)?;
-        let (need, have) = (super::table::scratch_bytes(spec), 4 * spec.scratch_len());
+        let (need, have) = (layout::scratch_bytes(spec), 4 * spec.scratch_len());
         if need > have {
             // A spec whose int8 layout does not fit the f32 scratch (none of the shipped ones).
             return Err(PolicyError::BufferTooSmall {
@@ -225,8 +221,10 @@ impl<'w> QNet<'w> {
     }
 
     /// One step (see [`crate::policy::Policy::step`]); `observe` sees every int8 activation.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn step<F: FnMut(Tap, &[i8])>(
         &self,
+        k: Kernels,
         spec: &PolicySpec,
         memory: &mut [f32],
         scratch: &mut [f32],
@@ -239,11 +237,10 @@ impl<'w> QNet<'w> {
         let enc = &spec.encoder;
         let act = spec.activation_len();
         let (c, h) = state_mut(memory, hn);
-        let (wide, bytes) = split_i16(scratch, super::table::scratch_i16(spec));
+        let (wide, bytes) = split_i16(scratch, layout::scratch_i16(spec));
         let (gates, rest) = wide.split_at_mut_checked(spec.gates()).unwrap_or_default();
-        let (xw, rest) =
-            rest.split_at_mut_checked(super::table::dense_input(spec)).unwrap_or_default();
-        let (cols_len, _) = super::table::conv_scratch(spec);
+        let (xw, rest) = rest.split_at_mut_checked(layout::dense_input(spec)).unwrap_or_default();
+        let (cols_len, _) = layout::conv_scratch(spec);
         let (cols, filter) = rest.split_at_mut_checked(cols_len).unwrap_or_default();
         let (buf_a, rest) = bytes.split_at_mut_checked(act).unwrap_or_default();
         let (buf_b, rest) = rest.split_at_mut_checked(act).unwrap_or_default();
@@ -252,7 +249,7 @@ impl<'w> QNet<'w> {
         // The image, quantised into buf_b; the convs ping-pong b → a → b ….
         let (_, img_z) = self.qparams(Tap::Image);
         let img = buf_b.get_mut(..image.len()).unwrap_or_default();
-        super::quantize_slice(image, img, self.inv_image, img_z);
+        crate::qnn::quantize_slice(k, image, img, self.inv_image, img_z);
         observe(Tap::Image, img);
         let mut in_b = true;
         let mut len = image.len();
@@ -261,9 +258,9 @@ impl<'w> QNet<'w> {
             let out_len = co * ho * wo;
             let (src, dst) = if in_b { (&*buf_b, &mut *buf_a) } else { (&*buf_a, &mut *buf_b) };
             let dst = dst.get_mut(..out_len).unwrap_or_default();
-            conv.forward(src.get(..len).unwrap_or_default(), dst, cols, filter)?;
+            conv.forward(k, src.get(..len).unwrap_or_default(), dst, cols, filter)?;
             observe(Tap::ConvPre(i), dst);
-            elu.apply(dst);
+            elu.apply(k, dst);
             observe(Tap::ConvPost(i), dst);
             in_b = !in_b;
             len = out_len;
@@ -271,44 +268,44 @@ impl<'w> QNet<'w> {
         let flat: &[i8] = if in_b { buf_b } else { buf_a };
         let (features, normed) = lstm_in.split_at_mut_checked(enc.out).unwrap_or_default();
         let (fc, fc_elu) = &self.fc;
-        fc.forward(flat.get(..len).unwrap_or_default(), features, xw)?;
+        fc.forward(k, flat.get(..len).unwrap_or_default(), features, xw)?;
         observe(Tap::FcPre, features);
-        fc_elu.apply(features);
+        fc_elu.apply(k, features);
 
         let (_, x_z) = self.qparams(Tap::LstmIn);
         for (((o, &x), &m), &s) in
             normed.iter_mut().zip(proprio).zip(self.norm_mean).zip(self.norm_std)
         {
-            *o = super::quantize_f32((x - m) / (s + NORM_EPS), self.inv_lstm_in, x_z);
+            *o = crate::qnn::quantize_f32((x - m) / (s + NORM_EPS), self.inv_lstm_in, x_z);
         }
         observe(Tap::LstmIn, lstm_in);
 
-        self.lstm.step(lstm_in, h, c, gates, xw)?;
+        self.lstm.step(k, lstm_in, h, c, gates, xw)?;
         observe(Tap::Hidden, h);
 
         let [(m0, e0), (m1, e1)] = &self.mlp;
         let x0 = buf_a.get_mut(..hn).unwrap_or_default();
         x0.iter_mut().zip(h.iter()).for_each(|(x, &v)| *x = v);
-        self.lstm_elu.apply(x0);
+        self.lstm_elu.apply(k, x0);
         observe(Tap::MlpIn(0), x0);
         let x1 = buf_b.get_mut(..m0.outputs()).unwrap_or_default();
-        m0.forward(x0, x1, xw)?;
+        m0.forward(k, x0, x1, xw)?;
         observe(Tap::MlpPre(0), x1);
-        e0.apply(x1);
+        e0.apply(k, x1);
         observe(Tap::MlpIn(1), x1);
         let x2 = buf_a.get_mut(..m1.outputs()).unwrap_or_default();
-        m1.forward(x1, x2, xw)?;
+        m1.forward(k, x1, x2, xw)?;
         observe(Tap::MlpPre(1), x2);
-        e1.apply(x2);
+        e1.apply(k, x2);
         observe(Tap::MlpIn(2), x2);
         let x2w = xw.get_mut(..x2.len()).unwrap_or_default();
-        super::layers::widen(x2, x2w);
+        widen(x2, x2w);
         let x2w: &[i16] = x2w;
         let rows = self.out_weight.chunks_exact(spec.mlp[1].max(1));
         for (((a, row), &b), &s) in
             action.iter_mut().zip(rows).zip(self.out_bias).zip(self.out_scale)
         {
-            *a = b.wrapping_add(super::layers::dot_i8_i16(row, x2w)) as f32 * s;
+            *a = b.wrapping_add(dot_i8_i16(row, x2w)) as f32 * s;
         }
         Ok(())
     }
