@@ -192,7 +192,7 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     cfg.steps_per_env = steps;
     cfg.schedule = ramm_train::config::LrSchedule::Fixed;
     cfg.threads = usize::try_from(threads).context("--threads must be ≥ 0")?;
-    cfg.validate()?;
+    cfg.validate().context("task config")?;
     // The Rust kernels (fused encoder and critic, quantile loss) run on rayon's global pool:
     // the same thread count as libtorch's, as `ramm train` sets it.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();

@@ -61,7 +61,7 @@ pub struct Args {
 
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
-    use anyhow::bail;
+    use anyhow::{Context, bail};
     use ramm_core::arch::Profile;
     use ramm_train::config::TrainConfig;
     use ramm_train::runner;
@@ -75,7 +75,7 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
     let mut cfg = TrainConfig::preset(task, algo, distortion, profile);
     if let Some(p) = &a.config {
         let text = ramm_host::input::read_to_string(p, ramm_host::input::Kind::Config)?;
-        cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        cfg = cfg.overlay(&text).with_context(|| p.display().to_string())?;
     }
     if let Some(n) = a.run.iterations {
         cfg.iterations = n;
@@ -127,11 +127,12 @@ pub struct DistillArgs {
 
 pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
+    use anyhow::Context;
     use ramm_train::distill::{self, DistillConfig};
     let mut cfg = DistillConfig { task: a.task, ..DistillConfig::default() };
     if let Some(p) = &a.config {
         let text = ramm_host::input::read_to_string(p, ramm_host::input::Kind::Config)?;
-        cfg = cfg.overlay(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        cfg = cfg.overlay(&text).with_context(|| p.display().to_string())?;
     }
     if let Some(n) = a.run.iterations {
         cfg.iterations = n;

@@ -494,16 +494,15 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
         let p = opts.run.dir.join("config.toml");
         let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)
             .context("resume")?;
-        let mut cfg = DistillConfig::default()
-            .overlay(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        let mut cfg =
+            DistillConfig::default().overlay(&text).with_context(|| p.display().to_string())?;
         if let Some(n) = opts.run.iterations.filter(|&n| n != cfg.iterations) {
             cfg.iterations = n;
             ramm_host::atomic::write(&p, toml::to_string(&cfg)?.as_bytes())?;
         }
         cfg
     } else {
-        cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
+        cfg.validate().context("config")?;
         cfg
     };
     let teacher = PolicyFile::load("teacher", &opts.teacher)?;

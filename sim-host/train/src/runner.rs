@@ -97,16 +97,15 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         let p = opts.dir.join(CONFIG);
         let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)
             .context("resume")?;
-        let mut cfg = TrainConfig::from_toml(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+        let mut cfg = TrainConfig::from_toml(&text).with_context(|| p.display().to_string())?;
         if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
             cfg.iterations = n;
-            let text = cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?;
+            let text = cfg.to_toml()?;
             ramm_host::atomic::write(&p, text.as_bytes())?;
         }
         cfg
     } else {
-        cfg.validate().map_err(|e| anyhow::anyhow!("config: {}", e.0))?;
+        cfg.validate().context("config")?;
         cfg
     };
     if !opts.quiet {
@@ -151,10 +150,7 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
             "{} already holds a run; pass --resume to continue it or choose another --out",
             opts.dir.display()
         );
-        ramm_host::atomic::write(
-            opts.dir.join(CONFIG),
-            cfg.to_toml().map_err(|e| anyhow::anyhow!(e.0))?,
-        )?;
+        ramm_host::atomic::write(opts.dir.join(CONFIG), cfg.to_toml()?)?;
         log::create(&opts.dir.join(LOG))?;
     }
     if cfg.random_episode_start {
@@ -313,8 +309,7 @@ pub fn load<T: Env>(l: &mut Learner<T>, path: &Path) -> Result<RunState> {
 pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super::model::Critic)> {
     let p = dir.join(CONFIG);
     let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)?;
-    let cfg =
-        TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.0))?;
+    let cfg = TrainConfig::from_toml(&text).with_context(|| p.display().to_string())?;
     let spec = teacher_spec(&cfg);
     let critic_len = match cfg.task {
         Task::Navigation => ramm_core::obs::nav::CRITIC_LEN,

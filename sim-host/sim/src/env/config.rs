@@ -263,13 +263,15 @@ impl Default for NavConfig {
     }
 }
 
-/// A configuration that cannot be used, with the reason.
+/// A configuration (a task's, a training or distillation run's) that cannot be used, with the
+/// reason, which names the field; its `Display` is the reason alone, so that a caller adds the
+/// file or the command it came from as context.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConfigError(pub String);
 
 impl std::fmt::Display for ConfigError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "invalid task config: {}", self.0)
+        f.write_str(&self.0)
     }
 }
 
