@@ -1,7 +1,8 @@
 //! Where navigation teachers collide: plays rollout 0 of each of the first `N` instances of the
 //! evaluation protocol's seed `SEED` (top level, the reward of the policy's manifest) at one β,
-//! and classifies every collision by the link that hit (base or arm), what it hit (static
-//! obstacle or wall, or the moving cylinder), how the base was moving just before (forward,
+//! and classifies every collision — the task's own [`Contact`](ramm_sim::env::nav::Contact) —
+//! by the link that hit (base or arm), what it hit (static obstacle or wall, the moving
+//! cylinder, or for an arm link the floor), how the base was moving just before (forward,
 //! backwards or sideways: the larger body velocity component) and where the thing it hit stands
 //! (its centre behind the height-scan grid's first row, `x < 0` in the base frame, or not).
 //!
@@ -14,9 +15,9 @@ use ramm_host::eval::play;
 use ramm_host::hal_sim::rollout_streams;
 use ramm_host::policy_file::PolicyFile;
 use ramm_sim::env::config::NavConfig;
-use ramm_sim::env::nav::{NavOutcome, NavTask};
+use ramm_sim::env::nav::NavTask;
 use ramm_sim::env::vec_env::Env;
-use ramm_sim::geometry::{Scene, Tag, TagSet};
+use ramm_sim::geometry::Tag;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -50,39 +51,37 @@ fn main() -> anyhow::Result<()> {
         )?;
         let o = task.outcome();
         let mut key = format!("{o:?}");
-        if matches!(o, NavOutcome::HitEnvironment | NavOutcome::HitCylinder) {
-            let mut w = Scene { prims: task.scene().statics.clone() };
-            w.prims.extend(task.scene().cylinder_primitive());
+        if let Some(c) = task.contact() {
             let base = task.robot().base.world_pose().inverse();
-            for (li, p) in task.robot_primitives().iter().enumerate() {
-                if let Some(j) = w.first_overlap(p, TagSet::ALL.without(Tag::Robot)) {
-                    let q = base.transform_point(w.prims[j].pose.translation);
-                    // bearing of the hit thing's centre in the base frame
-                    let bearing = q.y.atan2(q.x).to_degrees();
-                    let t = tw.last().copied().unwrap_or([0.0; 3]);
-                    let motion = if t[1].abs() > t[0].abs() {
-                        "sideways"
-                    } else if t[0] < 0.0 {
-                        "backwards"
-                    } else {
-                        "forward"
-                    };
+            let t = tw.last().copied().unwrap_or([0.0; 3]);
+            let motion = if t[1].abs() > t[0].abs() {
+                "sideways"
+            } else if t[0] < 0.0 {
+                "backwards"
+            } else {
+                "forward"
+            };
+            let what = match c.tag {
+                Tag::MovingCylinder => "cylinder",
+                Tag::Floor => "floor",
+                _ => "static",
+            };
+            // Where the thing hit stands in the base frame (the floor has no centre).
+            let q = c.centre.map(|p| base.transform_point(p));
+            key = match (c.link, q) {
+                (0, Some(q)) => {
                     let sector = if q.x < 0.0 { "behind the grid" } else { "level with the grid" };
-                    let what =
-                        if w.prims[j].tag == Tag::MovingCylinder { "cylinder" } else { "static" };
-                    key = if li == 0 {
-                        format!("base, {what}, moving {motion}, {sector}")
-                    } else {
-                        format!("arm, {what}")
-                    };
-                    if std::env::var_os("VERBOSE").is_some() {
-                        println!(
-                            "instance {i}: {key}; {:?} at ({:.2}, {:.2}) m, bearing {bearing:.0}°, twist ({:.2}, {:.2}, {:.2})",
-                            w.prims[j].tag, q.x, q.y, t[0], t[1], t[2]
-                        );
-                    }
-                    break;
+                    format!("base, {what}, moving {motion}, {sector}")
                 }
+                _ => format!("arm, {what}"),
+            };
+            if std::env::var_os("VERBOSE").is_some() {
+                let (x, y) = q.map_or((f32::NAN, f32::NAN), |q| (q.x, q.y));
+                let bearing = y.atan2(x).to_degrees();
+                println!(
+                    "instance {i}: {key}; {:?} at ({x:.2}, {y:.2}) m, bearing {bearing:.0}°, twist ({:.2}, {:.2}, {:.2})",
+                    c.tag, t[0], t[1], t[2]
+                );
             }
         }
         *counts.entry(key).or_default() += 1;

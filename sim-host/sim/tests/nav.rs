@@ -6,6 +6,7 @@ use ramm_sim::env::config::NavConfig;
 use ramm_sim::env::nav::{NavOutcome, NavTask, scripted_action};
 use ramm_sim::env::rng::Rng;
 use ramm_sim::env::vec_env::{Env, Groups, VecEnv};
+use ramm_sim::geometry::Tag;
 
 /// Runs the scripted controller for `episodes` episodes at curriculum `level`; returns
 /// (successes, cylinder hits, environment hits, time-outs).
@@ -145,4 +146,32 @@ fn driving_into_a_wall_terminates_with_a_collision() {
     let r = ended.expect("the episode ends");
     assert_eq!(task.outcome(), NavOutcome::HitEnvironment, "{r:?}");
     assert!(r.terminated && !r.truncated && !r.success && r.reward < 0.0, "{r:?}");
+    // The contact names the link (here the hand, held ahead of the base, reaches the wall
+    // first), what it hit and where that stands.
+    let c = task.contact().expect("a hit has its contact");
+    assert_eq!(c.tag, Tag::Wall, "{c:?}");
+    assert!(c.link > 0 && c.link < task.robot_primitives().len(), "an arm link: {c:?}");
+    assert!(c.centre.is_some(), "a wall has a centre: {c:?}");
+    task.reset(&mut rng);
+    assert_eq!(task.contact(), None, "a new episode has no contact");
+}
+
+#[test]
+fn an_arm_link_on_the_floor_is_a_contact_with_the_floor() {
+    let cfg = std::sync::Arc::new(NavConfig { obstacles: [0, 0], ..NavConfig::default() });
+    let mut task = NavTask::new(cfg);
+    let mut rng = Rng::for_episode(3, 0, 0);
+    task.reset(&mut rng);
+    // Base still; lift down, arm and wrist flexed down as far as they go.
+    let mut contact = None;
+    for _ in 0..450 {
+        let r = task.step(&[0.0, 0.0, 0.0, -1.0, -1.0, 0.0, -1.0, 0.0], &mut rng);
+        if r.terminated || r.truncated {
+            contact = task.contact();
+            break;
+        }
+    }
+    let c = contact.expect("the hand reaches the floor");
+    assert_eq!(task.outcome(), NavOutcome::HitEnvironment);
+    assert!(c.link != 0 && c.tag == Tag::Floor && c.centre.is_none(), "{c:?}");
 }

@@ -56,6 +56,18 @@ pub enum NavOutcome {
     TimeOut,
 }
 
+/// The contact that ended an episode: which robot link touched what, and where that thing stood.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// The link: its index in [`NavTask::robot_primitives`] (`RobotBody::BASE`, 0, is the base).
+    pub link: usize,
+    /// What it touched: a wall, an obstacle, the moving cylinder or (an arm link) the floor.
+    pub tag: Tag,
+    /// The world position of the centre of what it touched, at the substep of the contact
+    /// (`None` for the floor).
+    pub centre: Option<Vec3>,
+}
+
 /// One navigation env.
 #[derive(Clone, Debug)]
 pub struct NavTask {
@@ -80,6 +92,8 @@ pub struct NavTask {
     prev_ee_world: Vec3,
     prev_ee_vel: Vec3,
     outcome: NavOutcome,
+    /// The contact that ended the episode, if one did.
+    contact: Option<Contact>,
     terms: NavTerms,
     camera: DepthCamera,
     scanner: HeightScanner,
@@ -125,6 +139,7 @@ impl NavTask {
             prev_ee_world: Vec3::ZERO,
             prev_ee_vel: Vec3::ZERO,
             outcome: NavOutcome::Running,
+            contact: None,
             terms: NavTerms::default(),
             camera: DepthCamera::new(
                 camera.intrinsics(),
@@ -169,6 +184,11 @@ impl NavTask {
     pub fn outcome(&self) -> NavOutcome {
         self.outcome
     }
+    /// The contact that ended the current (or just-ended) episode: `Some` exactly when
+    /// [`NavTask::outcome`] is a hit.
+    pub fn contact(&self) -> Option<Contact> {
+        self.contact
+    }
     /// The reward terms of the last step.
     pub fn terms(&self) -> &NavTerms {
         &self.terms
@@ -208,15 +228,17 @@ impl NavTask {
         }
     }
 
-    /// First collision of the robot with the world (`Tag` of what it hit).
-    fn collision(&self) -> Option<Tag> {
+    /// First collision of the robot with the world: the first link (in primitive order) that
+    /// overlaps a wall, an obstacle or the cylinder, or (not the base) the floor.
+    fn collision(&self) -> Option<Contact> {
         let tags = TagSet::only(Tag::Wall).with(Tag::Obstacle).with(Tag::MovingCylinder);
-        for (i, p) in self.robot_prims.iter().enumerate() {
-            if let Some(j) = self.world.first_overlap(p, tags) {
-                return self.world.prims.get(j).map(|q| q.tag);
+        for (link, p) in self.robot_prims.iter().enumerate() {
+            if let Some(q) = self.world.first_overlap(p, tags).and_then(|j| self.world.prims.get(j))
+            {
+                return Some(Contact { link, tag: q.tag, centre: Some(q.pose.translation) });
             }
-            if i != RobotBody::BASE && overlaps_floor(p) {
-                return Some(Tag::Floor);
+            if link != RobotBody::BASE && overlaps_floor(p) {
+                return Some(Contact { link, tag: Tag::Floor, centre: None });
             }
         }
         None
@@ -311,6 +333,7 @@ impl NavTask {
         self.prev_arm_vel = [0.0; 5];
         self.prev_base_twist = [0.0; 3];
         self.outcome = NavOutcome::Running;
+        self.contact = None;
         self.terms = NavTerms::default();
         self.refresh_kinematics();
         self.rebuild_world();
@@ -383,7 +406,8 @@ impl Env for NavTask {
         };
         let dt = if self.cfg.reward_dt_is_control_period { CONTROL_DT } else { SUBSTEP_DT };
         self.terms = nav_terms(&self.weights, &facts, self.cfg.success_radius, dt);
-        self.outcome = match (hit, succeeded, timed_out) {
+        self.contact = hit;
+        self.outcome = match (hit.map(|c| c.tag), succeeded, timed_out) {
             (Some(Tag::MovingCylinder), _, _) => NavOutcome::HitCylinder,
             (Some(_), _, _) => NavOutcome::HitEnvironment,
             (None, true, _) => NavOutcome::Success,
