@@ -7,7 +7,9 @@
 #     here — must run and fit the same budgets (its f32 weights alone are 6.9 MB);
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
 #     raw policy actions equal the same golden lines;
-#   - panic-check (negative control): a panic must make QEMU exit non-zero.
+#   - panic-check (negative control): a panic must make QEMU exit non-zero;
+#   - image-check (negative control): a manifest that does not describe the blob in flash is
+#     refused before the policy steps (the RTIC app loads through the same check).
 # Prints instructions per step and flash/RAM use per machine, and fails when a build, a run, the
 # golden comparison or the budget (flash <= 2 MiB, RAM <= 512 KiB) fails.
 # Outputs: target/firmware/<machine>.out (and rtic-<machine>.out).
@@ -98,6 +100,7 @@ qemu() { # machine cpu elf out [icount options]
 # The paper profile has no golden trace ("-"): it must run and fit the same budgets.
 summary=()
 [ -x "$ELF_DIR/panic-check" ] || fail "panic-check was not built"
+[ -x "$ELF_DIR/image-check" ] || fail "image-check was not built"
 for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8" "paper-int8-step -"; do
     read -r bin golden <<< "$pair"
     elf="$ELF_DIR/$bin"
@@ -189,6 +192,14 @@ rc=0; qemu mps2-an386 cortex-m4 "$ELF_DIR/panic-check" "$out" || rc=$?
 [ "$rc" -ne 0 ] || fail "panic-check exited 0: a panicking firmware would pass unnoticed"
 grep -q "deliberate panic" "$out" || { cat "$out" >&2; fail "panic-check exited $rc without its panic message"; }
 echo "firmware: panic-check (negative control): exits $rc on panic, as required"
+
+# --- negative control: a manifest that does not describe the blob stops the firmware ------------
+out="$OUT/image-check.out"
+rc=0; qemu mps2-an386 cortex-m4 "$ELF_DIR/image-check" "$out" || rc=$?
+[ "$rc" -ne 0 ] || { cat "$out" >&2; fail "image-check exited 0: a mismatched weights image was not refused"; }
+grep -q "own manifest accepted" "$out" && grep -q "image-check: refused: " "$out" \
+    || { cat "$out" >&2; fail "image-check exited $rc without accepting its own manifest and refusing the other"; }
+echo "firmware: image-check (negative control): $(grep -o 'refused: .*' "$out"), exits $rc"
 
 echo "firmware: binary, machine, cpu, instructions/step (min .. max), flash = text+rodata+data, RAM = data+bss+stack"
 for s in "${summary[@]}"; do echo "firmware: $s"; done

@@ -11,5 +11,6 @@
 
 pub mod golden;
 pub mod icount;
+pub mod image;
 pub mod line;
 pub mod stack;

@@ -36,9 +36,9 @@ mod app {
     use cortex_m_semihosting::{debug, hio, hprintln};
     use ramm_core::arch::NAV_STUDENT_CPU;
     use ramm_core::control::{ControlLoop, Mode};
-    use ramm_core::time::Instant;
     use ramm_core::obs::DEPTH_LEN;
     use ramm_core::policy::{Policy, PolicyError};
+    use ramm_core::time::Instant;
     use ramm_core::weights::Blob;
     use ramm_firmware::line::Line;
     use ramm_weights::reference;
@@ -66,8 +66,15 @@ mod app {
         obs: &'static mut [f32],
     ) -> Result<ControlLoop<'static, 'static>, PolicyError> {
         let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU)?;
+        // The manifest in flash is checked against the blob, and β's range comes from it.
+        let config = ramm_firmware::image::checked_config(
+            &NAV_STUDENT_CPU,
+            &blob,
+            ramm_weights::NAV_STUDENT_CPU_MANIFEST,
+            reference::CONFIG,
+        )?;
         let policy = Policy::new(&NAV_STUDENT_CPU, &blob, memory, scratch)?;
-        ControlLoop::new(policy, reference::CONFIG, obs)
+        ControlLoop::new(policy, config, obs)
     }
 
     #[init(local = [
