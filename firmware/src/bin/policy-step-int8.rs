@@ -7,4 +7,7 @@
 use mps2_pac as _; // the interrupt part of the vector table
 use panic_semihosting as _;
 
-ramm_firmware::policy_step_main!(ramm_core::arch::NAV_STUDENT_CPU, ramm_weights::NAV_STUDENT_CPU_INT8);
+ramm_firmware::policy_step_main!(
+    ramm_core::arch::NAV_STUDENT_CPU,
+    ramm_weights::NAV_STUDENT_CPU_INT8
+);
