@@ -26,6 +26,6 @@ pub fn checked_config(
 ) -> Result<ControlConfig, WeightsError> {
     let m = Manifest::parse(manifest)?;
     m.check(blob, spec)?;
-    let (lo, hi) = (m.risk.beta_min, m.risk.beta_max);
+    let (lo, hi) = m.risk.beta_range();
     Ok(ControlConfig { beta_range: (lo, hi), beta_default: 0.0f32.clamp(lo, hi), ..base })
 }

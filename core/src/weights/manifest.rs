@@ -164,6 +164,13 @@ pub struct RiskInfo {
     pub beta_max: f32,
 }
 
+impl RiskInfo {
+    /// `(beta_min, beta_max)`: the range a control loop clamps β to.
+    pub const fn beta_range(&self) -> (f32, f32) {
+        (self.beta_min, self.beta_max)
+    }
+}
+
 /// The frozen observation normaliser.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -325,7 +332,7 @@ impl<'a> Manifest<'a> {
         }
         // A single-point range is a policy trained at one β (PPO, neutral DPPO): the control loop
         // then clamps every requested β to it.
-        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
+        let (min, max) = self.risk.beta_range();
         if !(min.is_finite() && max.is_finite() && min <= max) {
             return Err(ManifestError::BetaRange { min, max }.into());
         }
@@ -358,7 +365,7 @@ impl<'a> Manifest<'a> {
     /// Every number finite: JSON has no ±∞ or NaN, so a non-finite one cannot be written, and
     /// one that overflowed `f32` on parsing is refused there.
     fn check_numbers(&self) -> Result<(), WeightsError> {
-        let (min, max) = (self.risk.beta_min, self.risk.beta_max);
+        let (min, max) = self.risk.beta_range();
         if !min.is_finite() || !max.is_finite() {
             return Err(ManifestError::BetaRange { min, max }.into());
         }

@@ -157,7 +157,7 @@ pub fn deployed_loop<'a>(
     beta: f32,
     b: &'a mut LoopBuffers,
 ) -> Result<ControlLoop<'a, 'a>> {
-    let range = (policy.risk.beta_min, policy.risk.beta_max);
+    let range = policy.risk.beta_range();
     let config = ControlConfig { beta_rule: BetaRule::HSR, ..ControlConfig::hsr(range, beta) };
     b.control_loop(blob, config).context("policy")
 }
@@ -424,7 +424,7 @@ pub fn main(a: &Args) -> Result<()> {
 
     let operator = Arc::new(Mutex::new(Operator::default()));
     let op = Arc::clone(&operator);
-    let (lo, hi) = (risk.beta_min, risk.beta_max);
+    let (lo, hi) = risk.beta_range();
     let subs = hsr.node();
     let _beta = subs.subscribe("/ramm/beta", move |m: Float64| {
         let b = m.0 as f32;

@@ -32,7 +32,7 @@ pub fn main(a: &Int8Args) -> Result<()> {
     let own = spec.name() == NAV_STUDENT_CPU.name();
     let driver =
         Blob::parse(if own { policy.blob_bytes() } else { ramm_weights::NAV_STUDENT_CPU })?;
-    let range = (f32_manifest.risk.beta_min, f32_manifest.risk.beta_max);
+    let range = f32_manifest.risk.beta_range();
     let calib = Recording::top_level(a.calibration_seed, a.episodes, range);
     let check = Recording::top_level(a.calibration_seed + 1, a.check_episodes, range);
     let level = calib.level;

@@ -43,7 +43,7 @@ pub fn main(args: &Args) -> Result<()> {
         );
     }
     let mut config = reference::CONFIG;
-    config.beta_range = (manifest.risk.beta_min, manifest.risk.beta_max);
+    config.beta_range = manifest.risk.beta_range();
 
     println!();
     println!(

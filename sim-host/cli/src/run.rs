@@ -204,7 +204,7 @@ fn nav(args: &Args, controller: Controller) -> Result<()> {
                         },
                         ..EpisodeId::new(level, args.seed, ep, beta)
                     };
-                    let range = (risk.beta_min, risk.beta_max);
+                    let range = risk.beta_range();
                     let mut trace = EpisodeTrace::default();
                     let e = student_episode::<NavTask>(
                         &cfg,
@@ -352,7 +352,7 @@ fn pick(args: &Args, controller: Controller) -> Result<()> {
                 }
                 Driver::Student(p, blob, b) => {
                     let id = EpisodeId::new(level, args.seed, ep, beta);
-                    let range = (p.risk.beta_min, p.risk.beta_max);
+                    let range = p.risk.beta_range();
                     let e = student_episode::<PickTask>(&cfg, id, blob, range, b, None, None)?;
                     *safe.get_or_insert(0) += e.safe_ticks + e.hal_stops;
                     (e.task, e.ret)

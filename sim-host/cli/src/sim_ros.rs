@@ -203,7 +203,7 @@ pub fn main(a: &Args) -> Result<()> {
             let blob = policy.blob();
             let mut b = StudentBuffers::new(policy.spec);
             let shared = Arc::new(cfg.clone());
-            let range = (policy.risk.beta_min, policy.risk.beta_max);
+            let range = policy.risk.beta_range();
             let mut out = Vec::new();
             for ep in 0..a.episodes {
                 let id = EpisodeId::new(level, a.seed, ep, a.beta);

@@ -390,7 +390,7 @@ fn deployed<T: DeployTask>(
         rollout: Some(u64::from(rollout)),
         ..EpisodeId::new(protocol.level, protocol.seed, u64::from(instance), beta)
     };
-    let range = (policy.risk.beta_min, policy.risk.beta_max);
+    let range = policy.risk.beta_range();
     student_episode(cfg, id, blob, range, buffers, None, None)
 }
 
