@@ -204,6 +204,7 @@ impl ConvStack {
         };
         let (max_in, max_out) = Shape::scratch(&self.shapes);
         let (mut xp, mut y) = (vec![0.0f32; max_in], vec![0.0f32; max_out]);
+        let kernels = Kernels::detect();
         for (j, img) in images.chunks(inl).enumerate() {
             for (l, s) in self.shapes.iter().enumerate() {
                 let xpl = &mut xp[..s.padded_len()];
@@ -213,7 +214,7 @@ impl ConvStack {
                 pad_into(s, x, xpl);
                 let yl = &mut y[..s.out_len()];
                 conv_forward(s, &self.w_taps[l], &self.bias[l], xpl, yl);
-                Activation::Elu.apply_slice(Kernels::detect(), yl);
+                Activation::Elu.apply_slice(kernels, yl);
                 if record {
                     tape.inputs[l].extend_from_slice(xpl);
                     tape.outputs[l].extend_from_slice(yl);

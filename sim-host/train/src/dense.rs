@@ -114,7 +114,8 @@ fn elu_backward(d: &mut [f32], h: &[f32]) {
 
 /// `ELU(x)` in place, in parallel blocks.
 fn elu(x: &mut [f32]) {
-    x.par_chunks_mut(4096).for_each(|x| Activation::Elu.apply_slice(Kernels::detect(), x));
+    let kernels = Kernels::detect();
+    x.par_chunks_mut(4096).for_each(|x| Activation::Elu.apply_slice(kernels, x));
 }
 
 /// One linear layer, libtorch's layout: `w` `[out, in]`, `b` `[out]`.
