@@ -188,27 +188,27 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     tch::set_num_threads(threads);
     let (a, d) = runner::parse_algo(algo)?;
     let mut cfg = TrainConfig::preset(Task::Navigation, a, d, Profile::Cpu);
-    cfg.envs = envs;
-    cfg.steps_per_env = steps;
-    cfg.schedule = ramm_train::config::LrSchedule::Fixed;
-    cfg.threads = usize::try_from(threads).context("--threads must be ≥ 0")?;
+    cfg.runner.envs = envs;
+    cfg.runner.steps_per_env = steps;
+    cfg.ppo.schedule = ramm_train::config::LrSchedule::Fixed;
+    cfg.runner.threads = usize::try_from(threads).context("--threads must be ≥ 0")?;
     cfg.validate().context("task config")?;
     // The Rust kernels (fused encoder and critic, quantile loss) run on rayon's global pool:
     // the same thread count as libtorch's, as `ramm train` sets it.
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.runner.threads).build_global();
     let spec = runner::teacher_spec(&cfg);
     let env = VecEnv::new(NavTask::many(&cfg.nav, envs), 1, Groups::TEACHER);
     // Multiply-accumulates of one sample through the actor and the critic (forward).
     let enc = ramm_train::ppo::teacher_encoder(&spec);
     let state = env.dims().critic - enc.image.len();
-    let [h0, h1, h2] = cfg.critic_hidden;
+    let [h0, h1, h2] = cfg.model.critic_hidden;
     let critic_macs = enc.macs()
-        + (enc.out + state + usize::from(cfg.critic_beta)) * h0
+        + (enc.out + state + usize::from(cfg.model.critic_beta)) * h0
         + h0 * h1
         + h1 * h2
         + h2 * cfg.critic_outputs();
     let sample_macs = spec.macs() + critic_macs;
-    let (epochs, mbs) = (cfg.epochs, cfg.minibatches);
+    let (epochs, mbs) = (cfg.ppo.epochs, cfg.ppo.minibatches);
     let mut l = Learner::new(cfg, spec, env);
     let mut times = Vec::new();
     let mut phases = [0.0f64; 8];

@@ -78,7 +78,7 @@ pub fn main(a: &Args) -> anyhow::Result<()> {
         cfg = cfg.overlay(&text).with_context(|| p.display().to_string())?;
     }
     if let Some(n) = a.run.iterations {
-        cfg.iterations = n;
+        cfg.runner.iterations = n;
     }
     if let Some(s) = a.seed {
         cfg.seed = s;
@@ -135,7 +135,7 @@ pub fn distill(a: &DistillArgs) -> anyhow::Result<()> {
         cfg = cfg.overlay(&text).with_context(|| p.display().to_string())?;
     }
     if let Some(n) = a.run.iterations {
-        cfg.iterations = n;
+        cfg.runner.iterations = n;
     }
     let dir = a.run.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!("runs/distill-{}-seed{}", a.task.name(), cfg.seed))

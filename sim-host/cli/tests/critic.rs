@@ -6,8 +6,8 @@
 
 use std::process::Command;
 
-const TINY: &str = "envs = 4\nsteps_per_env = 8\nepochs = 1\nminibatches = 1\nquantiles = 32\n\
-critic_hidden = [16, 16, 16]\nthreads = 1\n[pick]\nepisode_steps = 40\n";
+const TINY: &str = "[runner]\nenvs = 4\nsteps_per_env = 8\nthreads = 1\n[ppo]\nepochs = 1\n\
+minibatches = 1\n[dppo]\nquantiles = 32\n[pick]\nepisode_steps = 40\n[model]\ncritic_hidden = [16, 16, 16]\n";
 
 /// Trains a tiny pick run with `extra` config lines and writes its critic figure for β −1, 0
 /// and 1; returns the run's temporary directory and the traces.
@@ -15,7 +15,7 @@ fn critic_figure(name: &str, extra: &str) -> (std::path::PathBuf, serde_json::Va
     let dir = std::env::temp_dir().join(format!("ramm-critic-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("tiny.toml"), format!("{extra}{TINY}")).unwrap();
+    std::fs::write(dir.join("tiny.toml"), format!("{TINY}{extra}")).unwrap();
     let ramm = || Command::new(env!("CARGO_BIN_EXE_ramm"));
     let out = ramm()
         .args(["train", "--quiet", "--task", "pick", "--algo", "dppo-wang", "--iterations", "2"])

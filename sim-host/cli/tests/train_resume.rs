@@ -7,8 +7,9 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const TINY: &str = "envs = 4\nsteps_per_env = 8\nepochs = 1\nminibatches = 1\nquantiles = 16\n\
-critic_hidden = [16, 16, 16]\ncheckpoint_every = 1\nthreads = 1\n[nav]\nepisode_steps = 30\n";
+const TINY: &str = "[runner]\nenvs = 4\nsteps_per_env = 8\ncheckpoint_every = 1\nthreads = 1\n\
+[ppo]\nepochs = 1\nminibatches = 1\n[dppo]\nquantiles = 16\n[model]\ncritic_hidden = [16, 16, 16]\n\
+[nav]\nepisode_steps = 30\n";
 
 fn ramm(dir: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ramm"));
@@ -152,7 +153,7 @@ fn learner() -> ramm_train::ppo::Learner<ramm_sim::env::nav::NavTask> {
     tch::set_num_threads(1);
     let cfg = TrainConfig::default().overlay(TINY).unwrap();
     let spec = ramm_train::runner::teacher_spec(&cfg);
-    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 1, Groups::TEACHER);
+    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.runner.envs), 1, Groups::TEACHER);
     Learner::new(cfg, spec, env)
 }
 

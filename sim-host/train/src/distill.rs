@@ -17,6 +17,7 @@
 
 use super::adam::Adam;
 use super::checkpoint;
+use super::config::RunnerConfig;
 use super::export::{self, Origin};
 use super::log;
 use super::model::{self, Actor, Hidden, reset_done};
@@ -44,9 +45,11 @@ use tch::{Kind, Tensor};
 /// Seed offset of the student's action noise.
 const NOISE_STREAM: u64 = 0x4e4f_4953;
 
-/// Distillation settings.
+/// Distillation settings: the run ([`RunnerConfig`], as training's), the DAgger update
+/// ([`DaggerConfig`]) and the env configs. Configs in the flat layout of before the tables
+/// (every key at the top) still load.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct DistillConfig {
     /// Task.
     pub task: Task,
@@ -54,20 +57,26 @@ pub struct DistillConfig {
     pub profile: Profile,
     /// Seed.
     pub seed: u64,
-    /// Parallel envs (the paper: 256).
-    pub envs: usize,
-    /// Rollout length per iteration.
-    pub steps_per_env: usize,
-    /// Iterations in all.
-    pub iterations: u32,
+    /// The run: envs (the paper: 256), rollout, length, threads, checkpoints.
+    pub runner: RunnerConfig,
+    /// The DAgger update.
+    pub dagger: DaggerConfig,
+    /// Navigation env config (β sampling comes from the teacher's manifest).
+    pub nav: NavConfig,
+    /// Pick env config.
+    pub pick: PickConfig,
+}
+
+/// The DAgger update: its two phases, the student's action noise and the optimiser.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaggerConfig {
     /// Iterations of phase A (teacher acts, only the encoder learns; the paper: 600).
     pub phase_a_iterations: u32,
     /// Standard deviation of the Gaussian noise on the student's actions when it acts (phase
     /// B; rsl_rl's student samples with its `init_noise_std`, 0.1 in its distillation configs;
     /// 0: the mean).
     pub student_noise_std: f32,
-    /// Spread the first episodes over the episode phase (as in teacher training).
-    pub random_episode_start: bool,
     /// Truncated-BPTT length (rsl_rl: 15).
     pub gradient_length: usize,
     /// Replays of each rollout.
@@ -76,14 +85,6 @@ pub struct DistillConfig {
     pub learning_rate: f64,
     /// Global gradient-norm clip (0: none, rsl_rl's default).
     pub max_grad_norm: f64,
-    /// Threads (0: all cores).
-    pub threads: usize,
-    /// Checkpoint every this many iterations.
-    pub checkpoint_every: u32,
-    /// Navigation env config (β sampling comes from the teacher's manifest).
-    pub nav: NavConfig,
-    /// Pick env config.
-    pub pick: PickConfig,
 }
 
 impl Default for DistillConfig {
@@ -92,31 +93,55 @@ impl Default for DistillConfig {
             task: Task::Navigation,
             profile: Profile::Cpu,
             seed: 1,
-            envs: 64,
-            steps_per_env: 96,
-            iterations: 300,
-            phase_a_iterations: 100,
-            student_noise_std: 0.1,
-            random_episode_start: true,
-            gradient_length: 15,
-            epochs: 1,
-            learning_rate: 1e-3,
-            max_grad_norm: 0.0,
-            threads: 0,
-            checkpoint_every: 10,
+            runner: RunnerConfig {
+                envs: 64,
+                steps_per_env: 96,
+                iterations: 300,
+                random_episode_start: true,
+                threads: 0,
+                checkpoint_every: 10,
+            },
+            dagger: DaggerConfig {
+                phase_a_iterations: 100,
+                student_noise_std: 0.1,
+                gradient_length: 15,
+                epochs: 1,
+                learning_rate: 1e-3,
+                max_grad_norm: 0.0,
+            },
             nav: NavConfig::default(),
             pick: PickConfig::default(),
         }
     }
 }
 
+/// The flat layout's keys and their tables (see [`super::config::nest_flat_keys`]).
+const DISTILL_FLAT_KEYS: &[(&str, &str)] = &[
+    ("envs", "runner"),
+    ("steps_per_env", "runner"),
+    ("iterations", "runner"),
+    ("random_episode_start", "runner"),
+    ("threads", "runner"),
+    ("checkpoint_every", "runner"),
+    ("phase_a_iterations", "dagger"),
+    ("student_noise_std", "dagger"),
+    ("gradient_length", "dagger"),
+    ("epochs", "dagger"),
+    ("learning_rate", "dagger"),
+    ("max_grad_norm", "dagger"),
+];
+
 impl DistillConfig {
-    /// This config with the fields of a TOML document replaced, validated.
+    /// This config with the fields of a TOML document replaced (the flat layout's keys moved
+    /// into their tables first), validated.
     ///
     /// # Errors
     /// Parser or validation errors.
     pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
-        let c = super::config::overlay(self, text)?;
+        let c = super::config::overlay_with(self, text, |top, _| {
+            super::config::move_into_tables(top, DISTILL_FLAT_KEYS);
+            Ok(())
+        })?;
         c.validate()?;
         Ok(c)
     }
@@ -126,29 +151,19 @@ impl DistillConfig {
     /// # Errors
     /// [`ConfigError`] naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.envs == 0
-            || self.steps_per_env == 0
-            || self.epochs == 0
-            || self.gradient_length == 0
-        {
+        self.runner.validate()?;
+        let d = &self.dagger;
+        if d.epochs == 0 || d.gradient_length == 0 {
+            return Err(ConfigError("dagger.epochs and dagger.gradient_length must be > 0".into()));
+        }
+        if !(d.learning_rate.is_finite() && d.learning_rate > 0.0 && d.max_grad_norm >= 0.0) {
             return Err(ConfigError(
-                "envs, steps_per_env, epochs and gradient_length must be > 0".into(),
+                "dagger.learning_rate must be > 0 and dagger.max_grad_norm ≥ 0".into(),
             ));
         }
-        if !(self.learning_rate.is_finite()
-            && self.learning_rate > 0.0
-            && self.max_grad_norm >= 0.0)
-        {
-            return Err(ConfigError("learning_rate must be > 0 and max_grad_norm ≥ 0".into()));
+        if !(d.student_noise_std.is_finite() && d.student_noise_std >= 0.0) {
+            return Err(ConfigError("dagger.student_noise_std must be finite and ≥ 0".into()));
         }
-        if !(self.student_noise_std.is_finite() && self.student_noise_std >= 0.0) {
-            return Err(ConfigError("student_noise_std must be finite and ≥ 0".into()));
-        }
-        if self.checkpoint_every == 0 {
-            return Err(ConfigError("checkpoint_every must be > 0".into()));
-        }
-        super::config::check_rollout(self.envs, self.steps_per_env)?;
-        super::config::check_threads(self.threads)?;
         self.nav.validate()?;
         self.pick.validate()
     }
@@ -270,8 +285,8 @@ impl<T: Env> Distiller<T> {
         Ok(Self {
             t_hidden: teacher.zero_state(e),
             s_hidden: student.zero_state(e),
-            head: Adam::new(head, cfg.learning_rate),
-            encoder: Adam::new(encoder, cfg.learning_rate),
+            head: Adam::new(head, cfg.dagger.learning_rate),
+            encoder: Adam::new(encoder, cfg.dagger.learning_rate),
             cfg,
             teacher_vs,
             vs,
@@ -284,7 +299,7 @@ impl<T: Env> Distiller<T> {
 
     /// Phase B from this iteration on?
     pub fn phase_b(&self) -> bool {
-        self.iteration >= self.cfg.phase_a_iterations
+        self.iteration >= self.cfg.dagger.phase_a_iterations
     }
 
     /// One iteration: collect a rollout (teacher labels every step), then replay it with
@@ -310,7 +325,7 @@ impl<T: Env> Distiller<T> {
     /// post-processing keeps of it ([`sanitise`]). The student acts with its mean plus Gaussian
     /// noise of `student_noise_std`, drawn from a stream of its own per iteration and step.
     pub fn collect(&mut self, student_acts: bool) -> Rollout {
-        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let (t_len, e) = (self.cfg.runner.steps_per_env, self.env.len());
         let dims = self.env.dims();
         let LSTMState((h, c)) = &self.s_hidden;
         let mut ro = Rollout {
@@ -321,7 +336,7 @@ impl<T: Env> Distiller<T> {
             episodes: Vec::new(),
             sim_s: 0.0,
         };
-        let sigma = self.cfg.student_noise_std;
+        let sigma = self.cfg.dagger.student_noise_std;
         tch::no_grad(|| {
             for k in 0..t_len {
                 let (ta, tnext) =
@@ -371,20 +386,20 @@ impl<T: Env> Distiller<T> {
 
     fn replay(&mut self, ro: &Rollout, phase_b: bool, learn: bool) -> (f64, usize) {
         let (obs, labels, dones, start) = (&ro.obs, &ro.labels, &ro.dones, &ro.start);
-        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let (t_len, e) = (self.cfg.runner.steps_per_env, self.env.len());
         let d = self.env.dims().student;
         let a = self.student.spec.actions;
         let obs = rows(obs, d).view([t_len as i64, e as i64, d as i64]);
         let labels = rows(labels, a).view([t_len as i64, e as i64, a as i64]);
         let (mut total, mut chunks) = (0.0, 0usize);
         let _guard = (!learn).then(tch::no_grad_guard);
-        let epochs = if learn { self.cfg.epochs } else { 1 };
+        let epochs = if learn { self.cfg.dagger.epochs } else { 1 };
         for _ in 0..epochs {
             let LSTMState((h, c)) = &start;
             let mut state = LSTMState((h.shallow_clone(), c.shallow_clone()));
             let mut t = 0;
             while t < t_len {
-                let len = self.cfg.gradient_length.min(t_len - t);
+                let len = self.cfg.dagger.gradient_length.min(t_len - t);
                 let x = self.student.lstm_input(
                     &obs.narrow(0, t as i64, len as i64).reshape([(len * e) as i64, d as i64]),
                 );
@@ -415,10 +430,10 @@ impl<T: Env> Distiller<T> {
         self.head.zero_grad();
         self.encoder.zero_grad();
         loss.backward();
-        if self.cfg.max_grad_norm > 0.0 {
-            self.encoder.clip_grad_norm(self.cfg.max_grad_norm);
+        if self.cfg.dagger.max_grad_norm > 0.0 {
+            self.encoder.clip_grad_norm(self.cfg.dagger.max_grad_norm);
             if phase_b {
-                self.head.clip_grad_norm(self.cfg.max_grad_norm);
+                self.head.clip_grad_norm(self.cfg.dagger.max_grad_norm);
             }
         }
         self.encoder.step();
@@ -496,8 +511,8 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
             .context("resume")?;
         let mut cfg =
             DistillConfig::default().overlay(&text).with_context(|| p.display().to_string())?;
-        if let Some(n) = opts.run.iterations.filter(|&n| n != cfg.iterations) {
-            cfg.iterations = n;
+        if let Some(n) = opts.run.iterations.filter(|&n| n != cfg.runner.iterations) {
+            cfg.runner.iterations = n;
             ramm_host::atomic::write(&p, toml::to_string(&cfg)?.as_bytes())?;
         }
         cfg
@@ -517,22 +532,22 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     }
     let (blob, manifest) = (teacher.blob(), teacher.manifest());
     let risk = manifest.risk;
-    if cfg.threads > 0 {
-        tch::set_num_threads(cfg.threads as i32);
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+    if cfg.runner.threads > 0 {
+        tch::set_num_threads(cfg.runner.threads as i32);
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.runner.threads).build_global();
     }
     let beta = BetaSampling { distortion: risk.distortion, min: risk.beta_min, max: risk.beta_max };
     match cfg.task {
         Task::Navigation => {
             let mut nav = cfg.nav.clone();
             nav.beta = beta;
-            let tasks = NavTask::many(&nav, cfg.envs);
+            let tasks = NavTask::many(&nav, cfg.runner.envs);
             run(cfg, tasks, &blob, &manifest, opts)
         }
         Task::Pick => {
             let mut pick = cfg.pick.clone();
             pick.beta = beta;
-            let tasks = PickTask::many(&pick, cfg.envs);
+            let tasks = PickTask::many(&pick, cfg.runner.envs);
             run(cfg, tasks, &blob, &manifest, opts)
         }
     }
@@ -575,12 +590,12 @@ fn run<T: Env>(
         ramm_host::atomic::write(opts.run.dir.join("config.toml"), toml::to_string(&cfg)?)?;
         ramm_host::atomic::write(&logp, format!("{LOG_HEADER}\n"))?;
     }
-    if cfg.random_episode_start {
+    if cfg.runner.random_episode_start {
         d.env.stagger_episodes();
     }
     let commit = opts.run.commit.clone();
     let t0 = Instant::now();
-    let per = (cfg.envs * cfg.steps_per_env) as u64;
+    let per = (cfg.runner.envs * cfg.runner.steps_per_env) as u64;
     let tty = std::io::stderr().is_terminal();
     let save = |d: &Distiller<T>, wall: f64, samples: u64| -> Result<()> {
         let mut named: Vec<(String, Tensor)> = d.vs.variables().into_iter().collect();
@@ -595,7 +610,7 @@ fn run<T: Env>(
         };
         checkpoint::write(&ckpt, named, &st)
     };
-    while d.iteration < cfg.iterations {
+    while d.iteration < cfg.runner.iterations {
         if opts.run.time_limit.is_some_and(|l| t0.elapsed() >= l) {
             break;
         }
@@ -623,7 +638,7 @@ fn run<T: Env>(
             let msg = format!(
                 "distill {}/{} phase {}  loss {:.5}  ret {ret:.3}  succ {:.1}%  {:.0} samples/s",
                 d.iteration,
-                cfg.iterations,
+                cfg.runner.iterations,
                 if s.phase_b { 'B' } else { 'A' },
                 s.loss,
                 100.0 * succ,
@@ -631,7 +646,7 @@ fn run<T: Env>(
             );
             if tty { eprint!("\r{msg}") } else { eprintln!("{msg}") }
         }
-        if d.iteration.is_multiple_of(cfg.checkpoint_every) {
+        if d.iteration.is_multiple_of(cfg.runner.checkpoint_every) {
             save(&d, wall0 + t0.elapsed().as_secs_f64(), samples)?;
         }
     }
@@ -668,4 +683,47 @@ fn append_line(path: &Path, line: &str) -> Result<()> {
         .with_context(|| path.display().to_string())?;
     writeln!(f, "{line}")?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recorded distillation runs' configs (`weights/runs/distill-*/config.toml`, the flat
+    /// layout) and the shipped `ramm distill --config` files load; flat keys land in the tables.
+    #[test]
+    fn recorded_and_shipped_distill_configs_load() {
+        let base = DistillConfig::default();
+        let flat = base.overlay("envs = 8\nepochs = 2\nstudent_noise_std = 0.0").unwrap();
+        let nested = base
+            .overlay("[runner]\nenvs = 8\n[dagger]\nepochs = 2\nstudent_noise_std = 0.0")
+            .unwrap();
+        assert_eq!(flat, nested);
+        assert_eq!((nested.runner.envs, nested.dagger.epochs), (8, 2));
+        assert!(base.overlay("[dagger]\ngradient_length = 0").is_err());
+        assert!(base.overlay("[dagger]\nlerning_rate = 1").unwrap_err().0.contains("lerning_rate"));
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut runs = 0;
+        for e in std::fs::read_dir(root.join("weights/runs")).unwrap() {
+            let dir = e.unwrap().path();
+            if !dir.file_name().unwrap().to_string_lossy().starts_with("distill-") {
+                continue;
+            }
+            // Threads as saved may exceed this machine's cores.
+            let text = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+            let text = text.replace("threads = 2", "threads = 0");
+            let c = base.overlay(&text).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+            let saved = toml::to_string(&c).unwrap();
+            assert_eq!(base.overlay(&saved).unwrap(), c, "{saved}");
+            runs += 1;
+        }
+        assert!(runs >= 4, "{runs} recorded distillation runs");
+        for e in std::fs::read_dir(root.join("sim-host/configs")).unwrap() {
+            let p = e.unwrap().path();
+            let text = std::fs::read_to_string(&p).unwrap();
+            if text.starts_with("# ramm distill --config") {
+                base.overlay(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            }
+        }
+    }
 }

@@ -11,7 +11,7 @@
 
 use super::ppo::risk_weights;
 use super::runner::load_critic;
-use anyhow::{Context, Result, ensure};
+use anyhow::{Context, Result, bail, ensure};
 use ramm_core::obs::{Role, Task as ObsTask};
 use ramm_host::eval::{hard_pick_config, pick_config_at};
 use ramm_host::hal_sim::rollout_streams;
@@ -72,12 +72,9 @@ pub fn critic_traces(
         "{} is not a pick teacher",
         teacher.label
     );
-    let n = cfg.quantiles;
-    ensure!(
-        matches!(cfg.algorithm, super::config::Algorithm::Dppo),
-        "{}: a PPO critic predicts no distribution",
-        run_dir.display()
-    );
+    let Some(n) = cfg.dppo.as_ref().map(|d| d.quantiles) else {
+        bail!("{}: a PPO critic predicts no distribution", run_dir.display());
+    };
     let at = teacher
         .reward_env_steps
         .with_context(|| format!("{}: the manifest records no reward_env_steps", teacher.path))?;

@@ -234,30 +234,34 @@ impl<T: Env> Learner<T> {
         let dims = env.dims();
         let (vs, mut actor, mut critic) = model::seeded(cfg.seed, || {
             let vs = nn::VarStore::new(tch::Device::Cpu);
-            let actor =
-                Actor::new(&(vs.root() / "actor"), spec, cfg.init_noise_std, cfg.log_std_bounds);
+            let actor = Actor::new(
+                &(vs.root() / "actor"),
+                spec,
+                cfg.model.init_noise_std,
+                cfg.model.log_std_bounds,
+            );
             let critic = Critic::new(
                 &(vs.root() / "critic"),
                 dims.critic,
                 &teacher_encoder(&spec),
-                cfg.critic_hidden,
+                cfg.model.critic_hidden,
                 outputs,
-                cfg.critic_beta,
+                cfg.model.critic_beta,
             );
             (vs, actor, critic)
         });
-        if cfg.fused_encoder {
+        if cfg.model.fused_encoder {
             actor.fuse_encoder();
             critic.fuse_encoder();
         }
         let mut params: Vec<(String, Tensor)> =
             vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
         params.sort_by(|a, b| a.0.cmp(&b.0));
-        let adam = Adam::new(params, cfg.learning_rate);
-        let actor_norm = Normaliser::new(spec.proprio, cfg.normaliser_until);
-        let critic_norm = Normaliser::new(critic.state_len(), cfg.normaliser_until);
+        let adam = Adam::new(params, cfg.ppo.learning_rate);
+        let actor_norm = Normaliser::new(spec.proprio, cfg.model.normaliser_until);
+        let critic_norm = Normaliser::new(critic.state_len(), cfg.model.normaliser_until);
         let hidden = actor.zero_state(env.len() as i64);
-        let weights = WeightCache::new(cfg.distortion, outputs, env.len());
+        let weights = WeightCache::new(cfg.distortion(), outputs, env.len());
         Self {
             cfg,
             vs,
@@ -282,18 +286,18 @@ impl<T: Env> Learner<T> {
     }
 
     fn values_of(&mut self, out: &Tensor, betas: &[f32]) -> Tensor {
-        match self.cfg.algorithm {
+        match self.cfg.algorithm() {
             Algorithm::Ppo => out.squeeze_dim(-1),
             Algorithm::Dppo => {
                 let w = self.weights.weights(betas);
-                distorted(out, &w, self.cfg.distortion)
+                distorted(out, &w, self.cfg.distortion())
             }
         }
     }
 
     /// Env-steps collected by the completed iterations (what the reward schedule is keyed on).
     pub fn env_steps(&self) -> u64 {
-        u64::from(self.iteration) * (self.cfg.envs * self.cfg.steps_per_env) as u64
+        u64::from(self.iteration) * (self.cfg.runner.envs * self.cfg.runner.steps_per_env) as u64
     }
 
     /// Exchanges the episodes in progress with `other`'s: the envs (their physics, episode
@@ -320,7 +324,7 @@ impl<T: Env> Learner<T> {
 
     fn collect(&mut self, stats: &mut IterStats) -> Rollout {
         let _guard = tch::no_grad_guard();
-        let t_len = self.cfg.steps_per_env;
+        let t_len = self.cfg.runner.steps_per_env;
         let dims = self.env.dims();
         let mut ro = Rollout::default();
         let std = self.actor.log_std().exp();
@@ -399,7 +403,7 @@ impl<T: Env> Learner<T> {
 
     fn update(&mut self, ro: &Rollout, stats: &mut IterStats) {
         let cfg = self.cfg.clone();
-        let (t_len, e) = (cfg.steps_per_env, self.env.len());
+        let (t_len, e) = (cfg.runner.steps_per_env, self.env.len());
         let n = self.cfg.critic_outputs();
         let dims = self.env.dims();
         let mut ph = UpdatePhases::default();
@@ -413,12 +417,12 @@ impl<T: Env> Learner<T> {
             &ro.final_values,
             &last_v,
             e,
-            cfg.gamma,
-            cfg.gae_lambda,
+            cfg.ppo.gamma,
+            cfg.ppo.gae_lambda,
         );
         gae::normalise(&mut adv);
-        let targets = match cfg.algorithm {
-            Algorithm::Dppo => {
+        let targets = match &cfg.dppo {
+            Some(d) => {
                 let mut rng =
                     Rng::for_episode(cfg.seed ^ 0x5352_4c41, u64::from(self.iteration), 0);
                 dppo::sr_lambda_targets(
@@ -430,12 +434,12 @@ impl<T: Env> Learner<T> {
                     &last_out,
                     e,
                     n,
-                    cfg.gamma,
-                    cfg.sr_lambda,
+                    cfg.ppo.gamma,
+                    d.sr_lambda,
                     || rng.uniform(),
                 )
             }
-            Algorithm::Ppo => returns,
+            None => returns,
         };
         laps.lap(&mut ph.targets);
         let a_len = self.actor.spec.actions;
@@ -443,7 +447,7 @@ impl<T: Env> Learner<T> {
         let obs = rows(&ro.actor_obs, dims.actor);
         // DPPO's value loss and its gradient run in Rust (`fused_critic`), reading the rollout's
         // rows; otherwise in libtorch from a tensor of them.
-        let fused_critic = cfg.fused_critic && cfg.algorithm == Algorithm::Dppo;
+        let fused_critic = cfg.model.fused_critic && cfg.algorithm() == Algorithm::Dppo;
         let cobs = (!fused_critic).then(|| rows(&ro.critic_obs, dims.critic));
         // (The fused critic reads β from the rollout itself.)
         let betas =
@@ -454,7 +458,7 @@ impl<T: Env> Learner<T> {
         let old_v = Tensor::from_slice(&ro.values);
         let adv_t = Tensor::from_slice(&adv);
         let tgt = rows(&targets, n);
-        let quantile_targets = match cfg.algorithm {
+        let quantile_targets = match cfg.algorithm() {
             Algorithm::Dppo => Some(loss::SortedTargets::new(&tgt)),
             Algorithm::Ppo => None,
         };
@@ -465,15 +469,15 @@ impl<T: Env> Learner<T> {
         let mut rng = Rng::for_episode(cfg.seed ^ 0x4d42_4154, u64::from(self.iteration), 0);
         let (mut sum_s, mut sum_v, mut sum_e, mut sum_g, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
         let mut kl_last = 0.0;
-        for _ in 0..cfg.epochs {
+        for _ in 0..cfg.ppo.epochs {
             let mut order: Vec<usize> = (0..e).collect();
-            if cfg.shuffle_minibatches {
+            if cfg.ppo.shuffle_minibatches {
                 for i in (1..e).rev() {
                     order.swap(i, rng.below(i as u32 + 1) as usize);
                 }
             }
             let (mut kl_sum, mut kl_n) = (0.0, 0usize);
-            for group in env_groups(e, cfg.minibatches, order) {
+            for group in env_groups(e, cfg.ppo.minibatches, order) {
                 let plan = Plan::new(&ro.dones, t_len, e, &group);
                 let idx = |v: &[i64]| Tensor::from_slice(v);
                 let (valid, src, start) =
@@ -502,15 +506,15 @@ impl<T: Env> Learner<T> {
                 });
                 kl_sum += kl_mb;
                 kl_n += 1;
-                if cfg.schedule == LrSchedule::Adaptive {
+                if let LrSchedule::Adaptive { desired_kl } = cfg.ppo.schedule {
                     self.adam.lr = f64::from(kl::adapt_lr(
                         self.adam.lr as f32,
                         kl_mb as f32,
-                        cfg.desired_kl as f32,
+                        desired_kl as f32,
                     ));
                 }
                 let logp = loss::log_prob(&mb_actions, &mu, &log_std);
-                let surr = loss::surrogate(&logp, &mb_old_logp, &mb_adv, cfg.clip);
+                let surr = loss::surrogate(&logp, &mb_old_logp, &mb_adv, cfg.ppo.clip);
                 let ent = loss::entropy(&log_std);
                 laps.lap(&mut ph.actor_forward);
                 // `L = L_surr − c_e H + c_v L_V`: the actor's and the critic's graphs share no
@@ -518,7 +522,7 @@ impl<T: Env> Learner<T> {
                 // the actor's runs first, so that libtorch's work and the fused critic's (on
                 // rayon's threads) each run in one stretch.
                 self.adam.zero_grad();
-                (&surr - &ent * cfg.entropy_coef).backward();
+                (&surr - &ent * cfg.ppo.entropy_coef).backward();
                 self.actor.encoder_backward();
                 laps.lap(&mut ph.actor_backward);
                 let critic_pass = match (&mb_cobs, &quantile_targets) {
@@ -545,7 +549,7 @@ impl<T: Env> Learner<T> {
                                 &out.squeeze_dim(-1),
                                 &old_v.index_select(0, &src),
                                 &tgt.index_select(0, &src).squeeze_dim(-1),
-                                cfg.clip,
+                                cfg.ppo.clip,
                             ),
                         })
                     }
@@ -554,18 +558,19 @@ impl<T: Env> Learner<T> {
                 laps.lap(&mut ph.critic_forward);
                 let vloss = match &critic_pass {
                     CriticPass::Torch(vloss) => {
-                        (vloss * cfg.value_loss_coef).backward();
+                        (vloss * cfg.ppo.value_loss_coef).backward();
                         self.critic.encoder_backward();
                         vloss.double_value(&[])
                     }
                     CriticPass::Fused(vloss, pass) => {
                         let (fused, tape) = &**pass;
-                        self.critic.add_grads(&fused.backward(tape, cfg.value_loss_coef as f32));
+                        self.critic
+                            .add_grads(&fused.backward(tape, cfg.ppo.value_loss_coef as f32));
                         *vloss
                     }
                 };
                 laps.lap(&mut ph.critic_backward);
-                sum_g += self.adam.clip_grad_norm(cfg.max_grad_norm);
+                sum_g += self.adam.clip_grad_norm(cfg.ppo.max_grad_norm);
                 self.adam.step();
                 sum_s += surr.double_value(&[]);
                 sum_v += vloss;
@@ -591,7 +596,7 @@ impl<T: Env> Learner<T> {
     /// dones, so every env is one trajectory of `T` steps): the update's cost alone, for the
     /// side-by-side comparison with the same update in PyTorch (`ramm bench update`).
     pub fn synthetic_update(&mut self, seed: u64) -> IterStats {
-        let (t_len, e) = (self.cfg.steps_per_env, self.env.len());
+        let (t_len, e) = (self.cfg.runner.steps_per_env, self.env.len());
         let (dims, a, n) = (self.env.dims(), self.actor.spec.actions, self.cfg.critic_outputs());
         let h = self.actor.spec.hidden;
         let mut rng = Rng::for_episode(seed, 0, 0);

@@ -72,7 +72,7 @@ pub struct RunState {
 
 /// The teacher spec of a config.
 pub fn teacher_spec(cfg: &TrainConfig) -> PolicySpec {
-    PolicySpec::new(cfg.task, Role::Teacher, cfg.profile)
+    PolicySpec::new(cfg.task, Role::Teacher, cfg.model.profile)
 }
 
 /// What a finished (or stopped) run reports.
@@ -98,8 +98,8 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         let text = ramm_host::input::read_to_string(&p, ramm_host::input::Kind::Config)
             .context("resume")?;
         let mut cfg = TrainConfig::from_toml(&text).with_context(|| p.display().to_string())?;
-        if let Some(n) = opts.iterations.filter(|&n| n != cfg.iterations) {
-            cfg.iterations = n;
+        if let Some(n) = opts.iterations.filter(|&n| n != cfg.runner.iterations) {
+            cfg.runner.iterations = n;
             let text = cfg.to_toml()?;
             ramm_host::atomic::write(&p, text.as_bytes())?;
         }
@@ -112,17 +112,17 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         // The config that runs: on resume the saved one, whatever the command line said.
         eprintln!("ramm train: {} → {}", describe(&cfg), opts.dir.display());
     }
-    if cfg.threads > 0 {
-        tch::set_num_threads(cfg.threads as i32);
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+    if cfg.runner.threads > 0 {
+        tch::set_num_threads(cfg.runner.threads as i32);
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.runner.threads).build_global();
     }
     match cfg.task {
         Task::Navigation => {
-            let tasks = NavTask::many(&cfg.nav, cfg.envs);
+            let tasks = NavTask::many(&cfg.nav, cfg.runner.envs);
             run(cfg, tasks, opts)
         }
         Task::Pick => {
-            let tasks = PickTask::many(&cfg.pick, cfg.envs);
+            let tasks = PickTask::many(&cfg.pick, cfg.runner.envs);
             run(cfg, tasks, opts)
         }
     }
@@ -153,15 +153,15 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
         ramm_host::atomic::write(opts.dir.join(CONFIG), cfg.to_toml()?)?;
         log::create(&opts.dir.join(LOG))?;
     }
-    if cfg.random_episode_start {
+    if cfg.runner.random_episode_start {
         learner.env.stagger_episodes();
     }
     let commit = opts.commit.clone();
     let t0 = Instant::now();
     let tty = std::io::stderr().is_terminal();
-    let per_iter = (cfg.envs * cfg.steps_per_env) as u64;
+    let per_iter = (cfg.runner.envs * cfg.runner.steps_per_env) as u64;
     let mut last = None;
-    while learner.iteration < cfg.iterations {
+    while learner.iteration < cfg.runner.iterations {
         if opts.time_limit.is_some_and(|l| t0.elapsed() >= l) {
             break;
         }
@@ -184,13 +184,13 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
         if !opts.quiet {
             progress(
                 &row,
-                cfg.iterations,
+                cfg.runner.iterations,
                 t0.elapsed().as_secs_f64() / f64::from(learner.iteration - start_iter),
                 tty,
             );
         }
         last = Some(row);
-        if learner.iteration.is_multiple_of(cfg.checkpoint_every) {
+        if learner.iteration.is_multiple_of(cfg.runner.checkpoint_every) {
             save(
                 &learner,
                 &opts.dir.join(CHECKPOINT),
@@ -204,7 +204,7 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
         eprintln!();
     }
     log::plot(&opts.dir.join(LOG), &opts.dir.join("curves.png"))?;
-    let (lo, hi) = cfg.distortion.training_range();
+    let (lo, hi) = cfg.distortion().training_range();
     let origin = Origin {
         source: "ramm train",
         run: format!("{}-seed{}", cfg.run_name(), cfg.seed),
@@ -213,7 +213,7 @@ fn run<T: Env>(cfg: TrainConfig, tasks: Vec<T>, opts: &Options) -> Result<Summar
         samples: learner.actor_norm.count,
         // The schedule point the last iteration collected its rollout at.
         reward_env_steps: u64::from(learner.iteration.saturating_sub(1)) * per_iter,
-        risk: RiskInfo { distortion: cfg.distortion, beta_min: lo, beta_max: hi },
+        risk: RiskInfo { distortion: cfg.distortion(), beta_min: lo, beta_max: hi },
         camera: None,
     };
     let blob = export::write(&learner.vs.variables(), "actor", &spec, &origin, &opts.dir)?;
@@ -320,9 +320,9 @@ pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super:
         &(vs.root() / "critic"),
         critic_len,
         &super::ppo::teacher_encoder(&spec),
-        cfg.critic_hidden,
+        cfg.model.critic_hidden,
         cfg.critic_outputs(),
-        cfg.critic_beta,
+        cfg.model.critic_beta,
     );
     let path = dir.join(CHECKPOINT);
     let (map, st) = checkpoint::read::<RunState>(&path)?;
@@ -349,9 +349,9 @@ pub fn describe(cfg: &TrainConfig) -> String {
     format!(
         "{} ({}, {} envs × {} steps, {:?} profile)",
         cfg.run_name(),
-        distortion_name(cfg.distortion),
-        cfg.envs,
-        cfg.steps_per_env,
-        cfg.profile
+        distortion_name(cfg.distortion()),
+        cfg.runner.envs,
+        cfg.runner.steps_per_env,
+        cfg.model.profile
     )
 }

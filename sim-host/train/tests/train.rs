@@ -261,15 +261,17 @@ fn bandit_return(algorithm: Algorithm, distortion: Distortion) -> (f64, f64) {
     tch::set_num_threads(1);
     let mut cfg =
         TrainConfig::preset(ramm_core::obs::Task::Navigation, algorithm, distortion, Profile::Cpu);
-    cfg.envs = 16;
-    cfg.steps_per_env = 16;
-    cfg.minibatches = 2;
-    cfg.epochs = 3;
-    cfg.quantiles = 32;
-    cfg.critic_hidden = [32, 32, 32];
-    cfg.entropy_coef = 0.0;
-    cfg.init_noise_std = 0.5;
-    let tasks = (0..cfg.envs).map(|_| Bandit { goal: 0.0, t: 0 }).collect();
+    cfg.runner.envs = 16;
+    cfg.runner.steps_per_env = 16;
+    cfg.ppo.minibatches = 2;
+    cfg.ppo.epochs = 3;
+    if let Some(d) = &mut cfg.dppo {
+        d.quantiles = 32;
+    }
+    cfg.model.critic_hidden = [32, 32, 32];
+    cfg.ppo.entropy_coef = 0.0;
+    cfg.model.init_noise_std = 0.5;
+    let tasks = (0..cfg.runner.envs).map(|_| Bandit { goal: 0.0, t: 0 }).collect();
     let env = VecEnv::new(tasks, 7, Groups::TEACHER);
     let mut l = ppo::Learner::new(cfg, NAV_TEACHER_CPU, env);
     let mean = |l: &ppo::Learner<Bandit>| {
@@ -326,15 +328,10 @@ fn distillation_copies_the_head_keeps_every_step_and_lowers_the_loss() {
     // A teacher blob: an untrained actor with a large output layer.
     let (vs, aligned) = teacher(0.3);
     let blob = Blob::parse(aligned.bytes()).unwrap();
-    let cfg = DistillConfig {
-        envs: 4,
-        steps_per_env: 20,
-        gradient_length: 15,
-        phase_a_iterations: 4,
-        iterations: 8,
-        ..DistillConfig::default()
-    };
-    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 5, Groups::DISTILL);
+    let mut cfg = DistillConfig::default();
+    (cfg.runner.envs, cfg.runner.steps_per_env, cfg.runner.iterations) = (4, 20, 8);
+    (cfg.dagger.gradient_length, cfg.dagger.phase_a_iterations) = (15, 4);
+    let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.runner.envs), 5, Groups::DISTILL);
     let mut d = Distiller::new(cfg, &blob, env).unwrap();
     // The head was copied: the MLP and the LSTM's recurrent weights are the teacher's, the input
     // weights the teacher's first columns (encoder features, then the shared proprio).
@@ -404,13 +401,10 @@ fn dagger_labels_are_clipped_and_the_acting_student_samples() {
     let (_, aligned) = teacher(5.0);
     let blob = Blob::parse(aligned.bytes()).unwrap();
     let rollout = |noise: f32| {
-        let cfg = DistillConfig {
-            envs: 3,
-            steps_per_env: 6,
-            student_noise_std: noise,
-            ..DistillConfig::default()
-        };
-        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.envs), 5, Groups::DISTILL);
+        let mut cfg = DistillConfig::default();
+        (cfg.runner.envs, cfg.runner.steps_per_env) = (3, 6);
+        cfg.dagger.student_noise_std = noise;
+        let env = VecEnv::new(NavTask::many(&cfg.nav, cfg.runner.envs), 5, Groups::DISTILL);
         let mut d = Distiller::new(cfg, &blob, env).unwrap();
         d.collect(true)
     };
