@@ -448,12 +448,6 @@ impl TrainConfig {
 /// and the table each belongs to now; `algorithm`, `schedule` and `desired_kl` are
 /// [`nest_flat_keys`]' own.
 const TRAIN_FLAT_KEYS: &[(&str, &str)] = &[
-    ("envs", "runner"),
-    ("steps_per_env", "runner"),
-    ("iterations", "runner"),
-    ("random_episode_start", "runner"),
-    ("threads", "runner"),
-    ("checkpoint_every", "runner"),
     ("profile", "model"),
     ("init_noise_std", "model"),
     ("log_std_bounds", "model"),
@@ -480,9 +474,14 @@ const TRAIN_FLAT_KEYS: &[(&str, &str)] = &[
     ("desired_kl", ""),
 ];
 
-/// Whether a document uses the flat layout (names one of its top-level keys).
+/// The [`RunnerConfig`] fields, at the top of the flat layout of training and distillation
+/// alike.
+const RUNNER_KEYS: [&str; 6] =
+    ["envs", "steps_per_env", "iterations", "random_episode_start", "threads", "checkpoint_every"];
+
+/// Whether a document uses the flat layout (names one of `keys` or a runner field at its top).
 fn is_flat(top: &toml::Table, keys: &[(&str, &str)]) -> bool {
-    keys.iter().any(|(k, _)| top.contains_key(*k))
+    keys.iter().map(|(k, _)| *k).chain(RUNNER_KEYS).any(|k| top.contains_key(k))
 }
 
 /// Moves the flat layout's keys of `top` into their tables (`top` then reads as the layout by
@@ -536,9 +535,11 @@ pub fn nest_flat_keys(top: &mut toml::Table, base: &mut toml::Value) -> Result<(
     Ok(())
 }
 
-/// Moves each `(key, table)` of `keys` with a table name from the top of `top` into that table.
+/// Moves the runner's fields and each `(key, table)` of `keys` with a table name from the top of
+/// `top` into their tables.
 pub(crate) fn move_into_tables(top: &mut toml::Table, keys: &[(&str, &str)]) {
-    for (key, to) in keys.iter().filter(|(_, to)| !to.is_empty()) {
+    let runner = RUNNER_KEYS.map(|k| (k, "runner"));
+    for (key, to) in runner.iter().chain(keys).filter(|(_, to)| !to.is_empty()) {
         if let Some(v) = top.remove(*key) {
             table(top, to).insert((*key).into(), v);
         }

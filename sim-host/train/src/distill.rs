@@ -115,14 +115,9 @@ impl Default for DistillConfig {
     }
 }
 
-/// The flat layout's keys and their tables (see [`super::config::nest_flat_keys`]).
+/// The flat layout's keys besides the runner's and their table (see
+/// [`super::config::nest_flat_keys`]).
 const DISTILL_FLAT_KEYS: &[(&str, &str)] = &[
-    ("envs", "runner"),
-    ("steps_per_env", "runner"),
-    ("iterations", "runner"),
-    ("random_episode_start", "runner"),
-    ("threads", "runner"),
-    ("checkpoint_every", "runner"),
     ("phase_a_iterations", "dagger"),
     ("student_noise_std", "dagger"),
     ("gradient_length", "dagger"),
