@@ -503,31 +503,53 @@ pub fn nest_flat_keys(top: &mut toml::Table, base: &mut toml::Value) -> Result<(
         Some(toml::Value::String(a)) if a == "dppo" => Some(Algorithm::Dppo),
         Some(v) => return Err(bad("algorithm", &v)),
     };
-    if let Some(b) = base.as_table_mut() {
-        match algorithm {
-            Some(Algorithm::Ppo) => {
-                b.remove("dppo");
-            }
-            Some(Algorithm::Dppo) if !b.contains_key("dppo") => {
-                b.insert("dppo".into(), toml::Table::new().into());
-            }
-            _ => {}
+    let b =
+        base.as_table_mut().ok_or_else(|| ConfigError("the base config is not a table".into()))?;
+    // The flat layout's algorithm was its `algorithm` key, else the base's; PPO ignored the DPPO
+    // keys but refused a distortion.
+    let ppo = algorithm.map_or_else(
+        || !b.contains_key("dppo") && !top.contains_key("dppo"),
+        |a| a == Algorithm::Ppo,
+    );
+    if ppo {
+        b.remove("dppo");
+        if let Some(d) = top.get("distortion").filter(|d| d.as_str() != Some("neutral")) {
+            return Err(ConfigError(format!(
+                "distortion = {d}: PPO has no return distribution to distort: use distortion = \
+                 \"neutral\""
+            )));
         }
+        for k in ["distortion", "quantiles", "sr_lambda"] {
+            top.remove(k);
+        }
+    } else if !b.contains_key("dppo") {
+        // PPO's distortion was neutral: the DPPO the flat `algorithm = "dppo"` asks for keeps it.
+        let neutral = toml::Table::from_iter([("distortion".to_string(), "neutral".into())]);
+        b.insert("dppo".into(), neutral.into());
+    }
+    let base_fixed =
+        b.get("ppo").and_then(|p| p.get("schedule")).is_some_and(|s| s.as_str() == Some("fixed"));
+    let kl = top.remove("desired_kl");
+    if let Some(v) = &kl
+        && !v.as_float().is_some_and(|f| f.is_finite() && f > 0.0)
+    {
+        return Err(ConfigError(format!("desired_kl = {v} must be finite and > 0")));
     }
     let adaptive = |kl: Option<toml::Value>| {
         let a = toml::Table::from_iter(kl.map(|kl| ("desired_kl".to_string(), kl)));
         toml::Value::Table(toml::Table::from_iter([("adaptive".to_string(), a.into())]))
     };
-    let schedule = match (top.remove("schedule"), top.remove("desired_kl")) {
+    let schedule = match (top.remove("schedule"), kl) {
         (Some(toml::Value::String(s)), _) if s == "fixed" => Some(toml::Value::from("fixed")),
         (Some(toml::Value::String(s)), kl) if s == "adaptive" => Some(adaptive(kl)),
-        (None, Some(kl)) => Some(adaptive(Some(kl))),
+        // A target KL alone set the adaptive rule's target; a fixed schedule ignored it.
+        (None, Some(kl)) => (!base_fixed).then(|| adaptive(Some(kl))),
         (None, None) => None,
         (Some(v), _) => return Err(bad("schedule", &v)),
     };
-    move_into_tables(top, TRAIN_FLAT_KEYS);
+    move_into_tables(top, TRAIN_FLAT_KEYS)?;
     if let Some(s) = schedule {
-        table(top, "ppo").insert("schedule".into(), s);
+        table(top, "ppo")?.insert("schedule".into(), s);
     }
     if algorithm == Some(Algorithm::Ppo) {
         top.remove("dppo");
@@ -537,22 +559,31 @@ pub fn nest_flat_keys(top: &mut toml::Table, base: &mut toml::Value) -> Result<(
 
 /// Moves the runner's fields and each `(key, table)` of `keys` with a table name from the top of
 /// `top` into their tables.
-pub(crate) fn move_into_tables(top: &mut toml::Table, keys: &[(&str, &str)]) {
+///
+/// # Errors
+/// A table's name given a value that is not a table.
+pub(crate) fn move_into_tables(
+    top: &mut toml::Table,
+    keys: &[(&str, &str)],
+) -> Result<(), ConfigError> {
     let runner = RUNNER_KEYS.map(|k| (k, "runner"));
     for (key, to) in runner.iter().chain(keys).filter(|(_, to)| !to.is_empty()) {
         if let Some(v) = top.remove(*key) {
-            table(top, to).insert((*key).into(), v);
+            table(top, to)?.insert((*key).into(), v);
         }
     }
+    Ok(())
 }
 
-/// `top[name]` as a table, made empty if absent (a non-table value is replaced).
-fn table<'a>(top: &'a mut toml::Table, name: &str) -> &'a mut toml::Table {
-    let slot = top.entry(name).or_insert_with(|| toml::Table::new().into());
-    if !slot.is_table() {
-        *slot = toml::Table::new().into();
-    }
-    slot.as_table_mut().expect("made a table above")
+/// `top[name]` as a table, made empty if absent.
+///
+/// # Errors
+/// `top[name]` holds something else.
+fn table<'a>(top: &'a mut toml::Table, name: &str) -> Result<&'a mut toml::Table, ConfigError> {
+    top.entry(name)
+        .or_insert_with(|| toml::Table::new().into())
+        .as_table_mut()
+        .ok_or_else(|| ConfigError(format!("{name} must be a table")))
 }
 
 /// `base` with the fields a TOML document names replaced (tables merge field by field), after
@@ -794,6 +825,22 @@ max = 0.0
                 .unwrap()
         );
         assert!(base.overlay("algorithm = \"sac\"").unwrap_err().0.contains("sac"));
+        // As the flat layout read them: PPO refuses a distortion and ignores the other DPPO
+        // keys; `algorithm = "dppo"` on PPO keeps PPO's neutral distortion; a target KL alone
+        // leaves a fixed schedule fixed; a table's name with another value is an error.
+        let ppo =
+            TrainConfig::preset(Task::Pick, Algorithm::Ppo, Distortion::Neutral, Profile::Cpu);
+        assert!(ppo.overlay("distortion = \"wang\"").unwrap_err().0.contains("PPO has no"));
+        assert!(ppo.overlay("algorithm = \"ppo\"\ndistortion = \"cvar\"").is_err());
+        assert_eq!(ppo.overlay("quantiles = 64\nsr_lambda = 0.5").unwrap(), ppo);
+        let d = ppo.overlay("algorithm = \"dppo\"").unwrap();
+        assert_eq!((d.algorithm(), d.distortion()), (Algorithm::Dppo, Distortion::Neutral));
+        let mixed = ppo.overlay("threads = 1\n[dppo]\ndistortion = \"neutral\"").unwrap();
+        assert_eq!(mixed.algorithm(), Algorithm::Dppo);
+        let fixed = base.overlay("[ppo]\nschedule = \"fixed\"").unwrap();
+        assert_eq!(fixed.overlay("desired_kl = 0.05").unwrap().ppo.schedule, LrSchedule::Fixed);
+        assert!(base.overlay("desired_kl = -1").unwrap_err().0.contains("desired_kl"));
+        assert!(base.overlay("envs = 8\nrunner = 5").unwrap_err().0.contains("runner must be"));
     }
 
     /// The configs of the recorded runs (`weights/runs/*/config.toml`, most in the flat layout)

@@ -134,8 +134,7 @@ impl DistillConfig {
     /// Parser or validation errors.
     pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
         let c = super::config::overlay_with(self, text, |top, _| {
-            super::config::move_into_tables(top, DISTILL_FLAT_KEYS);
-            Ok(())
+            super::config::move_into_tables(top, DISTILL_FLAT_KEYS)
         })?;
         c.validate()?;
         Ok(c)
