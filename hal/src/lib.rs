@@ -51,6 +51,7 @@ pub mod error;
 pub mod kinematics;
 pub mod limits;
 pub mod node;
+pub mod operator;
 pub mod protocol;
 pub mod safety;
 pub mod schedule;

@@ -21,8 +21,7 @@ use crate::limits::{HSR, HsrLimits};
 use crate::protocol::seq::SeqCounter;
 use crate::protocol::{
     COMMAND_TIMEOUT, EStopAction, FaultCode, HEARTBEAT_PERIOD, HEARTBEAT_TIMEOUT, Message,
-    NodeMode, Packet, ProtocolError, Receiver, STATE_PERIOD, Sender, VERSION, encode, estop_source,
-    spec,
+    NodeMode, Packet, ProtocolError, Receiver, STATE_PERIOD, VERSION, encode, estop_source, spec,
 };
 use crate::types::{Odometry, Twist, wrap_angle};
 use crate::units::{Duration, Instant, Metres, MetresPerSecond, Radians, RadiansPerSecond};
@@ -253,11 +252,11 @@ impl<L: CanLink> HsrNode<L> {
             Err(e) => {
                 let command_id = match e {
                     ProtocolError::WrongDlc { id, .. } | ProtocolError::OutOfRange { id, .. } => {
-                        spec(id).filter(|s| s.sender == Sender::Controller).map(|s| s.id)
+                        spec(id).filter(|s| s.to_robot()).map(|s| s.id)
                     }
                     _ => None,
                 };
-                if matches!(e, ProtocolError::Stale { id, .. } if spec(id).is_some_and(|s| s.sender == Sender::Controller))
+                if matches!(e, ProtocolError::Stale { id, .. } if spec(id).is_some_and(|s| s.to_robot()))
                 {
                     self.stats.rejected += 1;
                 }

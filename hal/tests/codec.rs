@@ -35,7 +35,8 @@ fn any_message() -> impl Strategy<Value = (&'static MessageSpec, u8, Vec<i32>)> 
 }
 
 /// The messages with scaled (physical) signals.
-const SCALED: [u16; 10] = [0x100, 0x101, 0x102, 0x200, 0x201, 0x202, 0x210, 0x211, 0x212, 0x213];
+const SCALED: [u16; 12] =
+    [0x100, 0x101, 0x102, 0x120, 0x121, 0x200, 0x201, 0x202, 0x210, 0x211, 0x212, 0x213];
 
 fn build(id: u16, v: &[f32]) -> Message {
     use ramm_hal::units::{
@@ -46,6 +47,8 @@ fn build(id: u16, v: &[f32]) -> Message {
         0x100 => Message::TwistCmd { twist: tw() },
         0x101 => Message::ArmCmdA { lift: M(v[0]), flex: R(v[1]), roll: R(v[2]) },
         0x102 => Message::ArmCmdB { wrist_flex: R(v[0]), wrist_roll: R(v[1]) },
+        0x120 => Message::RiskCmd { beta: v[0] },
+        0x121 => Message::GoalCmd { x: M(v[0]), y: M(v[1]), z: M(v[2]) },
         0x200 => Message::OdomXy { x: M(v[0]), y: M(v[1]) },
         0x201 => Message::OdomYaw { yaw: R(v[0]) },
         0x202 => Message::OdomTwist { twist: tw() },
@@ -66,6 +69,8 @@ fn values(m: &Message) -> Vec<f32> {
             vec![lift.0, flex.0, roll.0]
         }
         Message::ArmCmdB { wrist_flex, wrist_roll } => vec![wrist_flex.0, wrist_roll.0],
+        Message::RiskCmd { beta } => vec![beta],
+        Message::GoalCmd { x, y, z } => vec![x.0, y.0, z.0],
         Message::OdomXy { x, y } => vec![x.0, y.0],
         Message::OdomYaw { yaw } => vec![yaw.0],
         Message::JointPosB { wrist_flex, wrist_roll, hand } => {
@@ -243,6 +248,7 @@ const VALUES: &[(&str, &str, Names)] = &[
     ("ESTOP_CMD", "action", &[(1, "Engage"), (2, "Reset")]),
     ("FAULT", "code", FAULTS),
     ("GRIPPER_CMD", "command", &[(0, "Hold"), (1, "Open"), (2, "Close")]),
+    ("EPISODE_CMD", "action", &[(1, "Start"), (2, "Stop")]),
     ("CTRL_HEARTBEAT", "state", &[(0, "Starting"), (1, "Running"), (2, "SafeStop")]),
     (
         "ROBOT_STATUS",
@@ -262,6 +268,21 @@ const VALUES: &[(&str, &str, Names)] = &[
             (6, "LimitExceeded"),
         ],
     ),
+    ("CTRL_TELEMETRY", "state", &[(0, "Starting"), (1, "Running"), (2, "SafeStop")]),
+    ("CTRL_TELEMETRY", "stop_reason", STOP_REASONS),
+];
+const STOP_REASONS: &[(i32, &str)] = &[
+    (0, "None"),
+    (1, "EStop"),
+    (2, "Fault"),
+    (3, "NoState"),
+    (4, "StaleState"),
+    (5, "InvalidState"),
+    (6, "CommandTimeout"),
+    (7, "InvalidCommand"),
+    (8, "Shutdown"),
+    (9, "Controller"),
+    (10, "Operator"),
 ];
 const FAULTS: &[(i32, &str)] = &[
     (1, "CommandTimeout"),
@@ -284,17 +305,20 @@ fn render_dbc() -> String {
     let node = |s: Sender| match s {
         Sender::Controller => "CTRL",
         Sender::Robot => "ROBOT",
+        Sender::Operator => "OPERATOR",
     };
-    let peer = |s: Sender| match s {
+    // The controller's telemetry goes to the operator, its other frames to the robot.
+    let peer = |m: &MessageSpec| match m.sender {
+        Sender::Controller if m.id == protocol::CTRL_TELEMETRY.id => "OPERATOR",
         Sender::Controller => "ROBOT",
-        Sender::Robot => "CTRL",
+        Sender::Robot | Sender::Operator => "CTRL",
     };
     let mut out = String::new();
     out.push_str(&format!("VERSION \"ramm-can {}\"\n\n", protocol::VERSION));
-    out.push_str("NS_ :\n\tCM_\n\tBA_DEF_\n\tBA_\n\tVAL_\n\nBS_:\n\nBU_: CTRL ROBOT\n\n");
+    out.push_str("NS_ :\n\tCM_\n\tBA_DEF_\n\tBA_\n\tVAL_\n\nBS_:\n\nBU_: CTRL ROBOT OPERATOR\n\n");
     for m in &MESSAGES {
         out.push_str(&format!("BO_ {} {}: {} {}\n", m.id, m.name, m.dlc, node(m.sender)));
-        out.push_str(&format!(" SG_ seq : 0|8@1+ (1,0) [0|255] \"\" {}\n", peer(m.sender)));
+        out.push_str(&format!(" SG_ seq : 0|8@1+ (1,0) [0|255] \"\" {}\n", peer(m)));
         for s in m.signals {
             let sign = if s.width.signed() { '-' } else { '+' };
             out.push_str(&format!(
@@ -307,12 +331,12 @@ fn render_dbc() -> String {
                 num(s.min()),
                 num(s.max()),
                 s.unit,
-                peer(m.sender)
+                peer(m)
             ));
         }
         out.push('\n');
     }
-    out.push_str("CM_ \"ramm CAN protocol: the link between the onboard controller (CTRL) and the HSR drive/arm interface (ROBOT). Classic CAN, 11-bit identifiers, little-endian signals, byte 0 is a rolling sequence counter. See docs/can-protocol.md.\";\n");
+    out.push_str("CM_ \"ramm CAN protocol: the link between the onboard controller (CTRL), the HSR drive/arm interface (ROBOT) and the operator's station (OPERATOR: beta, goal, episodes; telemetry back). Classic CAN, 11-bit identifiers, little-endian signals, byte 0 is a rolling sequence counter. See docs/can-protocol.md.\";\n");
     for m in &MESSAGES {
         out.push_str(&format!("CM_ SG_ {} seq \"Rolling sequence counter; stale (repeated or older) frames are rejected.\";\n", m.id));
     }

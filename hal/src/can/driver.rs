@@ -24,6 +24,7 @@
 use super::link::{CanLink, LinkFault};
 use crate::device::{ArmDrive, BaseDrive, EStop, GripperDrive, JointSensor, OdometrySensor, Poll};
 use crate::error::{Error, ErrorKind, ErrorType};
+use crate::operator::{Operator, OperatorConfig};
 use crate::protocol::seq::SeqCounter;
 use crate::protocol::{
     CtrlState, EStopAction, FaultCode, HEARTBEAT_PERIOD, Message, NodeMode, Packet, ProtocolError,
@@ -161,6 +162,21 @@ pub struct HsrCanStats {
     pub faults: u64,
     /// Heartbeats sent.
     pub heartbeats: u64,
+    /// Operator frames (β, goal, episode) handed to the [`Operator`].
+    pub operator_frames: u64,
+    /// `CTRL_TELEMETRY` frames sent.
+    pub telemetry: u64,
+}
+
+/// What `CTRL_TELEMETRY` reports besides the controller's state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Telemetry {
+    /// Why the controller stops ([`crate::protocol::stop_reason`]; 0: it does not).
+    pub stop_reason: u8,
+    /// Ticks that overran their period so far (saturating).
+    pub overruns: u16,
+    /// The β in force.
+    pub beta: f32,
 }
 
 /// Assembles one sample from parts that share a sequence counter.
@@ -227,6 +243,10 @@ pub struct HsrCan<L: CanLink> {
     pending: Option<HsrCanError>,
     /// The `now` of the last poll that found the receive queue empty.
     drained_at: Option<Instant>,
+    /// The operator's inputs, when the controller takes them over this bus.
+    operator: Option<Operator>,
+    telemetry: Option<Telemetry>,
+    telemetry_seq: SeqCounter,
     stats: HsrCanStats,
 }
 
@@ -254,8 +274,35 @@ impl<L: CanLink> HsrCan<L> {
             bus_off: false,
             pending: None,
             drained_at: None,
+            operator: None,
+            telemetry: None,
+            telemetry_seq: SeqCounter::new(),
             stats: HsrCanStats::default(),
         }
+    }
+
+    /// Takes the operator's β, goal and episode frames from the bus into an [`Operator`] of
+    /// `cfg` (without, they are decoded and ignored).
+    #[must_use]
+    pub fn with_operator(mut self, cfg: OperatorConfig) -> Self {
+        self.operator = Some(Operator::new(cfg));
+        self
+    }
+
+    /// The operator's inputs (with [`HsrCan::with_operator`]).
+    pub fn operator(&self) -> Option<&Operator> {
+        self.operator.as_ref()
+    }
+
+    /// The operator's inputs, mutably (β, goal and starts are read through it).
+    pub fn operator_mut(&mut self) -> Option<&mut Operator> {
+        self.operator.as_mut()
+    }
+
+    /// What the next `CTRL_TELEMETRY` frames report; they go out with the heartbeats (10 Hz)
+    /// from the first call on.
+    pub fn set_telemetry(&mut self, telemetry: Telemetry) {
+        self.telemetry = Some(telemetry);
     }
 
     /// The link.
@@ -348,6 +395,12 @@ impl<L: CanLink> HsrCan<L> {
                 return;
             }
         };
+        if let Some(op) = self.operator.as_mut()
+            && op.on_message(now, &packet.message)
+        {
+            self.stats.operator_frames += 1;
+            return;
+        }
         let seq = packet.seq;
         const JP_A: u8 = 1;
         const JP_B: u8 = 2;
@@ -503,6 +556,19 @@ impl<L: CanLink> Poll for HsrCan<L> {
             match self.send(seq, Message::CtrlHeartbeat { version: VERSION, state }) {
                 Ok(()) => self.stats.heartbeats += 1,
                 Err(e) => self.note(e),
+            }
+            if let Some(t) = self.telemetry {
+                let seq = self.telemetry_seq.advance();
+                let m = Message::CtrlTelemetry {
+                    state,
+                    stop_reason: t.stop_reason,
+                    overruns: t.overruns,
+                    beta: t.beta,
+                };
+                match self.send(seq, m) {
+                    Ok(()) => self.stats.telemetry += 1,
+                    Err(e) => self.note(e),
+                }
             }
         }
         if self.bus_off {

@@ -10,6 +10,6 @@ pub mod driver;
 pub mod frame;
 pub mod link;
 
-pub use driver::{HsrCan, HsrCanError, HsrCanStats};
+pub use driver::{HsrCan, HsrCanError, HsrCanStats, Telemetry};
 pub use frame::CanFrame;
 pub use link::{CanLink, LinkFault};

@@ -9,9 +9,10 @@
 
 use super::seq::{Accept, SeqTracker};
 use super::{
-    ARM_CMD_A, ARM_CMD_B, CTRL_HEARTBEAT, CtrlState, ESTOP_CMD, ESTOP_STATE, EStopAction, FAULT,
-    FaultCode, GRIPPER_CMD, JOINT_POS_A, JOINT_POS_B, JOINT_VEL_A, JOINT_VEL_B, MESSAGES,
-    MessageSpec, NodeMode, ODOM_TWIST, ODOM_XY, ODOM_YAW, ROBOT_STATUS, Signal, TWIST_CMD,
+    ARM_CMD_A, ARM_CMD_B, CTRL_HEARTBEAT, CTRL_TELEMETRY, CtrlState, EPISODE_CMD, ESTOP_CMD,
+    ESTOP_STATE, EStopAction, EpisodeAction, FAULT, FaultCode, GOAL_CMD, GRIPPER_CMD, JOINT_POS_A,
+    JOINT_POS_B, JOINT_VEL_A, JOINT_VEL_B, MESSAGES, MessageSpec, NodeMode, ODOM_TWIST, ODOM_XY,
+    ODOM_YAW, RISK_CMD, ROBOT_STATUS, Signal, TWIST_CMD,
 };
 use crate::error::{Error, ErrorKind};
 use crate::types::Twist;
@@ -41,6 +42,12 @@ pub enum Message {
     ArmCmdB { wrist_flex: Radians, wrist_roll: Radians },
     /// [`GRIPPER_CMD`].
     GripperCmd { command: Gripper },
+    /// [`RISK_CMD`].
+    RiskCmd { beta: f32 },
+    /// [`GOAL_CMD`].
+    GoalCmd { x: Metres, y: Metres, z: Metres },
+    /// [`EPISODE_CMD`].
+    EpisodeCmd { action: EpisodeAction },
     /// [`CTRL_HEARTBEAT`].
     CtrlHeartbeat { version: u8, state: CtrlState },
     /// [`ODOM_XY`].
@@ -59,6 +66,8 @@ pub enum Message {
     JointVelB { wrist_flex: RadiansPerSecond, wrist_roll: RadiansPerSecond, hand: RadiansPerSecond },
     /// [`ROBOT_STATUS`].
     RobotStatus { version: u8, mode: NodeMode, fault: Option<FaultCode>, rejected: u8 },
+    /// [`CTRL_TELEMETRY`].
+    CtrlTelemetry { state: CtrlState, stop_reason: u8, overruns: u16, beta: f32 },
 }
 
 /// A message and its sequence counter: one frame.
@@ -182,6 +191,9 @@ impl Message {
             Message::ArmCmdA { .. } => &ARM_CMD_A,
             Message::ArmCmdB { .. } => &ARM_CMD_B,
             Message::GripperCmd { .. } => &GRIPPER_CMD,
+            Message::RiskCmd { .. } => &RISK_CMD,
+            Message::GoalCmd { .. } => &GOAL_CMD,
+            Message::EpisodeCmd { .. } => &EPISODE_CMD,
             Message::CtrlHeartbeat { .. } => &CTRL_HEARTBEAT,
             Message::OdomXy { .. } => &ODOM_XY,
             Message::OdomYaw { .. } => &ODOM_YAW,
@@ -191,6 +203,7 @@ impl Message {
             Message::JointVelA { .. } => &JOINT_VEL_A,
             Message::JointVelB { .. } => &JOINT_VEL_B,
             Message::RobotStatus { .. } => &ROBOT_STATUS,
+            Message::CtrlTelemetry { .. } => &CTRL_TELEMETRY,
         }
     }
 
@@ -212,6 +225,9 @@ impl Message {
                 [f(wrist_flex.0), f(wrist_roll.0), 0.0, 0.0]
             }
             Message::GripperCmd { command } => [b(gripper_raw(command)), 0.0, 0.0, 0.0],
+            Message::RiskCmd { beta } => [f(beta), 0.0, 0.0, 0.0],
+            Message::GoalCmd { x, y, z } => [f(x.0), f(y.0), f(z.0), 0.0],
+            Message::EpisodeCmd { action } => [b(action as u8), 0.0, 0.0, 0.0],
             Message::CtrlHeartbeat { version, state } => [b(version), b(state as u8), 0.0, 0.0],
             Message::OdomXy { x, y } => [f(x.0), f(y.0), 0.0, 0.0],
             Message::OdomYaw { yaw } => [f(yaw.0), 0.0, 0.0, 0.0],
@@ -224,6 +240,9 @@ impl Message {
             }
             Message::RobotStatus { version, mode, fault, rejected } => {
                 [b(version), b(mode as u8), b(fault.map_or(0, |c| c as u8)), b(rejected)]
+            }
+            Message::CtrlTelemetry { state, stop_reason, overruns, beta } => {
+                [b(state as u8), b(stop_reason), f64::from(overruns), f(beta)]
             }
         }
     }
@@ -270,15 +289,18 @@ impl Message {
                     _ => return None,
                 },
             },
-            0x180 => Message::CtrlHeartbeat {
-                version: byte(0),
-                state: match byte(1) {
-                    0 => CtrlState::Starting,
-                    1 => CtrlState::Running,
-                    2 => CtrlState::SafeStop,
+            0x120 => Message::RiskCmd { beta: phys(0) },
+            0x121 => {
+                Message::GoalCmd { x: Metres(phys(0)), y: Metres(phys(1)), z: Metres(phys(2)) }
+            }
+            0x122 => Message::EpisodeCmd {
+                action: match byte(0) {
+                    1 => EpisodeAction::Start,
+                    2 => EpisodeAction::Stop,
                     _ => return None,
                 },
             },
+            0x180 => Message::CtrlHeartbeat { version: byte(0), state: ctrl_state(byte(1))? },
             0x200 => Message::OdomXy { x: Metres(phys(0)), y: Metres(phys(1)) },
             0x201 => Message::OdomYaw { yaw: Radians(phys(0)) },
             0x202 => Message::OdomTwist { twist: twist() },
@@ -311,9 +333,24 @@ impl Message {
                 },
                 rejected: byte(3),
             },
+            0x300 => Message::CtrlTelemetry {
+                state: ctrl_state(byte(0))?,
+                stop_reason: byte(1),
+                overruns: raw.get(2).copied().unwrap_or(0) as u16,
+                beta: phys(3),
+            },
             _ => return None,
         })
     }
+}
+
+const fn ctrl_state(v: u8) -> Option<CtrlState> {
+    Some(match v {
+        0 => CtrlState::Starting,
+        1 => CtrlState::Running,
+        2 => CtrlState::SafeStop,
+        _ => return None,
+    })
 }
 
 const fn gripper_raw(g: Gripper) -> u8 {

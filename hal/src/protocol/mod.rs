@@ -15,6 +15,9 @@
 //!   ([`ODOM_XY`], [`ODOM_YAW`], [`ODOM_TWIST`], [`JOINT_POS_A`], [`JOINT_POS_B`],
 //!   [`JOINT_VEL_A`], [`JOINT_VEL_B`]); at 10 Hz and on change [`ROBOT_STATUS`] and
 //!   [`ESTOP_STATE`]; [`FAULT`] on each fault;
+//! - operator → controller: [`RISK_CMD`] (β) and [`GOAL_CMD`] (the goal in the episode frame)
+//!   at 10 Hz, [`EPISODE_CMD`] (start, stop) on demand; controller → operator at 10 Hz
+//!   [`CTRL_TELEMETRY`] (state, stop reason, overruns, β in force); the robot ignores them;
 //! - the robot stops the base and holds the arm when no valid twist command arrived for
 //!   [`COMMAND_TIMEOUT`] (100 ms, three periods) or no heartbeat for [`HEARTBEAT_TIMEOUT`];
 //!   e-stops and faults latch on the robot until an [`EStopAction::Reset`].
@@ -40,6 +43,12 @@ pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_millis(500);
 /// Period of the robot's state samples (30 Hz).
 pub const STATE_PERIOD: Duration = crate::units::PERIOD;
+/// Period of the operator's [`RISK_CMD`] and [`GOAL_CMD`].
+pub const OPERATOR_PERIOD: Duration = Duration::from_millis(100);
+/// The controller drops the operator's β, and its goal, when no valid [`RISK_CMD`] (or
+/// [`GOAL_CMD`]) arrived for this long (five periods): β falls back to the controller's
+/// configured one, and without a goal the controller stops.
+pub const OPERATOR_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// Who sends a message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,6 +57,8 @@ pub enum Sender {
     Controller,
     /// The robot's drive/arm interface.
     Robot,
+    /// The operator's station: what the controller needs at run time (β, the goal, episodes).
+    Operator,
 }
 
 /// The on-wire width of a signal.
@@ -119,6 +130,9 @@ impl Signal {
 }
 
 /// One message: identifier, exact DLC, sender, period and signals (after the sequence byte).
+///
+/// The robot reads the controller's messages but [`CTRL_TELEMETRY`] ([`MessageSpec::to_robot`]);
+/// the controller reads the robot's and the operator's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MessageSpec {
     /// 11-bit identifier.
@@ -135,6 +149,14 @@ pub struct MessageSpec {
     pub signals: &'static [Signal],
 }
 
+impl MessageSpec {
+    /// Whether the robot reads it: the controller's commands and heartbeat (not its telemetry,
+    /// which is the operator's).
+    pub fn to_robot(&self) -> bool {
+        self.sender == Sender::Controller && self.id != CTRL_TELEMETRY.id
+    }
+}
+
 use Width::{I16, I24, U8, U16};
 
 const M: f64 = 0.001;
@@ -142,6 +164,7 @@ const FINE: f64 = 0.0001;
 const ANGLE: f64 = 0.0002;
 const CMD: Option<Duration> = Some(STATE_PERIOD);
 const SLOW: Option<Duration> = Some(HEARTBEAT_PERIOD);
+const OP: Option<Duration> = Some(OPERATOR_PERIOD);
 
 /// Controller → robot: engage the e-stop or reset the robot's latched e-stop and faults.
 pub const ESTOP_CMD: MessageSpec = MessageSpec {
@@ -223,6 +246,39 @@ pub const GRIPPER_CMD: MessageSpec = MessageSpec {
     sender: Sender::Controller,
     period: CMD,
     signals: &[Signal::new("command", 1, U8, 1.0, (0, 2), "")],
+};
+/// Operator → controller: the risk parameter β the policy runs with.
+pub const RISK_CMD: MessageSpec = MessageSpec {
+    id: 0x120,
+    name: "RISK_CMD",
+    dlc: 3,
+    sender: Sender::Operator,
+    period: OP,
+    signals: &[Signal::new("beta", 1, I16, FINE, (-10000, 10000), "")],
+};
+/// Operator → controller: the task's goal point in the episode frame (the odometry frame of the
+/// episode's start): the end-effector target (navigation) or the object's target (pick).
+pub const GOAL_CMD: MessageSpec = MessageSpec {
+    id: 0x121,
+    name: "GOAL_CMD",
+    dlc: 7,
+    sender: Sender::Operator,
+    period: OP,
+    signals: &[
+        Signal::new("x", 1, I16, M, (-20000, 20000), "m"),
+        Signal::new("y", 3, I16, M, (-20000, 20000), "m"),
+        Signal::new("z", 5, I16, M, (0, 2000), "m"),
+    ],
+};
+/// Operator → controller: start an episode (the policy's memory and the episode frame are
+/// reset) or stop it (the controller commands its safe stop until the next start).
+pub const EPISODE_CMD: MessageSpec = MessageSpec {
+    id: 0x122,
+    name: "EPISODE_CMD",
+    dlc: 2,
+    sender: Sender::Operator,
+    period: None,
+    signals: &[Signal::new("action", 1, U8, 1.0, (1, 2), "")],
 };
 /// Controller → robot: liveness and protocol version.
 pub const CTRL_HEARTBEAT: MessageSpec = MessageSpec {
@@ -337,8 +393,24 @@ pub const ROBOT_STATUS: MessageSpec = MessageSpec {
     ],
 };
 
+/// Controller → operator: what the controller is doing (its state, why it stops, its overruns,
+/// the β in force).
+pub const CTRL_TELEMETRY: MessageSpec = MessageSpec {
+    id: 0x300,
+    name: "CTRL_TELEMETRY",
+    dlc: 7,
+    sender: Sender::Controller,
+    period: SLOW,
+    signals: &[
+        Signal::new("state", 1, U8, 1.0, (0, 2), ""),
+        Signal::new("stop_reason", 2, U8, 1.0, (0, 10), ""),
+        Signal::new("overruns", 3, U16, 1.0, (0, 65535), ""),
+        Signal::new("beta", 5, I16, FINE, (-10000, 10000), ""),
+    ],
+};
+
 /// Every message, by ascending identifier (arbitration priority).
-pub const MESSAGES: [MessageSpec; 16] = [
+pub const MESSAGES: [MessageSpec; 20] = [
     ESTOP_CMD,
     ESTOP_STATE,
     FAULT,
@@ -346,6 +418,9 @@ pub const MESSAGES: [MessageSpec; 16] = [
     ARM_CMD_A,
     ARM_CMD_B,
     GRIPPER_CMD,
+    RISK_CMD,
+    GOAL_CMD,
+    EPISODE_CMD,
     CTRL_HEARTBEAT,
     ODOM_XY,
     ODOM_YAW,
@@ -355,6 +430,7 @@ pub const MESSAGES: [MessageSpec; 16] = [
     JOINT_VEL_A,
     JOINT_VEL_B,
     ROBOT_STATUS,
+    CTRL_TELEMETRY,
 ];
 
 /// The index into [`MESSAGES`] of identifier `id`.
@@ -433,6 +509,38 @@ impl core::fmt::Display for FaultCode {
             Self::DriveFault => "drive fault",
             Self::LimitExceeded => "joint limit exceeded",
         })
+    }
+}
+
+/// What an [`EPISODE_CMD`] asks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EpisodeAction {
+    /// Start an episode.
+    Start = 1,
+    /// Stop the episode: the controller commands its safe stop until the next start.
+    Stop = 2,
+}
+
+/// Why the controller stops, in [`CTRL_TELEMETRY`] (0: it does not).
+pub mod stop_reason {
+    use crate::safety::StopReason;
+
+    /// The operator stopped the episode ([`super::EpisodeAction::Stop`]) or none was started.
+    pub const OPERATOR: u8 = 10;
+
+    /// The wire value of a safety layer's reason.
+    pub const fn code(r: StopReason) -> u8 {
+        match r {
+            StopReason::EStop => 1,
+            StopReason::Fault(_) => 2,
+            StopReason::NoState => 3,
+            StopReason::StaleState => 4,
+            StopReason::InvalidState => 5,
+            StopReason::CommandTimeout => 6,
+            StopReason::InvalidCommand => 7,
+            StopReason::Shutdown => 8,
+            StopReason::Controller => 9,
+        }
     }
 }
 

@@ -36,9 +36,18 @@ pub struct Step {
 
 impl<'b> Rig<'b> {
     pub fn new(bus: &'b Bus) -> Self {
+        Self::with_ctrl(bus, HsrCan::new(bus.attach().unwrap()))
+    }
+
+    /// A rig whose controller takes the operator's frames into an `Operator` of `cfg`.
+    pub fn with_operator(bus: &'b Bus, cfg: ramm_hal::operator::OperatorConfig) -> Self {
+        Self::with_ctrl(bus, HsrCan::new(bus.attach().unwrap()).with_operator(cfg))
+    }
+
+    fn with_ctrl(bus: &'b Bus, ctrl: HsrCan<Port<'b>>) -> Self {
         Self {
             bus,
-            ctrl: HsrCan::new(bus.attach().unwrap()),
+            ctrl,
             node: HsrNode::new(bus.attach().unwrap(), Q0),
             cycle: Cycle::new(SafetyConfig::HSR),
             now: Instant::ZERO,
