@@ -67,9 +67,9 @@ enum What {
     /// `cpu` preset's sizes unless overridden), for comparison with the same update in
     /// PyTorch (scripts/pytorch-anchor). Needs the `train` feature.
     Update {
-        /// Algorithm: ppo or dppo-wang.
-        #[arg(long, default_value = "dppo-wang")]
-        algo: String,
+        /// Algorithm and distortion.
+        #[arg(long, value_enum, default_value_t = crate::Algo::DppoWang)]
+        algo: crate::Algo,
         /// Envs (sequences) in the rollout.
         #[arg(long, default_value_t = 256)]
         envs: usize,
@@ -170,13 +170,19 @@ pub fn main(args: &Args) -> Result<()> {
         }
         What::Sim { envs, seconds } => envs.iter().try_for_each(|&n| sim(n, *seconds)),
         What::Update { algo, envs, steps, repeats, threads } => {
-            update(algo, *envs, *steps, *repeats, *threads)
+            update(*algo, *envs, *steps, *repeats, *threads)
         }
     }
 }
 
 #[cfg(feature = "train")]
-fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -> Result<()> {
+fn update(
+    algo: crate::Algo,
+    envs: usize,
+    steps: usize,
+    repeats: usize,
+    threads: i32,
+) -> Result<()> {
     use ramm_core::arch::Profile;
     use ramm_core::obs::Task;
     use ramm_sim::env::nav::NavTask;
@@ -186,7 +192,10 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
     ramm_train::keep_freed_memory();
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1 (the warm-up is not counted)");
     tch::set_num_threads(threads);
-    let (a, d) = runner::parse_algo(algo)?;
+    let (dppo, d) = algo.risk();
+    let a =
+        if dppo { ramm_train::config::Algorithm::Dppo } else { ramm_train::config::Algorithm::Ppo };
+    let algo = algo.name();
     let mut cfg = TrainConfig::preset(Task::Navigation, a, d, Profile::Cpu);
     cfg.runner.envs = envs;
     cfg.runner.steps_per_env = steps;
@@ -252,7 +261,7 @@ fn update(algo: &str, envs: usize, steps: usize, repeats: usize, threads: i32) -
 }
 
 #[cfg(not(feature = "train"))]
-fn update(_: &str, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
+fn update(_: crate::Algo, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
     anyhow::bail!(
         "`ramm bench update` needs the `train` feature (libtorch): . scripts/torch-env.sh first"
     )

@@ -137,6 +137,52 @@ fn task_parser() -> impl clap::builder::TypedValueParser<Value = Task> {
     .map(|s| Task::from_name(&s).expect("one of the possible values"))
 }
 
+/// `--algo`: the learning algorithm and the distortion of its advantage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Algo {
+    /// PPO with a scalar critic (no distortion).
+    Ppo,
+    /// Distributional PPO, risk-neutral.
+    #[value(alias = "dppo")]
+    DppoNeutral,
+    /// Distributional PPO, the Wang distortion (β in [−1, 1]).
+    DppoWang,
+    /// Distributional PPO, the CVaR distortion (β in [0.01, 1]).
+    DppoCvar,
+}
+
+#[cfg(feature = "train")]
+impl Algo {
+    /// Its command-line name (`dppo-wang`).
+    fn name(self) -> String {
+        use clap::ValueEnum;
+        self.to_possible_value().map_or_else(String::new, |v| v.get_name().to_string())
+    }
+
+    /// Whether it is DPPO, and the core's distortion of its advantage (PPO: neutral).
+    fn risk(self) -> (bool, ramm_core::risk::Distortion) {
+        use ramm_core::risk::Distortion;
+        match self {
+            Algo::Ppo => (false, Distortion::Neutral),
+            Algo::DppoNeutral => (true, Distortion::Neutral),
+            Algo::DppoWang => (true, Distortion::Wang),
+            Algo::DppoCvar => (true, Distortion::Cvar),
+        }
+    }
+}
+
+/// `--profile`: `cpu` or `paper`, parsed into the core's size profile.
+#[cfg(feature = "train")]
+fn profile_parser() -> impl clap::builder::TypedValueParser<Value = ramm_core::arch::Profile> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    use ramm_core::arch::Profile;
+    PossibleValuesParser::new([
+        PossibleValue::new("cpu").help("Sized for two CPU cores (LSTM 128, 256 envs)"),
+        PossibleValue::new("paper").help("The paper's sizes (LSTM 256, 4096 envs)"),
+    ])
+    .map(|s| if s == "paper" { Profile::Paper } else { Profile::Cpu })
+}
+
 /// A β on the command line: a finite number (negative ones written as they are, `-1`).
 fn finite_beta(s: &str) -> Result<f32, String> {
     let b: f32 = s.trim().parse().map_err(|e| format!("β {s:?}: {e}"))?;

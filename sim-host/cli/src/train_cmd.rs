@@ -43,12 +43,12 @@ pub struct Args {
     /// Task.
     #[arg(long, value_parser = crate::task_parser(), default_value = "nav")]
     task: ramm_core::obs::Task,
-    /// Algorithm: ppo, dppo-neutral, dppo-wang or dppo-cvar.
-    #[arg(long, default_value = "dppo-wang")]
-    algo: String,
-    /// Size profile of the networks and the run: cpu or paper.
-    #[arg(long, default_value = "cpu")]
-    profile: String,
+    /// Algorithm and distortion.
+    #[arg(long, value_enum, default_value_t = crate::Algo::DppoWang)]
+    algo: crate::Algo,
+    /// Size profile of the networks and the run.
+    #[arg(long, value_parser = crate::profile_parser(), default_value = "cpu")]
+    profile: ramm_core::arch::Profile,
     /// A TOML file whose fields replace the preset's.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -61,18 +61,12 @@ pub struct Args {
 
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
-    use anyhow::{Context, bail};
-    use ramm_core::arch::Profile;
-    use ramm_train::config::TrainConfig;
+    use anyhow::Context;
+    use ramm_train::config::{Algorithm, TrainConfig};
     use ramm_train::runner;
-    let task = a.task;
-    let profile = match a.profile.as_str() {
-        "cpu" => Profile::Cpu,
-        "paper" => Profile::Paper,
-        p => bail!("unknown profile {p:?}: cpu or paper"),
-    };
-    let (algo, distortion) = runner::parse_algo(&a.algo)?;
-    let mut cfg = TrainConfig::preset(task, algo, distortion, profile);
+    let (dppo, distortion) = a.algo.risk();
+    let algo = if dppo { Algorithm::Dppo } else { Algorithm::Ppo };
+    let mut cfg = TrainConfig::preset(a.task, algo, distortion, a.profile);
     if let Some(p) = &a.config {
         let text = ramm_host::input::read_to_string(p, ramm_host::input::Kind::Config)?;
         cfg = cfg.overlay(&text).with_context(|| p.display().to_string())?;

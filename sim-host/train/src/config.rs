@@ -337,18 +337,31 @@ impl TrainConfig {
         } else {
             Self::preset(Task::Navigation, Algorithm::Ppo, Distortion::Neutral, Profile::Cpu)
         };
-        base.overlay(text)
+        let c = overlay_with(&base, text, nest_flat_keys)?;
+        c.validate()?;
+        Ok(c)
     }
 
     /// This config with the fields a TOML document names replaced (tables merge field by field,
-    /// so `[pick]\nepisode_steps = 300` keeps the rest of `pick`), validated. A `[dppo]` table
-    /// makes a PPO config DPPO. Unknown fields are errors; the flat layout's keys are moved into
-    /// their tables first ([`nest_flat_keys`]).
+    /// so `[pick]\nepisode_steps = 300` keeps the rest of `pick`), validated. Unknown fields
+    /// are errors; the flat layout's keys are moved into their tables first
+    /// ([`nest_flat_keys`]).
     ///
     /// # Errors
-    /// [`ConfigError`] with the parser's message or the first validation failure.
+    /// [`ConfigError`] with the parser's message or the first validation failure; a `[dppo]`
+    /// table over a PPO config (the algorithm is the preset's, `--algo`).
     pub fn overlay(&self, text: &str) -> Result<Self, ConfigError> {
-        let c = overlay_with(self, text, nest_flat_keys)?;
+        let ppo = self.dppo.is_none();
+        let c = overlay_with(self, text, |top, base| {
+            if ppo && top.contains_key("dppo") && !top.contains_key("algorithm") {
+                return Err(ConfigError(
+                    "a [dppo] table configures DPPO's critic, but this config is PPO (--algo \
+                     ppo): choose a DPPO algorithm or drop the table"
+                        .into(),
+                ));
+            }
+            nest_flat_keys(top, base)
+        })?;
         c.validate()?;
         Ok(c)
     }
@@ -735,14 +748,18 @@ mod tests {
         assert_eq!(fixed.ppo.schedule, LrSchedule::Fixed);
         let kl = fixed.overlay("[ppo.schedule.adaptive]\ndesired_kl = 0.02").unwrap();
         assert_eq!(kl.ppo.schedule, LrSchedule::Adaptive { desired_kl: 0.02 });
-        // A `[dppo]` table turns PPO into DPPO, its missing fields the paper's.
+        // A `[dppo]` table does not turn PPO into DPPO (the algorithm is the preset's); a saved
+        // DPPO config loads with its table, the missing fields the paper's.
         let ppo =
             TrainConfig::preset(Task::Pick, Algorithm::Ppo, Distortion::Neutral, Profile::Cpu);
-        let neutral = ppo.overlay("[dppo]\ndistortion = \"neutral\"\nquantiles = 64").unwrap();
-        assert_eq!(
-            neutral.dppo,
-            Some(DppoConfig { distortion: Distortion::Neutral, quantiles: 64, sr_lambda: 0.95 })
+        assert!(
+            ppo.overlay("[dppo]\nquantiles = 64").unwrap_err().0.contains("this config is PPO")
         );
+        let mut saved = ppo.clone();
+        saved.dppo =
+            Some(DppoConfig { distortion: Distortion::Neutral, quantiles: 64, sr_lambda: 0.95 });
+        let text = saved.to_toml().unwrap().replace("sr_lambda = 0.95\n", "");
+        assert_eq!(TrainConfig::from_toml(&text).unwrap(), saved);
     }
 
     /// Every field in the flat layout, as a run saved it before the tables.
@@ -835,8 +852,8 @@ max = 0.0
         assert_eq!(ppo.overlay("quantiles = 64\nsr_lambda = 0.5").unwrap(), ppo);
         let d = ppo.overlay("algorithm = \"dppo\"").unwrap();
         assert_eq!((d.algorithm(), d.distortion()), (Algorithm::Dppo, Distortion::Neutral));
-        let mixed = ppo.overlay("threads = 1\n[dppo]\ndistortion = \"neutral\"").unwrap();
-        assert_eq!(mixed.algorithm(), Algorithm::Dppo);
+        let mixed = d.overlay("threads = 1\n[dppo]\nquantiles = 8").unwrap();
+        assert_eq!((mixed.runner.threads, mixed.critic_outputs()), (1, 8));
         let fixed = base.overlay("[ppo]\nschedule = \"fixed\"").unwrap();
         assert_eq!(fixed.overlay("desired_kl = 0.05").unwrap().ppo.schedule, LrSchedule::Fixed);
         assert!(base.overlay("desired_kl = -1").unwrap_err().0.contains("desired_kl"));

@@ -19,7 +19,7 @@ use super::export::{self, Origin};
 use super::log::{self, Row};
 use super::normaliser::Normaliser;
 use super::ppo::Learner;
-use anyhow::{Context, Result, bail, ensure};
+use anyhow::{Context, Result, ensure};
 use ramm_core::arch::PolicySpec;
 use ramm_core::obs::{Role, Task};
 use ramm_core::weights::RiskInfo;
@@ -329,19 +329,6 @@ pub fn load_critic(dir: &Path) -> Result<(TrainConfig, tch::nn::VarStore, super:
     checkpoint::restore(&vs, &map, &path)?;
     critic.norm.set(&st.critic_norm);
     Ok((cfg, vs, critic))
-}
-
-/// `nav-dppo-wang`-style names of the runs the CLI knows, with their algorithm and distortion.
-pub fn parse_algo(s: &str) -> Result<(super::config::Algorithm, ramm_core::risk::Distortion)> {
-    use super::config::Algorithm;
-    use ramm_core::risk::Distortion;
-    Ok(match s {
-        "ppo" => (Algorithm::Ppo, Distortion::Neutral),
-        "dppo" | "dppo-neutral" => (Algorithm::Dppo, Distortion::Neutral),
-        "dppo-wang" => (Algorithm::Dppo, Distortion::Wang),
-        "dppo-cvar" => (Algorithm::Dppo, Distortion::Cvar),
-        other => bail!("unknown algorithm {other:?}: ppo, dppo-neutral, dppo-wang or dppo-cvar"),
-    })
 }
 
 /// The distortion's name (for messages).
