@@ -253,3 +253,94 @@ fn the_student_drives_the_virtual_robot_over_can() {
     assert_eq!(robot.receiver_stats().lost + robot.stats().rx_rejected, 0);
     assert_eq!(node.stats().rejected, 0, "every command the HAL sent was valid on the wire");
 }
+
+/// The operator's station drives the run over the same bus: nothing moves before its episode
+/// start; then the student runs with the operator's goal (sent in the episode frame, seen in the
+/// base frame) and β (`hal/tests/operator_link.rs` has the refusals); when the station goes quiet
+/// the β falls back to the configured one and, the goal lapsing, the controller stops.
+#[test]
+fn the_operator_starts_the_episode_and_sets_beta_over_can() {
+    use embedded_can::blocking::Can;
+    use ramm_hal::can::{CanFrame, HsrCan};
+    use ramm_hal::node::HsrNode;
+    use ramm_hal::operator::OperatorConfig;
+    use ramm_hal::protocol::{self, EpisodeAction, Message, Packet};
+    use ramm_hal::vbus::Bus;
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
+    let bus = Bus::new();
+    let cfg = OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
+    let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
+    let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
+    let mut station = bus.attach().unwrap();
+    let mut seq = [0u8; 3];
+    let mut send = |station: &mut ramm_hal::vbus::Port<'_>, k: usize, message: Message| {
+        seq[k] = seq[k].wrapping_add(1);
+        let frame: CanFrame = protocol::encode(&Packet { seq: seq[k], message }).unwrap();
+        station.transmit(&frame).unwrap();
+    };
+    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut depth = vec![3.0; DEPTH_LEN];
+    let mut now = Instant::from_micros(1_000_000);
+    let goal = Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) };
+    let mut odom = Odometry::default();
+    let (mut betas, mut stops, mut moving_before_start) = (Vec::new(), 0, false);
+    for k in 0..120u64 {
+        bus.set_time(now);
+        node.step(now);
+        while station.receive().is_ok() {} // the station reads nothing back here
+        if k < 60 && k % 3 == 0 {
+            send(&mut station, 1, goal);
+            send(&mut station, 0, Message::RiskCmd { beta: 0.5 });
+        }
+        if k == 10 {
+            send(&mut station, 2, Message::EpisodeCmd { action: EpisodeAction::Start });
+        }
+        let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
+        depth[0] = 3.0 + (depth_stamp / 100_000 % 100) as f32 * 1e-3;
+        let op = robot.operator_mut().unwrap();
+        let start = op.take_start();
+        let beta = op.beta(now);
+        if start {
+            cycle.start_episode();
+            odom = Odometry::default();
+        }
+        match op.task_input(now, ramm_core::obs::Task::Navigation, &odom) {
+            Some(task) => {
+                let input = TickInput {
+                    task,
+                    depth: &depth,
+                    depth_stamp: Instant::from_micros(depth_stamp),
+                    episode_start: start,
+                };
+                let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now, f, beta));
+                if let Some(o) = r.sensed.odom {
+                    odom = o.value;
+                }
+                if let Some(c) = r.command.filter(|c| c.mode == Mode::Policy) {
+                    betas.push((k, c.beta));
+                }
+            }
+            None => {
+                let s = cycle.sense(now, &mut robot);
+                cycle.actuate(now, &mut robot, None, s.joints.as_ref());
+                stops += 1;
+                moving_before_start |= k < 10 && node.twist().to_array().iter().any(|v| *v != 0.0);
+            }
+        }
+        now += PERIOD;
+    }
+    assert!(!moving_before_start, "nothing moves before the episode starts");
+    let first = betas.first().map(|b| b.0);
+    assert_eq!(first, Some(11), "the student runs from the tick after the start: {betas:?}");
+    assert!(betas.iter().all(|&(_, b)| b == 0.5), "the operator's β throughout: {betas:?}");
+    // The last goal and β frames went out at tick 57; both lapse 500 ms (15 ticks) later and
+    // the controller stops (no goal, no task input): policy ticks end by tick 72.
+    let last = betas.last().unwrap().0;
+    assert!((70..=73).contains(&last), "policy ticks end when the goal lapses: {last}");
+    assert!(stops >= 11 + 120 - 74, "stopped before the start and after the lapse: {stops}");
+    let s = *robot.operator().unwrap().stats();
+    assert_eq!((s.risk_accepted, s.starts, s.goal_timeouts, s.risk_timeouts), (20, 1, 1, 1));
+    assert_eq!(robot.operator_mut().unwrap().beta(now), 0.0, "the configured β after the lapse");
+    assert_eq!(node.stats().rejected, 0);
+}
