@@ -5,49 +5,13 @@
 
 mod common;
 
-use common::Rig;
-use embedded_can::blocking::Can;
+use common::{Rig, Station};
 use ramm_core::obs::{Task, TaskInput};
-use ramm_hal::can::CanFrame;
 use ramm_hal::can::Telemetry;
 use ramm_hal::operator::OperatorConfig;
-use ramm_hal::protocol::{self, EpisodeAction, Message, NodeMode, Packet, stop_reason};
+use ramm_hal::protocol::{EpisodeAction, Message, NodeMode, stop_reason};
 use ramm_hal::units::Metres;
-use ramm_hal::vbus::{Bus, Port};
-
-/// The operator's station: sends its frames with their own counters.
-struct Station<'b> {
-    port: Port<'b>,
-    seq: [u8; 3],
-}
-
-impl Station<'_> {
-    fn send(&mut self, message: Message) {
-        let k = match message {
-            Message::RiskCmd { .. } => 0,
-            Message::GoalCmd { .. } => 1,
-            _ => 2,
-        };
-        self.seq[k] = self.seq[k].wrapping_add(1);
-        self.send_with(self.seq[k], message);
-    }
-    fn send_with(&mut self, seq: u8, message: Message) {
-        let frame: CanFrame = protocol::encode(&Packet { seq, message }).unwrap();
-        self.port.transmit(&frame).unwrap();
-    }
-    /// The telemetry frames received since the last call.
-    fn telemetry(&mut self) -> Vec<Message> {
-        let mut out = Vec::new();
-        while let Ok(f) = self.port.receive() {
-            if let Ok(p) = protocol::decode(&f)
-                && matches!(p.message, Message::CtrlTelemetry { .. })
-            {
-                out.push(p.message);
-            }
-        }
-        out
-    }
-}
+use ramm_hal::vbus::Bus;
 
 /// A CVaR policy's β range, its risk-neutral end as the default.
 fn cvar() -> OperatorConfig {
@@ -58,7 +22,7 @@ fn cvar() -> OperatorConfig {
 fn beta_reaches_the_controller_within_the_policys_range_and_lapses_to_the_default() {
     let bus = Bus::new();
     let mut rig = Rig::with_operator(&bus, cvar());
-    let mut op = Station { port: bus.attach().unwrap(), seq: [0; 3] };
+    let mut op = Station::new(&bus);
     rig.run(3);
     op.send(Message::RiskCmd { beta: 0.2 });
     rig.run(1);
@@ -87,7 +51,7 @@ fn beta_reaches_the_controller_within_the_policys_range_and_lapses_to_the_defaul
 fn the_goal_and_the_episode_give_a_task_input_in_the_base_frame_and_telemetry_comes_back() {
     let bus = Bus::new();
     let mut rig = Rig::with_operator(&bus, cvar());
-    let mut op = Station { port: bus.attach().unwrap(), seq: [0; 3] };
+    let mut op = Station::new(&bus);
     rig.ctrl.set_telemetry(Telemetry { stop_reason: 0, overruns: 3, beta: 1.0 });
     op.send(Message::GoalCmd { x: Metres(3.0), y: Metres(0.5), z: Metres(0.8) });
     let mut step = rig.run(2).pop().unwrap();

@@ -260,11 +260,10 @@ fn the_student_drives_the_virtual_robot_over_can() {
 /// the β falls back to the configured one and, the goal lapsing, the controller stops.
 #[test]
 fn the_operator_starts_the_episode_and_sets_beta_over_can() {
-    use embedded_can::blocking::Can;
-    use ramm_hal::can::{CanFrame, HsrCan};
+    use ramm_hal::can::HsrCan;
     use ramm_hal::node::HsrNode;
     use ramm_hal::operator::OperatorConfig;
-    use ramm_hal::protocol::{self, EpisodeAction, Message, Packet};
+    use ramm_hal::protocol::{EpisodeAction, Message};
     use ramm_hal::vbus::Bus;
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
@@ -272,13 +271,7 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     let cfg = OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
     let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
     let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
-    let mut station = bus.attach().unwrap();
-    let mut seq = [0u8; 3];
-    let mut send = |station: &mut ramm_hal::vbus::Port<'_>, k: usize, message: Message| {
-        seq[k] = seq[k].wrapping_add(1);
-        let frame: CanFrame = protocol::encode(&Packet { seq: seq[k], message }).unwrap();
-        station.transmit(&frame).unwrap();
-    };
+    let mut station = common::Station::new(&bus);
     let mut cycle = Cycle::new(SafetyConfig::HSR);
     let mut depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
@@ -288,13 +281,13 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     for k in 0..120u64 {
         bus.set_time(now);
         node.step(now);
-        while station.receive().is_ok() {} // the station reads nothing back here
+        station.telemetry(); // drained: its receive queue is bounded
         if k < 60 && k % 3 == 0 {
-            send(&mut station, 1, goal);
-            send(&mut station, 0, Message::RiskCmd { beta: 0.5 });
+            station.send(goal);
+            station.send(Message::RiskCmd { beta: 0.5 });
         }
         if k == 10 {
-            send(&mut station, 2, Message::EpisodeCmd { action: EpisodeAction::Start });
+            station.send(Message::EpisodeCmd { action: EpisodeAction::Start });
         }
         let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
         depth[0] = 3.0 + (depth_stamp / 100_000 % 100) as f32 * 1e-3;

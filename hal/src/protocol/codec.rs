@@ -300,7 +300,9 @@ impl Message {
                     _ => return None,
                 },
             },
-            0x180 => Message::CtrlHeartbeat { version: byte(0), state: ctrl_state(byte(1))? },
+            0x180 => {
+                Message::CtrlHeartbeat { version: byte(0), state: CtrlState::from_raw(byte(1))? }
+            }
             0x200 => Message::OdomXy { x: Metres(phys(0)), y: Metres(phys(1)) },
             0x201 => Message::OdomYaw { yaw: Radians(phys(0)) },
             0x202 => Message::OdomTwist { twist: twist() },
@@ -334,7 +336,7 @@ impl Message {
                 rejected: byte(3),
             },
             0x300 => Message::CtrlTelemetry {
-                state: ctrl_state(byte(0))?,
+                state: CtrlState::from_raw(byte(0))?,
                 stop_reason: byte(1),
                 overruns: raw.get(2).copied().unwrap_or(0) as u16,
                 beta: phys(3),
@@ -342,15 +344,6 @@ impl Message {
             _ => return None,
         })
     }
-}
-
-const fn ctrl_state(v: u8) -> Option<CtrlState> {
-    Some(match v {
-        0 => CtrlState::Starting,
-        1 => CtrlState::Running,
-        2 => CtrlState::SafeStop,
-        _ => return None,
-    })
 }
 
 const fn gripper_raw(g: Gripper) -> u8 {

@@ -555,6 +555,18 @@ pub enum CtrlState {
     SafeStop = 2,
 }
 
+impl CtrlState {
+    /// From the wire value.
+    pub const fn from_raw(v: u8) -> Option<Self> {
+        Some(match v {
+            0 => Self::Starting,
+            1 => Self::Running,
+            2 => Self::SafeStop,
+            _ => return None,
+        })
+    }
+}
+
 /// The robot's mode in [`ROBOT_STATUS`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NodeMode {

@@ -1,10 +1,13 @@
 //! A controller and a simulated HSR node on one virtual bus, ticked at 30 Hz in bus time.
 #![allow(dead_code)]
 
+use embedded_can::blocking::Can;
 use ramm_core::action::{Gripper, Setpoint};
+use ramm_hal::can::CanFrame;
 use ramm_hal::can::HsrCan;
 use ramm_hal::cycle::{Cycle, Sensed};
 use ramm_hal::node::HsrNode;
+use ramm_hal::protocol::{self, Message, Packet};
 use ramm_hal::safety::{SafetyConfig, Verdict};
 use ramm_hal::units::{Instant, PERIOD};
 use ramm_hal::vbus::{Bus, Port};
@@ -102,4 +105,48 @@ impl<'b> Rig<'b> {
 /// Ticks a base at `v` needs to stop under the HSR's 1.6 m/s² (plus one for the last partial).
 pub fn braking_ticks(v: f32) -> usize {
     (v / 1.6 / PERIOD.as_secs_f32()).ceil() as usize + 1
+}
+
+/// The operator's station on the bus: sends β, goal and episode frames, each kind with its own
+/// sequence counter, and reads the controller's telemetry.
+pub struct Station<'b> {
+    pub port: Port<'b>,
+    /// The last counter sent per kind: β, goal, episode.
+    pub seq: [u8; 3],
+}
+
+impl<'b> Station<'b> {
+    pub fn new(bus: &'b Bus) -> Self {
+        Self { port: bus.attach().unwrap(), seq: [0; 3] }
+    }
+
+    /// Sends `message` with the next counter of its kind.
+    pub fn send(&mut self, message: Message) {
+        let k = match message {
+            Message::RiskCmd { .. } => 0,
+            Message::GoalCmd { .. } => 1,
+            _ => 2,
+        };
+        self.seq[k] = self.seq[k].wrapping_add(1);
+        self.send_with(self.seq[k], message);
+    }
+
+    /// Sends `message` with counter `seq`.
+    pub fn send_with(&mut self, seq: u8, message: Message) {
+        let frame: CanFrame = protocol::encode(&Packet { seq, message }).unwrap();
+        self.port.transmit(&frame).unwrap();
+    }
+
+    /// The telemetry frames received since the last call (every other frame is dropped).
+    pub fn telemetry(&mut self) -> Vec<Message> {
+        let mut out = Vec::new();
+        while let Ok(f) = self.port.receive() {
+            if let Ok(p) = protocol::decode(&f)
+                && matches!(p.message, Message::CtrlTelemetry { .. })
+            {
+                out.push(p.message);
+            }
+        }
+        out
+    }
 }
