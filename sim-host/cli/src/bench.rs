@@ -192,9 +192,7 @@ fn update(
     ramm_train::keep_freed_memory();
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1 (the warm-up is not counted)");
     tch::set_num_threads(threads);
-    let (dppo, d) = algo.risk();
-    let a =
-        if dppo { ramm_train::config::Algorithm::Dppo } else { ramm_train::config::Algorithm::Ppo };
+    let (a, d) = algo.risk();
     let algo = algo.name();
     let mut cfg = TrainConfig::preset(Task::Navigation, a, d, Profile::Cpu);
     cfg.runner.envs = envs;

@@ -159,14 +159,15 @@ impl Algo {
         self.to_possible_value().map_or_else(String::new, |v| v.get_name().to_string())
     }
 
-    /// Whether it is DPPO, and the core's distortion of its advantage (PPO: neutral).
-    fn risk(self) -> (bool, ramm_core::risk::Distortion) {
+    /// The trainer's algorithm and the core's distortion of its advantage (PPO: neutral).
+    fn risk(self) -> (ramm_train::config::Algorithm, ramm_core::risk::Distortion) {
         use ramm_core::risk::Distortion;
+        use ramm_train::config::Algorithm;
         match self {
-            Algo::Ppo => (false, Distortion::Neutral),
-            Algo::DppoNeutral => (true, Distortion::Neutral),
-            Algo::DppoWang => (true, Distortion::Wang),
-            Algo::DppoCvar => (true, Distortion::Cvar),
+            Algo::Ppo => (Algorithm::Ppo, Distortion::Neutral),
+            Algo::DppoNeutral => (Algorithm::Dppo, Distortion::Neutral),
+            Algo::DppoWang => (Algorithm::Dppo, Distortion::Wang),
+            Algo::DppoCvar => (Algorithm::Dppo, Distortion::Cvar),
         }
     }
 }

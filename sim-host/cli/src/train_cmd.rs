@@ -62,10 +62,9 @@ pub struct Args {
 pub fn main(a: &Args) -> anyhow::Result<()> {
     ramm_train::keep_freed_memory();
     use anyhow::Context;
-    use ramm_train::config::{Algorithm, TrainConfig};
+    use ramm_train::config::TrainConfig;
     use ramm_train::runner;
-    let (dppo, distortion) = a.algo.risk();
-    let algo = if dppo { Algorithm::Dppo } else { Algorithm::Ppo };
+    let (algo, distortion) = a.algo.risk();
     let mut cfg = TrainConfig::preset(a.task, algo, distortion, a.profile);
     if let Some(p) = &a.config {
         let text = ramm_host::input::read_to_string(p, ramm_host::input::Kind::Config)?;

@@ -526,10 +526,7 @@ pub fn distill(cfg: DistillConfig, opts: &Options) -> Result<PathBuf> {
     }
     let (blob, manifest) = (teacher.blob(), teacher.manifest());
     let risk = manifest.risk;
-    if cfg.runner.threads > 0 {
-        tch::set_num_threads(cfg.runner.threads as i32);
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.runner.threads).build_global();
-    }
+    super::runner::set_threads(&cfg.runner);
     let beta = BetaSampling { distortion: risk.distortion, min: risk.beta_min, max: risk.beta_max };
     match cfg.task {
         Task::Navigation => {

@@ -14,7 +14,7 @@
 //! restored curriculum levels; their seed is derived from the resumed iteration.
 
 use super::checkpoint;
-use super::config::{TrainConfig, distortion_name};
+use super::config::{RunnerConfig, TrainConfig, distortion_name};
 use super::export::{self, Origin};
 use super::log::{self, Row};
 use super::normaliser::Normaliser;
@@ -70,6 +70,15 @@ pub struct RunState {
     levels: Vec<u32>,
 }
 
+/// libtorch's and rayon's global pool to `runner.threads` (0 leaves both at all cores):
+/// training and distillation alike.
+pub fn set_threads(runner: &RunnerConfig) {
+    if runner.threads > 0 {
+        tch::set_num_threads(runner.threads as i32);
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(runner.threads).build_global();
+    }
+}
+
 /// The teacher spec of a config.
 pub fn teacher_spec(cfg: &TrainConfig) -> PolicySpec {
     PolicySpec::new(cfg.task, Role::Teacher, cfg.model.profile)
@@ -112,10 +121,7 @@ pub fn train(cfg: TrainConfig, opts: &Options) -> Result<Summary> {
         // The config that runs: on resume the saved one, whatever the command line said.
         eprintln!("ramm train: {} → {}", describe(&cfg), opts.dir.display());
     }
-    if cfg.runner.threads > 0 {
-        tch::set_num_threads(cfg.runner.threads as i32);
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.runner.threads).build_global();
-    }
+    set_threads(&cfg.runner);
     match cfg.task {
         Task::Navigation => {
             let tasks = NavTask::many(&cfg.nav, cfg.runner.envs);
