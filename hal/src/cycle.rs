@@ -198,12 +198,26 @@ impl Cycle {
         R: BaseDrive + ArmDrive + GripperDrive,
     {
         match command {
-            Some(c) if matches!(c.mode, Mode::Safe(_)) => {
-                let verdict = self.safety.hold(now, measured);
-                self.send(now, robot, verdict)
-            }
+            Some(c) if matches!(c.mode, Mode::Safe(_)) => self.hold(now, robot, measured),
             c => self.actuate(now, robot, c.map(|c| &c.setpoint), measured),
         }
+    }
+
+    /// Sends the safety layer's stop at once: zero twist, the arm held where it is measured
+    /// ([`Safety::hold`](crate::safety::Safety::hold)). For a controller that decides not to
+    /// move (its safe command; no episode or goal), unlike [`Cycle::actuate`] with no command,
+    /// which keeps the last setpoint until the command timeout.
+    pub fn hold<R>(
+        &mut self,
+        now: Instant,
+        robot: &mut R,
+        measured: Option<&Stamped<JointState>>,
+    ) -> Verdict
+    where
+        R: BaseDrive + ArmDrive + GripperDrive,
+    {
+        let verdict = self.safety.hold(now, measured);
+        self.send(now, robot, verdict)
     }
 
     fn send<R>(&mut self, now: Instant, robot: &mut R, verdict: Verdict) -> Verdict

@@ -9,12 +9,13 @@
 //! | [`limits`] | the HSR envelope from `hsr_facts.yaml` | ✓ |
 //! | [`kinematics`] | arm forward kinematics to the end effector | ✓ |
 //! | [`protocol`] | the ramm CAN protocol: message specs, codec, sequence counters | ✓ |
-//! | [`can`] | frame type, [`CanLink`](can::CanLink), the controller-side driver [`HsrCan`](can::HsrCan), candump records | ✓ |
+//! | [`can`] | frame type, [`CanLink`](can::CanLink), the controller-side driver [`HsrCan`](can::HsrCan), the interrupt-fed [`QueuedLink`](can::QueuedLink), candump records | ✓ |
 //! | [`node`] | a simulated HSR drive/arm node (the robot side of the protocol) | ✓ |
 //! | [`vbus`] | an in-process virtual CAN bus with fault injection | ✓ |
 //! | [`safety`] | the safety layer every command passes through | ✓ |
 //! | [`schedule`] | the drift-free 30 Hz schedule and its overrun rule; a manual clock | ✓ |
 //! | [`cycle`] | one control tick through the device traits (sense → policy → safety → actuate) | ✓ |
+//! | [`operator`], [`session`] | β, goal and episodes from the operator's frames; a cycle run by them | ✓ |
 //! | [`sim`] | the sim backend over any [`SimWorld`](sim::SimWorld) | ✓ |
 //! | `mock` | a recording mock robot (feature `std`) | |
 //! | `runner`, `rt` | the real-time runner, `SCHED_FIFO`/`mlockall` (feature `std`) | |
@@ -55,6 +56,7 @@ pub mod operator;
 pub mod protocol;
 pub mod safety;
 pub mod schedule;
+pub mod session;
 pub mod sim;
 pub mod types;
 pub mod units;

@@ -263,7 +263,9 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     use ramm_hal::can::HsrCan;
     use ramm_hal::node::HsrNode;
     use ramm_hal::operator::OperatorConfig;
+    use ramm_core::obs::Task;
     use ramm_hal::protocol::{EpisodeAction, Message};
+    use ramm_hal::session::Session;
     use ramm_hal::vbus::Bus;
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
@@ -272,11 +274,10 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
     let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
     let mut station = common::Station::new(&bus);
-    let mut cycle = Cycle::new(SafetyConfig::HSR);
+    let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
     let mut depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
     let goal = Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) };
-    let mut odom = Odometry::default();
     let (mut betas, mut stops, mut moving_before_start) = (Vec::new(), 0, false);
     for k in 0..120u64 {
         bus.set_time(now);
@@ -291,36 +292,23 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
         }
         let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
         depth[0] = 3.0 + (depth_stamp / 100_000 % 100) as f32 * 1e-3;
-        let op = robot.operator_mut().unwrap();
-        let start = op.take_start();
-        let beta = op.beta(now);
-        if start {
-            cycle.start_episode();
-            odom = Odometry::default();
-        }
-        match op.task_input(now, ramm_core::obs::Task::Navigation, &odom) {
-            Some(task) => {
-                let input = TickInput {
-                    task,
-                    depth: &depth,
-                    depth_stamp: Instant::from_micros(depth_stamp),
-                    episode_start: start,
-                };
-                let r = cycle.tick(now, &mut robot, &input, |f| ctl.tick(now, f, beta));
-                if let Some(o) = r.sensed.odom {
-                    odom = o.value;
-                }
-                if let Some(c) = r.command.filter(|c| c.mode == Mode::Policy) {
-                    betas.push((k, c.beta));
-                }
-            }
+        let r = session.tick(
+            now,
+            &mut robot,
+            &depth,
+            Instant::from_micros(depth_stamp),
+            |f, beta| ctl.tick(now, f, beta),
+        );
+        match r.command {
+            Some(c) if c.mode == Mode::Policy => betas.push((k, c.beta)),
+            Some(_) => {}
             None => {
-                let s = cycle.sense(now, &mut robot);
-                cycle.actuate(now, &mut robot, None, s.joints.as_ref());
+                assert!(r.verdict.base_stopped(), "no policy, no motion: {:?}", r.verdict);
                 stops += 1;
                 moving_before_start |= k < 10 && node.twist().to_array().iter().any(|v| *v != 0.0);
             }
         }
+        assert_eq!(r.started, k == 11, "the start is taken at the tick after its frame");
         now += PERIOD;
     }
     assert!(!moving_before_start, "nothing moves before the episode starts");

@@ -67,6 +67,8 @@ impl Error for HsrCanError {
             HsrCanError::BusOff => ErrorKind::BusOff,
             HsrCanError::Link(LinkFault::NoFrame) => ErrorKind::Timeout,
             HsrCanError::Link(LinkFault::BusOff) => ErrorKind::BusOff,
+            // A dropped frame may have been an episode stop or a robot fault: latch a stop.
+            HsrCanError::Link(LinkFault::RxOverrun) => ErrorKind::Other,
             HsrCanError::Link(_) => ErrorKind::Bus,
             HsrCanError::Protocol(p) => p.kind(),
             HsrCanError::RobotFault(c) if c.latched() => ErrorKind::Fault,
@@ -90,6 +92,9 @@ impl core::fmt::Display for HsrCanError {
             HsrCanError::Link(LinkFault::BusOff) => f.write_str("CAN link: bus-off"),
             HsrCanError::Link(LinkFault::TxFull) => f.write_str("CAN link: transmit queue full"),
             HsrCanError::Link(LinkFault::Io) => f.write_str("CAN link: I/O error"),
+            HsrCanError::Link(LinkFault::RxOverrun) => {
+                f.write_str("CAN link: received frames were dropped (receive queue full)")
+            }
             HsrCanError::Protocol(p) => write!(f, "CAN protocol: {p}"),
             HsrCanError::RobotFault(c) => write!(f, "robot fault: {c}"),
             HsrCanError::EStop => f.write_str("the robot engaged its e-stop"),
@@ -528,6 +533,12 @@ impl<L: CanLink> Poll for HsrCan<L> {
                         self.note(HsrCanError::Link(LinkFault::ErrorFrame(
                             embedded_can::ErrorKind::Other,
                         )));
+                    }
+                    // Frames were lost before us; those still queued are good: read on (a
+                    // link that stopped here would stay full, and report the overrun forever).
+                    LinkFault::RxOverrun => {
+                        self.stats.rx_errors += 1;
+                        self.note(HsrCanError::Link(LinkFault::RxOverrun));
                     }
                     fault => {
                         self.stats.rx_errors += 1;

@@ -18,6 +18,9 @@ pub enum LinkFault {
     BusOff,
     /// The transmit queue is full.
     TxFull,
+    /// Received frames were dropped before the controller read them (its receive queue was
+    /// full): any of them may have been a stop.
+    RxOverrun,
     /// Any other I/O error.
     Io,
 }

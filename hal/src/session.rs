@@ -1,0 +1,111 @@
+//! [`Session`]: a controller run by the operator's station over CAN, one tick at a time.
+//!
+//! The operator's frames ([`crate::operator`]) decide each tick: an episode starts on a Start
+//! frame (the policy's memory and the episode frame are reset at that tick), β is the operator's
+//! while fresh and the configured default otherwise, and the policy runs only while an episode
+//! runs and a fresh goal is in force. Otherwise the tick still services the robot and sends the
+//! safety layer's stop at once ([`Cycle::hold`]: not the last setpoint until the command
+//! timeout), so the robot never moves without a running episode and a fresh goal.
+//!
+//! ```text
+//! Start? ─▶ reset episode frame ─▶ goal fresh and episode running? ─yes─▶ Cycle::tick(policy(frame, β))
+//!                                                                  └─no──▶ Cycle::sense + Cycle::hold
+//! ```
+//!
+//! The host tests (`hal/tests/sim_loop.rs`) and the firmware (`firmware/src/bin/hal-loop.rs`)
+//! run this same code.
+
+use crate::can::{CanLink, HsrCan};
+use crate::cycle::{Cycle, Sensed, TickInput};
+use crate::safety::Verdict;
+use crate::types::Odometry;
+use crate::units::Instant;
+use ramm_core::control::{Command, SensorFrame};
+use ramm_core::obs::Task;
+
+/// What one [`Session::tick`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SessionReport {
+    /// What the sensors gave.
+    pub sensed: Sensed,
+    /// The policy's command (`None`: the policy did not run this tick).
+    pub command: Option<Command>,
+    /// What was sent.
+    pub verdict: Verdict,
+    /// The β in force (the operator's, or the default).
+    pub beta: f32,
+    /// This tick started an episode.
+    pub started: bool,
+}
+
+/// A [`Cycle`] whose episodes, goal and β come from the operator (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Session {
+    cycle: Cycle,
+    task: Task,
+    /// The base's pose in the episode frame, as last measured.
+    odom: Odometry,
+}
+
+impl Session {
+    /// A session running `task` through `cycle`.
+    pub fn new(cycle: Cycle, task: Task) -> Self {
+        Self { cycle, task, odom: Odometry::default() }
+    }
+
+    /// The cycle (its safety layer and counters).
+    pub fn cycle(&self) -> &Cycle {
+        &self.cycle
+    }
+
+    /// The cycle, mutably (an operator reset of the safety layer).
+    pub fn cycle_mut(&mut self) -> &mut Cycle {
+        &mut self.cycle
+    }
+
+    /// One tick at `now`: `policy` gets the sensor frame and the β in force when it runs.
+    /// A robot without an [`Operator`](crate::operator::Operator) never runs the policy.
+    pub fn tick<L, P>(
+        &mut self,
+        now: Instant,
+        robot: &mut HsrCan<L>,
+        depth: &[f32],
+        depth_stamp: Instant,
+        policy: P,
+    ) -> SessionReport
+    where
+        L: CanLink,
+        P: FnOnce(&SensorFrame<'_>, f32) -> Command,
+    {
+        let (started, beta, task) = match robot.operator_mut() {
+            Some(op) => {
+                let started = op.take_start();
+                if started {
+                    self.odom = Odometry::default();
+                }
+                let beta = op.beta(now);
+                (started, beta, op.task_input(now, self.task, &self.odom))
+            }
+            None => (false, 0.0, None),
+        };
+        if started {
+            self.cycle.start_episode();
+        }
+        let (sensed, command, verdict) = match task {
+            Some(task) => {
+                let input = TickInput { task, depth, depth_stamp, episode_start: started };
+                let r = self.cycle.tick(now, robot, &input, |f| policy(f, beta));
+                (r.sensed, r.command, r.verdict)
+            }
+            None => {
+                let sensed = self.cycle.sense(now, robot);
+                let verdict = self.cycle.hold(now, robot, sensed.joints.as_ref());
+                (sensed, None, verdict)
+            }
+        };
+        if let Some(o) = sensed.odom {
+            self.odom = o.value;
+        }
+        SessionReport { sensed, command, verdict, beta, started }
+    }
+}
