@@ -7,6 +7,9 @@
 #     here — must run and fit the same budgets (its f32 weights alone are 6.9 MB);
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
 #     raw policy actions equal the same golden lines;
+#   - hal-loop on mps2-an386: the student inside the HAL (Session, Cycle, Safety, HsrCan over the
+#     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus;
+#     its own checks must pass (exit code 0 and "hal-loop: PASS");
 #   - panic-check (negative control): a panic must make QEMU exit non-zero;
 #   - image-check (negative control): a manifest that does not describe the blob in flash is
 #     refused before the policy steps (the RTIC app loads through the same check).
@@ -185,6 +188,21 @@ echo "firmware: rtic-control on mps2-an386 (cortex-m4): rc 0, $ticks ticks at 30
 echo "firmware:   $(grep -E '^rtic: [0-9]+ ticks' "$out")"
 echo "firmware:   $(grep -E '^tick ' "$out" | tail -n1)"
 echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"
+
+# --- the HAL on the MCU: Session/Cycle/Safety/HsrCan over the interrupt-fed QueuedLink -----------
+# Its checks run on the MCU (operator start, beta and its change, lost states, goal lapse, a
+# receive overrun latching a stop, telemetry); any failing prints FAIL and exits non-zero.
+HAL_ELF="$ELF_DIR/hal-loop"
+[ -x "$HAL_ELF" ] || fail "hal-loop was not built"
+out="$OUT/hal-loop-mps2-an386.out"
+rc=0; qemu mps2-an386 cortex-m4 "$HAL_ELF" "$out" "shift=0,sleep=off" || rc=$?
+[ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "hal-loop exited with $rc"; }
+grep -q '^hal-loop: PASS' "$out" && ! grep -q 'FAIL' "$out" \
+    || { cat "$out" >&2; fail "hal-loop exited 0 without passing its checks"; }
+read -r htext hrodata hdata hbss < <(sizes "$HAL_ELF")
+echo "firmware: hal-loop on mps2-an386 (cortex-m4): $(grep -c '^hal-loop: ok ' "$out") checks passed"
+grep -E '^hal-loop: (policy ticks|rx queue|telemetry|PASS)' "$out" | sed 's/^/firmware:   /'
+echo "firmware:   hal-loop flash $((htext + hrodata + hdata)) B, static RAM $((hdata + hbss)) B (+ stack)"
 
 # --- negative control: a panic must fail the run -------------------------------------------------
 out="$OUT/panic-check.out"

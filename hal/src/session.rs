@@ -12,11 +12,15 @@
 //!                                                                  └─no──▶ Cycle::sense + Cycle::hold
 //! ```
 //!
+//! It also sets the controller state the heartbeat reports: `Starting` until the policy first
+//! runs, then `Running`, or `SafeStop` on a tick that stopped the robot.
+//!
 //! The host tests (`hal/tests/sim_loop.rs`) and the firmware (`firmware/src/bin/hal-loop.rs`)
 //! run this same code.
 
 use crate::can::{CanLink, HsrCan};
 use crate::cycle::{Cycle, Sensed, TickInput};
+use crate::protocol::CtrlState;
 use crate::safety::Verdict;
 use crate::types::Odometry;
 use crate::units::Instant;
@@ -36,6 +40,21 @@ pub struct SessionReport {
     pub beta: f32,
     /// This tick started an episode.
     pub started: bool,
+    /// No episode was running or no fresh goal was in force: the session held the robot.
+    pub waiting: bool,
+}
+
+impl SessionReport {
+    /// Why the controller stops, as [`CTRL_TELEMETRY`](crate::protocol::CTRL_TELEMETRY) reports
+    /// it (0: it does not).
+    pub fn stop_code(&self) -> u8 {
+        use crate::protocol::stop_reason;
+        match self.verdict.stop {
+            Some(crate::safety::StopReason::Controller) if self.waiting => stop_reason::OPERATOR,
+            Some(r) => stop_reason::code(r),
+            None => 0,
+        }
+    }
 }
 
 /// A [`Cycle`] whose episodes, goal and β come from the operator (see the module docs).
@@ -45,12 +64,14 @@ pub struct Session {
     task: Task,
     /// The base's pose in the episode frame, as last measured.
     odom: Odometry,
+    /// The policy has run since the start.
+    ran: bool,
 }
 
 impl Session {
     /// A session running `task` through `cycle`.
     pub fn new(cycle: Cycle, task: Task) -> Self {
-        Self { cycle, task, odom: Odometry::default() }
+        Self { cycle, task, odom: Odometry::default(), ran: false }
     }
 
     /// The cycle (its safety layer and counters).
@@ -91,6 +112,7 @@ impl Session {
         if started {
             self.cycle.start_episode();
         }
+        let waiting = task.is_none();
         let (sensed, command, verdict) = match task {
             Some(task) => {
                 let input = TickInput { task, depth, depth_stamp, episode_start: started };
@@ -106,6 +128,13 @@ impl Session {
         if let Some(o) = sensed.odom {
             self.odom = o.value;
         }
-        SessionReport { sensed, command, verdict, beta, started }
+        // The state the heartbeat and telemetry report from the next poll on.
+        self.ran |= command.is_some();
+        robot.set_ctrl_state(match (self.ran, verdict.stop) {
+            (false, _) => CtrlState::Starting,
+            (true, None) => CtrlState::Running,
+            (true, Some(_)) => CtrlState::SafeStop,
+        });
+        SessionReport { sensed, command, verdict, beta, started, waiting }
     }
 }

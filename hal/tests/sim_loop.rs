@@ -260,10 +260,10 @@ fn the_student_drives_the_virtual_robot_over_can() {
 /// the β falls back to the configured one and, the goal lapsing, the controller stops.
 #[test]
 fn the_operator_starts_the_episode_and_sets_beta_over_can() {
+    use ramm_core::obs::Task;
     use ramm_hal::can::HsrCan;
     use ramm_hal::node::HsrNode;
     use ramm_hal::operator::OperatorConfig;
-    use ramm_core::obs::Task;
     use ramm_hal::protocol::{EpisodeAction, Message};
     use ramm_hal::session::Session;
     use ramm_hal::vbus::Bus;
@@ -292,18 +292,19 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
         }
         let depth_stamp = now.saturating_since(Instant::ZERO).as_micros() / 100_000 * 100_000;
         depth[0] = 3.0 + (depth_stamp / 100_000 % 100) as f32 * 1e-3;
-        let r = session.tick(
-            now,
-            &mut robot,
-            &depth,
-            Instant::from_micros(depth_stamp),
-            |f, beta| ctl.tick(now, f, beta),
-        );
+        let r =
+            session.tick(now, &mut robot, &depth, Instant::from_micros(depth_stamp), |f, beta| {
+                ctl.tick(now, f, beta)
+            });
         match r.command {
-            Some(c) if c.mode == Mode::Policy => betas.push((k, c.beta)),
+            Some(c) if c.mode == Mode::Policy => {
+                assert!(!r.waiting);
+                betas.push((k, c.beta));
+            }
             Some(_) => {}
             None => {
                 assert!(r.verdict.base_stopped(), "no policy, no motion: {:?}", r.verdict);
+                assert_eq!(r.stop_code(), ramm_hal::protocol::stop_reason::OPERATOR);
                 stops += 1;
                 moving_before_start |= k < 10 && node.twist().to_array().iter().any(|v| *v != 0.0);
             }
