@@ -190,8 +190,6 @@ mod app {
     use ramm_core::arch::NAV_STUDENT_CPU;
     use ramm_core::control::{ControlLoop, Mode, SafeReason};
     use ramm_core::obs::{DEPTH_LEN, Task};
-    use ramm_core::policy::{Policy, PolicyError};
-    use ramm_core::weights::Blob;
     use ramm_hal::can::{CanFrame, HsrCan, LinkFault, QueuedLink, RxSide, Telemetry, TxSide};
     use ramm_hal::cycle::Cycle;
     use ramm_hal::operator::OperatorConfig;
@@ -200,7 +198,6 @@ mod app {
     use ramm_hal::session::Session;
     use ramm_hal::units::Instant as HalInstant;
     use ramm_hal::vbus::Bus;
-    use ramm_weights::reference;
     use rtic_monotonics::systick::prelude::*;
 
     /// The receive FIFO of the emulated peripheral (the FDCAN's holds up to 64 elements).
@@ -244,22 +241,6 @@ mod app {
         exit_with(debug::EXIT_FAILURE)
     }
 
-    fn load(
-        memory: &'static mut [f32],
-        scratch: &'static mut [f32],
-        obs: &'static mut [f32],
-    ) -> Result<ControlLoop<'static, 'static>, PolicyError> {
-        let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU)?;
-        let config = ramm_firmware::image::checked_config(
-            &NAV_STUDENT_CPU,
-            &blob,
-            ramm_weights::NAV_STUDENT_CPU_MANIFEST,
-            reference::CONFIG,
-        )?;
-        let policy = Policy::new(&NAV_STUDENT_CPU, &blob, memory, scratch)?;
-        ControlLoop::new(policy, config, obs)
-    }
-
     #[init(local = [
         memory: [f32; NAV_STUDENT_CPU.memory_len()] = [0.0; NAV_STUDENT_CPU.memory_len()],
         scratch: [f32; NAV_STUDENT_CPU.scratch_len()] = [0.0; NAV_STUDENT_CPU.scratch_len()],
@@ -270,7 +251,11 @@ mod app {
     ])]
     fn init(cx: init::Context) -> (Shared, Local) {
         Mono::start(cx.core.SYST, mps2_pac::SYSCLK_HZ);
-        let ctl = match load(cx.local.memory, cx.local.scratch, cx.local.obs) {
+        let ctl = match ramm_firmware::image::nav_student(
+            cx.local.memory,
+            cx.local.scratch,
+            cx.local.obs,
+        ) {
             Ok(ctl) => ctl,
             Err(_) => fail("the weights image does not load"),
         };

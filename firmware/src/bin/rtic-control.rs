@@ -37,9 +37,7 @@ mod app {
     use ramm_core::arch::NAV_STUDENT_CPU;
     use ramm_core::control::{ControlLoop, Mode};
     use ramm_core::obs::DEPTH_LEN;
-    use ramm_core::policy::{Policy, PolicyError};
     use ramm_core::time::Instant;
-    use ramm_core::weights::Blob;
     use ramm_firmware::line::Line;
     use ramm_weights::reference;
     use rtic_monotonics::systick::prelude::*;
@@ -60,23 +58,6 @@ mod app {
         }
     }
 
-    fn load(
-        memory: &'static mut [f32],
-        scratch: &'static mut [f32],
-        obs: &'static mut [f32],
-    ) -> Result<ControlLoop<'static, 'static>, PolicyError> {
-        let blob = Blob::parse(ramm_weights::NAV_STUDENT_CPU)?;
-        // The manifest in flash is checked against the blob, and β's range comes from it.
-        let config = ramm_firmware::image::checked_config(
-            &NAV_STUDENT_CPU,
-            &blob,
-            ramm_weights::NAV_STUDENT_CPU_MANIFEST,
-            reference::CONFIG,
-        )?;
-        let policy = Policy::new(&NAV_STUDENT_CPU, &blob, memory, scratch)?;
-        ControlLoop::new(policy, config, obs)
-    }
-
     #[init(local = [
         memory: [f32; NAV_STUDENT_CPU.memory_len()] = [0.0; NAV_STUDENT_CPU.memory_len()],
         scratch: [f32; NAV_STUDENT_CPU.scratch_len()] = [0.0; NAV_STUDENT_CPU.scratch_len()],
@@ -85,7 +66,11 @@ mod app {
     ])]
     fn init(cx: init::Context) -> (Shared, Local) {
         Mono::start(cx.core.SYST, mps2_pac::SYSCLK_HZ);
-        let ctl = match load(cx.local.memory, cx.local.scratch, cx.local.obs) {
+        let ctl = match ramm_firmware::image::nav_student(
+            cx.local.memory,
+            cx.local.scratch,
+            cx.local.obs,
+        ) {
             Ok(ctl) => ctl,
             Err(e) => {
                 hprintln!("rtic: error: {}", e);
