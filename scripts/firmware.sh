@@ -40,20 +40,7 @@ fail() { printf 'firmware: FAIL: %s\n' "$*" >&2; exit 1; }
 mkdir -p "$OUT"
 
 # --- dependency versions: the firmware must build ramm-core against what the host tests use ----
-# firmware/ has its own Cargo.lock; a crate that ramm-core or ramm-weights depends on, locked at
-# another version than in the root lock (libm above all), could make the firmware compute
-# differently from the golden trace. Crates only the firmware or only the host uses may differ.
-lock_pairs() { awk '/^name = /{n=$3} /^version = /{print n, $3}' "$1" | tr -d '"' | sort -u; }
-core_deps="$(cd "$ROOT" && cargo tree -p ramm-core -p ramm-weights -e normal --prefix none --locked 2>/dev/null \
-             | awk '{print $1}' | sort -u)"
-[ -n "$core_deps" ] || fail "cannot list ramm-core's dependencies (cargo tree)"
-mismatch="$(awk 'FILENAME == ARGV[1] { core[$1] = 1; next }
-                 FILENAME == ARGV[2] { have[$1 " " $2] = 1; next }
-                 ($1 in core) && !(($1 " " $2) in have) { print "  " $1 " " $2 " (root locks another version)" }' \
-            <(echo "$core_deps") <(lock_pairs "$ROOT/Cargo.lock") <(lock_pairs "$FW/Cargo.lock"))"
-[ -z "$mismatch" ] || fail "firmware/Cargo.lock locks crates of ramm-core at other versions than Cargo.lock:
-$mismatch
-  align them: cd firmware && cargo update -p <crate> --precise <root version>"
+"$ROOT/scripts/lock-check.sh" firmware/Cargo.lock || fail "firmware/Cargo.lock (above)"
 
 # --- the paper-profile int8 blob (no trained paper student exists: untrained weights, quantised
 # on episodes the shipped student drives; it shows the size and the work, not a policy) ----------

@@ -14,7 +14,8 @@
 #      int8 student's error, action by action, on its quantisation report's check episodes
 #   3. the no-alloc proof: ramm-core + ramm-weights for thumbv7em-none-eabihf with -Zbuild-std=core
 #   4. the firmware under QEMU (Cortex-M4F and M7), f32 and int8, bit-exact against the host's
-#      golden traces, and the RTIC 2 30 Hz app
+#      golden traces, the RTIC 2 30 Hz app and the HAL on the MCU (hal-loop); then the STM32H743
+#      board firmware built and its memory map checked from the ELF (scripts/board-check.sh)
 #   5. constant-time evidence: identical callgrind instruction counts of the step across inputs,
 #      for the f32 and the int8 student
 #   6. the real SocketCAN round trip in a throw-away QEMU x86 VM (Debian kernel, vcan)
@@ -78,6 +79,9 @@ scripts/thumb-check.sh
 
 stage "firmware under QEMU"
 scripts/firmware.sh
+
+stage "board firmware (STM32H743): build and memory map"
+scripts/board-check.sh
 
 stage "constant-time step"
 scripts/constant-time.sh

@@ -1,0 +1,325 @@
+//! ramm's controller on an STM32H743 (NUCLEO-H743ZI2, Cortex-M7F at 400 MHz).
+//!
+//! The shipped navigation student (`ramm-core`'s `ControlLoop`) inside the HAL's `Session` →
+//! `Cycle` → `Safety` → `HsrCan`, talking to the HSR over FDCAN1 (classic CAN, 500 kbit/s, PD0
+//! RX / PD1 TX to a transceiver) through the interrupt-fed [`QueuedLink`] — the same code that
+//! `hal-loop` runs under QEMU against the simulated robot.
+//!
+//! | task | priority | does |
+//! |---|---|---|
+//! | `can_rx` (FDCAN1 line 0) | 3 | RX FIFO 0 → the receive queue; a lost FIFO message → an overrun; bus-off → a link fault |
+//! | `can_tx` (FDCAN1 line 1, TX FIFO empty; pended after each tick) | 2 | the transmit queue → the TX FIFO while it has room |
+//! | `control` (30 Hz, TIM2 monotonic) | 1 | `Session::tick` with the student (no lock held); telemetry; DWT cycles; the watchdog |
+//!
+//! Start-up: I- and D-cache on, 400 MHz from the ST-LINK's 8 MHz clock, the weights image's
+//! manifest checked against the blob in flash before anything runs (a refused image: the
+//! controller never starts, the MCU logs why and halts, and the robot, receiving no commands or
+//! heartbeats, stops by itself), then the independent watchdog (100 ms), fed only after a tick
+//! that met its deadline.
+//! A panic or HardFault resets the MCU; until the controller runs again, the robot stops by its
+//! own command timeout (100 ms, `docs/can-protocol.md`).
+//!
+//! Not yet on this board: the depth link (without frames the core's stale-depth rule holds the
+//! robot: it never moves), commanding a stop from the fault handlers, a stack bound.
+#![no_std]
+#![no_main]
+
+use defmt_rtt as _;
+
+mod region;
+
+/// The weights image check, shared with the QEMU firmware.
+#[path = "../../src/image.rs"]
+mod image;
+
+rtic_monotonics::stm32_tim2_monotonic!(Mono, 1_000_000);
+
+/// A panic resets the MCU (the robot stops by its command timeout meanwhile).
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    cortex_m::interrupt::disable();
+    defmt::error!("panic: reset");
+    cortex_m::peripheral::SCB::sys_reset()
+}
+
+/// A HardFault resets the MCU.
+#[cortex_m_rt::exception]
+unsafe fn HardFault(_: &cortex_m_rt::ExceptionFrame) -> ! {
+    cortex_m::peripheral::SCB::sys_reset()
+}
+
+#[rtic::app(device = stm32h7xx_hal::pac, peripherals = true, dispatchers = [SPI1, SPI2])]
+mod app {
+    use super::Mono;
+    use super::region::Region;
+    use core::num::{NonZeroU8, NonZeroU16};
+    use cortex_m::peripheral::DWT;
+    use fdcan::config::NominalBitTiming;
+    use fdcan::filter::{StandardFilter, StandardFilterSlot};
+    use fdcan::frame::{FrameFormat, TxFrameHeader};
+    use fdcan::interrupt::{Interrupt, InterruptLine, Interrupts};
+    use fdcan::{FdCanControl, NormalOperationMode, ReceiveOverrun, Rx, Tx};
+    use ramm_core::arch::NAV_STUDENT_CPU;
+    use ramm_core::control::ControlLoop;
+    use ramm_core::obs::{DEPTH_LEN, Task};
+    use ramm_hal::can::{
+        CanFrame, HsrCan, LinkFault, QueuedLink, Queues, RxSide, Telemetry, TxSide,
+    };
+    use ramm_hal::cycle::Cycle;
+    use ramm_hal::operator::OperatorConfig;
+    use ramm_hal::safety::SafetyConfig;
+    use ramm_hal::session::Session;
+    use ramm_hal::units::Instant;
+    use rtic_monotonics::stm32::prelude::*;
+    use stm32h7xx_hal::gpio::Speed;
+    use stm32h7xx_hal::independent_watchdog::IndependentWatchdog;
+    use stm32h7xx_hal::pac;
+    use stm32h7xx_hal::prelude::*;
+    use stm32h7xx_hal::rcc::rec;
+
+    type Can = stm32h7xx_hal::can::Can<pac::FDCAN1>;
+
+    /// The core clock.
+    const SYSCLK_HZ: u32 = 400_000_000;
+    /// One control period in µs (30 Hz).
+    const PERIOD_US: u64 = ramm_core::time::PERIOD_30HZ_US;
+
+    // The policy's buffers and the depth frame in AXI SRAM (memory.x: `.axisram`).
+    #[unsafe(link_section = ".axisram.memory")]
+    static MEMORY: Region<{ NAV_STUDENT_CPU.memory_len() }> = Region::new();
+    #[unsafe(link_section = ".axisram.scratch")]
+    static SCRATCH: Region<{ NAV_STUDENT_CPU.scratch_len() }> = Region::new();
+    #[unsafe(link_section = ".axisram.obs")]
+    static OBS: Region<{ NAV_STUDENT_CPU.obs_len() }> = Region::new();
+    #[unsafe(link_section = ".axisram.depth")]
+    static DEPTH: Region<DEPTH_LEN> = Region::new();
+
+    #[shared]
+    struct Shared {
+        /// Interrupt flags of FDCAN1 (both CAN tasks clear theirs).
+        can_ctrl: FdCanControl<Can, NormalOperationMode>,
+    }
+
+    #[local]
+    struct Local {
+        rx_fifo: Rx<Can, NormalOperationMode, fdcan::Fifo0>,
+        rx: RxSide<'static>,
+        tx_fifo: Tx<Can, NormalOperationMode>,
+        tx: TxSide<'static>,
+        ctl: ControlLoop<'static, 'static>,
+        robot: HsrCan<QueuedLink<'static>>,
+        depth: &'static mut [f32; DEPTH_LEN],
+        watchdog: IndependentWatchdog,
+    }
+
+    /// Stops here: no controller runs (the watchdog is not started yet, so the MCU stays halted).
+    fn halt(why: &str) -> ! {
+        defmt::error!("halt: {=str}", why);
+        loop {
+            cortex_m::asm::wfi();
+        }
+    }
+
+    #[init(local = [queues: Queues<64, 16> = Queues::new()])]
+    fn init(cx: init::Context) -> (Shared, Local) {
+        let mut core = cx.core;
+        let dp = cx.device;
+        core.SCB.enable_icache();
+        core.SCB.enable_dcache(&mut core.CPUID);
+        core.DCB.enable_trace();
+        core.DWT.enable_cycle_counter();
+
+        let pwrcfg = dp.PWR.constrain().freeze();
+        let ccdr = dp
+            .RCC
+            .constrain()
+            .use_hse(8.MHz())
+            .bypass_hse()
+            .sys_ck(SYSCLK_HZ.Hz())
+            .pll1_q_ck(32.MHz())
+            .freeze(pwrcfg, &dp.SYSCFG);
+        // TIM2's interrupt above every task, so a wake-up is never held back by one.
+        const TIM2_PRIO: rtic_monotonics::Priority<{ pac::NVIC_PRIO_BITS }> =
+            rtic_monotonics::Priority::new(4);
+        Mono::start(ccdr.clocks.timx_ker_ck().raw(), TIM2_PRIO);
+
+        // The weights image, checked before the controller exists.
+        let (Some(memory), Some(scratch), Some(obs), Some(depth)) =
+            (MEMORY.take(), SCRATCH.take(), OBS.take(), DEPTH.take())
+        else {
+            halt("buffers taken twice")
+        };
+        let ctl = match super::image::nav_student(memory, scratch, obs) {
+            Ok(ctl) => ctl,
+            Err(_) => halt("the weights image was refused"),
+        };
+        let cfg = match OperatorConfig::new(ctl.config().beta_range, ctl.config().beta_default) {
+            Ok(cfg) => cfg,
+            Err(e) => halt(e),
+        };
+
+        // FDCAN1 at 500 kbit/s: 32 MHz kernel clock / 4 = 8 MHz, 16 time quanta a bit
+        // (1 + 13 + 2), sample point 87.5 %.
+        let prec = ccdr.peripheral.FDCAN.kernel_clk_mux(rec::FdcanClkSel::Pll1Q);
+        let gpiod = dp.GPIOD.split(ccdr.peripheral.GPIOD);
+        let pin_rx = gpiod.pd0.into_alternate().speed(Speed::VeryHigh);
+        let pin_tx = gpiod.pd1.into_alternate().speed(Speed::VeryHigh);
+        let mut can = dp.FDCAN1.fdcan(pin_tx, pin_rx, prec);
+        can.set_protocol_exception_handling(false);
+        let (Some(prescaler), Some(seg1), Some(seg2), Some(sjw)) =
+            (NonZeroU16::new(4), NonZeroU8::new(13), NonZeroU8::new(2), NonZeroU8::new(1))
+        else {
+            halt("bit timing")
+        };
+        can.set_nominal_bit_timing(NominalBitTiming {
+            prescaler,
+            seg1,
+            seg2,
+            sync_jump_width: sjw,
+        });
+        can.set_standard_filter(StandardFilterSlot::_0, StandardFilter::accept_all_into_fifo0());
+        can.select_interrupt_line_1(Interrupts::TX_EMPTY);
+        can.enable_interrupt_line(InterruptLine::_0, true);
+        can.enable_interrupt_line(InterruptLine::_1, true);
+        can.enable_interrupts(
+            Interrupts::RX_FIFO0_NEW_MSG
+                | Interrupts::RX_FIFO0_MSG_LOST
+                | Interrupts::BUS_OFF
+                | Interrupts::TX_EMPTY,
+        );
+        let (can_ctrl, tx_fifo, rx_fifo, _) = can.into_normal().split();
+
+        let (link, rx, tx) = cx.local.queues.split();
+        let robot = HsrCan::new(link).with_operator(cfg);
+
+        let mut watchdog = IndependentWatchdog::new(dp.IWDG);
+        watchdog.start(100_u32.millis());
+        defmt::info!("ramm on STM32H743 at {=u32} Hz: {=str}", SYSCLK_HZ, NAV_STUDENT_CPU.name());
+        if control::spawn().is_err() {
+            halt("spawn");
+        }
+        (Shared { can_ctrl }, Local { rx_fifo, rx, tx_fifo, tx, ctl, robot, depth, watchdog })
+    }
+
+    #[idle]
+    fn idle(_: idle::Context) -> ! {
+        loop {
+            cortex_m::asm::wfi();
+        }
+    }
+
+    /// FDCAN1 line 0: received frames into the controller's queue; lost messages and bus-off
+    /// become link faults in order with them.
+    #[task(binds = FDCAN1_IT0, priority = 3, local = [rx_fifo, rx], shared = [can_ctrl])]
+    fn can_rx(mut cx: can_rx::Context) {
+        let mut buf = [0u8; 8];
+        while let Ok(r) = cx.local.rx_fifo.receive(&mut buf) {
+            let (info, overrun) = match r {
+                ReceiveOverrun::NoOverrun(i) => (i, false),
+                ReceiveOverrun::Overrun(i) => (i, true),
+            };
+            if overrun {
+                cx.local.rx.fault(LinkFault::RxOverrun);
+            }
+            let id = match info.id {
+                fdcan::id::Id::Standard(s) => embedded_can::StandardId::new(s.as_raw()),
+                fdcan::id::Id::Extended(_) => None, // the protocol has none: dropped
+            };
+            let len = usize::from(info.len).min(buf.len());
+            if let Some(frame) = id.and_then(|id| {
+                <CanFrame as embedded_can::Frame>::new(id, buf.get(..len).unwrap_or(&[]))
+            }) {
+                cx.local.rx.frame(frame);
+            }
+        }
+        let (lost, bus_off) = cx.shared.can_ctrl.lock(|c| {
+            let lost = c.has_interrupt(Interrupt::RxFifo0MsgLost);
+            let bus_off = c.has_interrupt(Interrupt::BusOff);
+            c.clear_interrupts(
+                Interrupts::RX_FIFO0_NEW_MSG | Interrupts::RX_FIFO0_MSG_LOST | Interrupts::BUS_OFF,
+            );
+            (lost, bus_off)
+        });
+        if lost {
+            cx.local.rx.fault(LinkFault::RxOverrun);
+        }
+        // The flag marks a change of the bus-off state; the status register says which.
+        // SAFETY: a read of FDCAN1's protocol status register, which has no side effects.
+        if bus_off && unsafe { (*pac::FDCAN1::ptr()).psr.read().bo().bit_is_set() } {
+            cx.local.rx.fault(LinkFault::BusOff);
+        }
+    }
+
+    /// FDCAN1 line 1 (TX FIFO empty), and pended by `control` after each tick: the transmit
+    /// queue into the TX FIFO while it has room.
+    #[task(binds = FDCAN1_IT1, priority = 2, local = [tx_fifo, tx], shared = [can_ctrl])]
+    fn can_tx(mut cx: can_tx::Context) {
+        cx.shared.can_ctrl.lock(|c| c.clear_interrupt(Interrupt::TxEmpty));
+        while let Some(frame) = cx.local.tx.peek().copied() {
+            if cx.local.tx_fifo.tx_queue_is_full() {
+                break; // the TX FIFO empty interrupt brings us back
+            }
+            use embedded_can::Frame as _;
+            let Some(id) = (match frame.id() {
+                embedded_can::Id::Standard(s) => fdcan::id::StandardId::new(s.as_raw()),
+                embedded_can::Id::Extended(_) => None,
+            }) else {
+                cx.local.tx.take();
+                continue;
+            };
+            let header = TxFrameHeader {
+                len: frame.dlc() as u8,
+                id: id.into(),
+                frame_format: FrameFormat::Standard,
+                bit_rate_switching: false,
+                marker: None,
+            };
+            match cx.local.tx_fifo.transmit(header, frame.data()) {
+                Ok(_) => {
+                    cx.local.tx.take();
+                }
+                Err(_) => break,
+            }
+        }
+    }
+
+    /// The 30 Hz control task.
+    #[task(priority = 1, local = [ctl, robot, depth, watchdog])]
+    async fn control(cx: control::Context) {
+        let (ctl, robot, depth, watchdog) =
+            (cx.local.ctl, cx.local.robot, cx.local.depth, cx.local.watchdog);
+        let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
+        let mut next = Mono::now();
+        let (mut ticks, mut overruns, mut max_cycles) = (0u32, 0u16, 0u32);
+        loop {
+            Mono::delay_until(next).await;
+            let start = DWT::cycle_count();
+            let now = Instant::from_micros(Mono::now().duration_since_epoch().as_micros());
+            // No depth link yet: the frame is never fresh, so the core holds the robot.
+            let r = session.tick(now, robot, &depth[..], Instant::ZERO, |f, b| ctl.tick(now, f, b));
+            robot.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns, beta: r.beta });
+            rtic::pend(pac::Interrupt::FDCAN1_IT1);
+            let cycles = DWT::cycle_count().wrapping_sub(start);
+            max_cycles = max_cycles.max(cycles);
+            next += PERIOD_US.micros();
+            // The watchdog is fed only after a tick that finished before the next one is due.
+            if Mono::now() <= next {
+                watchdog.feed();
+            } else {
+                overruns = overruns.saturating_add(1);
+            }
+            ticks = ticks.wrapping_add(1);
+            if ticks % 30 == 0 {
+                defmt::info!(
+                    "tick {=u32}: {=u32} cycles (max {=u32}), stop {=u8}, beta {=f32}, overruns {=u16}",
+                    ticks,
+                    cycles,
+                    max_cycles,
+                    r.stop_code(),
+                    r.beta,
+                    overruns
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# Builds the STM32H743 board firmware (firmware/board-h743, release, thumbv7em-none-eabihf) and
+# checks the ELF without a board:
+#   - its Cargo.lock agrees with the root one on ramm-core's dependencies (scripts/lock-check.sh);
+#   - every allocated section lies in the memory region meant for it (memory.x): code, rodata and
+#     the weights in flash; .data/.bss/.uninit and the stack in DTCM; .axisram in AXI SRAM;
+#   - the policy's buffers and the depth frame (statics MEMORY, SCRATCH, OBS, DEPTH) are in AXI
+#     SRAM, not DTCM;
+#   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + a 32 KiB stack
+#     reserve <= 128 KiB, AXI SRAM <= 512 KiB;
+#   - the FDCAN1 line 0/1 and TIM2 handlers are linked (not the default handler).
+# Nothing here runs the firmware: see firmware/README.md for flashing it.
+# Needs scripts/setup-embedded.sh to have run. Usage: scripts/board-check.sh
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# shellcheck source=scripts/embedded-env.sh
+source "$ROOT/scripts/embedded-env.sh"
+BOARD="$ROOT/firmware/board-h743"
+ELF="$BOARD/target/$RAMM_THUMB_TARGET/release/ramm-board-h743"
+JOBS="${CARGO_BUILD_JOBS:-2}"
+STACK_RESERVE=$((32 * 1024))
+START=$SECONDS
+
+fail() { printf 'board-check: FAIL: %s\n' "$*" >&2; exit 1; }
+
+"$ROOT/scripts/lock-check.sh" firmware/board-h743/Cargo.lock || fail "firmware/board-h743/Cargo.lock (above)"
+
+echo "board-check: building (release, $RAMM_THUMB_TARGET, cortex-m7, $RAMM_BUILD_STD)"
+(cd "$BOARD" && cargo build -j"$JOBS" --release --locked) || fail "board build failed"
+[ -f "$ELF" ] || fail "no ELF at $ELF"
+
+# name start size, for each allocated section (flag A)
+sections="$(readelf -S --wide "$ELF" | sed -n 's/^ *\[ *[0-9]*\] //p' \
+    | awk '$1 !~ /^\./ { next } { flags = $7; if (flags ~ /A/) print $1, $3, $5 }')"
+[ -n "$sections" ] || fail "readelf found no allocated sections"
+
+# region name, origin, length (from memory.x)
+region_of() { # address (hex) -> region name
+    local a=$((16#$1))
+    if   (( a >= 0x08000000 && a < 0x08200000 )); then echo FLASH
+    elif (( a >= 0x20000000 && a < 0x20020000 )); then echo DTCM
+    elif (( a >= 0x24000000 && a < 0x24080000 )); then echo AXISRAM
+    elif (( a >= 0x30000000 && a < 0x30048000 )); then echo SRAM123
+    elif (( a >= 0x38000000 && a < 0x38010000 )); then echo SRAM4
+    else echo NONE; fi
+}
+want_region() { # section -> region
+    case "$1" in
+        .vector_table|.text|.rodata|.gnu.sgstubs) echo FLASH ;;
+        .data|.bss|.uninit) echo DTCM ;;
+        .axisram) echo AXISRAM ;;
+        *) echo UNKNOWN ;;
+    esac
+}
+flash=0; dtcm=0; axi=0
+while read -r name start size; do
+    bytes=$((16#$size))
+    [ "$bytes" -gt 0 ] || continue
+    got="$(region_of "$start")"; want="$(want_region "$name")"
+    [ "$want" != UNKNOWN ] || fail "section $name at 0x$start is not planned for (memory.x, this script)"
+    [ "$got" = "$want" ] || fail "section $name at 0x$start is in $got, meant for $want"
+    end=$(( 16#$start + bytes - 1 ))
+    [ "$(region_of "$(printf '%x' "$end")")" = "$want" ] || fail "section $name runs out of $want"
+    case "$want" in
+        FLASH) flash=$((flash + bytes)) ;;
+        DTCM) dtcm=$((dtcm + bytes)) ;;
+        AXISRAM) axi=$((axi + bytes)) ;;
+    esac
+    printf 'board-check:   %-14s 0x%s %8d B  %s\n' "$name" "$start" "$bytes" "$got"
+done <<< "$sections"
+# .data is stored in flash too (its load image).
+data=$(awk '$1 == ".data" { print $3 }' <<< "$sections"); flash=$((flash + 16#${data:-0}))
+
+syms="$(nm -C "$ELF")"
+for s in MEMORY SCRATCH OBS DEPTH; do
+    addr="$(awk -v s="ramm_board_h743::app::$s" '$3 == s { print $1 }' <<< "$syms")"
+    [ -n "$addr" ] || fail "static $s not found in the ELF"
+    [ "$(region_of "$addr")" = AXISRAM ] || fail "static $s at 0x$addr is not in AXI SRAM"
+done
+for h in FDCAN1_IT0 FDCAN1_IT1 TIM2; do
+    grep -qE "^[0-9a-f]+ T $h\$" <<< "$syms" || fail "no $h handler is linked"
+done
+
+pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
+(( flash <= 2 * 1024 * 1024 )) || fail "flash $flash B over 2 MiB"
+(( dtcm + STACK_RESERVE <= 128 * 1024 )) || fail "DTCM statics $dtcm B + $STACK_RESERVE B of stack over 128 KiB"
+(( axi <= 512 * 1024 )) || fail "AXI SRAM $axi B over 512 KiB"
+echo "board-check: flash $flash B ($(pct "$flash" $((2 * 1024 * 1024)))% of 2 MiB)," \
+     "DTCM $dtcm B + $STACK_RESERVE B stack reserve ($(pct $((dtcm + STACK_RESERVE)) $((128 * 1024)))% of 128 KiB)," \
+     "AXI SRAM $axi B ($(pct "$axi" $((512 * 1024)))% of 512 KiB)"
+echo "board-check: policy buffers in AXI SRAM; FDCAN1 and TIM2 handlers linked"
+echo "board-check: PASS ($((SECONDS - START)) s)"
