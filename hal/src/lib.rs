@@ -15,6 +15,7 @@
 //! | [`safety`] | the safety layer every command passes through | ✓ |
 //! | [`schedule`] | the drift-free 30 Hz schedule and its overrun rule; a manual clock | ✓ |
 //! | [`cycle`] | one control tick through the device traits (sense → policy → safety → actuate) | ✓ |
+//! | [`depth_link`] | depth frames in chunks over their own link (UDP or CAN FD): format, encoder, the controller's receive buffer | ✓ |
 //! | [`operator`], [`session`] | β, goal and episodes from the operator's frames; a cycle run by them | ✓ |
 //! | [`sim`] | the sim backend over any [`SimWorld`](sim::SimWorld) | ✓ |
 //! | `mock` | a recording mock robot (feature `std`) | |
@@ -47,6 +48,7 @@ extern crate std;
 
 pub mod can;
 pub mod cycle;
+pub mod depth_link;
 pub mod device;
 pub mod error;
 pub mod kinematics;
