@@ -7,6 +7,10 @@
 #     here — must run and fit the same budgets (its f32 weights alone are 6.9 MB);
 #   - rtic-control (RTIC 2, 30 Hz control task) on mps2-an386: exit code 0, >= 10 ticks, and its
 #     raw policy actions equal the same golden lines;
+#   - constant-time on both machines: Policy::step on the six inputs of scripts/constant-time.sh
+#     (reference, zeros, +-1e30, random, NaN, a recorded episode), f32 and int8: every step of
+#     every input must take the same Thumb instruction count;
+#   - an instruction budget per tick for each policy-step binary (BUDGET_IPS);
 #   - hal-loop on mps2-an386: the student inside the HAL (Session, Cycle, Safety, HsrCan over the
 #     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus;
 #     its own checks must pass (exit code 0 and "hal-loop: PASS");
@@ -32,6 +36,10 @@ JOBS="${CARGO_BUILD_JOBS:-1}"
 TIMEOUT="${RAMM_QEMU_TIMEOUT:-120}"   # seconds per QEMU run (a run takes well under 1 s)
 BUDGET_FLASH=$((2 * 1024 * 1024))
 BUDGET_RAM=$((512 * 1024))
+# Instructions per control tick (the worst of the golden trace's ticks), ~5 % above what each
+# binary takes (firmware/README.md): a change that makes the tick slower fails here until the
+# budget is raised on purpose, with the reason in the commit.
+declare -A BUDGET_IPS=([policy-step]=3600000 [policy-step-int8]=3280000 [paper-int8-step]=18900000)
 RTIC_TICKS=10
 MACHINES=("mps2-an386 cortex-m4" "mps2-an500 cortex-m7")
 START=$SECONDS
@@ -51,6 +59,10 @@ PAPER="$OUT/paper"
         --episodes 8 --check-episodes 2 --out "$PAPER" --force > "$PAPER/export.log") \
     || fail "could not make the paper-profile int8 blob (log: $PAPER/export.log)"
 export RAMM_PAPER_INT8_BLOB="$PAPER/nav-student-paper-int8.rmw"
+# The recorded deployment episode of scripts/constant-time.sh, built into `constant-time`.
+(cd "$ROOT" && target/release/ramm bench ir --save-frames "$OUT/ct-frames.f32" > /dev/null) \
+    || fail "could not record the episode for constant-time"
+export RAMM_CT_FRAMES="$OUT/ct-frames.f32"
 
 # --- build --------------------------------------------------------------------------------------
 echo "firmware: building (release, $RAMM_THUMB_TARGET, $RAMM_BUILD_STD)"
@@ -109,6 +121,9 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8" "paper-int8-st
             fail "$bin on $machine differs from $golden (diff above, output in $out)"
         fi
         ips="$(sed -n 's/^instructions per step: //p' "$out")"
+        worst="${ips##* }"
+        [ "$worst" -le "${BUDGET_IPS[$bin]}" ] \
+            || fail "$bin on $machine: $worst instructions per tick, over its budget of ${BUDGET_IPS[$bin]}"
         stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
         [ -n "$ips" ] && [ -n "$stack" ] || fail "$bin on $machine printed no instruction or stack count"
         ram=$((ram_static + stack))
@@ -176,6 +191,35 @@ echo "firmware:   $(grep -E '^rtic: [0-9]+ ticks' "$out")"
 echo "firmware:   $(grep -E '^tick ' "$out" | tail -n1)"
 echo "firmware:   rtic-control flash $((rtext + rrodata + rdata)) B, static RAM $((rdata + rbss)) B (+ stack)"
 
+# --- constant time on the MCU: the six inputs of scripts/constant-time.sh, f32 and int8 -------
+# Every step of every input must take the same number of Thumb instructions, per format.
+CT_ELF="$ELF_DIR/constant-time"
+[ -x "$CT_ELF" ] || fail "constant-time was not built"
+for m in "${MACHINES[@]}"; do
+    read -r machine cpu <<< "$m"
+    out="$OUT/constant-time-$machine.out"
+    # shift=7: 128 ns an instruction, 3.2 SysTick counts: counts exact to the instruction.
+    rc=0; qemu "$machine" "$cpu" "$CT_ELF" "$out" "shift=7" || rc=$?
+    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "constant-time on $machine exited with $rc"; }
+    for format in f32 int8; do
+        n="$(grep -cE "^ct $format input [0-5] step [0-9]+ instructions [0-9]+$" "$out" || true)"
+        [ "$n" -eq 18 ] || { cat "$out" >&2; fail "constant-time on $machine: $n $format steps, wanted 6 inputs x 3"; }
+        counts="$(sed -nE "s/^ct $format input [0-5] step [0-9]+ instructions ([0-9]+)$/\1/p" "$out" | sort -u)"
+        if [ "$(wc -l <<< "$counts")" -ne 1 ]; then
+            grep "^ct $format " "$out" >&2
+            fail "constant-time on $machine: $format instruction counts differ across inputs (above)"
+        fi
+        echo "firmware: constant-time on $machine ($cpu): $format, 6 inputs x 3 steps: $counts instructions per step, all equal"
+    done
+    echo "firmware:   $(grep '^ct: resolution' "$out")"
+done
+# Negative control: at shift=0 a SysTick count is 40 instructions, and the binary must refuse.
+out="$OUT/constant-time-shift0.out"
+rc=0; qemu mps2-an386 cortex-m4 "$CT_ELF" "$out" "shift=0" || rc=$?
+[ "$rc" -ne 0 ] && grep -q 'does not resolve single instructions' "$out" \
+    || { cat "$out" >&2; fail "constant-time ran at shift=0 without refusing its 40-instruction resolution"; }
+echo "firmware: constant-time (negative control): refuses a counter that does not resolve single instructions"
+
 # --- the HAL on the MCU: Session/Cycle/Safety/HsrCan over the interrupt-fed QueuedLink -----------
 # Its checks run on the MCU (operator start, beta and its change, lost states, goal lapse, a
 # receive overrun latching a stop, telemetry); any failing prints FAIL and exits non-zero.
@@ -188,7 +232,7 @@ grep -q '^hal-loop: PASS' "$out" && ! grep -q 'FAIL' "$out" \
     || { cat "$out" >&2; fail "hal-loop exited 0 without passing its checks"; }
 read -r htext hrodata hdata hbss < <(sizes "$HAL_ELF")
 echo "firmware: hal-loop on mps2-an386 (cortex-m4): $(grep -c '^hal-loop: ok ' "$out") checks passed"
-grep -E '^hal-loop: (policy ticks|rx queue|telemetry|PASS)' "$out" | sed 's/^/firmware:   /'
+grep -E '^hal-loop: (policy ticks|rx queue|telemetry|depth link|PASS)' "$out" | sed 's/^/firmware:   /'
 echo "firmware:   hal-loop flash $((htext + hrodata + hdata)) B, static RAM $((hdata + hbss)) B (+ stack)"
 
 # --- negative control: a panic must fail the run -------------------------------------------------

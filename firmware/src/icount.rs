@@ -29,6 +29,8 @@ pub fn on_wrap() {
 pub struct Counter {
     _syst: SYST,
     per_tick: u64,
+    /// The calibration loop's instructions and the SysTick counts they took.
+    cal: (u64, u64),
 }
 
 impl core::fmt::Debug for Counter {
@@ -49,8 +51,9 @@ impl Counter {
         // After clear_current the counter reads 0 until its first reload, which raises no
         // exception; wait for it so the first span is not off by one wrap.
         while SYST::get_current() == 0 {}
-        let mut c = Self { _syst: syst, per_tick: 1 };
+        let mut c = Self { _syst: syst, per_tick: 1, cal: (1, 1) };
         c.per_tick = c.calibrate();
+        c.cal = c.calibrate_exact();
         c
     }
 
@@ -80,6 +83,41 @@ impl Counter {
         (r, (t1 - t0) * self.per_tick)
     }
 
+    /// Runs `f`, which must take fewer than 2^24 SysTick counts, and returns its result and the
+    /// instructions it took, computed from the calibration as a ratio. Interrupts are masked
+    /// meanwhile (a wrap is read from `COUNTFLAG` and its exception taken afterwards), so the wrap
+    /// handler's instructions are never counted. Run QEMU with `-icount shift=7`: an instruction
+    /// is then 128 ns, 3.2 SysTick counts of 40 ns, and the count is exact to the instruction
+    /// (the reading's error, under one count, is under 0.32 instructions). At `shift=0` a count is
+    /// 40 instructions and so is the resolution.
+    pub fn measure_exact<R>(&self, f: impl FnOnce() -> R) -> (R, u64) {
+        let (r, counts) = cortex_m::interrupt::free(|_| {
+            let _ = countflag(); // cleared by the read
+            let t0 = SYST::get_current();
+            let r = f();
+            let wrapped = countflag();
+            let t1 = SYST::get_current();
+            let counts = if wrapped { t0 + (RELOAD + 1) - t1 } else { t0 - t1 };
+            (r, u64::from(counts))
+        });
+        let (instructions, cal_counts) = self.cal;
+        (r, (counts * instructions + cal_counts / 2) / cal_counts)
+    }
+
+    /// The calibration of [`Counter::measure_exact`]: 2^20 instructions of [`spin`] in one span.
+    fn calibrate_exact(&self) -> (u64, u64) {
+        const ITERATIONS: u32 = 1 << 19;
+        let ((), counts) = cortex_m::interrupt::free(|_| {
+            let _ = countflag();
+            let t0 = SYST::get_current();
+            spin(ITERATIONS);
+            let wrapped = countflag();
+            let t1 = SYST::get_current();
+            ((), if wrapped { t0 + (RELOAD + 1) - t1 } else { t0 - t1 })
+        });
+        (2 * u64::from(ITERATIONS), u64::from(counts).max(1))
+    }
+
     fn calibrate(&self) -> u64 {
         const ITERATIONS: u32 = 1 << 20; // 2 instructions each: 2 Mi instructions, 52 428 counts
         let t0 = self.ticks();
@@ -90,9 +128,18 @@ impl Counter {
     }
 }
 
-/// A countdown loop of exactly `2 * n` instructions (`subs`, `bne`), `n >= 1`.
+/// Whether SysTick reached zero since the last read of its control register (the read clears it).
 #[allow(unsafe_code)]
-fn spin(n: u32) {
+fn countflag() -> bool {
+    // SAFETY: a volatile read of SysTick's control and status register; the only side effect is
+    // clearing COUNTFLAG, which nothing else in this crate reads.
+    unsafe { (*SYST::PTR).csr.read() & (1 << 16) != 0 }
+}
+
+/// A countdown loop of exactly `2 * n` instructions (`subs`, `bne`), `n >= 1`: the calibration,
+/// and a known span to check a counter's resolution with.
+#[allow(unsafe_code)]
+pub fn spin(n: u32) {
     // SAFETY: registers only (one input register, the flags); no memory or stack is touched.
     unsafe {
         core::arch::asm!("2:", "subs {0}, #1", "bne 2b", inout(reg) n.max(1) => _, options(nomem, nostack));

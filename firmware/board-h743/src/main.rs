@@ -19,8 +19,9 @@
 //! A panic or HardFault resets the MCU; until the controller runs again, the robot stops by its
 //! own command timeout (100 ms, `docs/can-protocol.md`).
 //!
-//! Not yet on this board: the depth link (without frames the core's stale-depth rule holds the
-//! robot: it never moves), commanding a stop from the fault handlers, a stack bound.
+//! Not yet on this board: a transport for the depth link (`ramm_hal::depth_link`'s receive buffer
+//! runs in `hal-loop`; here no frames arrive, so the core's stale-depth rule holds the robot: it
+//! never moves), commanding a stop from the fault handlers, a stack bound.
 #![no_std]
 #![no_main]
 

@@ -8,9 +8,15 @@
 //! bus, and for each frame the bus delivers it fills the receive FIFO and pends the receive
 //! interrupt, as the FDCAN's "new message" line would on the board.
 //!
+//! Depth frames come as the board would get them: the camera node (in `world`) sends each 10 Hz
+//! frame as UDP-sized chunks of [`ramm_hal::depth_link`] into an emulated network interface's
+//! receive ring and pends its interrupt; `depth_rx` feeds them to the link's receive buffer, and
+//! the control task copies a new whole frame out under a short lock.
+//!
 //! | task | priority | does |
 //! |---|---|---|
 //! | `can_rx` (hardware, the receive interrupt) | 3 | FIFO → [`RxSide`] (spsc); a lost FIFO frame → an overrun |
+//! | `depth_rx` (hardware, the network interface's interrupt) | 3 | datagrams → the depth link's receive buffer (`#[shared]`) |
 //! | `world` (periodic, 30 Hz) | 2 | the peripheral's transmit; the bus, the robot node and the operator's script; the robot's motion into `robot` (short lock) |
 //! | `control` (periodic, 30 Hz) | 1 | `Session::tick` with the student, outside any lock; telemetry; the checks |
 //!
@@ -18,7 +24,8 @@
 //! priority), so the controller reads what the bus delivered in the same tick, as in the host
 //! tests. The script and the checks follow `hal/tests/sim_loop.rs` and
 //! `hal/tests/vbus_faults.rs`: nothing moves before the operator's start; the policy runs with the
-//! operator's β and follows a change; lost joint states stop the robot within 4 ticks and it
+//! operator's β and follows a change; when depth frames stop arriving the core holds the robot
+//! 150 ms after the last, and the policy runs again with fresh ones; lost joint states stop the robot within 4 ticks and it
 //! resumes; when the goal lapses the robot is held and resumes with a new goal; a babbling node
 //! overruns the receive queue and the controller latches a stop at once. Every check failing
 //! prints `FAIL` and exits non-zero; `scripts/firmware.sh` runs it.
@@ -57,6 +64,17 @@ fn wake_at(k: u32) -> fugit::MonotonicTimerInstant<u64, MONO_HZ> {
 /// most 6).
 type CanQueues = ramm_hal::can::Queues<64, 16>;
 
+/// One datagram in the emulated network interface's receive ring.
+#[derive(Clone, Copy)]
+pub struct Datagram {
+    len: usize,
+    bytes: [u8; ramm_hal::depth_link::MAX_CHUNK_LEN],
+}
+
+impl Datagram {
+    const EMPTY: Self = Self { len: 0, bytes: [0; ramm_hal::depth_link::MAX_CHUNK_LEN] };
+}
+
 /// The simulated side: the virtual bus and what is attached to it.
 mod rig {
     use embedded_can::blocking::Can;
@@ -74,6 +92,11 @@ mod rig {
     pub mod script {
         /// The operator sends Start.
         pub const START: u32 = 10;
+        /// The camera node sends no frames from here to [`CAMERA_BACK`] (its last before is at
+        /// tick 18).
+        pub const CAMERA_LOST: u32 = 19;
+        /// Frames again (tick 27 sends one).
+        pub const CAMERA_BACK: u32 = 27;
         /// The operator's β from tick 0, and from [`BETA_CHANGE`].
         pub const BETA: [f32; 2] = [0.5, -0.5];
         /// The tick from which the operator sends the second β.
@@ -101,6 +124,9 @@ mod rig {
         seq: [u8; 3],
         /// `CTRL_TELEMETRY` frames the station received, and the last.
         pub telemetry: (u32, Option<Message>),
+        /// The camera node's frame and sequence number.
+        depth: &'static mut [f32; ramm_core::obs::DEPTH_LEN],
+        depth_seq: u16,
     }
 
     // SAFETY: `Bus` is a `RefCell` and not `Sync`, so the ports and the node (which hold
@@ -111,7 +137,10 @@ mod rig {
     unsafe impl Send for World {}
 
     impl World {
-        pub fn new(bus: &'static Bus) -> Option<Self> {
+        pub fn new(
+            bus: &'static Bus,
+            depth: &'static mut [f32; ramm_core::obs::DEPTH_LEN],
+        ) -> Option<Self> {
             Some(Self {
                 bus,
                 node: HsrNode::new(bus.attach().ok()?, Q0),
@@ -119,6 +148,8 @@ mod rig {
                 can: bus.attach().ok()?,
                 seq: [0; 3],
                 telemetry: (0, None),
+                depth,
+                depth_seq: 0,
             })
         }
 
@@ -167,6 +198,27 @@ mod rig {
             }
         }
 
+        /// The camera node at tick `k`: every third tick (10 Hz) one depth frame, in UDP-sized
+        /// chunks, handed to `send` (the network interface).
+        pub fn camera(&mut self, k: u32, mut send: impl FnMut(&[u8])) {
+            use ramm_hal::depth_link::{MAX_CHUNK_LEN, encode};
+            use script::*;
+            if !k.is_multiple_of(3) || (CAMERA_LOST..CAMERA_BACK).contains(&k) {
+                return;
+            }
+            // A wall 3 m away, a millimetre nearer each frame (a frozen image would stop it).
+            let d = 3.0 - (k / 3 % 100) as f32 * 1e-3;
+            self.depth.fill(d);
+            self.depth_seq = self.depth_seq.wrapping_add(1);
+            let age = ramm_hal::units::Duration::from_micros(2_000);
+            let _ = encode(self.depth_seq, age, &self.depth[..], MAX_CHUNK_LEN, &mut send);
+        }
+
+        /// Depth frames the camera node sent.
+        pub fn frames_sent(&self) -> u16 {
+            self.depth_seq
+        }
+
         /// What the peripheral received, one frame at a time; `None` when nothing is left.
         pub fn receive(&mut self) -> Option<Result<CanFrame, LinkFault>> {
             use ramm_hal::can::CanLink;
@@ -183,6 +235,7 @@ mod rig {
 
 #[rtic::app(device = mps2_pac, peripherals = false, dispatchers = [I2S, TSC])]
 mod app {
+    use super::Datagram;
     use super::rig::{self, World};
     use super::{CanQueues, Mono, TICKS, tick_at, wake_at};
     use cortex_m_semihosting::{debug, hprintln};
@@ -192,6 +245,7 @@ mod app {
     use ramm_core::obs::{DEPTH_LEN, Task};
     use ramm_hal::can::{CanFrame, HsrCan, LinkFault, QueuedLink, RxSide, Telemetry, TxSide};
     use ramm_hal::cycle::Cycle;
+    use ramm_hal::depth_link::DepthAssembler;
     use ramm_hal::operator::OperatorConfig;
     use ramm_hal::protocol::{Message, stop_reason};
     use ramm_hal::safety::{SafetyConfig, StopReason};
@@ -215,6 +269,8 @@ mod app {
     #[shared]
     struct Shared {
         robot: RobotView,
+        /// The depth link's receive buffer: filled by `depth_rx`, copied out by `control`.
+        camera: &'static mut DepthAssembler,
     }
 
     #[local]
@@ -224,6 +280,8 @@ mod app {
         fifo_in: Producer<'static, CanFrame>,
         fifo_out: Consumer<'static, CanFrame>,
         rx: RxSide<'static>,
+        nic_in: Producer<'static, Datagram>,
+        nic_out: Consumer<'static, Datagram>,
         ctl: ControlLoop<'static, 'static>,
         robot_can: HsrCan<QueuedLink<'static>>,
         depth: &'static mut [f32],
@@ -248,6 +306,9 @@ mod app {
         depth_buf: [f32; DEPTH_LEN] = [3.0; DEPTH_LEN],
         queues: CanQueues = CanQueues::new(),
         fifo: Queue<CanFrame, FIFO> = Queue::new(),
+        nic: Queue<Datagram, 16> = Queue::new(),
+        camera: DepthAssembler = DepthAssembler::new(),
+        camera_frame: [f32; DEPTH_LEN] = [0.0; DEPTH_LEN],
     ])]
     fn init(cx: init::Context) -> (Shared, Local) {
         Mono::start(cx.core.SYST, mps2_pac::SYSCLK_HZ);
@@ -264,7 +325,10 @@ mod app {
             Err(e) => fail(e),
         };
         let Some(bus) = cortex_m::singleton!(: Bus = Bus::new()) else { fail("bus") };
-        let Some(world) = World::new(bus) else { fail("the bus has no free port") };
+        let Some(world) = World::new(bus, cx.local.camera_frame) else {
+            fail("the bus has no free port")
+        };
+        let (nic_in, nic_out) = cx.local.nic.split();
         let (link, rx, tx) = cx.local.queues.split();
         let (fifo_in, fifo_out) = cx.local.fifo.split();
         hprintln!(
@@ -277,9 +341,10 @@ mod app {
             fail("spawn");
         }
         let robot_can = HsrCan::new(link).with_operator(cfg);
+        let depth = cx.local.depth_buf;
         let local =
-            Local { world, tx, fifo_in, fifo_out, rx, ctl, robot_can, depth: cx.local.depth_buf };
-        (Shared { robot: RobotView::default() }, local)
+            Local { world, tx, fifo_in, fifo_out, rx, nic_in, nic_out, ctl, robot_can, depth };
+        (Shared { robot: RobotView::default(), camera: cx.local.camera }, local)
     }
 
     /// Sleeps between interrupts: under QEMU (`-icount shift=0,sleep=off`) the virtual clock
@@ -305,10 +370,22 @@ mod app {
         }
     }
 
+    /// The network interface's receive interrupt: each datagram into the depth link's buffer
+    /// (the board's Ethernet MAC would raise it; here the camera node in `world` pends it).
+    #[task(binds = UARTRX3, priority = 3, local = [nic_out], shared = [camera])]
+    fn depth_rx(mut cx: depth_rx::Context) {
+        let now = HalInstant::from_micros(Mono::now().duration_since_epoch().as_micros());
+        while let Some(d) = cx.local.nic_out.dequeue() {
+            cx.shared.camera.lock(|c| {
+                let _ = c.push(now, d.bytes.get(..d.len).unwrap_or(&[]));
+            });
+        }
+    }
+
     /// Frames the emulated FIFO could not hold (the FDCAN's "message lost").
     static LOST: core::sync::atomic::AtomicU32 = core::sync::atomic::AtomicU32::new(0);
 
-    #[task(priority = 2, local = [world, tx, fifo_in], shared = [robot])]
+    #[task(priority = 2, local = [world, tx, fifo_in, nic_in], shared = [robot, camera])]
     async fn world(mut cx: world::Context) {
         let w = cx.local.world;
         for k in 0..TICKS {
@@ -334,6 +411,17 @@ mod app {
                 }
                 rtic::pend(mps2_pac::Interrupt::UARTRX2);
             }
+            // The camera node's frame, datagram by datagram into the interface's ring.
+            let nic = &mut *cx.local.nic_in;
+            w.camera(k, |chunk| {
+                let mut d = super::Datagram::EMPTY;
+                if let Some(dst) = d.bytes.get_mut(..chunk.len()) {
+                    dst.copy_from_slice(chunk);
+                    d.len = chunk.len();
+                    let _ = nic.enqueue(d);
+                }
+                rtic::pend(mps2_pac::Interrupt::UARTRX3);
+            });
             let moving = w.node.twist().to_array().iter().any(|v| *v != 0.0);
             cx.shared.robot.lock(|r| *r = RobotView { tick: k, moving });
         }
@@ -358,6 +446,21 @@ mod app {
         if n < TICKS / 3 - 1 {
             fail("telemetry is not sent at 10 Hz");
         }
+        let d = cx.shared.camera.lock(|c| *c.stats());
+        hprintln!(
+            "hal-loop: depth link: {} frames sent, {} published from {} chunks; malformed {} incomplete {} crc {}",
+            w.frames_sent(),
+            d.frames,
+            d.chunks,
+            d.malformed,
+            d.incomplete,
+            d.crc_mismatch
+        );
+        if d.frames != u64::from(w.frames_sent())
+            || d.malformed + d.incomplete + d.crc_mismatch != 0
+        {
+            fail("the depth link lost or spoilt a frame");
+        }
         let s = w.node.stats();
         hprintln!(
             "hal-loop: node samples {} rejected {} timeouts {}",
@@ -381,18 +484,21 @@ mod app {
         beta_wrong: Option<u32>,
         stale_at: Option<u32>,
         resumed_at: Option<u32>,
+        depth_stale_at: Option<u32>,
+        depth_back_at: Option<u32>,
         lapse_at: Option<u32>,
         back_at: Option<u32>,
         latched_at: Option<u32>,
         moved_after_latch: u32,
     }
 
-    #[task(priority = 1, local = [ctl, robot_can, depth], shared = [robot])]
+    #[task(priority = 1, local = [ctl, robot_can, depth], shared = [robot, camera])]
     async fn control(mut cx: control::Context) {
         use rig::script::*;
         let (ctl, can, depth) = (cx.local.ctl, cx.local.robot_can, cx.local.depth);
         let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
         let mut seen = Seen::default();
+        let mut depth_stamp = HalInstant::ZERO;
         for k in 0..TICKS {
             Mono::delay_until(wake_at(k)).await;
             let robot = cx.shared.robot.lock(|r| *r);
@@ -400,12 +506,16 @@ mod app {
                 fail("the world task did not run before the control task");
             }
             let now = HalInstant::from_micros(tick_at(k));
-            // The camera at 10 Hz: a new frame (its first pixel changes) every third tick.
-            let depth_stamp = tick_at(k - k % 3);
-            depth[0] = 3.0 + (k / 3 % 100) as f32 * 1e-3;
-            let r = session.tick(now, can, depth, HalInstant::from_micros(depth_stamp), |f, b| {
-                ctl.tick(now, f, b)
+            // The depth link's latest frame, copied out under a short lock when it is new.
+            cx.shared.camera.lock(|c| {
+                if let Some((stamp, frame)) = c.latest()
+                    && stamp != depth_stamp
+                {
+                    depth.copy_from_slice(frame);
+                    depth_stamp = stamp;
+                }
             });
+            let r = session.tick(now, can, depth, depth_stamp, |f, b| ctl.tick(now, f, b));
             can.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns: 0, beta: r.beta });
 
             let policy = r.command.is_some_and(|c| c.mode == Mode::Policy);
@@ -432,6 +542,12 @@ mod app {
             } else if k >= STATES_BACK && seen.stale_at.is_some() && r.verdict.stop.is_none() {
                 seen.resumed_at.get_or_insert(k);
             }
+            let stale_depth = r.command.map(|c| c.mode) == Some(Mode::Safe(SafeReason::StaleDepth));
+            if k >= CAMERA_LOST && k < CAMERA_BACK && stale_depth {
+                seen.depth_stale_at.get_or_insert(k);
+            } else if k >= CAMERA_BACK && seen.depth_stale_at.is_some() && policy {
+                seen.depth_back_at.get_or_insert(k);
+            }
             if k >= OPERATOR_QUIET && r.waiting {
                 seen.lapse_at.get_or_insert(k);
             }
@@ -448,9 +564,11 @@ mod app {
         let q = can.link().stats().counts();
         let op = can.operator().map(|o| *o.stats()).unwrap_or_default();
         hprintln!(
-            "hal-loop: policy ticks {} (first {:?}); stale stop {:?}, resumed {:?}; goal lapse {:?}, back {:?}; latched {:?}",
+            "hal-loop: policy ticks {} (first {:?}); depth stale {:?}, back {:?}; stale stop {:?}, resumed {:?}; goal lapse {:?}, back {:?}; latched {:?}",
             seen.policy_ticks,
             seen.first_policy,
+            seen.depth_stale_at,
+            seen.depth_back_at,
             seen.stale_at,
             seen.resumed_at,
             seen.lapse_at,
@@ -470,13 +588,19 @@ mod app {
         );
         let within =
             |at: Option<u32>, from: u32, n: u32| at.is_some_and(|t| t >= from && t <= from + n);
-        let checks: [(bool, &str); 9] = [
+        let checks: [(bool, &str); 11] = [
             (!seen.moved_before_start, "nothing moves before the operator's start"),
             (seen.first_policy == Some(START + 1), "the policy runs from the tick after the start"),
             (
                 seen.beta_wrong.is_none(),
                 "the policy runs with the operator's beta, and follows its change",
             ),
+            // The last frame before the loss (tick 18) is over 150 ms old from tick 23.
+            (
+                within(seen.depth_stale_at, CAMERA_LOST, 5),
+                "depth frames that stop arriving stop the robot 150 ms after the last",
+            ),
+            (within(seen.depth_back_at, CAMERA_BACK, 1), "the policy runs again with fresh frames"),
             (
                 within(seen.stale_at, STATES_LOST, 4),
                 "lost joint states stop the robot within 4 ticks",

@@ -1,0 +1,143 @@
+//! `constant-time`: the policy step's instruction count on the Cortex-M for each input of
+//! `scripts/constant-time.sh` — 0 reference values (1 + (i mod 7)/10), 1 zeros, 2 ±1e30,
+//! 3 random, 4 NaN, 5 the observations of a recorded deployment episode — for the f32 and the
+//! int8 student.
+//!
+//! Each input runs `STEPS` steps of `Policy::step` from a reset policy, each step counted to the
+//! instruction by QEMU's `-icount shift=7` through SysTick ([`ramm_firmware::icount`]'s
+//! `measure_exact`; at `shift=0` a SysTick count is 40 instructions, and a step's reading moved by
+//! one count with the counter's phase), and prints one line per step:
+//! `ct <format> input <n> step <k> instructions <count>`. `scripts/firmware.sh` fails unless,
+//! per format, every step of every input took the same count. The recorded episode is the file
+//! `RAMM_CT_FRAMES` names at build time (`ramm bench ir --save-frames`, as the host check
+//! makes it), built in by `build.rs`; without it the binary exits non-zero.
+#![no_std]
+#![no_main]
+
+use cortex_m_semihosting::{debug, hprintln};
+use mps2_pac as _; // the interrupt part of the vector table
+use panic_semihosting as _;
+use ramm_core::arch::NAV_STUDENT_CPU as SPEC;
+use ramm_core::policy::{Policy, PolicyError};
+use ramm_core::weights::Blob;
+
+/// Steps per input.
+const STEPS: usize = 3;
+
+/// The recorded deployment episode's observations (f32, little-endian), or nothing.
+static FRAMES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/ct-frames.f32"));
+
+#[cortex_m_rt::exception]
+fn SysTick() {
+    ramm_firmware::icount::on_wrap();
+}
+
+/// The synthetic inputs, as `ramm bench ir` makes them.
+struct Synthetic {
+    input: u32,
+    rng: u64,
+}
+
+impl Synthetic {
+    fn value(&mut self, i: usize) -> f32 {
+        match self.input {
+            0 => 1.0 + (i % 7) as f32 * 0.1,
+            1 => 0.0,
+            2 => {
+                if i.is_multiple_of(2) {
+                    1e30
+                } else {
+                    -1e30
+                }
+            }
+            4 => f32::NAN,
+            _ => {
+                self.rng ^= self.rng << 13;
+                self.rng ^= self.rng >> 7;
+                self.rng ^= self.rng << 17;
+                (self.rng >> 40) as f32 / 65_536.0 - 128.0
+            }
+        }
+    }
+}
+
+/// Fills `obs` with step `step` of `input`; `false` when the recorded episode is missing.
+fn fill(input: u32, step: usize, obs: &mut [f32]) -> bool {
+    if input == 5 {
+        let n = obs.len() * 4;
+        let Some(bytes) = FRAMES.get(step * n..(step + 1) * n) else { return false };
+        for (o, b) in obs.iter_mut().zip(bytes.chunks_exact(4)) {
+            if let [a, b, c, d] = *b {
+                *o = f32::from_le_bytes([a, b, c, d]);
+            }
+        }
+    } else {
+        // One observation for every step of the input, as the host check does.
+        let mut s = Synthetic { input, rng: 0x2545_f491_4f6c_dd1d };
+        for (i, o) in obs.iter_mut().enumerate() {
+            *o = s.value(i);
+        }
+    }
+    true
+}
+
+fn run(
+    counter: &ramm_firmware::icount::Counter,
+    memory: &mut [f32],
+    scratch: &mut [f32],
+    obs: &mut [f32],
+) -> Result<bool, PolicyError> {
+    // The counter resolves single instructions: one more loop turn is exactly two more.
+    let (_, a) = counter.measure_exact(|| ramm_firmware::icount::spin(1000));
+    let (_, b) = counter.measure_exact(|| ramm_firmware::icount::spin(1001));
+    hprintln!("ct: resolution: 2000 instructions read as {}, 2002 as {}", a, b);
+    if b != a + 2 || !(2000..2100).contains(&a) {
+        hprintln!("ct: the counter does not resolve single instructions (run with -icount shift=7)");
+        return Ok(false);
+    }
+    let mut action = [0.0f32; SPEC.actions];
+    for (format, bytes) in
+        [("f32", ramm_weights::NAV_STUDENT_CPU), ("int8", ramm_weights::NAV_STUDENT_CPU_INT8)]
+    {
+        let blob = Blob::parse(bytes)?;
+        let mut policy = Policy::new(&SPEC, &blob, &mut *memory, &mut *scratch)?;
+        for input in 0..6 {
+            policy.reset();
+            for step in 0..STEPS {
+                if !fill(input, step, obs) {
+                    hprintln!("ct: no recorded episode (build with RAMM_CT_FRAMES)");
+                    return Ok(false);
+                }
+                let (r, n) = counter.measure_exact(|| policy.step(obs, &mut action));
+                r?;
+                hprintln!("ct {} input {} step {} instructions {}", format, input, step, n);
+            }
+        }
+    }
+    Ok(true)
+}
+
+#[cortex_m_rt::entry]
+fn main() -> ! {
+    static mut MEMORY: [f32; SPEC.memory_len()] = [0.0; SPEC.memory_len()];
+    static mut SCRATCH: [f32; SPEC.scratch_len()] = [0.0; SPEC.scratch_len()];
+    static mut OBS: [f32; SPEC.obs_len()] = [0.0; SPEC.obs_len()];
+    let code = match cortex_m::Peripherals::take() {
+        Some(cp) => {
+            let counter = ramm_firmware::icount::Counter::start(cp.SYST);
+            match run(&counter, MEMORY, SCRATCH, OBS) {
+                Ok(true) => debug::EXIT_SUCCESS,
+                Ok(false) => debug::EXIT_FAILURE,
+                Err(e) => {
+                    hprintln!("ct: error: {}", e);
+                    debug::EXIT_FAILURE
+                }
+            }
+        }
+        None => debug::EXIT_FAILURE,
+    };
+    debug::exit(code);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
