@@ -4,11 +4,12 @@
 #   - its Cargo.lock agrees with the root one on ramm-core's dependencies (scripts/lock-check.sh);
 #   - every allocated section lies in the memory region meant for it (memory.x): code, rodata and
 #     the weights in flash; .data/.bss/.uninit and the stack in DTCM; .axisram in AXI SRAM;
-#   - the policy's buffers and the depth frame (statics MEMORY, SCRATCH, OBS, DEPTH) are in AXI
-#     SRAM, not DTCM;
+#     .ethram (the Ethernet DMA ring, non-cacheable by the MPU) in the last 32 KiB of AXI SRAM;
+#   - the policy's buffers, the depth frame and the depth link's receive buffer (statics MEMORY,
+#     SCRATCH, OBS, DEPTH, CAMERA) are in AXI SRAM, not DTCM, and the DMA ring (RING) in ETHRAM;
 #   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + a 32 KiB stack
-#     reserve <= 128 KiB, AXI SRAM <= 512 KiB;
-#   - the FDCAN1 line 0/1 and TIM2 handlers are linked (not the default handler).
+#     reserve <= 128 KiB, AXI SRAM <= 480 KiB, ETHRAM <= 32 KiB;
+#   - the FDCAN1 line 0/1, TIM2 and ETH handlers are linked (not the default handler).
 # Nothing here runs the firmware: see firmware/README.md for flashing it.
 # Needs scripts/setup-embedded.sh to have run. Usage: scripts/board-check.sh
 set -euo pipefail
@@ -40,7 +41,8 @@ region_of() { # address (hex) -> region name
     local a=$((16#$1))
     if   (( a >= 0x08000000 && a < 0x08200000 )); then echo FLASH
     elif (( a >= 0x20000000 && a < 0x20020000 )); then echo DTCM
-    elif (( a >= 0x24000000 && a < 0x24080000 )); then echo AXISRAM
+    elif (( a >= 0x24000000 && a < 0x24078000 )); then echo AXISRAM
+    elif (( a >= 0x24078000 && a < 0x24080000 )); then echo ETHRAM
     elif (( a >= 0x30000000 && a < 0x30048000 )); then echo SRAM123
     elif (( a >= 0x38000000 && a < 0x38010000 )); then echo SRAM4
     else echo NONE; fi
@@ -50,10 +52,11 @@ want_region() { # section -> region
         .vector_table|.text|.rodata|.gnu.sgstubs) echo FLASH ;;
         .data|.bss|.uninit) echo DTCM ;;
         .axisram) echo AXISRAM ;;
+        .ethram) echo ETHRAM ;;
         *) echo UNKNOWN ;;
     esac
 }
-flash=0; dtcm=0; axi=0
+flash=0; dtcm=0; axi=0; eth=0
 while read -r name start size; do
     bytes=$((16#$size))
     [ "$bytes" -gt 0 ] || continue
@@ -66,6 +69,7 @@ while read -r name start size; do
         FLASH) flash=$((flash + bytes)) ;;
         DTCM) dtcm=$((dtcm + bytes)) ;;
         AXISRAM) axi=$((axi + bytes)) ;;
+        ETHRAM) eth=$((eth + bytes)) ;;
     esac
     printf 'board-check:   %-14s 0x%s %8d B  %s\n' "$name" "$start" "$bytes" "$got"
 done <<< "$sections"
@@ -73,21 +77,23 @@ done <<< "$sections"
 data=$(awk '$1 == ".data" { print $3 }' <<< "$sections"); flash=$((flash + 16#${data:-0}))
 
 syms="$(nm -C "$ELF")"
-for s in MEMORY SCRATCH OBS DEPTH; do
+for pair in MEMORY:AXISRAM SCRATCH:AXISRAM OBS:AXISRAM DEPTH:AXISRAM CAMERA:AXISRAM RING:ETHRAM; do
+    s="${pair%%:*}"; want="${pair##*:}"
     addr="$(awk -v s="ramm_board_h743::app::$s" '$3 == s { print $1 }' <<< "$syms")"
     [ -n "$addr" ] || fail "static $s not found in the ELF"
-    [ "$(region_of "$addr")" = AXISRAM ] || fail "static $s at 0x$addr is not in AXI SRAM"
+    [ "$(region_of "$addr")" = "$want" ] || fail "static $s at 0x$addr is not in $want"
 done
-for h in FDCAN1_IT0 FDCAN1_IT1 TIM2; do
+for h in FDCAN1_IT0 FDCAN1_IT1 TIM2 ETH; do
     grep -qE "^[0-9a-f]+ T $h\$" <<< "$syms" || fail "no $h handler is linked"
 done
 
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
 (( flash <= 2 * 1024 * 1024 )) || fail "flash $flash B over 2 MiB"
 (( dtcm + STACK_RESERVE <= 128 * 1024 )) || fail "DTCM statics $dtcm B + $STACK_RESERVE B of stack over 128 KiB"
-(( axi <= 512 * 1024 )) || fail "AXI SRAM $axi B over 512 KiB"
+(( axi <= 480 * 1024 )) || fail "AXI SRAM $axi B over its 480 KiB"
+(( eth <= 32 * 1024 )) || fail "the Ethernet DMA's $eth B over its 32 KiB"
 echo "board-check: flash $flash B ($(pct "$flash" $((2 * 1024 * 1024)))% of 2 MiB)," \
      "DTCM $dtcm B + $STACK_RESERVE B stack reserve ($(pct $((dtcm + STACK_RESERVE)) $((128 * 1024)))% of 128 KiB)," \
-     "AXI SRAM $axi B ($(pct "$axi" $((512 * 1024)))% of 512 KiB)"
-echo "board-check: policy buffers in AXI SRAM; FDCAN1 and TIM2 handlers linked"
+     "AXI SRAM $axi B ($(pct "$axi" $((480 * 1024)))% of 480 KiB), Ethernet DMA $eth B ($(pct "$eth" $((32 * 1024)))% of 32 KiB, non-cacheable)"
+echo "board-check: policy and depth buffers in AXI SRAM, the DMA ring in the non-cacheable region; FDCAN1, TIM2 and ETH handlers linked"
 echo "board-check: PASS ($((SECONDS - START)) s)"

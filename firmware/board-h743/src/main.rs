@@ -9,7 +9,12 @@
 //! |---|---|---|
 //! | `can_rx` (FDCAN1 line 0) | 3 | RX FIFO 0 → the receive queue; a lost FIFO message → an overrun; bus-off → a link fault |
 //! | `can_tx` (FDCAN1 line 1, TX FIFO empty; pended after each tick) | 2 | the transmit queue → the TX FIFO while it has room |
-//! | `control` (30 Hz, TIM2 monotonic) | 1 | `Session::tick` with the student (no lock held); telemetry; DWT cycles; the watchdog |
+//! | `eth` (ETH) | 3 | smoltcp's poll; each UDP datagram on [`DEPTH_PORT`] → the depth link's receive buffer (`#[shared]`) |
+//! | `control` (30 Hz, TIM2 monotonic) | 1 | a new depth frame copied out under a short lock; `Session::tick` with the student (no lock held); telemetry; DWT cycles; the watchdog |
+//!
+//! Depth frames arrive as `ramm_hal::depth_link` chunks in UDP datagrams to [`IP`]:[`DEPTH_PORT`]
+//! over the board's Ethernet (RMII, LAN8742A PHY); the Ethernet DMA's descriptors and buffers
+//! live in the last 32 KiB of AXI SRAM, which the MPU makes non-cacheable.
 //!
 //! Start-up: I- and D-cache on, 400 MHz from the ST-LINK's 8 MHz clock, the weights image's
 //! manifest checked against the blob in flash before anything runs (a refused image: the
@@ -19,9 +24,8 @@
 //! A panic or HardFault resets the MCU; until the controller runs again, the robot stops by its
 //! own command timeout (100 ms, `docs/can-protocol.md`).
 //!
-//! Not yet on this board: a transport for the depth link (`ramm_hal::depth_link`'s receive buffer
-//! runs in `hal-loop`; here no frames arrive, so the core's stale-depth rule holds the robot: it
-//! never moves), commanding a stop from the fault handlers, a stack bound.
+//! Not yet on this board: commanding a stop from the fault handlers, a stack bound. Nothing of it
+//! has run on silicon.
 #![no_std]
 #![no_main]
 
@@ -34,6 +38,35 @@ mod region;
 mod image;
 
 rtic_monotonics::stm32_tim2_monotonic!(Mono, 1_000_000);
+
+/// The controller's address on the camera node's network.
+pub const IP: [u8; 4] = [192, 168, 1, 99];
+/// The UDP port depth chunks are sent to.
+pub const DEPTH_PORT: u16 = 5005;
+/// A locally administered MAC address.
+const MAC: [u8; 6] = [0x02, 0x52, 0x41, 0x4D, 0x4D, 0x01];
+
+/// Makes the last 32 KiB of AXI SRAM (`.ethram`, the Ethernet DMA's descriptors and buffers)
+/// normal, shareable, non-cacheable memory, so the D-cache never holds stale DMA data. Call
+/// before the D-cache is enabled.
+fn mpu_ethram(mpu: &mut cortex_m::peripheral::MPU) {
+    const BASE: u32 = 0x2407_8000;
+    const SIZE_32K: u32 = 14; // RASR.SIZE: 2^(14 + 1) bytes
+    // RASR: XN, AP = full access (0b011), TEX = 0b001 C = 0 B = 0 (normal, non-cacheable),
+    // S = 1, SIZE, ENABLE.
+    const RASR: u32 = (1 << 28) | (0b011 << 24) | (0b001 << 19) | (1 << 18) | (SIZE_32K << 1) | 1;
+    cortex_m::asm::dmb();
+    // SAFETY: region 0 describes RAM that only the Ethernet DMA and this firmware's `.ethram`
+    // section use; PRIVDEFENA keeps the default map everywhere else.
+    unsafe {
+        mpu.rnr.write(0);
+        mpu.rbar.write(BASE);
+        mpu.rasr.write(RASR);
+        mpu.ctrl.write((1 << 2) | 1); // PRIVDEFENA | ENABLE
+    }
+    cortex_m::asm::dsb();
+    cortex_m::asm::isb();
+}
 
 /// A panic resets the MCU (the robot stops by its command timeout meanwhile).
 #[panic_handler]
@@ -51,8 +84,8 @@ unsafe fn HardFault(_: &cortex_m_rt::ExceptionFrame) -> ! {
 
 #[rtic::app(device = stm32h7xx_hal::pac, peripherals = true, dispatchers = [SPI1, SPI2])]
 mod app {
-    use super::Mono;
-    use super::region::Region;
+    use super::region::{Region, Slot};
+    use super::{DEPTH_PORT, IP, MAC, Mono};
     use core::num::{NonZeroU8, NonZeroU16};
     use cortex_m::peripheral::DWT;
     use fdcan::config::NominalBitTiming;
@@ -67,11 +100,16 @@ mod app {
         CanFrame, HsrCan, LinkFault, QueuedLink, Queues, RxSide, Telemetry, TxSide,
     };
     use ramm_hal::cycle::Cycle;
+    use ramm_hal::depth_link::{DepthAssembler, MAX_CHUNK_LEN};
     use ramm_hal::operator::OperatorConfig;
     use ramm_hal::safety::SafetyConfig;
     use ramm_hal::session::Session;
     use ramm_hal::units::Instant;
     use rtic_monotonics::stm32::prelude::*;
+    use smoltcp::iface::{Config, Interface, SocketHandle, SocketSet, SocketStorage};
+    use smoltcp::socket::udp;
+    use smoltcp::wire::{EthernetAddress, IpAddress, IpCidr};
+    use stm32h7xx_hal::ethernet::{self, PHY};
     use stm32h7xx_hal::gpio::Speed;
     use stm32h7xx_hal::independent_watchdog::IndependentWatchdog;
     use stm32h7xx_hal::pac;
@@ -94,11 +132,34 @@ mod app {
     static OBS: Region<{ NAV_STUDENT_CPU.obs_len() }> = Region::new();
     #[unsafe(link_section = ".axisram.depth")]
     static DEPTH: Region<DEPTH_LEN> = Region::new();
+    #[unsafe(link_section = ".axisram.camera")]
+    static CAMERA: Slot<DepthAssembler> = Slot::new();
+
+    /// Datagrams the UDP socket holds (a frame is 7).
+    const UDP_PACKETS: usize = 16;
+    #[unsafe(link_section = ".ethram.ring")]
+    static RING: Slot<ethernet::DesRing<4, 4>> = Slot::new();
+    #[unsafe(link_section = ".axisram.udp")]
+    static UDP_META: Slot<[udp::PacketMetadata; UDP_PACKETS]> = Slot::new();
+    #[unsafe(link_section = ".axisram.udp")]
+    static UDP_DATA: Slot<[u8; UDP_PACKETS * MAX_CHUNK_LEN]> = Slot::new();
+    #[unsafe(link_section = ".axisram.udp")]
+    static SOCKETS: Slot<[SocketStorage<'static>; 1]> = Slot::new();
+
+    /// The network: smoltcp's interface over the Ethernet DMA, and the depth socket.
+    pub struct Net {
+        iface: Interface,
+        dma: ethernet::EthernetDMA<4, 4>,
+        sockets: SocketSet<'static>,
+        depth: SocketHandle,
+    }
 
     #[shared]
     struct Shared {
         /// Interrupt flags of FDCAN1 (both CAN tasks clear theirs).
         can_ctrl: FdCanControl<Can, NormalOperationMode>,
+        /// The depth link's receive buffer: filled by `eth`, copied out by `control`.
+        camera: &'static mut DepthAssembler,
     }
 
     #[local]
@@ -111,6 +172,7 @@ mod app {
         robot: HsrCan<QueuedLink<'static>>,
         depth: &'static mut [f32; DEPTH_LEN],
         watchdog: IndependentWatchdog,
+        net: Net,
     }
 
     /// Stops here: no controller runs (the watchdog is not started yet, so the MCU stays halted).
@@ -125,6 +187,7 @@ mod app {
     fn init(cx: init::Context) -> (Shared, Local) {
         let mut core = cx.core;
         let dp = cx.device;
+        super::mpu_ethram(&mut core.MPU);
         core.SCB.enable_icache();
         core.SCB.enable_dcache(&mut core.CPUID);
         core.DCB.enable_trace();
@@ -193,13 +256,74 @@ mod app {
         let (link, rx, tx) = cx.local.queues.split();
         let robot = HsrCan::new(link).with_operator(cfg);
 
+        // Ethernet (RMII to the LAN8742A) and a UDP socket for the depth link.
+        let gpioa = dp.GPIOA.split(ccdr.peripheral.GPIOA);
+        let gpiob = dp.GPIOB.split(ccdr.peripheral.GPIOB);
+        let gpioc = dp.GPIOC.split(ccdr.peripheral.GPIOC);
+        let gpiog = dp.GPIOG.split(ccdr.peripheral.GPIOG);
+        let pins = (
+            gpioa.pa1.into_alternate(),  // REF_CLK
+            gpioa.pa2.into_alternate(),  // MDIO
+            gpioc.pc1.into_alternate(),  // MDC
+            gpioa.pa7.into_alternate(),  // CRS_DV
+            gpioc.pc4.into_alternate(),  // RXD0
+            gpioc.pc5.into_alternate(),  // RXD1
+            gpiog.pg11.into_alternate(), // TX_EN
+            gpiog.pg13.into_alternate(), // TXD0
+            gpiob.pb13.into_alternate(), // TXD1
+        );
+        let Some(ring) = RING.init(ethernet::DesRing::new()) else { halt("ring taken twice") };
+        let mac = EthernetAddress::from_bytes(&MAC);
+        let (mut dma, eth_mac) = ethernet::new(
+            dp.ETHERNET_MAC,
+            dp.ETHERNET_MTL,
+            dp.ETHERNET_DMA,
+            pins,
+            ring,
+            mac,
+            ccdr.peripheral.ETH1MAC,
+            &ccdr.clocks,
+        );
+        let mut phy = ethernet::phy::LAN8742A::new(eth_mac.set_phy_addr(0));
+        phy.phy_reset();
+        phy.phy_init();
+        let mut iface =
+            Interface::new(Config::new(mac.into()), &mut dma, smoltcp::time::Instant::ZERO);
+        iface.update_ip_addrs(|a| {
+            let [a0, a1, a2, a3] = IP;
+            let _ = a.push(IpCidr::new(IpAddress::v4(a0, a1, a2, a3), 24));
+        });
+        let (Some(meta), Some(data), Some(storage), Some(camera)) = (
+            UDP_META.init([udp::PacketMetadata::EMPTY; UDP_PACKETS]),
+            UDP_DATA.init([0; UDP_PACKETS * MAX_CHUNK_LEN]),
+            SOCKETS.init([SocketStorage::EMPTY; 1]),
+            CAMERA.init(DepthAssembler::new()),
+        ) else {
+            halt("network buffers taken twice")
+        };
+        let mut socket = udp::Socket::new(
+            udp::PacketBuffer::new(&mut meta[..], &mut data[..]),
+            udp::PacketBuffer::new(&mut [][..], &mut [][..]),
+        );
+        if socket.bind(DEPTH_PORT).is_err() {
+            halt("bind");
+        }
+        let mut sockets = SocketSet::new(&mut storage[..]);
+        let depth_socket = sockets.add(socket);
+        let net = Net { iface, dma, sockets, depth: depth_socket };
+        // SAFETY: the ETH interrupt's handler (`eth`) is bound; enabling it is the last step.
+        unsafe { ethernet::enable_interrupt() };
+
         let mut watchdog = IndependentWatchdog::new(dp.IWDG);
         watchdog.start(100_u32.millis());
         defmt::info!("ramm on STM32H743 at {=u32} Hz: {=str}", SYSCLK_HZ, NAV_STUDENT_CPU.name());
         if control::spawn().is_err() {
             halt("spawn");
         }
-        (Shared { can_ctrl }, Local { rx_fifo, rx, tx_fifo, tx, ctl, robot, depth, watchdog })
+        (
+            Shared { can_ctrl, camera },
+            Local { rx_fifo, rx, tx_fifo, tx, ctl, robot, depth, watchdog, net },
+        )
     }
 
     #[idle]
@@ -284,20 +408,48 @@ mod app {
         }
     }
 
+    /// The Ethernet interrupt: smoltcp's poll, then every datagram of the depth socket into the
+    /// depth link's receive buffer.
+    #[task(binds = ETH, priority = 3, local = [net], shared = [camera])]
+    fn eth(mut cx: eth::Context) {
+        // SAFETY: the HAL's handler, called from the ETH interrupt as it requires.
+        unsafe { ethernet::interrupt_handler() };
+        let now_us = Mono::now().duration_since_epoch().as_micros();
+        let net = cx.local.net;
+        let now = smoltcp::time::Instant::from_micros(now_us as i64);
+        net.iface.poll(now, &mut net.dma, &mut net.sockets);
+        let socket = net.sockets.get_mut::<udp::Socket>(net.depth);
+        while let Ok((datagram, _from)) = socket.recv() {
+            cx.shared.camera.lock(|c| {
+                let _ = c.push(Instant::from_micros(now_us), datagram);
+            });
+        }
+    }
+
     /// The 30 Hz control task.
-    #[task(priority = 1, local = [ctl, robot, depth, watchdog])]
-    async fn control(cx: control::Context) {
+    #[task(priority = 1, local = [ctl, robot, depth, watchdog], shared = [camera])]
+    async fn control(mut cx: control::Context) {
         let (ctl, robot, depth, watchdog) =
             (cx.local.ctl, cx.local.robot, cx.local.depth, cx.local.watchdog);
         let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
         let mut next = Mono::now();
         let (mut ticks, mut overruns, mut max_cycles) = (0u32, 0u16, 0u32);
+        let mut depth_stamp = Instant::ZERO;
         loop {
             Mono::delay_until(next).await;
             let start = DWT::cycle_count();
             let now = Instant::from_micros(Mono::now().duration_since_epoch().as_micros());
-            // No depth link yet: the frame is never fresh, so the core holds the robot.
-            let r = session.tick(now, robot, &depth[..], Instant::ZERO, |f, b| ctl.tick(now, f, b));
+            // The depth link's latest frame, copied out under a short lock when it is new; until
+            // one arrives (and whenever they stop) the core's stale-depth rule holds the robot.
+            cx.shared.camera.lock(|c| {
+                if let Some((stamp, frame)) = c.latest()
+                    && stamp != depth_stamp
+                {
+                    depth.copy_from_slice(frame);
+                    depth_stamp = stamp;
+                }
+            });
+            let r = session.tick(now, robot, &depth[..], depth_stamp, |f, b| ctl.tick(now, f, b));
             robot.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns, beta: r.beta });
             rtic::pend(pac::Interrupt::FDCAN1_IT1);
             let cycles = DWT::cycle_count().wrapping_sub(start);

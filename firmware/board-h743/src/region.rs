@@ -1,5 +1,5 @@
-//! [`Region`]: an f32 buffer in a linker section of its own (`#[link_section]`), handed out once
-//! as `&'static mut`.
+//! [`Region`] (an f32 buffer) and [`Slot`] (any value) in a linker section of their own
+//! (`#[link_section]`), each handed out once as `&'static mut`.
 //!
 //! The sections of `memory.x`'s other RAM regions are `NOLOAD`: the start-up code neither copies
 //! nor zeroes them, so [`Region::take`] zeroes the buffer before the reference exists.
@@ -40,5 +40,32 @@ impl<const N: usize> Region<N> {
             }
             Some((*self.cell.get()).assume_init_mut())
         }
+    }
+}
+
+/// A `T` in whatever section the `static` is placed in, written once by [`Slot::init`].
+pub struct Slot<T> {
+    cell: UnsafeCell<MaybeUninit<T>>,
+    taken: AtomicBool,
+}
+
+// SAFETY: as for `Region`: the value is reachable only through the one `&'static mut` that
+// `init` hands out; `T: Send` because that reference may be used from another context.
+unsafe impl<T: Send> Sync for Slot<T> {}
+
+impl<T> Slot<T> {
+    /// An empty slot.
+    pub const fn new() -> Self {
+        Self { cell: UnsafeCell::new(MaybeUninit::uninit()), taken: AtomicBool::new(false) }
+    }
+
+    /// Writes `value` and hands it out; `None` (and `value` dropped) after the first call.
+    #[allow(clippy::mut_from_ref)] // sound for the same reason as `Region::take`
+    pub fn init(&'static self, value: T) -> Option<&'static mut T> {
+        if self.taken.swap(true, Ordering::AcqRel) {
+            return None;
+        }
+        // SAFETY: not yet referenced (the flag was false); written before it is borrowed.
+        unsafe { Some((*self.cell.get()).write(value)) }
     }
 }
