@@ -46,6 +46,7 @@ fn chunk_counts_of_the_two_links() {
     assert_eq!(chunks_for(CAN_FD), Ok(211));
     assert_eq!(chunks_for(MAX_CHUNK_LEN + 1), Err(ChunkError::Count));
     assert_eq!(chunks_for(HEADER_LEN + 2), Err(ChunkError::Count), "2 523 chunks: too many");
+    assert_eq!((chunks_for(56), chunks_for(55)), (Ok(253), Err(ChunkError::Count)), "the smallest");
     let c = chunks(0, 0, &frame(0), CAN_FD);
     assert_eq!(c.len(), 211);
     assert!(c.iter().all(|c| c.len() <= CAN_FD));

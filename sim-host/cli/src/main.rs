@@ -16,6 +16,7 @@
 
 mod bench;
 mod deploy;
+mod depth_send;
 mod eval_cmd;
 mod export;
 mod quantize_cmd;
@@ -80,6 +81,9 @@ enum Command {
     /// Replay a recorded `ramm deploy` session (a ROS bag) through the controller and compare
     /// its commands
     ReplayBag(session::Args),
+    /// Send the simulator's depth frames to a controller's depth link over UDP (the camera
+    /// node's side, for a controller on the bench)
+    DepthSend(depth_send::Args),
     /// Without the `train` feature: `ramm train`, refused with how to build it.
     #[cfg(not(feature = "train"))]
     #[command(hide = true)]
@@ -196,6 +200,7 @@ fn main() -> anyhow::Result<()> {
     settle_openmp();
     match cli.command {
         Command::Run(a) => run::main(&a),
+        Command::DepthSend(a) => depth_send::main(&a),
         Command::Replay(a) => replay::main(&a),
         Command::Bench(a) => bench::main(&a),
         Command::Export(a) => export::main(&a),
