@@ -198,18 +198,21 @@ CT_ELF="$ELF_DIR/constant-time"
 for m in "${MACHINES[@]}"; do
     read -r machine cpu <<< "$m"
     out="$OUT/constant-time-$machine.out"
-    # shift=7: 128 ns an instruction, 3.2 SysTick counts: counts exact to the instruction.
-    rc=0; qemu "$machine" "$cpu" "$CT_ELF" "$out" "shift=7" || rc=$?
+    # shift=8: 256 ns an instruction, 6.4 SysTick counts: counts exact to the instruction.
+    rc=0; qemu "$machine" "$cpu" "$CT_ELF" "$out" "shift=8" || rc=$?
     [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "constant-time on $machine exited with $rc"; }
     for format in f32 int8; do
-        n="$(grep -cE "^ct $format input [0-5] step [0-9]+ instructions [0-9]+$" "$out" || true)"
+        line_re="^ct $format input [0-5] step [0-9]+ instructions [0-9]+ layers( [0-9]+){16}\$"
+        n="$(grep -cE "$line_re" "$out" || true)"
         [ "$n" -eq 18 ] || { cat "$out" >&2; fail "constant-time on $machine: $n $format steps, wanted 6 inputs x 3"; }
-        counts="$(sed -nE "s/^ct $format input [0-5] step [0-9]+ instructions ([0-9]+)$/\1/p" "$out" | sort -u)"
+        # The step's count and each layer's, the same for every step of every input.
+        counts="$(grep -E "$line_re" "$out" | sed -E 's/^.* instructions //' | sort -u)"
         if [ "$(wc -l <<< "$counts")" -ne 1 ]; then
             grep "^ct $format " "$out" >&2
             fail "constant-time on $machine: $format instruction counts differ across inputs (above)"
         fi
-        echo "firmware: constant-time on $machine ($cpu): $format, 6 inputs x 3 steps: $counts instructions per step, all equal"
+        echo "firmware: constant-time on $machine ($cpu): $format, 6 inputs x 3 steps: ${counts%% *} instructions per step, all equal, and in each of the 16 layers"
+        echo "firmware:   $format layers: ${counts#* layers }"
     done
     echo "firmware:   $(grep '^ct: resolution' "$out")"
 done

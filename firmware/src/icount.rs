@@ -83,39 +83,79 @@ impl Counter {
         (r, (t1 - t0) * self.per_tick)
     }
 
-    /// Runs `f`, which must take fewer than 2^24 SysTick counts, and returns its result and the
-    /// instructions it took, computed from the calibration as a ratio. Interrupts are masked
-    /// meanwhile (a wrap is read from `COUNTFLAG` and its exception taken afterwards), so the wrap
-    /// handler's instructions are never counted. Run QEMU with `-icount shift=7`: an instruction
-    /// is then 128 ns, 3.2 SysTick counts of 40 ns, and the count is exact to the instruction
-    /// (the reading's error, under one count, is under 0.32 instructions). At `shift=0` a count is
-    /// 40 instructions and so is the resolution.
+    /// Runs `f`, which must take fewer than 2^23 SysTick counts, and returns its result and the
+    /// instructions it took, computed from the calibration as a ratio ([`Counter::masked_clock`]
+    /// and [`Counter::instructions`]). Run QEMU with `-icount shift=8`: an instruction is then
+    /// 256 ns, 6.4 SysTick counts of 40 ns, and a span is exact to the instruction (each
+    /// reading's error, under one count, is under 0.16 instructions; the calibration's under
+    /// 10^-7 of the span). At `shift=0` a count is 40 instructions and so is the resolution.
     pub fn measure_exact<R>(&self, f: impl FnOnce() -> R) -> (R, u64) {
-        let (r, counts) = cortex_m::interrupt::free(|_| {
-            let _ = countflag(); // cleared by the read
-            let t0 = SYST::get_current();
+        let (r, counts) = self.masked_clock(|clock| {
+            let t0 = clock();
             let r = f();
-            let wrapped = countflag();
-            let t1 = SYST::get_current();
-            let counts = if wrapped { t0 + (RELOAD + 1) - t1 } else { t0 - t1 };
-            (r, u64::from(counts))
+            (r, clock() - t0)
         });
-        let (instructions, cal_counts) = self.cal;
-        (r, (counts * instructions + cal_counts / 2) / cal_counts)
+        (r, self.instructions(counts))
     }
 
-    /// The calibration of [`Counter::measure_exact`]: 2^20 instructions of [`spin`] in one span.
+    /// Runs `f` with interrupts masked (no wrap handler runs inside), handing it a clock of
+    /// SysTick counts since an arbitrary origin; convert differences with
+    /// [`Counter::instructions`]. Successive readings must be less than 2^23 counts apart: a wrap
+    /// (`COUNTFLAG`) is then placed before the reading when the counter still reads high (it
+    /// reloads to 2^24 - 1 and counts down) and after it when it reads low.
+    pub fn masked_clock<R>(&self, f: impl FnOnce(&mut dyn FnMut() -> u64) -> R) -> R {
+        cortex_m::interrupt::free(|_| {
+            let _ = countflag_bit();
+            let mut wraps = 0u64;
+            // Branch-free, so a reading that sees a wrap takes the same instructions as one that
+            // does not (a branch would put a few instructions into whichever span it falls in).
+            let mut clock = move || {
+                let v = SYST::get_current();
+                let flag = u64::from(countflag_bit());
+                let low = u64::from(v.wrapping_sub(RELOAD / 2) >> 31); // v < RELOAD / 2
+                wraps += flag;
+                // A wrap seen with the counter still low came after the reading.
+                ((wraps - (flag & low)) << 24) + u64::from(RELOAD - v)
+            };
+            f(&mut clock)
+        })
+    }
+
+    /// SysTick counts as instructions, by the exact calibration (see [`Counter::measure_exact`]).
+    pub fn instructions(&self, counts: u64) -> u64 {
+        let (instructions, cal_counts) = self.cal;
+        (counts * instructions + cal_counts / 2) / cal_counts
+    }
+
+    /// The calibration of [`Counter::measure_exact`] as (instructions, counts): 2^22
+    /// instructions of [`spin`] in spans of 2^20 (6.7 M counts at `shift=8`, under the 2^23 a
+    /// span may take).
     fn calibrate_exact(&self) -> (u64, u64) {
         const ITERATIONS: u32 = 1 << 19;
-        let ((), counts) = cortex_m::interrupt::free(|_| {
-            let _ = countflag();
-            let t0 = SYST::get_current();
-            spin(ITERATIONS);
-            let wrapped = countflag();
-            let t1 = SYST::get_current();
-            ((), if wrapped { t0 + (RELOAD + 1) - t1 } else { t0 - t1 })
+        const SPANS: u64 = 4;
+        let counts = self.masked_clock(|clock| {
+            (0..SPANS)
+                .map(|_| {
+                    let t0 = clock();
+                    spin(ITERATIONS);
+                    clock() - t0
+                })
+                .sum::<u64>()
         });
-        (2 * u64::from(ITERATIONS), u64::from(counts).max(1))
+        let (instructions, counts) = (SPANS * 2 * u64::from(ITERATIONS), counts.max(1));
+        // QEMU's icount makes an instruction 2^shift ns and a SysTick count is 40 ns at 25 MHz:
+        // the ratio is exactly 2^k / 40 counts per instruction. Snap to it when the measurement
+        // is within 1 % (the measurement's own error, a few counts in 27 M, would otherwise move
+        // a 10^6-instruction layer by a fraction of an instruction); keep the measurement when
+        // it is not (another clock).
+        for k in 0..16u32 {
+            let snapped = 1u64 << k; // counts per 40 instructions
+            let measured = counts * 40; // counts per 40 instructions, times `instructions`
+            if measured.abs_diff(snapped * instructions) * 100 < snapped * instructions {
+                return (40, snapped);
+            }
+        }
+        (instructions, counts)
     }
 
     fn calibrate(&self) -> u64 {
@@ -128,12 +168,12 @@ impl Counter {
     }
 }
 
-/// Whether SysTick reached zero since the last read of its control register (the read clears it).
+/// 1 if SysTick reached zero since the last read of its control register (the read clears it).
 #[allow(unsafe_code)]
-fn countflag() -> bool {
+fn countflag_bit() -> u32 {
     // SAFETY: a volatile read of SysTick's control and status register; the only side effect is
     // clearing COUNTFLAG, which nothing else in this crate reads.
-    unsafe { (*SYST::PTR).csr.read() & (1 << 16) != 0 }
+    unsafe { ((*SYST::PTR).csr.read() >> 16) & 1 }
 }
 
 /// A countdown loop of exactly `2 * n` instructions (`subs`, `bne`), `n >= 1`: the calibration,

@@ -22,7 +22,9 @@
 //! heartbeats, stops by itself), then the independent watchdog (100 ms), fed only after a tick
 //! that met its deadline.
 //! A panic or HardFault resets the MCU; until the controller runs again, the robot stops by its
-//! own command timeout (100 ms, `docs/can-protocol.md`).
+//! own command timeout (100 ms, `docs/can-protocol.md`). Before the controller starts, a profile
+//! of both students on the adversarial inputs logs DWT cycles per layer and per step
+//! ([`profile_students`]); each tick's cycles and their maximum are logged as it runs.
 //!
 //! Not yet on this board: commanding a stop from the fault handlers, a stack bound. Nothing of it
 //! has run on silicon.
@@ -36,6 +38,58 @@ mod region;
 /// The weights image check, shared with the QEMU firmware.
 #[path = "../../src/image.rs"]
 mod image;
+
+/// The per-layer profile and the constant-time inputs, shared with the QEMU firmware.
+#[path = "../../src/profile.rs"]
+mod profile;
+
+/// The start-up profile: the f32 and the int8 student on the five synthetic constant-time inputs
+/// (3 steps each from a reset policy), DWT cycles per layer and per step, the maximum of each over
+/// the inputs, logged over defmt — the figures `constant-time` gives in instructions under QEMU.
+fn profile_students(memory: &mut [f32], scratch: &mut [f32], obs: &mut [f32]) {
+    use cortex_m::peripheral::DWT;
+    use ramm_core::policy::Policy;
+    use ramm_core::weights::Blob;
+    let (mut hi, mut prev) = (0u64, DWT::cycle_count());
+    // CYCCNT wraps every 10.7 s at 400 MHz; readings here are milliseconds apart.
+    let mut clock = move || {
+        let c = DWT::cycle_count();
+        if c < prev {
+            hi += 1 << 32;
+        }
+        prev = c;
+        hi | u64::from(c)
+    };
+    let mut action = [0.0f32; ramm_core::arch::NAV_STUDENT_CPU.actions];
+    for (format, bytes) in
+        [("f32", ramm_weights::NAV_STUDENT_CPU), ("int8", ramm_weights::NAV_STUDENT_CPU_INT8)]
+    {
+        let Ok(blob) = Blob::parse(bytes) else { continue };
+        let spec = &ramm_core::arch::NAV_STUDENT_CPU;
+        let Ok(mut policy) = Policy::new(spec, &blob, &mut *memory, &mut *scratch) else {
+            continue;
+        };
+        let (mut worst, mut worst_step) = ([0u64; profile::SLOTS], 0u64);
+        for input in 0..5 {
+            policy.reset();
+            profile::synthetic(input, obs);
+            for _ in 0..3 {
+                let Ok(slots) = profile::step_timed(&mut policy, obs, &mut action, &mut clock)
+                else {
+                    continue;
+                };
+                worst_step = worst_step.max(slots.iter().sum());
+                for (w, s) in worst.iter_mut().zip(slots) {
+                    *w = (*w).max(s);
+                }
+            }
+        }
+        defmt::info!("profile {=str}: step max {=u64} cycles", format, worst_step);
+        for (name, w) in profile::SLOT_NAMES.iter().zip(worst) {
+            defmt::info!("profile {=str}: {=str} max {=u64} cycles", format, name, w);
+        }
+    }
+}
 
 rtic_monotonics::stm32_tim2_monotonic!(Mono, 1_000_000);
 
@@ -213,6 +267,7 @@ mod app {
         else {
             halt("buffers taken twice")
         };
+        super::profile_students(&mut memory[..], &mut scratch[..], &mut obs[..]);
         let ctl = match super::image::nav_student(memory, scratch, obs) {
             Ok(ctl) => ctl,
             Err(_) => halt("the weights image was refused"),

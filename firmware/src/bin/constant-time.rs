@@ -4,7 +4,7 @@
 //! int8 student.
 //!
 //! Each input runs `STEPS` steps of `Policy::step` from a reset policy, each step counted to the
-//! instruction by QEMU's `-icount shift=7` through SysTick ([`ramm_firmware::icount`]'s
+//! instruction by QEMU's `-icount shift=8` through SysTick ([`ramm_firmware::icount`]'s
 //! `measure_exact`; at `shift=0` a SysTick count is 40 instructions, and a step's reading moved by
 //! one count with the counter's phase), and prints one line per step:
 //! `ct <format> input <n> step <k> instructions <count>`. `scripts/firmware.sh` fails unless,
@@ -14,12 +14,15 @@
 #![no_std]
 #![no_main]
 
+use core::fmt::Write as _;
 use cortex_m_semihosting::{debug, hprintln};
 use mps2_pac as _; // the interrupt part of the vector table
 use panic_semihosting as _;
 use ramm_core::arch::NAV_STUDENT_CPU as SPEC;
 use ramm_core::policy::{Policy, PolicyError};
 use ramm_core::weights::Blob;
+use ramm_firmware::line::Line;
+use ramm_firmware::profile;
 
 /// Steps per input.
 const STEPS: usize = 3;
@@ -32,50 +35,17 @@ fn SysTick() {
     ramm_firmware::icount::on_wrap();
 }
 
-/// The synthetic inputs, as `ramm bench ir` makes them.
-struct Synthetic {
-    input: u32,
-    rng: u64,
-}
-
-impl Synthetic {
-    fn value(&mut self, i: usize) -> f32 {
-        match self.input {
-            0 => 1.0 + (i % 7) as f32 * 0.1,
-            1 => 0.0,
-            2 => {
-                if i.is_multiple_of(2) {
-                    1e30
-                } else {
-                    -1e30
-                }
-            }
-            4 => f32::NAN,
-            _ => {
-                self.rng ^= self.rng << 13;
-                self.rng ^= self.rng >> 7;
-                self.rng ^= self.rng << 17;
-                (self.rng >> 40) as f32 / 65_536.0 - 128.0
-            }
-        }
-    }
-}
-
 /// Fills `obs` with step `step` of `input`; `false` when the recorded episode is missing.
 fn fill(input: u32, step: usize, obs: &mut [f32]) -> bool {
-    if input == 5 {
-        let n = obs.len() * 4;
-        let Some(bytes) = FRAMES.get(step * n..(step + 1) * n) else { return false };
-        for (o, b) in obs.iter_mut().zip(bytes.chunks_exact(4)) {
-            if let [a, b, c, d] = *b {
-                *o = f32::from_le_bytes([a, b, c, d]);
-            }
-        }
-    } else {
+    if input != 5 {
         // One observation for every step of the input, as the host check does.
-        let mut s = Synthetic { input, rng: 0x2545_f491_4f6c_dd1d };
-        for (i, o) in obs.iter_mut().enumerate() {
-            *o = s.value(i);
+        return ramm_firmware::profile::synthetic(input, obs);
+    }
+    let n = obs.len() * 4;
+    let Some(bytes) = FRAMES.get(step * n..(step + 1) * n) else { return false };
+    for (o, b) in obs.iter_mut().zip(bytes.chunks_exact(4)) {
+        if let [a, b, c, d] = *b {
+            *o = f32::from_le_bytes([a, b, c, d]);
         }
     }
     true
@@ -92,7 +62,9 @@ fn run(
     let (_, b) = counter.measure_exact(|| ramm_firmware::icount::spin(1001));
     hprintln!("ct: resolution: 2000 instructions read as {}, 2002 as {}", a, b);
     if b != a + 2 || !(2000..2100).contains(&a) {
-        hprintln!("ct: the counter does not resolve single instructions (run with -icount shift=7)");
+        hprintln!(
+            "ct: the counter does not resolve single instructions (run with -icount shift=8)"
+        );
         return Ok(false);
     }
     let mut action = [0.0f32; SPEC.actions];
@@ -108,9 +80,29 @@ fn run(
                     hprintln!("ct: no recorded episode (build with RAMM_CT_FRAMES)");
                     return Ok(false);
                 }
-                let (r, n) = counter.measure_exact(|| policy.step(obs, &mut action));
-                r?;
-                hprintln!("ct {} input {} step {} instructions {}", format, input, step, n);
+                let slots = counter.masked_clock(|clock| {
+                    profile::step_timed(&mut policy, obs, &mut action, clock)
+                })?;
+                // The clock's readings must be under 2^23 counts apart (icount::masked_clock).
+                if slots.iter().any(|&c| c >= (1 << 23) - (1 << 20)) {
+                    hprintln!(
+                        "ct: {} input {} step {}: a layer took nearly 2^23 SysTick counts, which the clock cannot read: {:?}",
+                        format,
+                        input,
+                        step,
+                        slots
+                    );
+                    return Ok(false);
+                }
+                let mut line = Line::<256>::new();
+                let _ = write!(line, "ct {format} input {input} step {step} instructions {}", {
+                    counter.instructions(slots.iter().sum())
+                });
+                let _ = write!(line, " layers");
+                for &c in &slots {
+                    let _ = write!(line, " {}", counter.instructions(c));
+                }
+                hprintln!("{}", line.as_str());
             }
         }
     }

@@ -1,0 +1,86 @@
+//! The policy step's cost, layer by layer, on whatever clock the target has — QEMU's instruction
+//! count ([`crate::icount::Counter::masked_clock`]) or a board's DWT cycle counter — and the
+//! adversarial inputs of `scripts/constant-time.sh`. Shared by `constant-time` (QEMU) and the
+//! STM32H743 firmware's start-up profile.
+//!
+//! [`step_timed`] reads the clock at every activation [`Policy::step_observed`] shows
+//! (`Tap::id` 0..15, in forward order) and once after the step; slot `i` is the work between
+//! tap `i - 1` (or the start) and tap `i`, slot [`TAIL`] the work after the last tap.
+
+use core::cell::RefCell;
+use ramm_core::policy::{Policy, PolicyError, Tap};
+
+/// Slots of a profile: one per tap, and the tail.
+pub const SLOTS: usize = 16;
+/// The slot of the work after the last tap (the last layer and the action's squashing).
+pub const TAIL: usize = SLOTS - 1;
+
+/// What each slot's work is (the shipped students' 3 convolutions, 3-layer MLP).
+pub const SLOT_NAMES: [&str; SLOTS] = [
+    "input",
+    "conv0",
+    "elu0",
+    "conv1",
+    "elu1",
+    "conv2",
+    "elu2",
+    "fc",
+    "elu-fc+proprio",
+    "lstm",
+    "mlp0-in",
+    "mlp0",
+    "elu-mlp0",
+    "mlp1",
+    "elu-mlp1",
+    "mlp2+out",
+];
+
+/// One policy step with `clock` read at every tap: the cost of each slot in clock units.
+///
+/// # Errors
+/// As [`Policy::step`].
+pub fn step_timed(
+    policy: &mut Policy<'_, '_>,
+    obs: &[f32],
+    action: &mut [f32],
+    clock: &mut dyn FnMut() -> u64,
+) -> Result<[u64; SLOTS], PolicyError> {
+    let start = clock();
+    let state = RefCell::new((clock, start, [0u64; SLOTS]));
+    let mark = |slot: usize| {
+        let mut s = state.borrow_mut();
+        let t = (s.0)();
+        let dt = t.saturating_sub(s.1);
+        s.1 = t;
+        if let Some(c) = s.2.get_mut(slot.min(TAIL)) {
+            *c += dt;
+        }
+    };
+    policy.step_observed(obs, action, |t: Tap, _| mark(t.id()), |t: Tap, _| mark(t.id()))?;
+    mark(TAIL);
+    Ok(state.into_inner().2)
+}
+
+/// The inputs of `scripts/constant-time.sh` that need no file: 0 reference values
+/// (1 + (i mod 7)/10), 1 zeros, 2 ±1e30, 3 random, 4 NaN — as `ramm bench ir` makes them.
+/// Fills `obs`; `false` for another input number.
+pub fn synthetic(input: u32, obs: &mut [f32]) -> bool {
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    for (i, o) in obs.iter_mut().enumerate() {
+        *o = match input {
+            0 => 1.0 + (i % 7) as f32 * 0.1,
+            1 => 0.0,
+            2 if i.is_multiple_of(2) => 1e30,
+            2 => -1e30,
+            3 => {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                (rng >> 40) as f32 / 65_536.0 - 128.0
+            }
+            4 => f32::NAN,
+            _ => return false,
+        };
+    }
+    true
+}
