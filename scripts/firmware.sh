@@ -11,6 +11,8 @@
 #     (reference, zeros, +-1e30, random, NaN, a recorded episode), f32 and int8: every step of
 #     every input must take the same Thumb instruction count;
 #   - an instruction budget per tick for each policy-step binary (BUDGET_IPS);
+#   - the panic entry points reachable from ControlLoop::tick in the ELF (scripts/panic-reach.sh)
+#     against the ratchet firmware/panic-reach.allow;
 #   - hal-loop on mps2-an386: the student inside the HAL (Session, Cycle, Safety, HsrCan over the
 #     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus;
 #     its own checks must pass (exit code 0 and "hal-loop: PASS");
@@ -222,6 +224,9 @@ rc=0; qemu mps2-an386 cortex-m4 "$CT_ELF" "$out" "shift=0" || rc=$?
 [ "$rc" -ne 0 ] && grep -q 'does not resolve single instructions' "$out" \
     || { cat "$out" >&2; fail "constant-time ran at shift=0 without refusing its 40-instruction resolution"; }
 echo "firmware: constant-time (negative control): refuses a counter that does not resolve single instructions"
+
+# --- panics reachable from the control tick (a ratchet, firmware/panic-reach.allow) ------------
+"$ROOT/scripts/panic-reach.sh" | sed 's/^/firmware: /' || fail "panic-reach (above)"
 
 # --- the HAL on the MCU: Session/Cycle/Safety/HsrCan over the interrupt-fed QueuedLink -----------
 # Its checks run on the MCU (operator start, beta and its change, lost states, goal lapse, a

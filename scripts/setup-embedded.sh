@@ -26,7 +26,8 @@ debian_mirror() {
 }
 RUST_SRC_MIRROR="${RAMM_DEBIAN_MIRROR:-$(debian_mirror)}"
 
-APT_PACKAGES=(qemu-system-arm qemu-system-x86 busybox-static)
+# llvm-14: llvm-objdump for scripts/panic-reach.sh.
+APT_PACKAGES=(qemu-system-arm qemu-system-x86 busybox-static llvm-14)
 
 log() { printf 'setup-embedded: %s\n' "$*"; }
 die() { printf 'setup-embedded: ERROR: %s\n' "$*" >&2; exit 1; }

@@ -191,7 +191,11 @@ impl Schedule {
         if now < next {
             return 0;
         }
-        let k = now.saturating_since(next).as_micros() / self.period.as_micros() + 1;
+        // `period` is at least 1 µs (`new`); dividing by a `NonZeroU64` keeps the division's
+        // panic out of the control tick (`scripts/panic-reach.sh`).
+        let period = core::num::NonZeroU64::new(self.period.as_micros())
+            .unwrap_or(core::num::NonZeroU64::MIN);
+        let k = now.saturating_since(next).as_micros() / period + 1;
         self.next = Some(next + self.period.saturating_mul(k));
         self.skipped += k;
         k
