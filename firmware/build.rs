@@ -9,9 +9,10 @@ use std::{env, fs, path::PathBuf};
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     fs::write(out.join("memory.x"), include_bytes!("memory.x")).expect("write memory.x");
-    for (var, file) in
-        [("RAMM_PAPER_INT8_BLOB", "nav-student-paper-int8.rmw"), ("RAMM_CT_FRAMES", "ct-frames.f32")]
-    {
+    for (var, file) in [
+        ("RAMM_PAPER_INT8_BLOB", "nav-student-paper-int8.rmw"),
+        ("RAMM_CT_FRAMES", "ct-frames.f32"),
+    ] {
         let bytes = env::var_os(var)
             .map(|p| fs::read(&p).unwrap_or_else(|e| panic!("{var} {p:?}: {e}")))
             .unwrap_or_default();

@@ -113,7 +113,10 @@ fn a_receive_overrun_latches_a_stop_at_once() {
         rig.rx.frame(frame);
     }
     assert_eq!(rig.rx.stats().counts().rx_overruns, 7);
+    let received = rig.ctrl.stats().rx_frames;
     let v = rig.tick();
+    // The poll read on past the overrun: the 63 queued frames and this tick's (not stuck).
+    assert!(rig.ctrl.stats().rx_frames >= received + 63, "{:?}", rig.ctrl.stats());
     assert_eq!(v.stop, Some(StopReason::Fault(ErrorKind::Other)), "{v:?}");
     assert!(v.base_stopped());
     assert_eq!(rig.ctrl.stats().rx_errors, 1, "one overrun reported");
@@ -124,6 +127,27 @@ fn a_receive_overrun_latches_a_stop_at_once() {
     assert!(!rig.cycle.safety_mut().reset(false), "nothing latched after the reset");
     let after: Vec<_> = (0..10).map(|_| rig.tick()).collect();
     assert!(after.iter().any(|v| v.stop.is_none()), "the loop resumes after the reset: {after:?}");
+}
+
+#[test]
+fn an_overrun_still_latches_when_a_milder_fault_follows_in_the_same_poll() {
+    let bus = Bus::new();
+    let mut queues = Queues::new();
+    let mut rig = QueuedRig::new(&bus, &mut queues);
+    for _ in 0..30 {
+        rig.tick();
+    }
+    // 62 frames and an error frame fill the queue; the next frame is dropped (an overrun). The
+    // poll reports the overrun first and the error frame (a non-latching bus error) after it.
+    let frame = embedded_can::Frame::new(embedded_can::StandardId::ZERO, &[0]).unwrap();
+    for _ in 0..62 {
+        assert!(rig.rx.frame(frame));
+    }
+    assert!(rig.rx.fault(LinkFault::ErrorFrame(embedded_can::ErrorKind::Crc)));
+    assert!(!rig.rx.frame(frame));
+    let v = rig.tick();
+    assert_eq!(v.stop, Some(StopReason::Fault(ErrorKind::Other)), "{v:?}");
+    assert_eq!(rig.ctrl.stats().error_frames, 1, "the error frame was read in the same poll");
 }
 
 #[test]

@@ -108,11 +108,12 @@ impl core::fmt::Display for HsrCanError {
 impl core::error::Error for HsrCanError {}
 
 impl HsrCanError {
-    /// Ordering for "the most severe event of a poll".
+    /// Ordering for "the most severe event of a poll": every latching kind above every other,
+    /// so a later, milder event of the same poll cannot hide a stop.
     fn severity(&self) -> u8 {
         match self.kind() {
             ErrorKind::BusOff => 5,
-            ErrorKind::Fault => 4,
+            ErrorKind::Fault | ErrorKind::Other => 4,
             ErrorKind::EStop => 3,
             ErrorKind::Timeout => 2,
             ErrorKind::Bus => 1,
