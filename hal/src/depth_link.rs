@@ -24,14 +24,15 @@
 //! | 6..8 | chunk count of the frame (1 ..= [`MAX_CHUNKS`]) |
 //! | 8..12 | the frame's age when this chunk was sent, µs (capture to send, the camera node's clock) |
 //! | 12..16 | CRC-32 (IEEE) of the whole frame's pixels as little-endian u16 bytes |
-//! | 16.. | pixels: depth in mm as u16 (0: no return); chunk `i` of `n` holds pixels `[i·p, i·p + p)` with `p = ⌈DEPTH_LEN / n⌉`, the last one fewer |
+//! | 16.. | pixels: depth in mm as u16 (0: no return, published as NaN); chunk `i` of `n` holds pixels `[i·p, i·p + p)` with `p = ⌈DEPTH_LEN / n⌉`, the last one fewer |
 //!
 //! **What the receiver guarantees.** A frame is published only when every chunk of one sequence
 //! number has arrived and the CRC over all its pixels matches: never a frame of mixed chunks,
 //! never a partial one. Chunks may come in any order and twice. A chunk of a newer frame
 //! abandons the one being built, and so does [`BUILD_TIMEOUT`] (counted); a chunk of a frame
 //! older than the last published or the one being built is dropped (counted), as is every
-//! malformed chunk. The frame is stamped with the earliest of its
+//! malformed chunk — unless nothing was published for [`RESYNC_AFTER`], when any sequence
+//! number starts a frame (a restarted camera node). The frame is stamped with the earliest of its
 //! chunks' arrival times less their ages — no clock is shared with the camera node — so
 //! `ramm-core`'s stale-depth rule sees how old it is, and a link that stops delivering lets the
 //! frame age until the controller holds the robot.
@@ -50,6 +51,9 @@ pub const HEADER_LEN: usize = 16;
 pub const MAX_CHUNKS: usize = 256;
 /// The largest chunk: one UDP datagram on a 1 500-byte Ethernet MTU.
 pub const MAX_CHUNK_LEN: usize = 1472;
+/// With no frame published for this long, a frame of any sequence number is taken as new, so a
+/// camera node that restarts (its numbers start again) is followed within this time.
+pub const RESYNC_AFTER: Duration = Duration::from_micros(1_000_000);
 /// A frame not complete this long after its first chunk arrived is abandoned (two frame periods
 /// of the 10 Hz camera), so that no chunk — a corrupted sequence number far ahead, say — can
 /// hold the receiver for longer.
@@ -94,12 +98,16 @@ pub struct DepthLinkStats {
     pub crc_mismatch: u64,
 }
 
-/// Pixels in chunk `index` of a frame of `count` chunks.
-const fn span(index: usize, count: usize) -> (usize, usize) {
+/// Pixels in chunk `index` of a frame of `count` chunks: `None` when the chunk would start
+/// past the frame (a count no encoder sends: 80 chunks of 64 pixels end at chunk 79).
+const fn span(index: usize, count: usize) -> Option<(usize, usize)> {
     let per = DEPTH_LEN.div_ceil(count);
     let start = index * per;
+    if start >= DEPTH_LEN {
+        return None;
+    }
     let end = if start + per < DEPTH_LEN { start + per } else { DEPTH_LEN };
-    (start, end)
+    Some((start, end))
 }
 
 /// Whether `a` is a later sequence number than `b` (wrapping, half the range ahead).
@@ -108,7 +116,8 @@ const fn later(a: u16, b: u16) -> bool {
     d != 0 && d < 0x8000
 }
 
-/// Depth in metres to the wire's mm (0: no return, for NaN, ±∞ and non-positive values).
+/// Depth in metres to the wire's mm (0: no return, for NaN, ±∞ and non-positive values; the
+/// receiver gives NaN back, which is how `ramm_core::camera` and the control loop mark it).
 fn to_mm(d: f32) -> u16 {
     if d.is_finite() && d > 0.0 { libm::roundf((d * 1000.0).min(65_535.0)) as u16 } else { 0 }
 }
@@ -164,7 +173,7 @@ pub fn encode(
     let age = u32::try_from(age.as_micros()).unwrap_or(u32::MAX);
     let mut buf = [0u8; MAX_CHUNK_LEN];
     for i in 0..count {
-        let (start, end) = span(i, count);
+        let (start, end) = span(i, count).ok_or(ChunkError::Count)?;
         let [s0, s1] = seq.to_le_bytes();
         let [i0, i1] = (i as u16).to_le_bytes();
         let [n0, n1] = (count as u16).to_le_bytes();
@@ -204,6 +213,8 @@ pub struct DepthAssembler {
     frame: [f32; DEPTH_LEN],
     /// Sequence number and stamp of the published frame.
     published: Option<(u16, Instant)>,
+    /// When it was published.
+    published_at: Option<Instant>,
     stats: DepthLinkStats,
 }
 
@@ -221,6 +232,7 @@ impl DepthAssembler {
             building: None,
             frame: [0.0; DEPTH_LEN],
             published: None,
+            published_at: None,
             stats: DepthLinkStats {
                 chunks: 0,
                 malformed: 0,
@@ -280,12 +292,13 @@ impl DepthAssembler {
         if n == 0 || n > MAX_CHUNKS || !fits || i >= n {
             return Err(ChunkError::Count);
         }
-        let (start, end) = span(i, n);
+        let (start, end) = span(i, n).ok_or(ChunkError::Count)?;
         if chunk.len() != HEADER_LEN + 2 * (end - start) {
             return Err(ChunkError::Length);
         }
         if let Some((last, _)) = self.published
             && !later(seq, last)
+            && self.published_at.is_some_and(|at| now.saturating_since(at) <= RESYNC_AFTER)
         {
             return Err(ChunkError::Stale);
         }
@@ -340,9 +353,10 @@ impl DepthAssembler {
             return Ok(false);
         }
         for (m, &mm) in self.frame.iter_mut().zip(&self.pixels) {
-            *m = f32::from(mm) * 1e-3;
+            *m = if mm == 0 { f32::NAN } else { f32::from(mm) * 1e-3 };
         }
         self.published = Some((done.seq, done.stamp));
+        self.published_at = Some(now);
         self.stats.frames += 1;
         Ok(true)
     }

@@ -25,9 +25,15 @@ fn frame(k: u32) -> Vec<f32> {
         .collect()
 }
 
-/// What the receiver must publish for `depth`: millimetres, back in metres.
-fn on_the_wire(depth: &[f32]) -> Vec<f32> {
-    depth.iter().map(|d| (d * 1000.0).round() * 1e-3).collect()
+/// What the receiver must publish for `depth`: millimetres, back in metres; no return as NaN.
+fn on_the_wire(depth: &[f32]) -> Vec<u32> {
+    let m = |d: f32| if d > 0.0 { (d * 1000.0).round() * 1e-3 } else { f32::NAN };
+    depth.iter().map(|&d| m(d).to_bits()).collect()
+}
+
+/// A published frame in the form of [`on_the_wire`] (bits, so NaN equals NaN).
+fn bits(frame: &[f32]) -> Vec<u32> {
+    frame.iter().map(|d| d.to_bits()).collect()
 }
 
 fn chunks(seq: u16, age_us: u64, depth: &[f32], len: usize) -> Vec<Vec<u8>> {
@@ -65,8 +71,9 @@ fn a_frame_in_order_is_published_whole_with_its_capture_time() {
             assert_eq!(done, i == n - 1, "chunk {i} of {n}");
         }
         let (stamp, got) = rx.latest().unwrap();
-        assert_eq!(got.as_slice(), on_the_wire(&depth).as_slice());
+        assert_eq!(bits(got), on_the_wire(&depth));
         assert_eq!(stamp, t(1_000_000 - 4_000), "the first chunk's arrival less its age");
+        assert!(got.iter().filter(|d| d.is_nan()).count() >= DEPTH_LEN / 97, "no return: NaN");
         assert_eq!((rx.stats().frames, rx.stats().chunks), (1, n as u64));
     }
 }
@@ -83,10 +90,39 @@ fn a_lost_chunk_publishes_nothing_and_the_next_frame_comes_through() {
     for c in &b {
         rx.push(t(10), c).unwrap();
     }
-    assert_eq!(rx.latest().unwrap().1.as_slice(), on_the_wire(&frame(2)).as_slice());
+    assert_eq!(bits(rx.latest().unwrap().1), on_the_wire(&frame(2)));
     assert_eq!(rx.stats().incomplete, 1);
     // The missing chunk of frame 1 arriving late is stale now.
     assert_eq!(rx.push(t(11), &a[3]), Err(ChunkError::Stale));
+}
+
+#[test]
+fn a_chunk_that_would_start_past_the_frame_is_refused() {
+    // 80 chunks of 64 pixels: chunk 79 would start at pixel 5 056 of 5 046.
+    let mut chunk = vec![0u8; HEADER_LEN];
+    chunk[..2].copy_from_slice(&[0xD7, 1]);
+    chunk[4..6].copy_from_slice(&79u16.to_le_bytes());
+    chunk[6..8].copy_from_slice(&80u16.to_le_bytes());
+    let mut rx = DepthAssembler::new();
+    assert_eq!(rx.push(t(0), &chunk), Err(ChunkError::Count));
+}
+
+#[test]
+fn a_restarted_camera_node_is_followed_after_a_second_without_frames() {
+    use ramm_hal::depth_link::RESYNC_AFTER;
+    let mut rx = DepthAssembler::new();
+    for c in chunks(500, 0, &frame(1), UDP) {
+        rx.push(t(0), &c).unwrap();
+    }
+    // The node restarts at sequence number 0: stale while frame 500 is recent ...
+    let restarted = chunks(0, 0, &frame(2), UDP);
+    assert_eq!(rx.push(t(100_000), &restarted[0]), Err(ChunkError::Stale));
+    // ... and a new frame once nothing was published for RESYNC_AFTER.
+    let later = RESYNC_AFTER.as_micros() + 1;
+    for c in &restarted {
+        rx.push(t(later), c).unwrap();
+    }
+    assert_eq!(bits(rx.latest().unwrap().1), on_the_wire(&frame(2)));
 }
 
 #[test]
@@ -116,7 +152,7 @@ fn a_chunk_with_a_sequence_number_far_ahead_holds_the_receiver_for_the_timeout_a
     for c in chunks(3, 0, &frame(3), UDP) {
         rx.push(t(later), &c).unwrap();
     }
-    assert_eq!(rx.latest().unwrap().1.as_slice(), on_the_wire(&frame(3)).as_slice());
+    assert_eq!(bits(rx.latest().unwrap().1), on_the_wire(&frame(3)));
     assert_eq!(rx.stats().incomplete, 1);
 }
 
@@ -192,7 +228,7 @@ proptest! {
                 let _ = rx.push(t(k as u64 * 300_000), c);
             }
             if let Some((_, got)) = rx.latest() {
-                let which = frames.iter().position(|f| on_the_wire(f).as_slice() == got.as_slice());
+                let which = frames.iter().position(|f| on_the_wire(f) == bits(got));
                 prop_assert!(which.is_some(), "a published frame equals a frame sent");
                 prop_assert!(which >= last_seen, "in sending order");
                 last_seen = which;
@@ -203,12 +239,23 @@ proptest! {
         }
     }
 
-    /// Random bytes never panic the receiver, and never publish a frame.
+    /// Random chunks with a valid magic and version — random sequence numbers, indices, counts,
+    /// CRCs and lengths — never panic the receiver (overflow checks on), and never publish.
     #[test]
-    fn random_bytes_publish_nothing(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..100), 0..50)) {
+    fn random_chunks_publish_nothing(
+        chunks in proptest::collection::vec(
+            (any::<u16>(), 0u16..300, 0u16..300, proptest::collection::vec(any::<u8>(), 0..1500)),
+            0..50,
+        )
+    ) {
         let mut rx = DepthAssembler::new();
-        for c in &chunks {
-            let _ = rx.push(t(0), c);
+        for (seq, index, count, body) in &chunks {
+            let mut c = vec![0xD7, 1];
+            c.extend_from_slice(&seq.to_le_bytes());
+            c.extend_from_slice(&index.to_le_bytes());
+            c.extend_from_slice(&count.to_le_bytes());
+            c.extend_from_slice(body);
+            let _ = rx.push(t(0), &c);
         }
         prop_assert!(rx.latest().is_none());
     }
