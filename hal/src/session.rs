@@ -13,7 +13,9 @@
 //! ```
 //!
 //! It also sets the controller state the heartbeat reports: `Starting` until the policy first
-//! runs, then `Running`, or `SafeStop` on a tick that stopped the robot.
+//! runs (or a stop latches), then `Running`, or `SafeStop` on a tick that stopped the robot. An
+//! episode start that comes while no goal is fresh is kept until the policy's first tick, so
+//! the policy's memory is reset for every episode.
 //!
 //! The host tests (`hal/tests/sim_loop.rs`) and the firmware (`firmware/src/bin/hal-loop.rs`)
 //! run this same code.
@@ -38,7 +40,7 @@ pub struct SessionReport {
     pub verdict: Verdict,
     /// The β in force (the operator's, or the default).
     pub beta: f32,
-    /// This tick started an episode.
+    /// This tick took an episode start from the operator.
     pub started: bool,
     /// No episode was running or no fresh goal was in force: the session held the robot.
     pub waiting: bool,
@@ -66,12 +68,15 @@ pub struct Session {
     odom: Odometry,
     /// The policy has run since the start.
     ran: bool,
+    /// An episode start taken from the operator that the policy has not seen yet (the start
+    /// came while no goal was fresh): the policy's first tick gets it.
+    start_pending: bool,
 }
 
 impl Session {
     /// A session running `task` through `cycle`.
     pub fn new(cycle: Cycle, task: Task) -> Self {
-        Self { cycle, task, odom: Odometry::default(), ran: false }
+        Self { cycle, task, odom: Odometry::default(), ran: false, start_pending: false }
     }
 
     /// The cycle (its safety layer and counters).
@@ -111,11 +116,13 @@ impl Session {
         };
         if started {
             self.cycle.start_episode();
+            self.start_pending = true;
         }
         let waiting = task.is_none();
         let (sensed, command, verdict) = match task {
             Some(task) => {
-                let input = TickInput { task, depth, depth_stamp, episode_start: started };
+                let episode_start = core::mem::take(&mut self.start_pending);
+                let input = TickInput { task, depth, depth_stamp, episode_start };
                 let r = self.cycle.tick(now, robot, &input, |f| policy(f, beta));
                 (r.sensed, r.command, r.verdict)
             }
@@ -130,10 +137,11 @@ impl Session {
         }
         // The state the heartbeat and telemetry report from the next poll on.
         self.ran |= command.is_some();
+        let latched = self.cycle.safety().latched().is_some();
         robot.set_ctrl_state(match (self.ran, verdict.stop) {
-            (false, _) => CtrlState::Starting,
-            (true, None) => CtrlState::Running,
-            (true, Some(_)) => CtrlState::SafeStop,
+            (false, _) if !latched => CtrlState::Starting,
+            (_, None) => CtrlState::Running,
+            (_, Some(_)) => CtrlState::SafeStop,
         });
         SessionReport { sensed, command, verdict, beta, started, waiting }
     }

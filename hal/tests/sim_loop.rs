@@ -326,3 +326,46 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     assert_eq!(robot.operator_mut().unwrap().beta(now), 0.0, "the configured β after the lapse");
     assert_eq!(node.stats().rejected, 0);
 }
+
+/// An episode start sent before any goal is kept until the policy first runs: the policy's first
+/// tick of the episode is an episode start (its memory is reset), and no later one is.
+#[test]
+fn a_start_before_the_goal_reaches_the_policys_first_tick() {
+    use ramm_core::obs::Task;
+    use ramm_hal::can::HsrCan;
+    use ramm_hal::node::HsrNode;
+    use ramm_hal::operator::OperatorConfig;
+    use ramm_hal::protocol::{EpisodeAction, Message};
+    use ramm_hal::session::Session;
+    use ramm_hal::vbus::Bus;
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
+    let bus = Bus::new();
+    let cfg = OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
+    let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
+    let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
+    let mut station = common::Station::new(&bus);
+    let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
+    let depth = vec![3.0; DEPTH_LEN];
+    let mut now = Instant::from_micros(1_000_000);
+    let mut starts = Vec::new();
+    for k in 0..40u64 {
+        bus.set_time(now);
+        node.step(now);
+        station.telemetry();
+        if k == 5 {
+            station.send(Message::EpisodeCmd { action: EpisodeAction::Start });
+        }
+        if k >= 12 && k % 3 == 0 {
+            station.send(Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) });
+        }
+        let stamp = Instant::from_micros(now.as_micros() / 100_000 * 100_000);
+        session.tick(now, &mut robot, &depth, stamp, |f, beta| {
+            starts.push((k, f.episode_start));
+            ctl.tick(now, f, beta)
+        });
+        now += PERIOD;
+    }
+    assert_eq!(starts.first(), Some(&(13, true)), "the policy's first tick: {starts:?}");
+    assert!(starts[1..].iter().all(|&(_, s)| !s), "one start per episode: {starts:?}");
+}
