@@ -7,9 +7,10 @@
 #     .ethram (the Ethernet DMA ring, non-cacheable by the MPU) in the last 32 KiB of AXI SRAM;
 #   - the policy's buffers, the depth frame and the depth link's receive buffer (statics MEMORY,
 #     SCRATCH, OBS, DEPTH, CAMERA) are in AXI SRAM, not DTCM, and the DMA ring (RING) in ETHRAM;
-#   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + a 32 KiB stack
+#   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + a 64 KiB stack
 #     reserve <= 128 KiB, AXI SRAM <= 480 KiB, ETHRAM <= 32 KiB;
-#   - the FDCAN1 line 0/1, TIM2 and ETH handlers are linked (not the default handler).
+#   - the FDCAN1 line 0/1, TIM2 and ETH handlers are linked, each at an address of its own (an
+#     unbound vector, TIM3, is the negative control: it must be the default handler).
 # Nothing here runs the firmware: see firmware/README.md for flashing it.
 # Needs scripts/setup-embedded.sh to have run. Usage: scripts/board-check.sh
 set -euo pipefail
@@ -20,7 +21,9 @@ source "$ROOT/scripts/embedded-env.sh"
 BOARD="$ROOT/firmware/board-h743"
 ELF="$BOARD/target/$RAMM_THUMB_TARGET/release/ramm-board-h743"
 JOBS="${CARGO_BUILD_JOBS:-2}"
-STACK_RESERVE=$((32 * 1024))
+# The stack is not bounded by a tool yet: init builds the depth link's buffer (30 kB) and the
+# DMA ring (12 kB) on it before they move to their sections, so 64 KiB are reserved.
+STACK_RESERVE=$((64 * 1024))
 START=$SECONDS
 
 fail() { printf 'board-check: FAIL: %s\n' "$*" >&2; exit 1; }
@@ -83,9 +86,19 @@ for pair in MEMORY:AXISRAM SCRATCH:AXISRAM OBS:AXISRAM DEPTH:AXISRAM CAMERA:AXIS
     [ -n "$addr" ] || fail "static $s not found in the ELF"
     [ "$(region_of "$addr")" = "$want" ] || fail "static $s at 0x$addr is not in $want"
 done
+# device.x PROVIDEs every vector as the default handler, so a name alone proves nothing: each
+# handler must be at an address of its own.
+default="$(awk '$3 == "DefaultHandler_" { print $1 }' <<< "$syms")"
+[ -n "$default" ] || fail "no DefaultHandler_ in the ELF"
 for h in FDCAN1_IT0 FDCAN1_IT1 TIM2 ETH; do
-    grep -qE "^[0-9a-f]+ T $h\$" <<< "$syms" || fail "no $h handler is linked"
+    addr="$(awk -v h="$h" '$3 == h { print $1 }' <<< "$syms")"
+    [ -n "$addr" ] || fail "no $h handler is linked"
+    [ "$addr" != "$default" ] || fail "$h is the default handler: nothing is bound to it"
 done
+# The negative control of that rule: an unbound vector reads as the default handler.
+[ "$(awk '$3 == "TIM3" { print $1 }' <<< "$syms")" = "$default" ] \
+    || fail "TIM3 (unbound) is not at DefaultHandler_: the handler check cannot tell"
+
 
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
 (( flash <= 2 * 1024 * 1024 )) || fail "flash $flash B over 2 MiB"

@@ -123,11 +123,11 @@ for pair in "policy-step $GOLDEN" "policy-step-int8 $GOLDEN_INT8" "paper-int8-st
             fail "$bin on $machine differs from $golden (diff above, output in $out)"
         fi
         ips="$(sed -n 's/^instructions per step: //p' "$out")"
+        stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
+        [ -n "$ips" ] && [ -n "$stack" ] || fail "$bin on $machine printed no instruction or stack count"
         worst="${ips##* }"
         [ "$worst" -le "${BUDGET_IPS[$bin]}" ] \
             || fail "$bin on $machine: $worst instructions per tick, over its budget of ${BUDGET_IPS[$bin]}"
-        stack="$(sed -n 's/^stack high-water: \([0-9]*\) bytes.*/\1/p' "$out")"
-        [ -n "$ips" ] && [ -n "$stack" ] || fail "$bin on $machine printed no instruction or stack count"
         ram=$((ram_static + stack))
         [ "$flash" -le "$BUDGET_FLASH" ] || fail "$bin: flash $flash B over the budget of $BUDGET_FLASH B"
         [ "$ram" -le "$BUDGET_RAM" ] || fail "$bin: RAM $ram B over the budget of $BUDGET_RAM B"

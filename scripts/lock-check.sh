@@ -10,9 +10,11 @@ LOCK="${1:?usage: scripts/lock-check.sh <Cargo.lock>}"
 fail() { printf 'lock-check: FAIL: %s\n' "$*" >&2; exit 1; }
 [ -f "$ROOT/$LOCK" ] || fail "$LOCK missing"
 lock_pairs() { awk '/^name = /{n=$3} /^version = /{print n, $3}' "$1" | tr -d '"' | sort -u; }
-core_deps="$(cd "$ROOT" && cargo tree -p ramm-core -p ramm-weights -e normal --prefix none --locked 2>/dev/null \
-             | awk '{print $1}' | sort -u)"
-[ -n "$core_deps" ] || fail "cannot list ramm-core's dependencies (cargo tree)"
+# Every target's dependencies (the thumb build's too), with the features the root locks.
+tree="$(cd "$ROOT" && cargo tree -p ramm-core -p ramm-weights -e normal --target all --prefix none --locked)" \
+    || fail "cannot list ramm-core's dependencies (cargo tree, above)"
+core_deps="$(awk '{print $1}' <<< "$tree" | sort -u)"
+[ -n "$core_deps" ] || fail "cargo tree listed no dependencies of ramm-core"
 mismatch="$(awk 'FILENAME == ARGV[1] { core[$1] = 1; next }
                  FILENAME == ARGV[2] { have[$1 " " $2] = 1; next }
                  ($1 in core) && !(($1 " " $2) in have) { print "  " $1 " " $2 " (root locks another version)" }' \

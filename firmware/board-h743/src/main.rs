@@ -200,6 +200,49 @@ mod app {
     #[unsafe(link_section = ".axisram.udp")]
     static SOCKETS: Slot<[SocketStorage<'static>; 1]> = Slot::new();
 
+    /// Every buffer of the `NOLOAD` statics above, handed out once per reset.
+    struct Buffers {
+        memory: &'static mut [f32; NAV_STUDENT_CPU.memory_len()],
+        scratch: &'static mut [f32; NAV_STUDENT_CPU.scratch_len()],
+        obs: &'static mut [f32; NAV_STUDENT_CPU.obs_len()],
+        depth: &'static mut [f32; DEPTH_LEN],
+        camera: &'static mut DepthAssembler,
+        ring: &'static mut ethernet::DesRing<4, 4>,
+        udp_meta: &'static mut [udp::PacketMetadata; UDP_PACKETS],
+        udp_data: &'static mut [u8; UDP_PACKETS * MAX_CHUNK_LEN],
+        sockets: &'static mut [SocketStorage<'static>; 1],
+    }
+
+    /// `true` once the buffers are out: in `.bss`, which cortex-m-rt zeroes at every start, so
+    /// it is false after any reset (a flag beside the buffers, in their `NOLOAD` sections,
+    /// would not be).
+    static BUFFERS_TAKEN: core::sync::atomic::AtomicBool =
+        core::sync::atomic::AtomicBool::new(false);
+
+    /// The buffers, the first time since reset; `None` after. The temporaries of the
+    /// non-array values (the depth link's buffer, the DMA ring) pass through the stack, which
+    /// `scripts/board-check.sh` reserves room for.
+    fn take_buffers() -> Option<Buffers> {
+        if BUFFERS_TAKEN.swap(true, core::sync::atomic::Ordering::AcqRel) {
+            return None;
+        }
+        // SAFETY: the flag above makes this the only call since reset, so each region and slot
+        // is handed out once (their contract).
+        unsafe {
+            Some(Buffers {
+                memory: MEMORY.take(),
+                scratch: SCRATCH.take(),
+                obs: OBS.take(),
+                depth: DEPTH.take(),
+                camera: CAMERA.init(DepthAssembler::new()),
+                ring: RING.init(ethernet::DesRing::new()),
+                udp_meta: UDP_META.init([udp::PacketMetadata::EMPTY; UDP_PACKETS]),
+                udp_data: UDP_DATA.init([0; UDP_PACKETS * MAX_CHUNK_LEN]),
+                sockets: SOCKETS.init([SocketStorage::EMPTY; 1]),
+            })
+        }
+    }
+
     /// The network: smoltcp's interface over the Ethernet DMA, and the depth socket.
     pub struct Net {
         iface: Interface,
@@ -262,11 +305,8 @@ mod app {
         Mono::start(ccdr.clocks.timx_ker_ck().raw(), TIM2_PRIO);
 
         // The weights image, checked before the controller exists.
-        let (Some(memory), Some(scratch), Some(obs), Some(depth)) =
-            (MEMORY.take(), SCRATCH.take(), OBS.take(), DEPTH.take())
-        else {
-            halt("buffers taken twice")
-        };
+        let Some(b) = take_buffers() else { halt("buffers taken twice") };
+        let Buffers { memory, scratch, obs, depth, camera, ring, udp_meta, udp_data, sockets } = b;
         super::profile_students(&mut memory[..], &mut scratch[..], &mut obs[..]);
         let ctl = match super::image::nav_student(memory, scratch, obs) {
             Ok(ctl) => ctl,
@@ -327,7 +367,6 @@ mod app {
             gpiog.pg13.into_alternate(), // TXD0
             gpiob.pb13.into_alternate(), // TXD1
         );
-        let Some(ring) = RING.init(ethernet::DesRing::new()) else { halt("ring taken twice") };
         let mac = EthernetAddress::from_bytes(&MAC);
         let (mut dma, eth_mac) = ethernet::new(
             dp.ETHERNET_MAC,
@@ -348,22 +387,14 @@ mod app {
             let [a0, a1, a2, a3] = IP;
             let _ = a.push(IpCidr::new(IpAddress::v4(a0, a1, a2, a3), 24));
         });
-        let (Some(meta), Some(data), Some(storage), Some(camera)) = (
-            UDP_META.init([udp::PacketMetadata::EMPTY; UDP_PACKETS]),
-            UDP_DATA.init([0; UDP_PACKETS * MAX_CHUNK_LEN]),
-            SOCKETS.init([SocketStorage::EMPTY; 1]),
-            CAMERA.init(DepthAssembler::new()),
-        ) else {
-            halt("network buffers taken twice")
-        };
         let mut socket = udp::Socket::new(
-            udp::PacketBuffer::new(&mut meta[..], &mut data[..]),
+            udp::PacketBuffer::new(&mut udp_meta[..], &mut udp_data[..]),
             udp::PacketBuffer::new(&mut [][..], &mut [][..]),
         );
         if socket.bind(DEPTH_PORT).is_err() {
             halt("bind");
         }
-        let mut sockets = SocketSet::new(&mut storage[..]);
+        let mut sockets = SocketSet::new(&mut sockets[..]);
         let depth_socket = sockets.add(socket);
         let net = Net { iface, dma, sockets, depth: depth_socket };
         // SAFETY: the ETH interrupt's handler (`eth`) is bound; enabling it is the last step.
@@ -392,26 +423,8 @@ mod app {
     /// become link faults in order with them.
     #[task(binds = FDCAN1_IT0, priority = 3, local = [rx_fifo, rx], shared = [can_ctrl])]
     fn can_rx(mut cx: can_rx::Context) {
-        let mut buf = [0u8; 8];
-        while let Ok(r) = cx.local.rx_fifo.receive(&mut buf) {
-            let (info, overrun) = match r {
-                ReceiveOverrun::NoOverrun(i) => (i, false),
-                ReceiveOverrun::Overrun(i) => (i, true),
-            };
-            if overrun {
-                cx.local.rx.fault(LinkFault::RxOverrun);
-            }
-            let id = match info.id {
-                fdcan::id::Id::Standard(s) => embedded_can::StandardId::new(s.as_raw()),
-                fdcan::id::Id::Extended(_) => None, // the protocol has none: dropped
-            };
-            let len = usize::from(info.len).min(buf.len());
-            if let Some(frame) = id.and_then(|id| {
-                <CanFrame as embedded_can::Frame>::new(id, buf.get(..len).unwrap_or(&[]))
-            }) {
-                cx.local.rx.frame(frame);
-            }
-        }
+        // Flags first, then the FIFO: a frame that arrives after the clear raises the
+        // interrupt again, so none waits in the FIFO for the next one.
         let (lost, bus_off) = cx.shared.can_ctrl.lock(|c| {
             let lost = c.has_interrupt(Interrupt::RxFifo0MsgLost);
             let bus_off = c.has_interrupt(Interrupt::BusOff);
@@ -420,7 +433,32 @@ mod app {
             );
             (lost, bus_off)
         });
-        if lost {
+        let mut buf = [0u8; 8];
+        let mut overrun = lost;
+        while let Ok(r) = cx.local.rx_fifo.receive(&mut buf) {
+            let info = match r {
+                ReceiveOverrun::NoOverrun(i) => i,
+                ReceiveOverrun::Overrun(i) => {
+                    overrun = true;
+                    i
+                }
+            };
+            // The protocol has neither extended identifiers nor remote frames: dropped.
+            let id = match info.id {
+                fdcan::id::Id::Standard(s) if !info.rtr => {
+                    embedded_can::StandardId::new(s.as_raw())
+                }
+                _ => None,
+            };
+            let len = usize::from(info.len).min(buf.len());
+            if let Some(frame) = id.and_then(|id| {
+                <CanFrame as embedded_can::Frame>::new(id, buf.get(..len).unwrap_or(&[]))
+            }) {
+                cx.local.rx.frame(frame);
+            }
+        }
+        // One overrun per interrupt, however many frames the FIFO's lost flag covered.
+        if overrun {
             cx.local.rx.fault(LinkFault::RxOverrun);
         }
         // The flag marks a change of the bus-off state; the status register says which.

@@ -137,10 +137,12 @@ mod rig {
     unsafe impl Send for World {}
 
     impl World {
+        /// Takes the bus `&mut`, so no other holder of it can exist (the `Send` argument above).
         pub fn new(
-            bus: &'static Bus,
+            bus: &'static mut Bus,
             depth: &'static mut [f32; ramm_core::obs::DEPTH_LEN],
         ) -> Option<Self> {
+            let bus: &'static Bus = bus;
             Some(Self {
                 bus,
                 node: HsrNode::new(bus.attach().ok()?, Q0),
@@ -554,7 +556,7 @@ mod app {
             if k >= OPERATOR_BACK && policy {
                 seen.back_at.get_or_insert(k);
             }
-            if matches!(r.verdict.stop, Some(StopReason::Fault(_))) {
+            if r.verdict.stop == Some(StopReason::Fault(ramm_hal::error::ErrorKind::Other)) {
                 seen.latched_at.get_or_insert(k);
             }
             if seen.latched_at.is_some_and(|t| k > t + 8) && robot.moving {
