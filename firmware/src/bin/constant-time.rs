@@ -84,7 +84,8 @@ fn run(
                     profile::step_timed(&mut policy, obs, &mut action, clock)
                 })?;
                 // The clock's readings must be under 2^23 counts apart (icount::masked_clock).
-                if slots.iter().any(|&c| c >= (1 << 23) - (1 << 20)) {
+                // A span read across a misplaced wrap comes out 0 (saturated) or 2^24 too long.
+                if slots.iter().any(|&c| c == 0 || c >= (1 << 23) - (1 << 20)) {
                     hprintln!(
                         "ct: {} input {} step {}: a layer took nearly 2^23 SysTick counts, which the clock cannot read: {:?}",
                         format,
