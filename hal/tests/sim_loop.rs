@@ -260,21 +260,12 @@ fn the_student_drives_the_virtual_robot_over_can() {
 /// the β falls back to the configured one and, the goal lapsing, the controller stops.
 #[test]
 fn the_operator_starts_the_episode_and_sets_beta_over_can() {
-    use ramm_core::obs::Task;
-    use ramm_hal::can::HsrCan;
-    use ramm_hal::node::HsrNode;
-    use ramm_hal::operator::OperatorConfig;
     use ramm_hal::protocol::{EpisodeAction, Message};
-    use ramm_hal::session::Session;
     use ramm_hal::vbus::Bus;
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
-    let cfg = OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
-    let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
-    let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
-    let mut station = common::Station::new(&bus);
-    let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
+    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
     let mut depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
     let goal = Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) };
@@ -331,21 +322,12 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
 /// tick of the episode is an episode start (its memory is reset), and no later one is.
 #[test]
 fn a_start_before_the_goal_reaches_the_policys_first_tick() {
-    use ramm_core::obs::Task;
-    use ramm_hal::can::HsrCan;
-    use ramm_hal::node::HsrNode;
-    use ramm_hal::operator::OperatorConfig;
     use ramm_hal::protocol::{EpisodeAction, Message};
-    use ramm_hal::session::Session;
     use ramm_hal::vbus::Bus;
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
-    let cfg = OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
-    let mut robot = HsrCan::new(bus.attach().unwrap()).with_operator(cfg);
-    let mut node = HsrNode::new(bus.attach().unwrap(), common::Q0);
-    let mut station = common::Station::new(&bus);
-    let mut session = Session::new(Cycle::new(SafetyConfig::HSR), Task::Navigation);
+    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
     let depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
     let mut starts = Vec::new();
@@ -368,4 +350,28 @@ fn a_start_before_the_goal_reaches_the_policys_first_tick() {
     }
     assert_eq!(starts.first(), Some(&(13, true)), "the policy's first tick: {starts:?}");
     assert!(starts[1..].iter().all(|&(_, s)| !s), "one start per episode: {starts:?}");
+}
+
+/// A controller with an operator (β range [−1, 1], default 0), the simulated node and the
+/// operator's station on one bus, and a navigation session.
+struct Operated<'b> {
+    robot: ramm_hal::can::HsrCan<ramm_hal::vbus::Port<'b>>,
+    node: ramm_hal::node::HsrNode<ramm_hal::vbus::Port<'b>>,
+    station: common::Station<'b>,
+    session: ramm_hal::session::Session,
+}
+
+impl<'b> Operated<'b> {
+    fn new(bus: &'b ramm_hal::vbus::Bus) -> Self {
+        let cfg = ramm_hal::operator::OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
+        Self {
+            robot: ramm_hal::can::HsrCan::new(bus.attach().unwrap()).with_operator(cfg),
+            node: ramm_hal::node::HsrNode::new(bus.attach().unwrap(), common::Q0),
+            station: common::Station::new(bus),
+            session: ramm_hal::session::Session::new(
+                Cycle::new(SafetyConfig::HSR),
+                ramm_core::obs::Task::Navigation,
+            ),
+        }
+    }
 }
