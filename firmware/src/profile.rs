@@ -1,7 +1,7 @@
 //! The policy step's cost, layer by layer, on whatever clock the target has — QEMU's instruction
-//! count ([`crate::icount::Counter::masked_clock`]) or a board's DWT cycle counter — and the
-//! adversarial inputs of `scripts/constant-time.sh`. Shared by `constant-time` (QEMU) and the
-//! STM32H743 firmware's start-up profile.
+//! count ([`crate::icount::Counter::masked_clock`]) or a board's DWT cycle counter. Shared by
+//! `constant-time` (QEMU) and the STM32H743 firmware's start-up profile, which run it on
+//! `ramm_weights::reference::adversarial_observation`.
 //!
 //! [`step_timed`] reads the clock at every activation [`Policy::step_observed`] shows
 //! (`Tap::id` 0..15, in forward order) and once after the step; slot `i` is the work between
@@ -59,28 +59,4 @@ pub fn step_timed(
     policy.step_observed(obs, action, |t: Tap, _| mark(t.id()), |t: Tap, _| mark(t.id()))?;
     mark(TAIL);
     Ok(state.into_inner().2)
-}
-
-/// The inputs of `scripts/constant-time.sh` that need no file: 0 reference values
-/// (1 + (i mod 7)/10), 1 zeros, 2 ±1e30, 3 random, 4 NaN — as `ramm bench ir` makes them.
-/// Fills `obs`; `false` for another input number.
-pub fn synthetic(input: u32, obs: &mut [f32]) -> bool {
-    let mut rng = 0x2545_f491_4f6c_dd1du64;
-    for (i, o) in obs.iter_mut().enumerate() {
-        *o = match input {
-            0 => 1.0 + (i % 7) as f32 * 0.1,
-            1 => 0.0,
-            2 if i.is_multiple_of(2) => 1e30,
-            2 => -1e30,
-            3 => {
-                rng ^= rng << 13;
-                rng ^= rng >> 7;
-                rng ^= rng << 17;
-                (rng >> 40) as f32 / 65_536.0 - 128.0
-            }
-            4 => f32::NAN,
-            _ => return false,
-        };
-    }
-    true
 }

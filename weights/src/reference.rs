@@ -124,3 +124,27 @@ pub fn write_golden_line(
         ramm_core::control::Mode::Safe(r) => write!(out, " mode safe:{r:?}"),
     }
 }
+
+/// The synthetic observations of the constant-time evidence (`scripts/constant-time.sh` on the
+/// host through `ramm bench ir`, the `constant-time` firmware under QEMU, the board's start-up
+/// profile), written into `obs`: input 0 reference values (1 + (i mod 7)/10), 1 zeros, 2 ±1e30,
+/// 4 NaN, and any other number xorshift random values in [−128, 128). (Input 5, a recorded
+/// episode, is a file each caller reads.)
+pub fn adversarial_observation(input: u32, obs: &mut [f32]) {
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    for (i, o) in obs.iter_mut().enumerate() {
+        *o = match input {
+            0 => 1.0 + (i % 7) as f32 * 0.1,
+            1 => 0.0,
+            2 if i.is_multiple_of(2) => 1e30,
+            2 => -1e30,
+            4 => f32::NAN,
+            _ => {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                (rng >> 40) as f32 / 65_536.0 - 128.0
+            }
+        };
+    }
+}

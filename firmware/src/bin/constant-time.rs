@@ -39,7 +39,8 @@ fn SysTick() {
 fn fill(input: u32, step: usize, obs: &mut [f32]) -> bool {
     if input != 5 {
         // One observation for every step of the input, as the host check does.
-        return ramm_firmware::profile::synthetic(input, obs);
+        ramm_weights::reference::adversarial_observation(input, obs);
+        return true;
     }
     let n = obs.len() * 4;
     let Some(bytes) = FRAMES.get(step * n..(step + 1) * n) else { return false };

@@ -292,25 +292,6 @@ fn ir(
     let blob = Blob::parse(bytes)?;
     let mut buffers = ramm_host::policy_file::PolicyBuffers::new(spec);
     let mut p = buffers.policy(&blob)?;
-    let mut rng = 0x2545_f491_4f6c_dd1du64;
-    let mut synthetic = |i: usize| match input {
-        0 => 1.0 + (i % 7) as f32 * 0.1,
-        1 => 0.0,
-        2 => {
-            if i.is_multiple_of(2) {
-                1e30
-            } else {
-                -1e30
-            }
-        }
-        4 => f32::NAN,
-        _ => {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            (rng >> 40) as f32 / 65_536.0 - 128.0
-        }
-    };
     let frames: Vec<Vec<f32>> = if input == 5 {
         let path = frames.context("input 5 needs --frames")?;
         let bytes = input::read(path, input::Kind::Log)?;
@@ -321,7 +302,8 @@ fn ir(
         anyhow::ensure!(episode.len() >= steps, "{} holds {} steps", path.display(), episode.len());
         episode.into_iter().take(steps).collect()
     } else {
-        let obs: Vec<f32> = (0..spec.obs_len()).map(&mut synthetic).collect();
+        let mut obs = vec![0.0; spec.obs_len()];
+        ramm_weights::reference::adversarial_observation(input, &mut obs);
         vec![obs; steps]
     };
     let mut a = vec![0.0; spec.actions];
