@@ -28,14 +28,13 @@ pub fn on_wrap() {
 /// A running SysTick counter, calibrated in instructions.
 pub struct Counter {
     _syst: SYST,
-    per_tick: u64,
     /// The calibration loop's instructions and the SysTick counts they took.
     cal: (u64, u64),
 }
 
 impl core::fmt::Debug for Counter {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Counter").field("per_tick", &self.per_tick).finish_non_exhaustive()
+        f.debug_struct("Counter").field("cal", &self.cal).finish_non_exhaustive()
     }
 }
 
@@ -51,8 +50,7 @@ impl Counter {
         // After clear_current the counter reads 0 until its first reload, which raises no
         // exception; wait for it so the first span is not off by one wrap.
         while SYST::get_current() == 0 {}
-        let mut c = Self { _syst: syst, per_tick: 1, cal: (1, 1) };
-        c.per_tick = c.calibrate();
+        let mut c = Self { _syst: syst, cal: (1, 1) };
         c.cal = c.calibrate_exact();
         c
     }
@@ -70,9 +68,11 @@ impl Counter {
         }
     }
 
-    /// Instructions per SysTick count (40 on QEMU's MPS2 boards with `-icount shift=0`).
+    /// Whole instructions per SysTick count, from the calibration (40 on QEMU's MPS2 boards with
+    /// `-icount shift=0`; at least 1).
     pub fn instructions_per_tick(&self) -> u64 {
-        self.per_tick
+        let (instructions, counts) = self.cal;
+        ((instructions + counts / 2) / counts).max(1)
     }
 
     /// Runs `f` and returns its result and the instructions it took.
@@ -80,7 +80,7 @@ impl Counter {
         let t0 = self.ticks();
         let r = f();
         let t1 = self.ticks();
-        (r, (t1 - t0) * self.per_tick)
+        (r, (t1 - t0) * self.instructions_per_tick())
     }
 
     /// Runs `f`, which must take fewer than 2^23 SysTick counts, and returns its result and the
@@ -156,15 +156,6 @@ impl Counter {
             }
         }
         (instructions, counts)
-    }
-
-    fn calibrate(&self) -> u64 {
-        const ITERATIONS: u32 = 1 << 20; // 2 instructions each: 2 Mi instructions, 52 428 counts
-        let t0 = self.ticks();
-        spin(ITERATIONS);
-        let dt = (self.ticks() - t0).max(1);
-        let instructions = 2 * u64::from(ITERATIONS);
-        ((instructions + dt / 2) / dt).max(1)
     }
 }
 
