@@ -136,6 +136,12 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
     }
 }
 
+/// The fewest chunks a frame can have: in [`MAX_CHUNK_LEN`]-byte chunks (7).
+const MIN_CHUNKS: usize = match chunks_for(MAX_CHUNK_LEN) {
+    Ok(n) => n,
+    Err(_) => MAX_CHUNKS,
+};
+
 /// Chunks needed for one frame in chunks of at most `chunk_len` bytes.
 ///
 /// # Errors
@@ -256,6 +262,20 @@ impl DepthAssembler {
         self.published.map(|(_, stamp)| (stamp, &self.frame))
     }
 
+    /// Copies the last published frame into `out` when its stamp differs from `*held` (the stamp
+    /// of the frame `out` holds), and updates `*held`; `true` when it copied. The controller's
+    /// copy-out: one short critical section a tick, the frame read only when it is new.
+    pub fn copy_if_new(&self, out: &mut [f32; DEPTH_LEN], held: &mut Instant) -> bool {
+        match self.latest() {
+            Some((stamp, frame)) if stamp != *held => {
+                out.copy_from_slice(frame);
+                *held = stamp;
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// The stamp of the last published frame.
     pub fn latest_stamp(&self) -> Option<Instant> {
         self.published.map(|(_, stamp)| stamp)
@@ -288,8 +308,7 @@ impl DepthAssembler {
         let (seq, index, count) = (u16_at(chunk, 2), u16_at(chunk, 4), u16_at(chunk, 6));
         let (age, crc) = (u32_at(chunk, 8), u32_at(chunk, 12));
         let (i, n) = (usize::from(index), usize::from(count));
-        let fits = chunks_for(MAX_CHUNK_LEN).is_ok_and(|least| n >= least);
-        if n == 0 || n > MAX_CHUNKS || !fits || i >= n {
+        if !(MIN_CHUNKS..=MAX_CHUNKS).contains(&n) || i >= n {
             return Err(ChunkError::Count);
         }
         let (start, end) = span(i, n).ok_or(ChunkError::Count)?;

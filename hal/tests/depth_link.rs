@@ -75,6 +75,11 @@ fn a_frame_in_order_is_published_whole_with_its_capture_time() {
         assert_eq!(stamp, t(1_000_000 - 4_000), "the first chunk's arrival less its age");
         assert!(got.iter().filter(|d| d.is_nan()).count() >= DEPTH_LEN / 97, "no return: NaN");
         assert_eq!((rx.stats().frames, rx.stats().chunks), (1, n as u64));
+        // The controller's copy-out: once per new frame.
+        let (mut out, mut held) = (Box::new([0.0f32; DEPTH_LEN]), Instant::ZERO);
+        assert!(rx.copy_if_new(&mut out, &mut held));
+        assert_eq!((bits(&out[..]), held), (on_the_wire(&depth), stamp));
+        assert!(!rx.copy_if_new(&mut out, &mut held), "the same frame is not copied again");
     }
 }
 

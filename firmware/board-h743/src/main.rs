@@ -72,7 +72,7 @@ fn profile_students(memory: &mut [f32], scratch: &mut [f32], obs: &mut [f32]) {
         let (mut worst, mut worst_step) = ([0u64; profile::SLOTS], 0u64);
         for input in 0..5 {
             policy.reset();
-            profile::synthetic(input, obs);
+            ramm_weights::reference::adversarial_observation(input, obs);
             for _ in 0..3 {
                 let Ok(slots) = profile::step_timed(&mut policy, obs, &mut action, &mut clock)
                 else {
@@ -534,14 +534,7 @@ mod app {
             let now = Instant::from_micros(Mono::now().duration_since_epoch().as_micros());
             // The depth link's latest frame, copied out under a short lock when it is new; until
             // one arrives (and whenever they stop) the core's stale-depth rule holds the robot.
-            cx.shared.camera.lock(|c| {
-                if let Some((stamp, frame)) = c.latest()
-                    && stamp != depth_stamp
-                {
-                    depth.copy_from_slice(frame);
-                    depth_stamp = stamp;
-                }
-            });
+            cx.shared.camera.lock(|c| c.copy_if_new(depth, &mut depth_stamp));
             let r = session.tick(now, robot, &depth[..], depth_stamp, |f, b| ctl.tick(now, f, b));
             robot.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns, beta: r.beta });
             rtic::pend(pac::Interrupt::FDCAN1_IT1);

@@ -286,7 +286,7 @@ mod app {
         nic_out: Consumer<'static, Datagram>,
         ctl: ControlLoop<'static, 'static>,
         robot_can: HsrCan<QueuedLink<'static>>,
-        depth: &'static mut [f32],
+        depth: &'static mut [f32; DEPTH_LEN],
     }
 
     fn exit_with(code: debug::ExitStatus) -> ! {
@@ -509,15 +509,8 @@ mod app {
             }
             let now = HalInstant::from_micros(tick_at(k));
             // The depth link's latest frame, copied out under a short lock when it is new.
-            cx.shared.camera.lock(|c| {
-                if let Some((stamp, frame)) = c.latest()
-                    && stamp != depth_stamp
-                {
-                    depth.copy_from_slice(frame);
-                    depth_stamp = stamp;
-                }
-            });
-            let r = session.tick(now, can, depth, depth_stamp, |f, b| ctl.tick(now, f, b));
+            cx.shared.camera.lock(|c| c.copy_if_new(depth, &mut depth_stamp));
+            let r = session.tick(now, can, &depth[..], depth_stamp, |f, b| ctl.tick(now, f, b));
             can.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns: 0, beta: r.beta });
 
             let policy = r.command.is_some_and(|c| c.mode == Mode::Policy);
@@ -545,7 +538,7 @@ mod app {
                 seen.resumed_at.get_or_insert(k);
             }
             let stale_depth = r.command.map(|c| c.mode) == Some(Mode::Safe(SafeReason::StaleDepth));
-            if k >= CAMERA_LOST && k < CAMERA_BACK && stale_depth {
+            if (CAMERA_LOST..CAMERA_BACK).contains(&k) && stale_depth {
                 seen.depth_stale_at.get_or_insert(k);
             } else if k >= CAMERA_BACK && seen.depth_stale_at.is_some() && policy {
                 seen.depth_back_at.get_or_insert(k);
