@@ -13,7 +13,52 @@ use std::path::Path;
 /// # Errors
 /// I/O, naming the file; the old contents of `path` are then intact.
 pub fn write(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> Result<()> {
-    let (path, bytes) = (path.as_ref(), bytes.as_ref());
+    let staged = stage(path.as_ref(), bytes.as_ref())?;
+    staged.rename()?;
+    staged.sync_dir();
+    Ok(())
+}
+
+/// Writes a weights blob and its manifest so that a reader never takes a mismatched pair: both
+/// are staged (written and flushed) first, then renamed into place back to back, the blob
+/// first. A reader that opens the manifest first and the blob second
+/// ([`crate::input::read_policy`]) then sees the old pair, the new pair, or — when its opens
+/// straddle the two renames, a window of two system calls — the old manifest beside the new
+/// blob, which the manifest's checksum tells apart and the reader reads again; never the new
+/// manifest beside the old blob.
+///
+/// # Errors
+/// As [`write()`]; a failure before the blob's rename leaves both old files in place.
+pub fn write_pair(
+    blob: impl AsRef<Path>,
+    blob_bytes: impl AsRef<[u8]>,
+    manifest: impl AsRef<Path>,
+    manifest_bytes: impl AsRef<[u8]>,
+) -> Result<()> {
+    let blob = stage(blob.as_ref(), blob_bytes.as_ref())?;
+    let manifest = stage(manifest.as_ref(), manifest_bytes.as_ref())?;
+    blob.rename()?;
+    manifest.rename()?;
+    manifest.sync_dir();
+    Ok(())
+}
+
+/// A file's new contents, written and flushed under a temporary name beside it; dropped
+/// uncommitted, the temporary file goes.
+struct Staged<'a> {
+    path: &'a Path,
+    dir: &'a Path,
+    tmp: std::path::PathBuf,
+    done: std::cell::Cell<bool>,
+    /// The file being replaced, held open until the staged file is dropped: the file system
+    /// then frees its blocks on that close instead of inside the rename, which keeps the rename
+    /// — and so the gap between a pair's two renames — to a few microseconds (replacing a
+    /// 0.7 MB blob takes ~0.3–0.9 ms on ext4 otherwise).
+    _old: Option<std::fs::File>,
+}
+
+/// Writes `bytes` to a temporary file beside `path` and flushes it.
+fn stage<'a>(path: &'a Path, bytes: &[u8]) -> Result<Staged<'a>> {
     let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -22,40 +67,46 @@ pub fn write(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> Result<()> {
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
     tmp_name.push(format!(".tmp-{}", std::process::id()));
-    let tmp = dir.join(tmp_name);
-    let result = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
+    let staged = Staged {
+        path,
+        dir,
+        tmp: dir.join(tmp_name),
+        done: std::cell::Cell::new(false),
+        _old: std::fs::File::open(path).ok(),
+    };
+    (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&staged.tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        // Flush the directory entry (best effort: not every platform opens directories).
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("writing {}", path.display()))
+        f.sync_all()
+    })()
+    .with_context(|| format!("writing {}", path.display()))?;
+    Ok(staged)
 }
 
-/// Writes a weights blob and its manifest so that a reader never takes a mismatched pair:
-/// each atomically ([`write()`]), the blob first. A reader that reads the manifest first and the
-/// blob second ([`crate::input::read_policy`]) then sees the old pair, the new pair, or — while
-/// the two renames are in flight — the old manifest beside the new blob, which the manifest's
-/// checksum tells apart and the reader reads again; never the new manifest beside the old blob.
-///
-/// # Errors
-/// As [`write()`]; a failed blob write leaves both old files in place.
-pub fn write_pair(
-    blob: impl AsRef<Path>,
-    blob_bytes: impl AsRef<[u8]>,
-    manifest: impl AsRef<Path>,
-    manifest_bytes: impl AsRef<[u8]>,
-) -> Result<()> {
-    write(blob, blob_bytes)?;
-    write(manifest, manifest_bytes)
+impl Staged<'_> {
+    /// Renames the temporary file over the target.
+    fn rename(&self) -> Result<()> {
+        std::fs::rename(&self.tmp, self.path)
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        self.done.set(true);
+        Ok(())
+    }
+
+    /// Flushes the directory entry, so that the rename survives a power cut (best effort: not
+    /// every platform opens directories).
+    fn sync_dir(&self) {
+        if let Ok(d) = std::fs::File::open(self.dir) {
+            let _ = d.sync_all();
+        }
+    }
+}
+
+impl Drop for Staged<'_> {
+    fn drop(&mut self) {
+        if !self.done.get() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 /// `Ok` unless one of `paths` exists and `force` is off: a command that writes outputs calls

@@ -1,9 +1,6 @@
 //! Weights blobs read from files: the core parses blobs in place and needs them 16-byte
 //! aligned, which a `Vec<u8>` does not promise.
 
-use anyhow::Result;
-use std::path::Path;
-
 /// A blob file's bytes in 16-byte-aligned storage (the core parses blobs in place).
 #[derive(Debug)]
 pub struct AlignedBlob {
@@ -12,14 +9,6 @@ pub struct AlignedBlob {
 }
 
 impl AlignedBlob {
-    /// Reads `path`.
-    ///
-    /// # Errors
-    /// I/O.
-    pub fn read(path: &Path) -> Result<Self> {
-        let bytes = crate::input::read(path, crate::input::Kind::Weights)?;
-        Ok(Self::new(&bytes))
-    }
     /// Copies `bytes`.
     pub fn new(bytes: &[u8]) -> Self {
         let mut store = vec![0u128; bytes.len().div_ceil(16)];

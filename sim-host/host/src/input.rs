@@ -16,12 +16,14 @@ use std::path::Path;
 const PAIR_READS: u32 = 10;
 
 /// A weights blob and its manifest (`<blob>.json` beside it), read as one pair: the manifest
-/// first, then the blob — the reverse of the order [`crate::atomic::write_pair`] writes them —
-/// and, while the manifest's length and checksum do not match the blob's (a writer between its
-/// two renames), both again, up to ten reads 10 ms apart. A pair that still does not match (a
-/// writer replacing the policy without pause, or a mismatched pair on disk) or does not parse is
-/// returned as read, for the caller's [`Manifest::check`] to refuse with the exact reason: a
-/// mismatched pair is never used.
+/// opened first, then the blob — the reverse of the order [`crate::atomic::write_pair`] renames
+/// them — and only then both read, from the opened files, so that a writer replacing the pair
+/// while they are read changes nothing. While the manifest's length and checksum do not match
+/// the blob's (the two opens fell between a writer's two renames), both are opened and read
+/// again, up to ten times 10 ms apart. A pair that still does not match (a writer replacing the
+/// policy without pause, or a mismatched pair on disk) or does not parse is returned as read,
+/// for the caller's [`Manifest::check`] to refuse with the exact reason: a mismatched pair is
+/// never used.
 ///
 /// # Errors
 /// Either file cannot be read (see [`read`]).
@@ -33,8 +35,10 @@ pub fn read_policy(blob: &Path) -> anyhow::Result<(crate::blob_file::AlignedBlob
     let mpath = blob.with_extension("json");
     let mut reads = 0;
     loop {
-        let manifest = read(&mpath, Kind::Manifest)?;
-        let bytes = crate::blob_file::AlignedBlob::read(blob)?;
+        let manifest = Opened::open(&mpath, Kind::Manifest)?;
+        let bytes = Opened::open(blob, Kind::Weights)?;
+        let manifest = manifest.read()?;
+        let bytes = crate::blob_file::AlignedBlob::new(&bytes.read()?);
         reads += 1;
         if reads == PAIR_READS || pair_matches(&manifest, bytes.bytes()) != Some(false) {
             return Ok((bytes, manifest));
@@ -96,19 +100,39 @@ impl Kind {
 /// device), or is larger than [`Kind::limit`] (checked on the opened file before reading and
 /// again while reading, in case it grows).
 pub fn read(path: &Path, kind: Kind) -> anyhow::Result<Vec<u8>> {
-    let what = || format!("{} {}", kind.name(), path.display());
-    let limit = kind.limit();
-    // Checked before opening (opening a FIFO waits for a writer) and again on the opened file
-    // (the path may have been replaced in between).
-    check(path, kind, std::fs::metadata(path).with_context(what)?)?;
-    let file = std::fs::File::open(path).with_context(what)?;
-    let len = check(path, kind, file.metadata().with_context(what)?)?;
-    let mut bytes = Vec::with_capacity(len as usize);
-    file.take(limit + 1).read_to_end(&mut bytes).with_context(what)?;
-    if bytes.len() as u64 > limit {
-        bail!("{}: grew past the {limit}-byte limit of a {} while read", what(), kind.name());
+    Opened::open(path, kind)?.read()
+}
+
+/// A file opened for [`read`], checked to be a regular file within its kind's cap.
+struct Opened<'a> {
+    path: &'a Path,
+    kind: Kind,
+    file: std::fs::File,
+    len: u64,
+}
+
+impl<'a> Opened<'a> {
+    fn open(path: &'a Path, kind: Kind) -> anyhow::Result<Self> {
+        let what = || format!("{} {}", kind.name(), path.display());
+        // Checked before opening (opening a FIFO waits for a writer) and again on the opened
+        // file (the path may have been replaced in between).
+        check(path, kind, std::fs::metadata(path).with_context(what)?)?;
+        let file = std::fs::File::open(path).with_context(what)?;
+        let len = check(path, kind, file.metadata().with_context(what)?)?;
+        Ok(Self { path, kind, file, len })
     }
-    Ok(bytes)
+
+    fn read(self) -> anyhow::Result<Vec<u8>> {
+        let Self { path, kind, file, len } = self;
+        let what = || format!("{} {}", kind.name(), path.display());
+        let limit = kind.limit();
+        let mut bytes = Vec::with_capacity(len as usize);
+        file.take(limit + 1).read_to_end(&mut bytes).with_context(what)?;
+        if bytes.len() as u64 > limit {
+            bail!("{}: grew past the {limit}-byte limit of a {} while read", what(), kind.name());
+        }
+        Ok(bytes)
+    }
 }
 
 /// The length of `path` from its metadata `meta`, if it is a regular file within `kind`'s cap.
