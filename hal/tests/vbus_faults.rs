@@ -243,6 +243,54 @@ fn controller_estop_request_stops_the_robot() {
     assert_eq!(s.verdict.stop, Some(StopReason::EStop), "reported back and latched");
 }
 
+/// A fault handler sends the frame `HsrCan::estop_frame` prepared after the last tick, on the
+/// controller's own port, while the driver itself never runs again: the robot latches its e-stop
+/// in its next step, long before its command timeout would have stopped it, and the driver's
+/// own next e-stop uses the same counter (the frame was only prepared, not counted as sent).
+#[test]
+fn the_prepared_estop_frame_stops_the_robot_without_the_driver() {
+    use ramm_hal::device::EStop;
+    let bus = Bus::new();
+    let mut rig = Rig::new(&bus);
+    rig.cruise();
+    let frame = rig.ctrl.estop_frame().unwrap();
+    let decoded = protocol::codec::decode(&frame).unwrap();
+    assert_eq!(
+        decoded.message,
+        protocol::Message::EStopCmd { action: protocol::EStopAction::Engage }
+    );
+    // The controller faults: no more ticks; the handler's frame goes out on its port.
+    bus.inject_frame(rig.ctrl.link().index(), frame).unwrap();
+    rig.now += PERIOD;
+    bus.set_time(rig.now);
+    rig.node.step(rig.now);
+    assert_eq!(rig.node.mode(), NodeMode::EStop, "latched at the robot's next step");
+    assert_eq!(rig.node.estop_sources(), protocol::estop_source::CONTROLLER);
+    let mut ticks = 1;
+    while !rig.node.at_rest() && ticks < 20 {
+        rig.now += PERIOD;
+        bus.set_time(rig.now);
+        rig.node.step(rig.now);
+        ticks += 1;
+    }
+    assert!(ticks <= braking_ticks(0.3), "at rest after braking: {ticks} ticks");
+    // Without the frame the robot would still be moving at its command timeout (4 ticks).
+    let fresh = Bus::new();
+    let mut idle = Rig::new(&fresh);
+    idle.cruise();
+    for _ in 0..3 {
+        idle.now += PERIOD;
+        fresh.set_time(idle.now);
+        idle.node.step(idle.now);
+    }
+    assert_eq!(idle.node.mode(), NodeMode::Active, "the negative control still moves");
+    // Preparing the frame did not advance the counter.
+    let again = rig.ctrl.estop_frame().unwrap();
+    assert_eq!(protocol::codec::decode(&again).unwrap().seq, decoded.seq);
+    rig.ctrl.engage(rig.now).unwrap();
+    assert_ne!(protocol::codec::decode(&rig.ctrl.estop_frame().unwrap()).unwrap().seq, decoded.seq);
+}
+
 #[test]
 fn a_drive_fault_stops_within_one_tick_of_its_frame() {
     let bus = Bus::new();

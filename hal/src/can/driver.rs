@@ -381,6 +381,19 @@ impl<L: CanLink> HsrCan<L> {
         }
     }
 
+    /// The `ESTOP_CMD` Engage frame [`EStop::engage`] would send next, without sending it or
+    /// advancing the counter: a fault handler that cannot reach this driver (it may have
+    /// faulted inside it) sends this frame on the peripheral itself before the MCU resets, so
+    /// the robot latches its e-stop at once instead of braking only at its 100 ms command
+    /// timeout. Taken again after each tick, it carries the counter the robot accepts next.
+    ///
+    /// # Errors
+    /// The codec's (none for this message).
+    pub fn estop_frame(&self) -> Result<L::Frame, HsrCanError> {
+        let message = Message::EStopCmd { action: EStopAction::Engage };
+        encode(&Packet { seq: self.estop_seq.peek(), message }).map_err(HsrCanError::Protocol)
+    }
+
     /// Asks the robot to reset its latched e-stop and faults (effective only with the
     /// hardware button released).
     ///
