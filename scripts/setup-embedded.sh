@@ -26,7 +26,8 @@ debian_mirror() {
 }
 RUST_SRC_MIRROR="${RAMM_DEBIAN_MIRROR:-$(debian_mirror)}"
 
-# llvm-14: llvm-objdump for scripts/panic-reach.sh.
+# llvm-14: llvm-objdump, llvm-readelf and llvm-nm for scripts/callgraph.py (panic-reach.sh,
+# board-check.sh).
 APT_PACKAGES=(qemu-system-arm qemu-system-x86 busybox-static llvm-14)
 
 log() { printf 'setup-embedded: %s\n' "$*"; }
