@@ -7,8 +7,12 @@
 #     .ethram (the Ethernet DMA ring, non-cacheable by the MPU) in the last 32 KiB of AXI SRAM;
 #   - the policy's buffers, the depth frame and the depth link's receive buffer (statics MEMORY,
 #     SCRATCH, OBS, DEPTH, CAMERA) are in AXI SRAM, not DTCM, and the DMA ring (RING) in ETHRAM;
-#   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + a 64 KiB stack
-#     reserve <= 128 KiB, AXI SRAM <= 480 KiB, ETHRAM <= 32 KiB;
+#   - a static bound on the stack (scripts/callgraph.py stack: LLVM's frame sizes from
+#     `.stack_sizes`, the call graph from the disassembly, the indirect calls' targets from
+#     firmware/board-h743/stack.indirect; the reset handler's deepest chain plus every other
+#     handler's, nested once each), and that the walk reaches the policy step;
+#   - each region's use stays in its budget: flash <= 2 MiB, DTCM statics + the stack bound
+#     <= 128 KiB, AXI SRAM <= 480 KiB, ETHRAM <= 32 KiB;
 #   - the FDCAN1 line 0/1, TIM2 and ETH handlers are linked, each at an address of its own (an
 #     unbound vector, TIM3, is the negative control: it must be the default handler).
 # Nothing here runs the firmware: see firmware/README.md for flashing it.
@@ -21,9 +25,6 @@ source "$ROOT/scripts/embedded-env.sh"
 BOARD="$ROOT/firmware/board-h743"
 ELF="$BOARD/target/$RAMM_THUMB_TARGET/release/ramm-board-h743"
 JOBS="${CARGO_BUILD_JOBS:-2}"
-# The stack is not bounded by a tool yet: init builds the depth link's buffer (30 kB) and the
-# DMA ring (12 kB) on it before they move to their sections, so 64 KiB are reserved.
-STACK_RESERVE=$((64 * 1024))
 START=$SECONDS
 
 fail() { printf 'board-check: FAIL: %s\n' "$*" >&2; exit 1; }
@@ -99,14 +100,28 @@ done
 [ "$(awk '$3 == "TIM3" { print $1 }' <<< "$syms")" = "$default" ] \
     || fail "TIM3 (unbound) is not at DefaultHandler_: the handler check cannot tell"
 
+# The stack: cortex-m-rt starts it at the top of DTCM, growing down towards the statics.
+stack_walk() { # indirect-map -> the report; fails as callgraph.py does
+    (cd "$ROOT" && python3 scripts/callgraph.py stack "$ELF" --mcpu cortex-m7 --indirect "$1" \
+        --require 'ramm_core::policy::Policy>::step' --limit $((128 * 1024 - dtcm)))
+}
+report="$(stack_walk firmware/board-h743/stack.indirect)" \
+    || { printf '%s\n' "$report" >&2; fail "stack bound (above)"; }
+# Negative control: without the map, the walk must refuse the image's indirect calls.
+if stack_walk /dev/null > /dev/null; then
+    fail "the stack walk passed without the indirect-call map: it does not see indirect calls"
+fi
+printf 'board-check: %s\n' "${report//$'\n'/$'\n'board-check: }"
+STACK_BOUND="$(sed -n 's/^stack: bound \([0-9]*\) B.*/\1/p' <<< "$report")"
+[ -n "$STACK_BOUND" ] || fail "no stack bound in the report"
 
 pct() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", 100 * a / b }'; }
 (( flash <= 2 * 1024 * 1024 )) || fail "flash $flash B over 2 MiB"
-(( dtcm + STACK_RESERVE <= 128 * 1024 )) || fail "DTCM statics $dtcm B + $STACK_RESERVE B of stack over 128 KiB"
+(( dtcm + STACK_BOUND <= 128 * 1024 )) || fail "DTCM statics $dtcm B + $STACK_BOUND B of stack over 128 KiB"
 (( axi <= 480 * 1024 )) || fail "AXI SRAM $axi B over its 480 KiB"
 (( eth <= 32 * 1024 )) || fail "the Ethernet DMA's $eth B over its 32 KiB"
 echo "board-check: flash $flash B ($(pct "$flash" $((2 * 1024 * 1024)))% of 2 MiB)," \
-     "DTCM $dtcm B + $STACK_RESERVE B stack reserve ($(pct $((dtcm + STACK_RESERVE)) $((128 * 1024)))% of 128 KiB)," \
+     "DTCM $dtcm B + $STACK_BOUND B stack bound ($(pct $((dtcm + STACK_BOUND)) $((128 * 1024)))% of 128 KiB)," \
      "AXI SRAM $axi B ($(pct "$axi" $((480 * 1024)))% of 480 KiB), Ethernet DMA $eth B ($(pct "$eth" $((32 * 1024)))% of 32 KiB, non-cacheable)"
 echo "board-check: policy and depth buffers in AXI SRAM, the DMA ring in the non-cacheable region; FDCAN1, TIM2 and ETH handlers linked"
 echo "board-check: PASS ($((SECONDS - START)) s)"

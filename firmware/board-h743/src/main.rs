@@ -21,18 +21,20 @@
 //! controller never starts, the MCU logs why and halts, and the robot, receiving no commands or
 //! heartbeats, stops by itself), then the independent watchdog (100 ms), fed only after a tick
 //! that met its deadline.
-//! A panic or HardFault resets the MCU; until the controller runs again, the robot stops by its
-//! own command timeout (100 ms, `docs/can-protocol.md`). Before the controller starts, a profile
+//! A panic or HardFault sends the robot an e-stop on FDCAN1 and resets the MCU ([`last_words`]);
+//! the robot stays stopped until the operator resets its e-stop, and the next start-up logs the
+//! cause (with the reset flags of `RCC_RSR`: watchdog, software, pin, power). Before the controller starts, a profile
 //! of both students on the adversarial inputs logs DWT cycles per layer and per step
 //! ([`profile_students`]); each tick's cycles and their maximum are logged as it runs.
 //!
-//! Not yet on this board: commanding a stop from the fault handlers, a stack bound. Nothing of it
-//! has run on silicon.
+//! `scripts/board-check.sh` bounds the stack from the ELF (`scripts/callgraph.py stack`) and
+//! checks the bound against DTCM. Nothing of it has run on silicon.
 #![no_std]
 #![no_main]
 
 use defmt_rtt as _;
 
+mod last_words;
 mod region;
 
 /// The weights image check, shared with the QEMU firmware.
@@ -122,18 +124,16 @@ fn mpu_ethram(mpu: &mut cortex_m::peripheral::MPU) {
     cortex_m::asm::isb();
 }
 
-/// A panic resets the MCU (the robot stops by its command timeout meanwhile).
+/// A panic commands the robot's e-stop and resets the MCU ([`last_words`]).
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-    cortex_m::interrupt::disable();
-    defmt::error!("panic: reset");
-    cortex_m::peripheral::SCB::sys_reset()
+    last_words::reset(last_words::Cause::Panic)
 }
 
-/// A HardFault resets the MCU.
+/// A HardFault commands the robot's e-stop and resets the MCU ([`last_words`]).
 #[cortex_m_rt::exception]
 unsafe fn HardFault(_: &cortex_m_rt::ExceptionFrame) -> ! {
-    cortex_m::peripheral::SCB::sys_reset()
+    last_words::reset(last_words::Cause::HardFault)
 }
 
 #[rtic::app(device = stm32h7xx_hal::pac, peripherals = true, dispatchers = [SPI1, SPI2])]
@@ -220,8 +220,8 @@ mod app {
         core::sync::atomic::AtomicBool::new(false);
 
     /// The buffers, the first time since reset; `None` after. The temporaries of the
-    /// non-array values (the depth link's buffer, the DMA ring) pass through the stack, which
-    /// `scripts/board-check.sh` reserves room for.
+    /// non-array values (the depth link's buffer, the DMA ring) may pass through the stack, which
+    /// the stack bound of `scripts/board-check.sh` counts.
     fn take_buffers() -> Option<Buffers> {
         if BUFFERS_TAKEN.swap(true, core::sync::atomic::Ordering::AcqRel) {
             return None;
@@ -289,6 +289,17 @@ mod app {
         core.SCB.enable_dcache(&mut core.CPUID);
         core.DCB.enable_trace();
         core.DWT.enable_cycle_counter();
+
+        let rsr = dp.RCC.rsr.read();
+        defmt::info!(
+            "reset: cause {=?}; RCC_RSR watchdog {=bool}, software {=bool}, pin {=bool}, power {=bool}",
+            super::last_words::take_cause(),
+            rsr.iwdg1rstf().bit_is_set(),
+            rsr.sftrstf().bit_is_set(),
+            rsr.pinrstf().bit_is_set(),
+            rsr.porrstf().bit_is_set()
+        );
+        dp.RCC.rsr.modify(|_, w| w.rmvf().set_bit());
 
         let pwrcfg = dp.PWR.constrain().freeze();
         let ccdr = dp
@@ -537,6 +548,9 @@ mod app {
             cx.shared.camera.lock(|c| c.copy_if_new(depth, &mut depth_stamp));
             let r = session.tick(now, robot, &depth[..], depth_stamp, |f, b| ctl.tick(now, f, b));
             robot.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns, beta: r.beta });
+            if let Ok(frame) = robot.estop_frame() {
+                super::last_words::prepare(&frame);
+            }
             rtic::pend(pac::Interrupt::FDCAN1_IT1);
             let cycles = DWT::cycle_count().wrapping_sub(start);
             max_cycles = max_cycles.max(cycles);
