@@ -14,8 +14,9 @@
 #   - the panic entry points reachable from ControlLoop::tick in the ELF (scripts/panic-reach.sh)
 #     against the ratchet firmware/panic-reach.allow;
 #   - hal-loop on mps2-an386: the student inside the HAL (Session, Cycle, Safety, HsrCan over the
-#     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus;
-#     its own checks must pass (exit code 0 and "hal-loop: PASS");
+#     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus
+#     (start, beta, lost depth and states, goal lapse, an overrun's latched stop, the operator's
+#     reset); its own checks must pass (exit code 0 and "hal-loop: PASS");
 #   - panic-check (negative control): a panic must make QEMU exit non-zero;
 #   - image-check (negative control): a manifest that does not describe the blob in flash is
 #     refused before the policy steps (the RTIC app loads through the same check).
@@ -230,7 +231,7 @@ echo "firmware: constant-time (negative control): refuses a counter that does no
 
 # --- the HAL on the MCU: Session/Cycle/Safety/HsrCan over the interrupt-fed QueuedLink -----------
 # Its checks run on the MCU (operator start, beta and its change, lost states, goal lapse, a
-# receive overrun latching a stop, telemetry); any failing prints FAIL and exits non-zero.
+# receive overrun latching a stop, the operator's reset clearing it, telemetry); any failing prints FAIL and exits non-zero.
 HAL_ELF="$ELF_DIR/hal-loop"
 [ -x "$HAL_ELF" ] || fail "hal-loop was not built"
 out="$OUT/hal-loop-mps2-an386.out"

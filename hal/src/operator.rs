@@ -6,7 +6,7 @@
 //! |---|---|---|---|
 //! | β | a [`RISK_CMD`] inside the policy's β range (its manifest's) | outside it: refused, the β in force stays; none for [`OPERATOR_TIMEOUT`]: the configured `default_beta` | `risk_refused`, `risk_timeouts` |
 //! | goal | a [`GOAL_CMD`] (the codec bounds it; the integer frame cannot carry a NaN) | none for [`OPERATOR_TIMEOUT`]: no goal, so no task input: the controller commands its safe stop | `goal_timeouts` |
-//! | episode | [`EPISODE_CMD`] Start: the policy's memory and the episode frame are reset at the next tick; Stop: safe stop until the next Start | — | `starts`, `stops` |
+//! | episode | [`EPISODE_CMD`] Start: the policy's memory and the episode frame are reset at the next tick; Stop: safe stop until the next Start; Reset: the latched stops of the robot and the controller are reset (see [`Session`](crate::session::Session)) and the episode ends | — | `starts`, `stops`, `resets` |
 //!
 //! Sequence counters and malformed frames are the [`Receiver`](crate::protocol::Receiver)'s
 //! (the frames reach this type already checked). The goal is a point in the **episode frame**
@@ -68,6 +68,8 @@ pub struct OperatorStats {
     pub starts: u64,
     /// Episode stops.
     pub stops: u64,
+    /// Operator resets taken.
+    pub resets: u64,
 }
 
 /// The operator's inputs as the controller holds them.
@@ -78,6 +80,7 @@ pub struct Operator {
     goal: Option<Stamped<[f32; 3]>>,
     running: bool,
     start_pending: bool,
+    reset_pending: bool,
     stats: OperatorStats,
 }
 
@@ -90,6 +93,7 @@ impl Operator {
             goal: None,
             running: false,
             start_pending: false,
+            reset_pending: false,
             stats: OperatorStats {
                 risk_accepted: 0,
                 risk_refused: 0,
@@ -98,6 +102,7 @@ impl Operator {
                 goal_timeouts: 0,
                 starts: 0,
                 stops: 0,
+                resets: 0,
             },
         }
     }
@@ -134,6 +139,13 @@ impl Operator {
                 self.running = false;
                 self.start_pending = false;
             }
+            Message::EpisodeCmd { action: EpisodeAction::Reset } => {
+                // The episode ends too: after a reset nothing moves before the next Start.
+                self.stats.resets += 1;
+                self.reset_pending = true;
+                self.running = false;
+                self.start_pending = false;
+            }
             _ => return false,
         }
         true
@@ -164,6 +176,12 @@ impl Operator {
             self.stats.goal_timeouts += 1;
         }
         g
+    }
+
+    /// Whether an operator reset came since the last call ([`EpisodeAction::Reset`]; the
+    /// session acts on it).
+    pub fn take_reset(&mut self) -> bool {
+        core::mem::take(&mut self.reset_pending)
     }
 
     /// Whether an episode runs (started and not stopped).

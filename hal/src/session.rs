@@ -12,6 +12,13 @@
 //!                                                                  └─no──▶ Cycle::sense + Cycle::hold
 //! ```
 //!
+//! An operator reset (`EPISODE_CMD` Reset) sends the robot `ESTOP_CMD` Reset at once and clears
+//! the safety layer's latched stop (an e-stop, a fault, a link fault such as a receive-queue
+//! overrun) as soon as the robot reports its e-stop released, trying each tick for
+//! [`RESET_WINDOW`]; a robot that still reports its e-stop engaged after that (its button is
+//! pressed) keeps the stop latched until the next reset. The reset also ends the episode, so
+//! nothing moves before the operator's next Start.
+//!
 //! It also sets the controller state the heartbeat reports: `Starting` until the policy first
 //! runs (or a stop latches), then `Running`, or `SafeStop` on a tick that stopped the robot. An
 //! episode start that comes while no goal is fresh is kept until the policy's first tick, so
@@ -22,7 +29,7 @@
 
 use crate::can::{CanLink, HsrCan};
 use crate::cycle::{Cycle, Sensed, TickInput};
-use crate::protocol::CtrlState;
+use crate::protocol::{CtrlState, RESET_WINDOW};
 use crate::safety::Verdict;
 use crate::types::Odometry;
 use crate::units::Instant;
@@ -44,6 +51,8 @@ pub struct SessionReport {
     pub started: bool,
     /// No episode was running or no fresh goal was in force: the session held the robot.
     pub waiting: bool,
+    /// An operator reset cleared the safety layer's latched stop before this tick.
+    pub cleared: bool,
 }
 
 impl SessionReport {
@@ -71,12 +80,22 @@ pub struct Session {
     /// An episode start taken from the operator that the policy has not seen yet (the start
     /// came while no goal was fresh): the policy's first tick gets it.
     start_pending: bool,
+    /// An operator reset in progress: until then the session tries to clear the safety
+    /// layer's latches each tick, waiting for the robot to report its e-stop released.
+    reset_until: Option<Instant>,
 }
 
 impl Session {
     /// A session running `task` through `cycle`.
     pub fn new(cycle: Cycle, task: Task) -> Self {
-        Self { cycle, task, odom: Odometry::default(), ran: false, start_pending: false }
+        Self {
+            cycle,
+            task,
+            odom: Odometry::default(),
+            ran: false,
+            start_pending: false,
+            reset_until: None,
+        }
     }
 
     /// The cycle (its safety layer and counters).
@@ -103,17 +122,34 @@ impl Session {
         L: CanLink,
         P: FnOnce(&SensorFrame<'_>, f32) -> Command,
     {
-        let (started, beta, task) = match robot.operator_mut() {
+        let (started, reset, beta, task) = match robot.operator_mut() {
             Some(op) => {
                 let started = op.take_start();
                 if started {
                     self.odom = Odometry::default();
                 }
+                let reset = op.take_reset();
                 let beta = op.beta(now);
-                (started, beta, op.task_input(now, self.task, &self.odom))
+                (started, reset, beta, op.task_input(now, self.task, &self.odom))
             }
-            None => (false, 0.0, None),
+            None => (false, false, 0.0, None),
         };
+        if reset {
+            // A transmit error here is the link's, which the tick's own sensing reports.
+            let _ = robot.reset_robot(now);
+            self.reset_until = Some(now + RESET_WINDOW);
+        }
+        let mut cleared = false;
+        if let Some(until) = self.reset_until {
+            // The robot's e-stop as last reported (an unknown state counts as engaged).
+            let engaged = crate::device::EStop::engaged(robot).unwrap_or(true);
+            let was = self.cycle.safety().latched().is_some();
+            let still = self.cycle.safety_mut().reset(engaged);
+            cleared = was && !still;
+            if !still || now >= until {
+                self.reset_until = None;
+            }
+        }
         if started {
             self.cycle.start_episode();
             self.start_pending = true;
@@ -143,6 +179,6 @@ impl Session {
             (_, None) => CtrlState::Running,
             (_, Some(_)) => CtrlState::SafeStop,
         });
-        SessionReport { sensed, command, verdict, beta, started, waiting }
+        SessionReport { sensed, command, verdict, beta, started, waiting, cleared }
     }
 }

@@ -248,7 +248,7 @@ const VALUES: &[(&str, &str, Names)] = &[
     ("ESTOP_CMD", "action", &[(1, "Engage"), (2, "Reset")]),
     ("FAULT", "code", FAULTS),
     ("GRIPPER_CMD", "command", &[(0, "Hold"), (1, "Open"), (2, "Close")]),
-    ("EPISODE_CMD", "action", &[(1, "Start"), (2, "Stop")]),
+    ("EPISODE_CMD", "action", &[(1, "Start"), (2, "Stop"), (3, "Reset")]),
     ("CTRL_HEARTBEAT", "state", &[(0, "Starting"), (1, "Running"), (2, "SafeStop")]),
     (
         "ROBOT_STATUS",

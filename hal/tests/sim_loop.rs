@@ -352,6 +352,92 @@ fn a_start_before_the_goal_reaches_the_policys_first_tick() {
     assert!(starts[1..].iter().all(|&(_, s)| !s), "one start per episode: {starts:?}");
 }
 
+/// The operator resets a latched stop over CAN: the robot's e-stop button latches a stop on both
+/// sides; releasing the button clears neither; the operator's `EPISODE_CMD` Reset resets the
+/// robot and clears the controller's latch within a few ticks, but nothing moves until the next
+/// Start. A reset while the button is still pressed clears nothing and gives up after the
+/// reset window.
+#[test]
+fn the_operators_reset_clears_a_latched_stop_and_motion_waits_for_the_next_start() {
+    use ramm_hal::protocol::{EpisodeAction, Message, NodeMode};
+    use ramm_hal::safety::StopReason;
+    use ramm_hal::vbus::Bus;
+    let mut student = ShippedStudent::default();
+    let mut ctl = student.control_loop(reference::CONFIG);
+    let bus = Bus::new();
+    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
+    let depth = vec![3.0; DEPTH_LEN];
+    let mut now = Instant::from_micros(1_000_000);
+    let mut tick = |k: u64, send: &[Message], button: Option<bool>| {
+        bus.set_time(now);
+        if let Some(b) = button {
+            node.set_button(b);
+        }
+        node.step(now);
+        station.telemetry();
+        if k.is_multiple_of(3) {
+            station.send(Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) });
+        }
+        for m in send {
+            station.send(*m);
+        }
+        let stamp = Instant::from_micros(now.as_micros() / 100_000 * 100_000);
+        let r = session.tick(now, &mut robot, &depth, stamp, |f, beta| ctl.tick(now, f, beta));
+        now += PERIOD;
+        (r, session.cycle().safety().latched(), node.mode())
+    };
+    let start = [Message::EpisodeCmd { action: EpisodeAction::Start }];
+    let reset = [Message::EpisodeCmd { action: EpisodeAction::Reset }];
+    for k in 0..20 {
+        tick(k, if k == 1 { &start } else { &[] }, None);
+    }
+    // The button: both sides latch.
+    let (_, latched, mode) = tick(20, &[], Some(true));
+    assert_eq!(mode, NodeMode::EStop);
+    for k in 21..25 {
+        tick(k, &[], None);
+    }
+    let (_, latched_after, _) = tick(25, &[], Some(false));
+    assert!(latched.is_some() || latched_after.is_some());
+    assert_eq!(latched_after, Some(StopReason::EStop));
+    for k in 26..35 {
+        let (r, l, m) = tick(k, &[], None);
+        assert_eq!((l, m), (Some(StopReason::EStop), NodeMode::EStop), "no reset, no clearing");
+        assert!(r.command.is_none_or(|c| c.mode != Mode::Policy));
+    }
+    // The operator's reset.
+    tick(35, &reset, None);
+    let mut cleared_at = None;
+    for k in 36..50 {
+        let (r, l, m) = tick(k, &[], None);
+        if r.cleared {
+            cleared_at = Some(k);
+        }
+        if cleared_at.is_some() {
+            assert_eq!(l, None, "cleared and stays clear");
+            assert_ne!(m, NodeMode::EStop);
+        }
+        assert!(r.command.is_none(), "the reset ended the episode: nothing runs at {k}");
+        assert!(r.verdict.base_stopped());
+    }
+    let cleared_at = cleared_at.expect("the reset clears the controller's latch");
+    assert!(cleared_at <= 39, "within a few ticks of the reset: {cleared_at}");
+    // The next Start runs the policy again.
+    tick(50, &start, None);
+    let ran = (51..60).filter(|&k| tick(k, &[], None).0.command.is_some()).count();
+    assert!(ran >= 8, "the policy runs after the next start: {ran} ticks");
+    // A reset while the button is pressed clears nothing, and the controller gives up after
+    // the reset window (500 ms = 15 ticks): releasing the button later clears nothing either.
+    tick(60, &[], Some(true));
+    tick(61, &reset, None);
+    for k in 62..90 {
+        let (r, l, _) = tick(k, &[], if k == 82 { Some(false) } else { None });
+        assert!(!r.cleared && l.is_some(), "still latched at {k}");
+    }
+    let s = *robot.operator().unwrap().stats();
+    assert_eq!((s.starts, s.resets), (2, 2));
+}
+
 /// A controller with an operator (β range [−1, 1], default 0), the simulated node and the
 /// operator's station on one bus, and a navigation session.
 struct Operated<'b> {

@@ -27,7 +27,8 @@
 //! operator's β and follows a change; when depth frames stop arriving the core holds the robot
 //! 150 ms after the last, and the policy runs again with fresh ones; lost joint states stop the robot within 4 ticks and it
 //! resumes; when the goal lapses the robot is held and resumes with a new goal; a babbling node
-//! overruns the receive queue and the controller latches a stop at once. Every check failing
+//! overruns the receive queue and the controller latches a stop at once; the operator's reset
+//! clears it, and the policy runs again only after the next start. Every check failing
 //! prints `FAIL` and exits non-zero; `scripts/firmware.sh` runs it.
 #![no_std]
 #![no_main]
@@ -45,7 +46,7 @@ systick_monotonic!(Mono, 10_000);
 const MONO_HZ: u64 = 10_000;
 
 /// Ticks of the scripted run.
-const TICKS: u32 = 110;
+const TICKS: u32 = 125;
 /// The first tick's time (µs of the 1 MHz monotonic).
 const T0_US: u64 = 1_000_000;
 
@@ -111,6 +112,10 @@ mod rig {
         pub const OPERATOR_BACK: u32 = 84;
         /// A node babbles this many frames of an unknown identifier in one tick.
         pub const BABBLE: (u32, usize) = (95, 100);
+        /// The operator resets the latched stop (`EPISODE_CMD` Reset).
+        pub const RESET: u32 = 105;
+        /// The operator starts the next episode.
+        pub const RESTART: u32 = 112;
     }
 
     /// The virtual bus, the simulated HSR node, the operator's station and the MCU's CAN
@@ -124,6 +129,8 @@ mod rig {
         seq: [u8; 3],
         /// `CTRL_TELEMETRY` frames the station received, and the last.
         pub telemetry: (u32, Option<Message>),
+        /// The last `CTRL_TELEMETRY` before the operator's reset (the latched stop's).
+        pub latched_telemetry: Option<Message>,
         /// The camera node's frame and sequence number.
         depth: &'static mut [f32; ramm_core::obs::DEPTH_LEN],
         depth_seq: u16,
@@ -150,6 +157,7 @@ mod rig {
                 can: bus.attach().ok()?,
                 seq: [0; 3],
                 telemetry: (0, None),
+                latched_telemetry: None,
                 depth,
                 depth_seq: 0,
             })
@@ -187,8 +195,12 @@ mod rig {
                 self.send(1, Message::GoalCmd { x, y, z });
                 self.send(0, Message::RiskCmd { beta });
             }
-            if k == START {
+            if k == START || k == RESTART {
                 self.send(2, Message::EpisodeCmd { action: EpisodeAction::Start });
+            }
+            if k == RESET {
+                self.latched_telemetry = self.telemetry.1;
+                self.send(2, Message::EpisodeCmd { action: EpisodeAction::Reset });
             }
             if k == BABBLE.0 {
                 let id = StandardId::new(0x7F0).unwrap_or(StandardId::ZERO);
@@ -431,13 +443,23 @@ mod app {
         Mono::delay_until(wake_at(TICKS)).await;
         let (n, last) = w.telemetry;
         hprintln!("hal-loop: telemetry frames {} last {:?}", n, last);
-        match last {
-            Some(Message::CtrlTelemetry { state, stop_reason: code, beta, .. }) => {
-                if state != ramm_hal::protocol::CtrlState::SafeStop {
-                    fail("the last telemetry does not report a safe stop");
+        hprintln!("hal-loop: telemetry before the reset {:?}", w.latched_telemetry);
+        use ramm_hal::protocol::CtrlState;
+        match w.latched_telemetry {
+            Some(Message::CtrlTelemetry { state, stop_reason: code, .. }) => {
+                if state != CtrlState::SafeStop {
+                    fail("the telemetry before the reset does not report a safe stop");
                 }
                 if code != stop_reason::code(StopReason::Fault(ramm_hal::error::ErrorKind::Other)) {
-                    fail("the last telemetry does not report the latched fault");
+                    fail("the telemetry before the reset does not report the latched fault");
+                }
+            }
+            _ => fail("no telemetry reached the operator before the reset"),
+        }
+        match last {
+            Some(Message::CtrlTelemetry { state, stop_reason: code, beta, .. }) => {
+                if state != CtrlState::Running || code != 0 {
+                    fail("the last telemetry does not report the controller running again");
                 }
                 if beta != rig::script::BETA[1] {
                     fail("the last telemetry does not report the operator's beta");
@@ -492,6 +514,9 @@ mod app {
         back_at: Option<u32>,
         latched_at: Option<u32>,
         moved_after_latch: u32,
+        cleared_at: Option<u32>,
+        policy_before_restart: u32,
+        restarted_at: Option<u32>,
     }
 
     #[task(priority = 1, local = [ctl, robot_can, depth], shared = [robot, camera])]
@@ -552,14 +577,26 @@ mod app {
             if r.verdict.stop == Some(StopReason::Fault(ramm_hal::error::ErrorKind::Other)) {
                 seen.latched_at.get_or_insert(k);
             }
-            if seen.latched_at.is_some_and(|t| k > t + 8) && robot.moving {
+            if seen.latched_at.is_some_and(|t| k > t + 8) && k <= RESTART && robot.moving {
                 seen.moved_after_latch += 1;
+            }
+            if r.cleared {
+                seen.cleared_at.get_or_insert(k);
+            }
+            // The policy's command passed to the robot (the policy also runs under a latched
+            // stop, whose verdict overrides it).
+            let driving = policy && r.verdict.stop.is_none();
+            if (RESET..=RESTART).contains(&k) && (driving || robot.moving) {
+                seen.policy_before_restart += 1;
+            }
+            if k > RESTART && driving {
+                seen.restarted_at.get_or_insert(k);
             }
         }
         let q = can.link().stats().counts();
         let op = can.operator().map(|o| *o.stats()).unwrap_or_default();
         hprintln!(
-            "hal-loop: policy ticks {} (first {:?}); depth stale {:?}, back {:?}; stale stop {:?}, resumed {:?}; goal lapse {:?}, back {:?}; latched {:?}",
+            "hal-loop: policy ticks {} (first {:?}); depth stale {:?}, back {:?}; stale stop {:?}, resumed {:?}; goal lapse {:?}, back {:?}; latched {:?}, cleared {:?}, restarted {:?}",
             seen.policy_ticks,
             seen.first_policy,
             seen.depth_stale_at,
@@ -568,7 +605,9 @@ mod app {
             seen.resumed_at,
             seen.lapse_at,
             seen.back_at,
-            seen.latched_at
+            seen.latched_at,
+            seen.cleared_at,
+            seen.restarted_at
         );
         hprintln!(
             "hal-loop: rx queue: frames {} overruns {}; tx full {}; operator: beta accepted {} starts {} goal timeouts {}; controller rx rejected {} rx errors {}",
@@ -583,7 +622,7 @@ mod app {
         );
         let within =
             |at: Option<u32>, from: u32, n: u32| at.is_some_and(|t| t >= from && t <= from + n);
-        let checks: [(bool, &str); 11] = [
+        let checks: [(bool, &str); 14] = [
             (!seen.moved_before_start, "nothing moves before the operator's start"),
             (seen.first_policy == Some(START + 1), "the policy runs from the tick after the start"),
             (
@@ -609,6 +648,16 @@ mod app {
                 "a receive overrun latches a stop at once",
             ),
             (seen.moved_after_latch == 0, "the robot is at rest after the latched stop"),
+            // The reset frame is read in the tick after it (as every operator frame).
+            (
+                within(seen.cleared_at, RESET + 1, 2),
+                "the operator's reset clears the latched stop on the MCU",
+            ),
+            (seen.policy_before_restart == 0, "nothing moves between the reset and the next start"),
+            (
+                within(seen.restarted_at, RESTART + 1, 1),
+                "the policy drives again after the next start",
+            ),
         ];
         for (ok, what) in checks {
             hprintln!("hal-loop: {} {}", if ok { "ok  " } else { "FAIL" }, what);

@@ -297,6 +297,7 @@ impl Message {
                 action: match byte(0) {
                     1 => EpisodeAction::Start,
                     2 => EpisodeAction::Stop,
+                    3 => EpisodeAction::Reset,
                     _ => return None,
                 },
             },

@@ -271,14 +271,15 @@ pub const GOAL_CMD: MessageSpec = MessageSpec {
     ],
 };
 /// Operator → controller: start an episode (the policy's memory and the episode frame are
-/// reset) or stop it (the controller commands its safe stop until the next start).
+/// reset), stop it (the controller commands its safe stop until the next start), or reset the
+/// latched stops of the robot and the controller.
 pub const EPISODE_CMD: MessageSpec = MessageSpec {
     id: 0x122,
     name: "EPISODE_CMD",
     dlc: 2,
     sender: Sender::Operator,
     period: None,
-    signals: &[Signal::new("action", 1, U8, 1.0, (1, 2), "")],
+    signals: &[Signal::new("action", 1, U8, 1.0, (1, 3), "")],
 };
 /// Controller → robot: liveness and protocol version.
 pub const CTRL_HEARTBEAT: MessageSpec = MessageSpec {
@@ -519,7 +520,16 @@ pub enum EpisodeAction {
     Start = 1,
     /// Stop the episode: the controller commands its safe stop until the next start.
     Stop = 2,
+    /// The operator's reset: the controller asks the robot to reset its e-stop and faults
+    /// (`ESTOP_CMD` Reset) and clears its own latched stop once the robot's e-stop is released
+    /// (within [`RESET_WINDOW`]); the episode state does not change.
+    Reset = 3,
 }
+
+/// How long after an [`EpisodeAction::Reset`] the controller keeps trying to clear its latched
+/// stop, waiting for the robot to report its e-stop released: five state periods of the robot's
+/// `ESTOP_STATE` (100 ms).
+pub const RESET_WINDOW: Duration = Duration::from_millis(500);
 
 /// Why the controller stops, in [`CTRL_TELEMETRY`] (0: it does not).
 pub mod stop_reason {
