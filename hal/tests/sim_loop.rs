@@ -265,7 +265,7 @@ fn the_operator_starts_the_episode_and_sets_beta_over_can() {
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
-    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
+    let Operated { mut robot, mut node, mut station, mut session, .. } = Operated::new(&bus);
     let mut depth = vec![3.0; DEPTH_LEN];
     let mut now = Instant::from_micros(1_000_000);
     let goal = Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) };
@@ -327,26 +327,20 @@ fn a_start_before_the_goal_reaches_the_policys_first_tick() {
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
-    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
-    let depth = vec![3.0; DEPTH_LEN];
-    let mut now = Instant::from_micros(1_000_000);
+    let mut rig = Operated::new(&bus);
     let mut starts = Vec::new();
     for k in 0..40u64 {
-        bus.set_time(now);
-        node.step(now);
-        station.telemetry();
+        let mut send = Vec::new();
         if k == 5 {
-            station.send(Message::EpisodeCmd { action: EpisodeAction::Start });
+            send.push(Message::EpisodeCmd { action: EpisodeAction::Start });
         }
-        if k >= 12 && k % 3 == 0 {
-            station.send(Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) });
+        if k >= 12 && k.is_multiple_of(3) {
+            send.push(Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) });
         }
-        let stamp = Instant::from_micros(now.as_micros() / 100_000 * 100_000);
-        session.tick(now, &mut robot, &depth, stamp, |f, beta| {
+        rig.tick(&send, |now, f, beta| {
             starts.push((k, f.episode_start));
             ctl.tick(now, f, beta)
         });
-        now += PERIOD;
     }
     assert_eq!(starts.first(), Some(&(13, true)), "the policy's first tick: {starts:?}");
     assert!(starts[1..].iter().all(|&(_, s)| !s), "one start per episode: {starts:?}");
@@ -365,26 +359,18 @@ fn the_operators_reset_clears_a_latched_stop_and_motion_waits_for_the_next_start
     let mut student = ShippedStudent::default();
     let mut ctl = student.control_loop(reference::CONFIG);
     let bus = Bus::new();
-    let Operated { mut robot, mut node, mut station, mut session } = Operated::new(&bus);
-    let depth = vec![3.0; DEPTH_LEN];
-    let mut now = Instant::from_micros(1_000_000);
+    let mut rig = Operated::new(&bus);
     let mut tick = |k: u64, send: &[Message], button: Option<bool>| {
-        bus.set_time(now);
         if let Some(b) = button {
-            node.set_button(b);
+            rig.node.set_button(b);
         }
-        node.step(now);
-        station.telemetry();
+        let goal = Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) };
+        let mut frames = send.to_vec();
         if k.is_multiple_of(3) {
-            station.send(Message::GoalCmd { x: Metres(1.5), y: Metres(0.5), z: Metres(0.7) });
+            frames.insert(0, goal);
         }
-        for m in send {
-            station.send(*m);
-        }
-        let stamp = Instant::from_micros(now.as_micros() / 100_000 * 100_000);
-        let r = session.tick(now, &mut robot, &depth, stamp, |f, beta| ctl.tick(now, f, beta));
-        now += PERIOD;
-        (r, session.cycle().safety().latched(), node.mode())
+        let r = rig.tick(&frames, |now, f, beta| ctl.tick(now, f, beta));
+        (r, rig.session.cycle().safety().latched(), rig.node.mode())
     };
     let start = [Message::EpisodeCmd { action: EpisodeAction::Start }];
     let reset = [Message::EpisodeCmd { action: EpisodeAction::Reset }];
@@ -434,23 +420,26 @@ fn the_operators_reset_clears_a_latched_stop_and_motion_waits_for_the_next_start
         let (r, l, _) = tick(k, &[], if k == 82 { Some(false) } else { None });
         assert!(!r.cleared && l.is_some(), "still latched at {k}");
     }
-    let s = *robot.operator().unwrap().stats();
+    let s = *rig.robot.operator().unwrap().stats();
     assert_eq!((s.starts, s.resets), (2, 2));
 }
 
 /// A controller with an operator (β range [−1, 1], default 0), the simulated node and the
 /// operator's station on one bus, and a navigation session.
 struct Operated<'b> {
+    bus: &'b ramm_hal::vbus::Bus,
     robot: ramm_hal::can::HsrCan<ramm_hal::vbus::Port<'b>>,
     node: ramm_hal::node::HsrNode<ramm_hal::vbus::Port<'b>>,
     station: common::Station<'b>,
     session: ramm_hal::session::Session,
+    now: Instant,
 }
 
 impl<'b> Operated<'b> {
     fn new(bus: &'b ramm_hal::vbus::Bus) -> Self {
         let cfg = ramm_hal::operator::OperatorConfig::new((-1.0, 1.0), 0.0).unwrap();
         Self {
+            bus,
             robot: ramm_hal::can::HsrCan::new(bus.attach().unwrap()).with_operator(cfg),
             node: ramm_hal::node::HsrNode::new(bus.attach().unwrap(), common::Q0),
             station: common::Station::new(bus),
@@ -458,6 +447,32 @@ impl<'b> Operated<'b> {
                 Cycle::new(SafetyConfig::HSR),
                 ramm_core::obs::Task::Navigation,
             ),
+            now: Instant::from_micros(1_000_000),
         }
+    }
+
+    /// One tick: the node steps, the station's telemetry is drained and `send` goes out, then
+    /// the session ticks with `policy` (a constant depth image, stamped at 10 Hz).
+    fn tick(
+        &mut self,
+        send: &[ramm_hal::protocol::Message],
+        policy: impl FnOnce(
+            Instant,
+            &ramm_core::control::SensorFrame<'_>,
+            f32,
+        ) -> ramm_core::control::Command,
+    ) -> ramm_hal::session::SessionReport {
+        let now = self.now;
+        self.bus.set_time(now);
+        self.node.step(now);
+        self.station.telemetry(); // drained: its receive queue is bounded
+        for m in send {
+            self.station.send(*m);
+        }
+        let depth = [3.0; DEPTH_LEN];
+        let stamp = Instant::from_micros(now.as_micros() / 100_000 * 100_000);
+        let r = self.session.tick(now, &mut self.robot, &depth, stamp, |f, b| policy(now, f, b));
+        self.now += PERIOD;
+        r
     }
 }
