@@ -15,6 +15,13 @@
 //! fault was inside the logger (defmt's logger refuses a nested acquire by panicking), which
 //! the stack bound of `scripts/board-check.sh` reads as unbounded recursion.
 //!
+//! A fault inside the handler itself (FDCAN1's registers faulting, say) locks the core up; the
+//! independent watchdog resets it within 100 ms, and the robot stops at its command timeout.
+//! After the reset the controller's e-stop counter starts again from zero, at or behind the
+//! counter this frame used, so the robot refuses the restarted controller's first one to three
+//! `ESTOP_CMD` frames as stale (docs/can-protocol.md, "Sequence counters"): the operator may have
+//! to repeat the reset up to three times after a fault.
+//!
 //! Not yet run on silicon: the message RAM writes follow RM0433 §56.4 (FDCAN) and the layout
 //! stm32h7xx-hal configures (18-word transmit elements from `TXBC.TBSA`).
 
