@@ -92,6 +92,7 @@ class Image:
     """Functions, direct edges, indirect calls and frames of one ELF."""
 
     def __init__(self, elf, mcpu, demangle):
+        self.elf = elf
         args = [tool("llvm-objdump"), "-d", "--no-show-raw-insn", f"--mcpu={mcpu}"]
         text = run(*args, *(["--demangle"] if demangle else []), elf)
         self.starts, self.names = [], []
@@ -132,7 +133,25 @@ class Image:
             if in_data or op.startswith("."):
                 continue
             self.scan_insn(cur, int(m.group(1), 16), op, args_, pending_movw)
-        self.elf = elf
+
+    def sections(self):
+        """{name: (address, file offset, size)} of the ELF's sections."""
+        out = {}
+        for line in run(tool("llvm-readelf"), "-S", "--wide", self.elf).splitlines():
+            m = re.match(r"\s*\[\s*\d+\]\s+(\S+)\s+\S+\s+([0-9a-f]+) ([0-9a-f]+) ([0-9a-f]+)", line)
+            if m:
+                out[m.group(1)] = tuple(int(x, 16) for x in m.group(2, 3, 4))
+        return out
+
+    def words(self, section, addresses=None):
+        """The little-endian words of `section` (at `addresses` inside it, else all of them)."""
+        addr, off, size = self.sections()[section]
+        with open(self.elf, "rb") as fh:
+            fh.seek(off)
+            data = fh.read(size)
+        at = range(addr, addr + size - 3, 4) if addresses is None else addresses
+        return [int.from_bytes(data[a - addr:a - addr + 4], "little") for a in at
+                if addr <= a <= addr + size - 4]
 
     def scan_insn(self, cur, addr, op, args, pending_movw):
         if BRANCH.match(op):
@@ -169,22 +188,16 @@ class Image:
             at, low = pending_movw.pop(mw.group(1))
             self.movw_pairs.append((at, (int(mw.group(2)) << 16) | low))
 
-    def read_relocated_words(self, elf):
+    def read_relocated_words(self):
         """The addresses the image holds as addresses: the words and movw/movt pairs the linker
         relocated (`--emit-relocs` keeps its records) in the code, the read-only data and the
         data. A plain number that happens to equal a function's address (a word of the weights)
         is not one."""
-        sections = {}
-        for line in run(tool("llvm-readelf"), "-S", "--wide", elf).splitlines():
-            m = re.match(r"\s*\[\s*\d+\]\s+(\S+)\s+\S+\s+([0-9a-f]+) ([0-9a-f]+) ([0-9a-f]+)", line)
-            if m:
-                sections[m.group(1)] = tuple(int(x, 16) for x in m.group(2, 3, 4))
-        if not any(n.startswith(".rel.") for n in sections):
-            die(f"{elf} has no relocation records (link with --emit-relocs)")
-        image = open(elf, "rb").read()
-        words, movw = set(), set()
+        if not any(n.startswith(".rel.") for n in self.sections()):
+            die(f"{self.elf} has no relocation records (link with --emit-relocs)")
+        abs32, movw = {}, set()
         current = None
-        for line in run(tool("llvm-readelf"), "-r", "--wide", elf).splitlines():
+        for line in run(tool("llvm-readelf"), "-r", "--wide", self.elf).splitlines():
             m = re.match(r"Relocation section '\.rel(\.\S+)'", line)
             if m:
                 current = m.group(1) if m.group(1) in (".text", ".rodata", ".data") else None
@@ -194,12 +207,10 @@ class Image:
                 continue
             at = int(m.group(1), 16)
             if m.group(2) == "R_ARM_ABS32":
-                addr, off, size = sections[current]
-                if addr <= at < addr + size:
-                    i = off + at - addr
-                    words.add(int.from_bytes(image[i:i + 4], "little"))
+                abs32.setdefault(current, []).append(at)
             elif m.group(2) == "R_ARM_THM_MOVW_ABS_NC":
                 movw.add(at)
+        words = {w for sec, ats in abs32.items() for w in self.words(sec, ats)}
         self.taken = words | {value for at, value in self.movw_pairs if at in movw}
 
     def owner(self, addr):
@@ -212,19 +223,13 @@ class Image:
     def address_taken(self):
         """The functions an indirect call may reach."""
         if self.taken is None:
-            self.read_relocated_words(self.elf)
+            self.read_relocated_words()
         starts = dict(zip(self.starts, self.names))
         return {starts[w & ~1] for w in self.taken if w & 1 and (w & ~1) in starts}
 
-    def vectors(self, elf):
+    def vectors(self):
         """The handlers of the vector table (its first word is the initial stack pointer)."""
-        dump = run(tool("llvm-readelf"), "-x", ".vector_table", elf)
-        data = bytearray()
-        for line in dump.splitlines():
-            m = re.match(r"\s*0x[0-9a-f]+ ((?:[0-9a-f]{8} ?){1,4})", line)
-            if m:
-                data += bytes.fromhex(m.group(1).replace(" ", ""))
-        words = [int.from_bytes(data[i:i + 4], "little") for i in range(4, len(data) - 3, 4)]
+        words = self.words(".vector_table")[1:]
         reset = self.owner(words[0] & ~1)
         others = sorted({self.owner(w & ~1) for w in words[1:] if w} - {reset, None})
         return reset, others
@@ -372,7 +377,7 @@ def stack(args):
         return depth[f]
 
     sys.setrecursionlimit(100000)
-    reset, handlers = img.vectors(args.elf)
+    reset, handlers = img.vectors()
     total = deepest(reset)
     print(f"stack: {len(img.names)} functions, {len(llvm)} sized by LLVM; "
           f"{len(img.address_taken())} address-taken, {sum(1 for n in img.indirect.values() if n)}"
