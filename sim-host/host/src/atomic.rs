@@ -13,7 +13,7 @@ use std::path::Path;
 /// # Errors
 /// I/O, naming the file; the old contents of `path` are then intact.
 pub fn write(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> Result<()> {
-    let staged = stage(path.as_ref(), bytes.as_ref())?;
+    let mut staged = stage(path.as_ref(), bytes.as_ref())?;
     staged.rename()?;
     staged.sync_dir();
     Ok(())
@@ -35,8 +35,8 @@ pub fn write_pair(
     manifest: impl AsRef<Path>,
     manifest_bytes: impl AsRef<[u8]>,
 ) -> Result<()> {
-    let blob = stage(blob.as_ref(), blob_bytes.as_ref())?;
-    let manifest = stage(manifest.as_ref(), manifest_bytes.as_ref())?;
+    let mut blob = stage(blob.as_ref(), blob_bytes.as_ref())?;
+    let mut manifest = stage(manifest.as_ref(), manifest_bytes.as_ref())?;
     blob.rename()?;
     manifest.rename()?;
     manifest.sync_dir();
@@ -49,7 +49,7 @@ struct Staged<'a> {
     path: &'a Path,
     dir: &'a Path,
     tmp: std::path::PathBuf,
-    done: std::cell::Cell<bool>,
+    done: bool,
     /// The file being replaced, held open until the staged file is dropped: the file system
     /// then frees its blocks on that close instead of inside the rename, which keeps the rename
     /// — and so the gap between a pair's two renames — to a few microseconds (replacing a
@@ -71,7 +71,7 @@ fn stage<'a>(path: &'a Path, bytes: &[u8]) -> Result<Staged<'a>> {
         path,
         dir,
         tmp: dir.join(tmp_name),
-        done: std::cell::Cell::new(false),
+        done: false,
         _old: std::fs::File::open(path).ok(),
     };
     (|| -> std::io::Result<()> {
@@ -85,10 +85,10 @@ fn stage<'a>(path: &'a Path, bytes: &[u8]) -> Result<Staged<'a>> {
 
 impl Staged<'_> {
     /// Renames the temporary file over the target.
-    fn rename(&self) -> Result<()> {
+    fn rename(&mut self) -> Result<()> {
         std::fs::rename(&self.tmp, self.path)
             .with_context(|| format!("writing {}", self.path.display()))?;
-        self.done.set(true);
+        self.done = true;
         Ok(())
     }
 
@@ -103,7 +103,7 @@ impl Staged<'_> {
 
 impl Drop for Staged<'_> {
     fn drop(&mut self) {
-        if !self.done.get() {
+        if !self.done {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
