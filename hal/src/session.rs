@@ -15,8 +15,12 @@
 //! An operator reset (`EPISODE_CMD` Reset) sends the robot `ESTOP_CMD` Reset at once and clears
 //! the safety layer's latched stop (an e-stop, a fault, a link fault such as a receive-queue
 //! overrun) as soon as the robot reports its e-stop released, trying each tick for
-//! [`RESET_WINDOW`]; a robot that still reports its e-stop engaged after that (its button is
-//! pressed) keeps the stop latched until the next reset. The reset also ends the episode, so
+//! [`RESET_WINDOW`]. While the robot still reports its e-stop engaged, the next
+//! [`RESYNC_AFTER`] ticks send `ESTOP_CMD` Reset again: a controller that restarted (a fault
+//! reset on the MCU) counts from 0 again, and the robot refuses such counters as stale until
+//! the `RESYNC_AFTER`-th one in a row behind its last. A robot that still reports its e-stop
+//! engaged after the window (its button is pressed) keeps the stop latched until the next
+//! reset; releasing the button later clears nothing. The reset also ends the episode, so
 //! nothing moves before the operator's next Start.
 //!
 //! It also sets the controller state the heartbeat reports: `Starting` until the policy first
@@ -29,6 +33,7 @@
 
 use crate::can::{CanLink, HsrCan};
 use crate::cycle::{Cycle, Sensed, TickInput};
+use crate::protocol::seq::RESYNC_AFTER;
 use crate::protocol::{CtrlState, RESET_WINDOW};
 use crate::safety::Verdict;
 use crate::types::Odometry;
@@ -83,6 +88,8 @@ pub struct Session {
     /// An operator reset in progress: until then the session tries to clear the safety
     /// layer's latches each tick, waiting for the robot to report its e-stop released.
     reset_until: Option<Instant>,
+    /// How many more times this reset may send `ESTOP_CMD` Reset again.
+    reset_resends: u8,
 }
 
 impl Session {
@@ -95,6 +102,7 @@ impl Session {
             ran: false,
             start_pending: false,
             reset_until: None,
+            reset_resends: 0,
         }
     }
 
@@ -138,6 +146,7 @@ impl Session {
             // A transmit error here is the link's, which the tick's own sensing reports.
             let _ = robot.reset_robot(now);
             self.reset_until = Some(now + RESET_WINDOW);
+            self.reset_resends = RESYNC_AFTER;
         }
         let mut cleared = false;
         if let Some(until) = self.reset_until {
@@ -148,6 +157,13 @@ impl Session {
             cleared = was && !still;
             if !still || now >= until {
                 self.reset_until = None;
+            } else if !reset && engaged && self.reset_resends > 0 {
+                // Not yet released: the robot may have refused the reset as a stale counter (a
+                // restarted controller counts from 0 again, and the robot follows it only at
+                // the `RESYNC_AFTER`-th frame behind its last), so ask again, that many times:
+                // one frame more than the robot needs, for one lost on the bus.
+                let _ = robot.reset_robot(now);
+                self.reset_resends -= 1;
             }
         }
         if started {

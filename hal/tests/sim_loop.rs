@@ -424,6 +424,50 @@ fn the_operators_reset_clears_a_latched_stop_and_motion_waits_for_the_next_start
     assert_eq!((s.starts, s.resets), (2, 2));
 }
 
+/// A controller that restarted after a fault (its fault handler engaged the robot's e-stop,
+/// then the MCU reset) counts its `ESTOP_CMD` frames from 0 again, behind the counter the robot
+/// accepted last: the robot refuses them as stale until it follows the new sequence. The
+/// operator's one reset must still clear both sides.
+#[test]
+fn a_restarted_controllers_reset_clears_the_stop_its_predecessor_engaged() {
+    use ramm_hal::device::EStop;
+    use ramm_hal::protocol::{EpisodeAction, Message, NodeMode};
+    use ramm_hal::vbus::Bus;
+    let bus = Bus::new();
+    let mut rig = Operated::new(&bus);
+    let reset = [Message::EpisodeCmd { action: EpisodeAction::Reset }];
+    {
+        // The controller before the restart: its counter had reached 6 when its fault
+        // handler engaged the e-stop.
+        let mut before = ramm_hal::can::HsrCan::new(bus.attach().unwrap());
+        for _ in 0..7 {
+            before.engage(rig.now).unwrap();
+        }
+    }
+    let hold = |_: Instant, _: &ramm_core::control::SensorFrame<'_>, _: f32| {
+        unreachable!("no episode runs")
+    };
+    for _ in 0..5 {
+        rig.tick(&[], hold);
+    }
+    assert_eq!(rig.node.mode(), NodeMode::EStop);
+    assert_eq!(rig.session.cycle().safety().latched(), Some(StopReason::EStop));
+    let stale_before = rig.node.receiver_stats().stale;
+    rig.tick(&reset, hold);
+    let mut cleared_at = None;
+    for k in 0..15 {
+        let r = rig.tick(&[], hold);
+        if r.cleared {
+            cleared_at = Some(k);
+        }
+    }
+    let refused = rig.node.receiver_stats().stale - stale_before;
+    assert!(refused >= 2, "the robot refused the restarted counter: {refused} stale frames");
+    assert!(cleared_at.is_some(), "one operator reset clears the stop ({refused} refused)");
+    assert_ne!(rig.node.mode(), NodeMode::EStop);
+    assert_eq!(rig.session.cycle().safety().latched(), None);
+}
+
 /// A controller with an operator (β range [−1, 1], default 0), the simulated node and the
 /// operator's station on one bus, and a navigation session.
 struct Operated<'b> {

@@ -19,8 +19,10 @@
 //! independent watchdog resets it within 100 ms, and the robot stops at its command timeout.
 //! After the reset the controller's e-stop counter starts again from zero, at or behind the
 //! counter this frame used, so the robot refuses the restarted controller's first one to three
-//! `ESTOP_CMD` frames as stale (docs/can-protocol.md, "Sequence counters"): the operator may have
-//! to repeat the reset up to three times after a fault.
+//! `ESTOP_CMD` frames as stale (docs/can-protocol.md, "Sequence counters"). The operator's
+//! reset sends `ESTOP_CMD` Reset again on the next ticks while the robot still reports its
+//! e-stop engaged (`ramm_hal::session`), so one reset is enough
+//! (`hal/tests/sim_loop.rs::a_restarted_controllers_reset_clears_the_stop_its_predecessor_engaged`).
 //!
 //! Not yet run on silicon: the message RAM writes follow RM0433 §56.4 (FDCAN) and the layout
 //! stm32h7xx-hal configures (18-word transmit elements from `TXBC.TBSA`).
