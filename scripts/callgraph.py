@@ -248,6 +248,11 @@ def reach(args):
             if g not in seen:
                 seen.add(g)
                 stack.append(g)
+    missing = [r for r in args.require if not any(r in f for f in seen)]
+    if missing:
+        print(f"{root} reaches no function named like {', '.join(missing)}: the walk cannot "
+              f"see the code it is meant to check")
+        return 2
     bad = sorted(f for f in seen if PANIC.search(f))
     ind = sorted(f for f in seen if img.indirect.get(f))
     print(f"{len(seen)} functions reachable from {root}; panic entry points among them: "
@@ -429,6 +434,8 @@ def main():
     r.add_argument("elf")
     r.add_argument("root")
     r.add_argument("--mcpu", default="cortex-m4")
+    r.add_argument("--require", action="append", default=[],
+                   help="a function (part of its name) the walk must reach")
     s = sub.add_parser("stack")
     s.add_argument("elf")
     s.add_argument("--mcpu", default="cortex-m7")

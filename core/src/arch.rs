@@ -64,10 +64,17 @@ impl ConvSpec {
 
     /// Output `(height, width)` for an input of `(h, w)`: `(h + 2p − k) / s + 1` per axis.
     pub const fn out_dims(&self, h: usize, w: usize) -> (usize, usize) {
+        let s = self.stride_or_one();
         (
-            (h + 2 * self.padding - self.kernel_h) / self.stride + 1,
-            (w + 2 * self.padding - self.kernel_w) / self.stride + 1,
+            (h + 2 * self.padding - self.kernel_h) / s + 1,
+            (w + 2 * self.padding - self.kernel_w) / s + 1,
         )
+    }
+
+    /// The stride, with 0 (which the layers reject) read as 1: no division by zero where the
+    /// compiler cannot see that a spec passed by reference was validated.
+    const fn stride_or_one(&self) -> usize {
+        if self.stride == 0 { 1 } else { self.stride }
     }
 
     /// Scratch elements of the f32 convolution over inputs of `input`: its phase planes and
@@ -80,7 +87,7 @@ impl ConvSpec {
     /// The phase-plane layout of this convolution over inputs of shape `input`.
     pub const fn phases(&self, input: Chw) -> PhaseGrid {
         let (c, h, w) = input;
-        let s = if self.stride == 0 { 1 } else { self.stride };
+        let s = self.stride_or_one();
         let (hp, wp) = ((h + 2 * self.padding).div_ceil(s), (w + 2 * self.padding).div_ceil(s));
         let ho = if self.kernel_h <= h + 2 * self.padding { self.out_dims(h, w).0 } else { 0 };
         let span = (ho * wp).div_ceil(CONV_BLOCK) * CONV_BLOCK;
@@ -153,13 +160,16 @@ impl EncoderSpec {
         let (h, w) = self.image.dims();
         let mut chw = (1, h, w);
         let mut j = 0;
-        while j < i && j < self.n_conv {
+        while j < i && j < self.n_conv && j < MAX_CONV {
             chw = self.conv_out(j, chw);
             j += 1;
         }
         chw
     }
     const fn conv_out(&self, i: usize, input: Chw) -> Chw {
+        if i >= MAX_CONV {
+            return input;
+        }
         let c = &self.convs[i];
         let (h, w) = c.out_dims(input.1, input.2);
         (c.out_channels, h, w)
@@ -190,7 +200,7 @@ impl EncoderSpec {
     pub const fn max_conv_scratch(&self) -> usize {
         let mut m = 0;
         let mut i = 0;
-        while i < self.n_conv {
+        while i < self.n_conv && i < MAX_CONV {
             let p = self.convs[i].scratch(self.conv_in(i));
             if p > m {
                 m = p;

@@ -19,8 +19,12 @@ pub(crate) fn keep_valid<S: Copy, T>(
     if ho * wo == 0 || grid.span == 0 {
         return;
     }
-    for (yrow, srow) in y.chunks_exact_mut(ho * wo).zip(staging.chunks_exact(grid.span)) {
-        for (yline, sline) in yrow.chunks_exact_mut(wo).zip(srow.chunks(grid.width.max(1))) {
+    // `.max(1)` on sizes the guard above has shown non-zero: the compiler cannot see through the
+    // products, and would keep `chunks_exact`'s zero-size panic in the control tick.
+    for (yrow, srow) in
+        y.chunks_exact_mut((ho * wo).max(1)).zip(staging.chunks_exact(grid.span.max(1)))
+    {
+        for (yline, sline) in yrow.chunks_exact_mut(wo.max(1)).zip(srow.chunks(grid.width.max(1))) {
             yline.iter_mut().zip(sline).for_each(|(d, &v)| *d = f(v));
         }
     }

@@ -91,8 +91,9 @@ impl<'w> Conv2d<'w> {
         if ho * wo == 0 || g.span == 0 {
             return Ok(());
         }
-        let (planes, rest) = scratch.split_at_mut(g.planes * g.plane);
-        let (staging, table) = rest.split_at_mut(co * g.span);
+        let short = ShapeError { what: "conv scratch", expected: n, found: have };
+        let (planes, rest) = scratch.split_at_mut_checked(g.planes * g.plane).ok_or(short)?;
+        let (staging, table) = rest.split_at_mut_checked(co * g.span).ok_or(short)?;
         fill_phases(x, self.input, &self.spec, &g, planes, 0.0);
         let planes: &[f32] = planes;
         let taps = Taps { c, kh: self.spec.kernel_h, kw: self.spec.kernel_w, grid: g, table: &[] };
@@ -110,7 +111,7 @@ impl<'w> Conv2d<'w> {
         };
         let group = if avx { 4 } else { 2 };
         let mut outs = staging.chunks_exact_mut(g.span);
-        let mut filters = self.weight.chunks_exact(k_len).zip(self.bias);
+        let mut filters = self.weight.chunks_exact(k_len.max(1)).zip(self.bias);
         let mut left = co;
         while left > 0 {
             if group == 4 && left >= 4 {

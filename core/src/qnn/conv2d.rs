@@ -231,12 +231,17 @@ impl<'w> QConv2d<'w> {
         if taps == 0 {
             return Ok(());
         }
+        // Chunk sizes with `.max(1)` and checked splits: the sizes are non-zero and the splits
+        // in range (taps > 0 here, a padded stride ≥ taps), but the compiler cannot see it
+        // through the products, and would keep `chunks_exact`'s and `split_at`'s panics in the
+        // control tick (scripts/panic-reach.sh).
+        let stride = stride.max(1);
         // im2col, pixel-major: column of pixel (oy, ox) = taps (ic, ky, kx) in weight order,
         // widened, then zeros to the padded stride.
         if p == 0 {
             // No padding: every kernel row is a contiguous run of an input row; one output row
             // of pixels at a time, its columns filled (ic, ky) run by run.
-            for (oy, row_cols) in cols.chunks_exact_mut(stride * wo).enumerate() {
+            for (oy, row_cols) in cols.chunks_exact_mut((stride * wo).max(1)).enumerate() {
                 for col in row_cols.chunks_exact_mut(stride) {
                     col.get_mut(taps..).unwrap_or_default().fill(0);
                 }
@@ -258,7 +263,7 @@ impl<'w> QConv2d<'w> {
                 let Some(col) = columns.next() else { break };
                 let (body, pad) = col.split_at_mut_checked(taps).unwrap_or_default();
                 pad.fill(0);
-                let mut dst = body.chunks_exact_mut(kw);
+                let mut dst = body.chunks_exact_mut(kw.max(1));
                 for ic in 0..c {
                     for ky in 0..kh {
                         let Some(d) = dst.next() else { break };
@@ -282,7 +287,7 @@ impl<'w> QConv2d<'w> {
         let rq = self.rq.multiplier.iter().zip(self.rq.shift);
         for (((yrow, wrow), &b), (&m, &sh)) in y
             .chunks_exact_mut(plane.max(1))
-            .zip(self.weight.chunks_exact(taps))
+            .zip(self.weight.chunks_exact(taps.max(1)))
             .zip(self.bias)
             .zip(rq)
         {
@@ -290,11 +295,11 @@ impl<'w> QConv2d<'w> {
             let f: &[i16] = filter;
             // Four pixels at a time (the filter loaded once for four columns), then the rest.
             let mut ys = yrow.chunks_exact_mut(4);
-            let mut quads = cols.chunks_exact(4 * stride);
+            let mut quads = cols.chunks_exact((4 * stride).max(1));
             for (y4, q) in ys.by_ref().zip(quads.by_ref()) {
-                let (c01, c23) = q.split_at(2 * stride);
-                let (c0, c1) = c01.split_at(stride);
-                let (c2, c3) = c23.split_at(stride);
+                let (c01, c23) = q.split_at_checked(2 * stride).unwrap_or_default();
+                let (c0, c1) = c01.split_at_checked(stride).unwrap_or_default();
+                let (c2, c3) = c23.split_at_checked(stride).unwrap_or_default();
                 let acc = dot4_i16(f, [c0, c1, c2, c3]);
                 for (yo, a) in y4.iter_mut().zip(acc) {
                     *yo = requantize(b.wrapping_add(a), m, sh, self.out_zp);

@@ -55,6 +55,23 @@ const fn tick_at(k: u32) -> u64 {
     T0_US + k as u64 * ramm_core::time::PERIOD_30HZ_US
 }
 
+/// One tick of the controller on the MCU — the HAL's `Session::tick` with the core's
+/// `ControlLoop::tick` as its policy — behind a symbol of its own (`ramm_session_tick`, never
+/// inlined): the second root `scripts/panic-reach.sh` walks (the first, `tick-reach`'s, is the
+/// core's tick alone).
+#[inline(never)]
+#[unsafe(no_mangle)]
+pub fn ramm_session_tick(
+    session: &mut ramm_hal::session::Session,
+    now: ramm_hal::units::Instant,
+    can: &mut ramm_hal::can::HsrCan<ramm_hal::can::QueuedLink<'_>>,
+    depth: &[f32],
+    depth_stamp: ramm_hal::units::Instant,
+    ctl: &mut ramm_core::control::ControlLoop<'_, '_>,
+) -> ramm_hal::session::SessionReport {
+    session.tick(now, can, depth, depth_stamp, |f, b| ctl.tick(now, f, b))
+}
+
 /// The first monotonic instant at or after tick `k`.
 fn wake_at(k: u32) -> fugit::MonotonicTimerInstant<u64, MONO_HZ> {
     let per = 1_000_000 / MONO_HZ;
@@ -535,7 +552,7 @@ mod app {
             let now = HalInstant::from_micros(tick_at(k));
             // The depth link's latest frame, copied out under a short lock when it is new.
             cx.shared.camera.lock(|c| c.copy_if_new(depth, &mut depth_stamp));
-            let r = session.tick(now, can, &depth[..], depth_stamp, |f, b| ctl.tick(now, f, b));
+            let r = crate::ramm_session_tick(&mut session, now, can, &depth[..], depth_stamp, ctl);
             can.set_telemetry(Telemetry { stop_reason: r.stop_code(), overruns: 0, beta: r.beta });
 
             let policy = r.command.is_some_and(|c| c.mode == Mode::Policy);
