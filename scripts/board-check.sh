@@ -31,9 +31,28 @@ fail() { printf 'board-check: FAIL: %s\n' "$*" >&2; exit 1; }
 
 "$ROOT/scripts/lock-check.sh" firmware/board-h743/Cargo.lock || fail "firmware/board-h743/Cargo.lock (above)"
 
+# The start-up profile's sixth input: the first 3 observations of the recorded deployment episode
+# that scripts/constant-time.sh uses, built into the image (build.rs reads RAMM_CT_FRAMES).
+FRAMES="$ROOT/target/board-h743/ct-frames.f32"
+mkdir -p "$(dirname "$FRAMES")"
+(cd "$ROOT" && cargo build --release -q -p ramm \
+    && target/release/ramm bench ir --save-frames "$FRAMES" --steps 3 > /dev/null) \
+    || fail "could not record the episode for the start-up profile"
+export RAMM_CT_FRAMES="$FRAMES"
+
 echo "board-check: building (release, $RAMM_THUMB_TARGET, cortex-m7, $RAMM_BUILD_STD)"
 (cd "$BOARD" && cargo build -j"$JOBS" --release --locked) || fail "board build failed"
 [ -f "$ELF" ] || fail "no ELF at $ELF"
+
+# The recorded episode is in the image, whole, in flash.
+read -r rec_at rec_size < <(llvm-nm -S --defined-only "$ELF" \
+    | awk '$4 == "RAMM_RECORDED_EPISODE" { print $1, $2 }') || true
+[ -n "${rec_size:-}" ] || fail "no RAMM_RECORDED_EPISODE in the ELF"
+(( 16#$rec_size == $(stat -c %s "$FRAMES") && 16#$rec_size > 0 )) \
+    || fail "RAMM_RECORDED_EPISODE is $((16#$rec_size)) B, the recorded episode $(stat -c %s "$FRAMES") B"
+(( 16#$rec_at >= 0x08000000 && 16#$rec_at < 0x08200000 )) \
+    || fail "RAMM_RECORDED_EPISODE at 0x$rec_at is not in flash"
+echo "board-check: the recorded episode (3 observations, $((16#$rec_size)) B) is in flash at 0x$rec_at"
 
 # name start size, for each allocated section (flag A)
 sections="$(readelf -S --wide "$ELF" | sed -n 's/^ *\[ *[0-9]*\] //p' \

@@ -45,9 +45,20 @@ mod image;
 #[path = "../../src/profile.rs"]
 mod profile;
 
-/// The start-up profile: the f32 and the int8 student on the five synthetic constant-time inputs
-/// (3 steps each from a reset policy), DWT cycles per layer and per step, the maximum of each over
-/// the inputs, logged over defmt — the figures `constant-time` gives in instructions under QEMU.
+/// The recorded deployment episode's observations for the start-up profile (f32, little-endian,
+/// three steps; `RAMM_CT_FRAMES` at build time, empty without it). In flash, under a name of its
+/// own so that `scripts/board-check.sh` can check it is built in.
+#[unsafe(no_mangle)]
+#[used]
+static RAMM_RECORDED_EPISODE: [u8; RECORDED_LEN] =
+    *include_bytes!(concat!(env!("OUT_DIR"), "/ct-frames.f32"));
+/// Its length in bytes.
+const RECORDED_LEN: usize = include_bytes!(concat!(env!("OUT_DIR"), "/ct-frames.f32")).len();
+
+/// The start-up profile: the f32 and the int8 student on the six constant-time inputs — the five
+/// synthetic ones and the recorded episode (3 steps each from a reset policy) —, DWT cycles per
+/// layer and per step, the maximum of each over the inputs, logged over defmt: the figures
+/// `constant-time` gives in instructions under QEMU.
 fn profile_students(memory: &mut [f32], scratch: &mut [f32], obs: &mut [f32]) {
     use cortex_m::peripheral::DWT;
     use ramm_core::policy::Policy;
@@ -72,10 +83,15 @@ fn profile_students(memory: &mut [f32], scratch: &mut [f32], obs: &mut [f32]) {
             continue;
         };
         let (mut worst, mut worst_step) = ([0u64; profile::SLOTS], 0u64);
-        for input in 0..5 {
+        let mut inputs = 0;
+        for input in 0..profile::INPUTS {
             policy.reset();
-            ramm_weights::reference::adversarial_observation(input, obs);
-            for _ in 0..3 {
+            let mut ran = false;
+            for step in 0..3 {
+                if !profile::fill(input, step, obs, &RAMM_RECORDED_EPISODE) {
+                    break;
+                }
+                ran = true;
                 let Ok(slots) = profile::step_timed(&mut policy, obs, &mut action, &mut clock)
                 else {
                     continue;
@@ -85,8 +101,17 @@ fn profile_students(memory: &mut [f32], scratch: &mut [f32], obs: &mut [f32]) {
                     *w = (*w).max(s);
                 }
             }
+            inputs += u32::from(ran);
         }
-        defmt::info!("profile {=str}: step max {=u64} cycles", format, worst_step);
+        if inputs < profile::INPUTS {
+            defmt::warn!("profile: no recorded episode built in (RAMM_CT_FRAMES)");
+        }
+        defmt::info!(
+            "profile {=str}: step max {=u64} cycles over {=u32} inputs",
+            format,
+            worst_step,
+            inputs
+        );
         for (name, w) in profile::SLOT_NAMES.iter().zip(worst) {
             defmt::info!("profile {=str}: {=str} max {=u64} cycles", format, name, w);
         }

@@ -35,23 +35,6 @@ fn SysTick() {
     ramm_firmware::icount::on_wrap();
 }
 
-/// Fills `obs` with step `step` of `input`; `false` when the recorded episode is missing.
-fn fill(input: u32, step: usize, obs: &mut [f32]) -> bool {
-    if input != 5 {
-        // One observation for every step of the input, as the host check does.
-        ramm_weights::reference::adversarial_observation(input, obs);
-        return true;
-    }
-    let n = obs.len() * 4;
-    let Some(bytes) = FRAMES.get(step * n..(step + 1) * n) else { return false };
-    for (o, b) in obs.iter_mut().zip(bytes.chunks_exact(4)) {
-        if let [a, b, c, d] = *b {
-            *o = f32::from_le_bytes([a, b, c, d]);
-        }
-    }
-    true
-}
-
 fn run(
     counter: &ramm_firmware::icount::Counter,
     memory: &mut [f32],
@@ -74,10 +57,10 @@ fn run(
     {
         let blob = Blob::parse(bytes)?;
         let mut policy = Policy::new(&SPEC, &blob, &mut *memory, &mut *scratch)?;
-        for input in 0..6 {
+        for input in 0..profile::INPUTS {
             policy.reset();
             for step in 0..STEPS {
-                if !fill(input, step, obs) {
+                if !profile::fill(input, step, obs, FRAMES) {
                     hprintln!("ct: no recorded episode (build with RAMM_CT_FRAMES)");
                     return Ok(false);
                 }

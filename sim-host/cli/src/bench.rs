@@ -49,9 +49,10 @@ enum What {
         /// 4 = NaN, 5 = the observations in `--frames` (one per step).
         #[arg(long, default_value_t = 0)]
         input: u32,
-        /// Policy steps to run.
-        #[arg(long, default_value_t = 5)]
-        steps: usize,
+        /// Policy steps to run (default 5); with `--save-frames`, the observations kept (default
+        /// the whole episode).
+        #[arg(long)]
+        steps: Option<usize>,
         /// Step the int8 student (`ramm_weights::NAV_STUDENT_CPU_INT8`) instead of the f32 one.
         #[arg(long)]
         int8: bool,
@@ -266,10 +267,14 @@ fn update(_: crate::Algo, _: usize, _: usize, _: usize, _: i32) -> Result<()> {
 }
 
 /// Records one deployment episode of the shipped student and writes its observations.
-fn save_episode(path: &std::path::Path) -> Result<()> {
+fn save_episode(path: &std::path::Path, steps: Option<usize>) -> Result<()> {
     let rec = ramm_host::quantize::Recording::top_level(7, 1, (-1.0, 1.0));
     let driver = Blob::parse(ramm_weights::NAV_STUDENT_CPU)?;
-    let episode = rec.record(&driver, 0)?;
+    let mut episode = rec.record(&driver, 0)?;
+    if let Some(n) = steps {
+        anyhow::ensure!(episode.len() >= n, "the episode has {} steps, not {n}", episode.len());
+        episode.truncate(n);
+    }
     let bytes: Vec<u8> = episode.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
     ramm_host::atomic::write(path, bytes)?;
     println!("wrote {} observations to {}", episode.len(), path.display());
@@ -278,14 +283,15 @@ fn save_episode(path: &std::path::Path) -> Result<()> {
 
 fn ir(
     input: u32,
-    steps: usize,
+    steps: Option<usize>,
     int8: bool,
     frames: Option<&std::path::Path>,
     save_frames: Option<&std::path::Path>,
 ) -> Result<()> {
     if let Some(path) = save_frames {
-        return save_episode(path);
+        return save_episode(path, steps);
     }
+    let steps = steps.unwrap_or(5);
     let spec = &NAV_STUDENT_CPU;
     let bytes =
         if int8 { ramm_weights::NAV_STUDENT_CPU_INT8 } else { ramm_weights::NAV_STUDENT_CPU };
