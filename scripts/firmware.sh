@@ -17,6 +17,8 @@
 #     interrupt-fed QueuedLink) against the simulated HSR node and an operator on the virtual bus
 #     (start, beta, lost depth and states, goal lapse, an overrun's latched stop, the operator's
 #     reset); its own checks must pass (exit code 0 and "hal-loop: PASS");
+#   - hal-faults on both machines: the fault cases of hal/tests/vbus_faults.rs (the same source,
+#     hal/tests/vbus_faults/cases.rs) on the Cortex-M, every one passing;
 #   - panic-check (negative control): a panic must make QEMU exit non-zero;
 #   - image-check (negative control): a manifest that does not describe the blob in flash is
 #     refused before the policy steps (the RTIC app loads through the same check).
@@ -243,6 +245,22 @@ read -r htext hrodata hdata hbss < <(sizes "$HAL_ELF")
 echo "firmware: hal-loop on mps2-an386 (cortex-m4): $(grep -c '^hal-loop: ok ' "$out") checks passed"
 grep -E '^hal-loop: (policy ticks|rx queue|telemetry|depth link|PASS)' "$out" | sed 's/^/firmware:   /'
 echo "firmware:   hal-loop flash $((htext + hrodata + hdata)) B, static RAM $((hdata + hbss)) B (+ stack)"
+
+# --- the HAL's fault cases on the MCU: hal/tests/vbus_faults/cases.rs, the host tests' source ---
+# Every case must print its line and the run its count; a failed assertion panics (non-zero exit).
+FAULT_ELF="$ELF_DIR/hal-faults"
+[ -x "$FAULT_ELF" ] || fail "hal-faults was not built"
+cases="$(grep -c '^    ("' "$ROOT/hal/tests/vbus_faults/cases.rs")"
+for m in "mps2-an386 cortex-m4" "mps2-an500 cortex-m7"; do
+    read -r machine cpu <<< "$m"
+    out="$OUT/hal-faults-$machine.out"
+    rc=0; qemu "$machine" "$cpu" "$FAULT_ELF" "$out" "shift=0,sleep=off" || rc=$?
+    [ "$rc" -eq 0 ] || { cat "$out" "${out%.out}.err" >&2; fail "hal-faults on $machine exited with $rc"; }
+    ok="$(grep -c '^hal-faults: ok ' "$out" || true)"
+    [ "$ok" -eq "$cases" ] && grep -q "^hal-faults: PASS, $cases cases" "$out" \
+        || { cat "$out" >&2; fail "hal-faults on $machine: $ok of $cases cases passed"; }
+    echo "firmware: hal-faults on $machine ($cpu): $ok of $cases fault cases of hal/tests/vbus_faults passed"
+done
 
 # --- negative control: a panic must fail the run -------------------------------------------------
 out="$OUT/panic-check.out"

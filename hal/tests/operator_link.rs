@@ -54,7 +54,7 @@ fn the_goal_and_the_episode_give_a_task_input_in_the_base_frame_and_telemetry_co
     let mut op = Station::new(&bus);
     rig.ctrl.set_telemetry(Telemetry { stop_reason: 0, overruns: 3, beta: 1.0 });
     op.send(Message::GoalCmd { x: Metres(3.0), y: Metres(0.5), z: Metres(0.8) });
-    let mut step = rig.run(2).pop().unwrap();
+    let mut step = rig.run(2).unwrap();
     let task = |rig: &mut Rig, odom| {
         let now = rig.now;
         rig.ctrl.operator_mut().unwrap().task_input(now, Task::Navigation, odom)
@@ -62,13 +62,13 @@ fn the_goal_and_the_episode_give_a_task_input_in_the_base_frame_and_telemetry_co
     let odom = step.sensed.odom.unwrap().value;
     assert_eq!(task(&mut rig, &odom), None, "no episode started");
     op.send(Message::EpisodeCmd { action: EpisodeAction::Start });
-    step = rig.run(1).pop().unwrap();
+    step = rig.run(1).unwrap();
     assert!(rig.ctrl.operator_mut().unwrap().take_start());
     rig.cycle.start_episode();
     // Driving forward (0.3 m/s) for a second: the goal comes closer in the base frame.
     for _ in 0..30 {
         op.send(Message::GoalCmd { x: Metres(3.0), y: Metres(0.5), z: Metres(0.8) });
-        step = rig.run(3).pop().unwrap();
+        step = rig.run(3).unwrap();
     }
     let odom = step.sensed.odom.unwrap().value;
     let Some(TaskInput::Navigation { ee_target }) = task(&mut rig, &odom) else {

@@ -1,4 +1,6 @@
 //! A controller and a simulated HSR node on one virtual bus, ticked at 30 Hz in bus time.
+//! Without `std`, so that the firmware can run the fault cases on the Cortex-M too
+//! (`vbus_faults/cases.rs`).
 #![allow(dead_code)]
 
 use embedded_can::blocking::Can;
@@ -75,8 +77,14 @@ impl<'b> Rig<'b> {
         Step { sensed, verdict }
     }
 
-    pub fn run(&mut self, n: usize) -> Vec<Step> {
-        (0..n).map(|_| self.tick()).collect()
+    /// `n` ticks; the last one's outcome (`None` for 0 ticks).
+    pub fn run(&mut self, n: usize) -> Option<Step> {
+        (0..n).map(|_| self.tick()).last()
+    }
+
+    /// `N` ticks and each one's outcome.
+    pub fn record<const N: usize>(&mut self) -> [Step; N] {
+        core::array::from_fn(|_| self.tick())
     }
 
     /// Runs until `f` holds (at most `max` ticks); returns the number of ticks taken.
@@ -104,7 +112,9 @@ impl<'b> Rig<'b> {
 
 /// Ticks a base at `v` needs to stop under the HSR's 1.6 m/s² (plus one for the last partial).
 pub fn braking_ticks(v: f32) -> usize {
-    (v / 1.6 / PERIOD.as_secs_f32()).ceil() as usize + 1
+    let t = v / 1.6 / PERIOD.as_secs_f32();
+    let whole = t as usize;
+    whole + usize::from((whole as f32) < t) + 1
 }
 
 /// The operator's station on the bus: sends β, goal and episode frames, each kind with its own
@@ -138,13 +148,16 @@ impl<'b> Station<'b> {
     }
 
     /// The telemetry frames received since the last call (every other frame is dropped).
-    pub fn telemetry(&mut self) -> Vec<Message> {
-        let mut out = Vec::new();
+    ///
+    /// # Panics
+    /// More than 32 of them (drain it every tick).
+    pub fn telemetry(&mut self) -> heapless::Vec<Message, 32> {
+        let mut out = heapless::Vec::new();
         while let Ok(f) = self.port.receive() {
             if let Ok(p) = protocol::decode(&f)
                 && matches!(p.message, Message::CtrlTelemetry { .. })
             {
-                out.push(p.message);
+                out.push(p.message).expect("more than 32 telemetry frames since the last call");
             }
         }
         out
