@@ -36,8 +36,10 @@ fail() { printf 'board-check: FAIL: %s\n' "$*" >&2; exit 1; }
 FRAMES="$ROOT/target/board-h743/ct-frames.f32"
 mkdir -p "$(dirname "$FRAMES")"
 (cd "$ROOT" && cargo build --release -q -p ramm \
-    && target/release/ramm bench ir --save-frames "$FRAMES" --steps 3 > /dev/null) \
+    && target/release/ramm bench ir --save-frames "$FRAMES.new" --steps 3 > /dev/null) \
     || fail "could not record the episode for the start-up profile"
+# Replaced only when it changed: the board's build script reruns (a full LTO build) on a new file.
+cmp -s "$FRAMES.new" "$FRAMES" 2>/dev/null && rm "$FRAMES.new" || mv "$FRAMES.new" "$FRAMES"
 export RAMM_CT_FRAMES="$FRAMES"
 
 echo "board-check: building (release, $RAMM_THUMB_TARGET, cortex-m7, $RAMM_BUILD_STD)"
@@ -45,7 +47,7 @@ echo "board-check: building (release, $RAMM_THUMB_TARGET, cortex-m7, $RAMM_BUILD
 [ -f "$ELF" ] || fail "no ELF at $ELF"
 
 # The recorded episode is in the image, whole, in flash.
-read -r rec_at rec_size < <(llvm-nm -S --defined-only "$ELF" \
+read -r rec_at rec_size < <(nm -S --defined-only "$ELF" \
     | awk '$4 == "RAMM_RECORDED_EPISODE" { print $1, $2 }') || true
 [ -n "${rec_size:-}" ] || fail "no RAMM_RECORDED_EPISODE in the ELF"
 (( 16#$rec_size == $(stat -c %s "$FRAMES") && 16#$rec_size > 0 )) \

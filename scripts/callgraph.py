@@ -248,7 +248,10 @@ def reach(args):
             if g not in seen:
                 seen.add(g)
                 stack.append(g)
-    missing = [r for r in args.require if not any(r in f for f in seen)]
+    # A name ends the function's, or is followed by its generic arguments: `Policy>::step` is
+    # not `Policy>::step_observed`.
+    missing = [r for r in args.require
+               if not any(f == r or f.endswith(r) or f"{r}::<" in f for f in seen)]
     if missing:
         print(f"{root} reaches no function named like {', '.join(missing)}: the walk cannot "
               f"see the code it is meant to check")

@@ -250,7 +250,8 @@ echo "firmware:   hal-loop flash $((htext + hrodata + hdata)) B, static RAM $((h
 # Every case must print its line and the run its count; a failed assertion panics (non-zero exit).
 FAULT_ELF="$ELF_DIR/hal-faults"
 [ -x "$FAULT_ELF" ] || fail "hal-faults was not built"
-cases="$(grep -c '^    ("' "$ROOT/hal/tests/vbus_faults/cases.rs")"
+cases="$(sed -n 's/^pub const ALL: \[(&str, fn()); \([0-9]*\)\] = \[$/\1/p' "$ROOT/hal/tests/vbus_faults/cases.rs")"
+[ -n "$cases" ] && [ "$cases" -gt 0 ] || fail "no case count in hal/tests/vbus_faults/cases.rs (pub const ALL: [(&str, fn()); N])"
 for m in "mps2-an386 cortex-m4" "mps2-an500 cortex-m7"; do
     read -r machine cpu <<< "$m"
     out="$OUT/hal-faults-$machine.out"

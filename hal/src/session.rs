@@ -15,12 +15,13 @@
 //! An operator reset (`EPISODE_CMD` Reset) sends the robot `ESTOP_CMD` Reset at once and clears
 //! the safety layer's latched stop (an e-stop, a fault, a link fault such as a receive-queue
 //! overrun) as soon as the robot reports its e-stop released, trying each tick for
-//! [`RESET_WINDOW`]. While the robot still reports its e-stop engaged, the next
-//! [`RESYNC_AFTER`] ticks send `ESTOP_CMD` Reset again: a controller that restarted (a fault
-//! reset on the MCU) counts from 0 again, and the robot refuses such counters as stale until
-//! the `RESYNC_AFTER`-th one in a row behind its last. A robot that still reports its e-stop
-//! engaged after the window (its button is pressed) keeps the stop latched until the next
-//! reset; releasing the button later clears nothing. The reset also ends the episode, so
+//! [`RESET_WINDOW`]. A controller that restarted (a fault reset on the MCU) counts from 0
+//! again, and the robot refuses such counters as stale until the [`RESYNC_AFTER`]-th one in a
+//! row behind its last; so while the robot, reporting after a reset went out, still says its
+//! e-stop is engaged by nothing but a controller's request, the session sends the reset again,
+//! up to [`RESYNC_AFTER`] times. A stop its button or a fault of its own engaged gets no repeat:
+//! a robot that still reports its e-stop engaged after the window (its button is pressed) keeps
+//! the stop latched until the next reset; releasing the button later clears nothing. The reset also ends the episode, so
 //! nothing moves before the operator's next Start.
 //!
 //! It also sets the controller state the heartbeat reports: `Starting` until the policy first
@@ -34,7 +35,7 @@
 use crate::can::{CanLink, HsrCan};
 use crate::cycle::{Cycle, Sensed, TickInput};
 use crate::protocol::seq::RESYNC_AFTER;
-use crate::protocol::{CtrlState, RESET_WINDOW};
+use crate::protocol::{CtrlState, RESET_WINDOW, estop_source};
 use crate::safety::Verdict;
 use crate::types::Odometry;
 use crate::units::Instant;
@@ -90,6 +91,9 @@ pub struct Session {
     reset_until: Option<Instant>,
     /// How many more times this reset may send `ESTOP_CMD` Reset again.
     reset_resends: u8,
+    /// The robot's `ESTOP_STATE` count taken the tick after the last `ESTOP_CMD` Reset went
+    /// out (`None` until then): a report counted after it answered that reset.
+    reset_reports: Option<u32>,
 }
 
 impl Session {
@@ -103,6 +107,7 @@ impl Session {
             start_pending: false,
             reset_until: None,
             reset_resends: 0,
+            reset_reports: None,
         }
     }
 
@@ -114,6 +119,28 @@ impl Session {
     /// The cycle, mutably (an operator reset of the safety layer).
     pub fn cycle_mut(&mut self) -> &mut Cycle {
         &mut self.cycle
+    }
+
+    /// During an operator reset the robot still reports its e-stop engaged: it may have refused
+    /// the reset as a stale counter (a controller restarted after a fault counts from 0 again,
+    /// and the robot follows it only at the [`RESYNC_AFTER`]-th frame behind its last). Sends
+    /// `ESTOP_CMD` Reset again, at most [`RESYNC_AFTER`] times (one more than the robot needs,
+    /// for one lost on the bus), each only after the robot has reported its e-stop since the
+    /// tick after the previous one (so the report answers it) and only while neither its button
+    /// nor a fault of its own holds it: those take an operator's new reset, never a repeated one.
+    fn resend_reset<L: CanLink>(&mut self, now: Instant, robot: &mut HsrCan<L>, engaged: bool) {
+        let reports = robot.estop_reports();
+        let Some(since) = self.reset_reports else {
+            self.reset_reports = Some(reports);
+            return;
+        };
+        let held = robot.robot_estop_sources() & (estop_source::BUTTON | estop_source::FAULT);
+        if engaged && held == 0 && reports != since && self.reset_resends > 0 {
+            // A transmit error here is the link's, which the tick's own sensing reports.
+            let _ = robot.reset_robot(now);
+            self.reset_resends -= 1;
+            self.reset_reports = None;
+        }
     }
 
     /// One tick at `now`: `policy` gets the sensor frame and the β in force when it runs.
@@ -147,6 +174,7 @@ impl Session {
             let _ = robot.reset_robot(now);
             self.reset_until = Some(now + RESET_WINDOW);
             self.reset_resends = RESYNC_AFTER;
+            self.reset_reports = None;
         }
         let mut cleared = false;
         if let Some(until) = self.reset_until {
@@ -157,13 +185,8 @@ impl Session {
             cleared = was && !still;
             if !still || now >= until {
                 self.reset_until = None;
-            } else if !reset && engaged && self.reset_resends > 0 {
-                // Not yet released: the robot may have refused the reset as a stale counter (a
-                // restarted controller counts from 0 again, and the robot follows it only at
-                // the `RESYNC_AFTER`-th frame behind its last), so ask again, that many times:
-                // one frame more than the robot needs, for one lost on the bus.
-                let _ = robot.reset_robot(now);
-                self.reset_resends -= 1;
+            } else if !reset {
+                self.resend_reset(now, robot, engaged);
             }
         }
         if started {

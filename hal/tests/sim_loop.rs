@@ -468,6 +468,42 @@ fn a_restarted_controllers_reset_clears_the_stop_its_predecessor_engaged() {
     assert_eq!(rig.session.cycle().safety().latched(), None);
 }
 
+/// A reset sent while the robot's button is still pressed does nothing, and is not repeated:
+/// releasing the button right after it (inside the reset window) clears nothing on either side.
+#[test]
+fn a_reset_while_the_button_is_pressed_is_not_repeated_when_it_is_released() {
+    use ramm_hal::protocol::{EpisodeAction, Message, NodeMode};
+    use ramm_hal::vbus::Bus;
+    let bus = Bus::new();
+    let mut rig = Operated::new(&bus);
+    let reset = [Message::EpisodeCmd { action: EpisodeAction::Reset }];
+    let hold = |_: Instant, _: &ramm_core::control::SensorFrame<'_>, _: f32| {
+        unreachable!("no episode runs")
+    };
+    for _ in 0..5 {
+        rig.tick(&[], hold);
+    }
+    rig.node.set_button(true);
+    for _ in 0..5 {
+        rig.tick(&[], hold);
+    }
+    assert_eq!(rig.node.mode(), NodeMode::EStop);
+    // The operator's frame is taken at the next tick, and the robot reads the controller's
+    // reset at the tick after that: the button is still pressed then, released one tick later,
+    // well inside the reset window.
+    for send in [&reset[..], &[], &[]] {
+        rig.tick(send, hold);
+        assert_eq!(rig.node.mode(), NodeMode::EStop);
+    }
+    rig.node.set_button(false);
+    for k in 0..30 {
+        let r = rig.tick(&[], hold);
+        assert!(!r.cleared, "cleared {k} ticks after the release");
+        assert_eq!(rig.node.mode(), NodeMode::EStop, "the robot's stop held {k} ticks after");
+        assert_eq!(rig.session.cycle().safety().latched(), Some(StopReason::EStop));
+    }
+}
+
 /// A controller with an operator (β range [−1, 1], default 0), the simulated node and the
 /// operator's station on one bus, and a navigation session.
 struct Operated<'b> {

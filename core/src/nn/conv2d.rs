@@ -91,7 +91,8 @@ impl<'w> Conv2d<'w> {
         if ho * wo == 0 || g.span == 0 {
             return Ok(());
         }
-        let short = ShapeError { what: "conv scratch", expected: n, found: have };
+        let layout = g.planes.saturating_mul(g.plane).saturating_add(co.saturating_mul(g.span));
+        let short = ShapeError { what: "conv scratch layout", expected: layout, found: n };
         let (planes, rest) = scratch.split_at_mut_checked(g.planes * g.plane).ok_or(short)?;
         let (staging, table) = rest.split_at_mut_checked(co * g.span).ok_or(short)?;
         fill_phases(x, self.input, &self.spec, &g, planes, 0.0);

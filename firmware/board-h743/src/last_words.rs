@@ -17,11 +17,12 @@
 //!
 //! A fault inside the handler itself (FDCAN1's registers faulting, say) locks the core up; the
 //! independent watchdog resets it within 100 ms, and the robot stops at its command timeout.
-//! After the reset the controller's e-stop counter starts again from zero, at or behind the
-//! counter this frame used, so the robot refuses the restarted controller's first one to three
-//! `ESTOP_CMD` frames as stale (docs/can-protocol.md, "Sequence counters"). The operator's
-//! reset sends `ESTOP_CMD` Reset again on the next ticks while the robot still reports its
-//! e-stop engaged (`ramm_hal::session`), so one reset is enough
+//! After the reset the controller's e-stop counter starts again from zero, so the robot may
+//! refuse up to two of the restarted controller's `ESTOP_CMD` frames as stale (one when the
+//! counter was 0, none when it was 129 or more: docs/can-protocol.md, "Sequence
+//! counters"). The operator's reset sends `ESTOP_CMD` Reset again while the robot, reporting
+//! after each, still says only a controller's request holds its e-stop (`ramm_hal::session`),
+//! so one reset is enough
 //! (`hal/tests/sim_loop.rs::a_restarted_controllers_reset_clears_the_stop_its_predecessor_engaged`).
 //!
 //! Not yet run on silicon: the message RAM writes follow RM0433 §56.4 (FDCAN) and the layout

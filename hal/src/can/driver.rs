@@ -242,6 +242,11 @@ pub struct HsrCan<L: CanLink> {
     joints: Option<Stamped<JointState>>,
     odom: Option<Stamped<Odometry>>,
     robot_estop: bool,
+    /// What holds the robot's e-stop ([`estop_source`](crate::protocol::estop_source) bits), as
+    /// its last `ESTOP_STATE` reported it.
+    robot_estop_sources: u8,
+    /// `ESTOP_STATE` frames accepted (wrapping).
+    estop_reports: u32,
     status: Option<Stamped<RobotStatus>>,
     last_fault: Option<Stamped<FaultCode>>,
     last_rejection: Option<ProtocolError>,
@@ -274,6 +279,8 @@ impl<L: CanLink> HsrCan<L> {
             joints: None,
             odom: None,
             robot_estop: false,
+            robot_estop_sources: 0,
+            estop_reports: 0,
             status: None,
             last_fault: None,
             last_rejection: None,
@@ -330,6 +337,18 @@ impl<L: CanLink> HsrCan<L> {
     /// The robot's last status frame.
     pub fn status(&self) -> Option<&Stamped<RobotStatus>> {
         self.status.as_ref()
+    }
+    /// What holds the robot's e-stop as its last `ESTOP_STATE` reported it
+    /// ([`estop_source`](crate::protocol::estop_source) bits; 0 before the first report). The
+    /// robot keeps a source's bit until a reset is accepted, so `BUTTON` means the button was
+    /// pressed since the last reset, not that it still is.
+    pub fn robot_estop_sources(&self) -> u8 {
+        self.robot_estop_sources
+    }
+    /// `ESTOP_STATE` frames accepted so far (wrapping): a change tells that the robot reported
+    /// its e-stop again.
+    pub fn estop_reports(&self) -> u32 {
+        self.estop_reports
     }
     /// The last fault the robot reported.
     pub fn last_fault(&self) -> Option<&Stamped<FaultCode>> {
@@ -492,11 +511,13 @@ impl<L: CanLink> HsrCan<L> {
             }
         }
         match packet.message {
-            Message::EStopState { engaged, .. } => {
+            Message::EStopState { engaged, sources } => {
                 if engaged && !self.robot_estop {
                     self.note(HsrCanError::EStop);
                 }
                 self.robot_estop = engaged;
+                self.robot_estop_sources = sources;
+                self.estop_reports = self.estop_reports.wrapping_add(1);
             }
             Message::Fault { code, .. } => {
                 self.stats.faults += 1;
