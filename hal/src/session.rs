@@ -21,8 +21,8 @@
 //! e-stop is engaged by nothing but a controller's request, the session sends the reset again,
 //! up to [`RESYNC_AFTER`] times. A stop its button or a fault of its own engaged gets no repeat:
 //! a robot that still reports its e-stop engaged after the window (its button is pressed) keeps
-//! the stop latched until the next reset; releasing the button later clears nothing. The reset also ends the episode, so
-//! nothing moves before the operator's next Start.
+//! the stop latched until the next reset; releasing the button later clears nothing. The reset
+//! also ends the episode, so nothing moves before the operator's next Start.
 //!
 //! It also sets the controller state the heartbeat reports: `Starting` until the policy first
 //! runs (or a stop latches), then `Running`, or `SafeStop` on a tick that stopped the robot. An
@@ -86,14 +86,45 @@ pub struct Session {
     /// An episode start taken from the operator that the policy has not seen yet (the start
     /// came while no goal was fresh): the policy's first tick gets it.
     start_pending: bool,
-    /// An operator reset in progress: until then the session tries to clear the safety
-    /// layer's latches each tick, waiting for the robot to report its e-stop released.
-    reset_until: Option<Instant>,
-    /// How many more times this reset may send `ESTOP_CMD` Reset again.
-    reset_resends: u8,
-    /// The robot's `ESTOP_STATE` count taken the tick after the last `ESTOP_CMD` Reset went
-    /// out (`None` until then): a report counted after it answered that reset.
-    reset_reports: Option<u32>,
+    /// An operator reset in progress: the session tries to clear the safety layer's latches
+    /// each tick, waiting for the robot to report its e-stop released.
+    reset: Option<ResetAttempt>,
+}
+
+/// An operator reset in progress.
+#[derive(Clone, Copy, Debug)]
+struct ResetAttempt {
+    /// The end of its window.
+    until: Instant,
+    /// How many more times it may send `ESTOP_CMD` Reset again.
+    resends: u8,
+    /// The robot's `ESTOP_STATE` count taken the tick after the last `ESTOP_CMD` Reset went out
+    /// (`None` until then): a report counted after it answered that reset.
+    reports: Option<u32>,
+}
+
+impl ResetAttempt {
+    /// While the robot still reports its e-stop engaged, it may have refused the reset as a
+    /// stale counter (a controller restarted after a fault counts from 0 again, and the robot
+    /// follows it only at the [`RESYNC_AFTER`]-th frame behind its last). Sends `ESTOP_CMD`
+    /// Reset again, at most [`RESYNC_AFTER`] times (one more than the robot needs, for one lost
+    /// on the bus), each only after the robot has reported its e-stop since the tick after the
+    /// previous one (so the report answers it) and only while neither its button nor a fault
+    /// of its own holds it: those take an operator's new reset, never a repeated one.
+    fn resend<L: CanLink>(&mut self, now: Instant, robot: &mut HsrCan<L>, engaged: bool) {
+        let reports = robot.estop_reports();
+        let Some(since) = self.reports else {
+            self.reports = Some(reports);
+            return;
+        };
+        let held = robot.robot_estop_sources() & (estop_source::BUTTON | estop_source::FAULT);
+        if engaged && held == 0 && reports != since && self.resends > 0 {
+            // A transmit error here is the link's, which the tick's own sensing reports.
+            let _ = robot.reset_robot(now);
+            self.resends -= 1;
+            self.reports = None;
+        }
+    }
 }
 
 impl Session {
@@ -105,9 +136,7 @@ impl Session {
             odom: Odometry::default(),
             ran: false,
             start_pending: false,
-            reset_until: None,
-            reset_resends: 0,
-            reset_reports: None,
+            reset: None,
         }
     }
 
@@ -119,28 +148,6 @@ impl Session {
     /// The cycle, mutably (an operator reset of the safety layer).
     pub fn cycle_mut(&mut self) -> &mut Cycle {
         &mut self.cycle
-    }
-
-    /// During an operator reset the robot still reports its e-stop engaged: it may have refused
-    /// the reset as a stale counter (a controller restarted after a fault counts from 0 again,
-    /// and the robot follows it only at the [`RESYNC_AFTER`]-th frame behind its last). Sends
-    /// `ESTOP_CMD` Reset again, at most [`RESYNC_AFTER`] times (one more than the robot needs,
-    /// for one lost on the bus), each only after the robot has reported its e-stop since the
-    /// tick after the previous one (so the report answers it) and only while neither its button
-    /// nor a fault of its own holds it: those take an operator's new reset, never a repeated one.
-    fn resend_reset<L: CanLink>(&mut self, now: Instant, robot: &mut HsrCan<L>, engaged: bool) {
-        let reports = robot.estop_reports();
-        let Some(since) = self.reset_reports else {
-            self.reset_reports = Some(reports);
-            return;
-        };
-        let held = robot.robot_estop_sources() & (estop_source::BUTTON | estop_source::FAULT);
-        if engaged && held == 0 && reports != since && self.reset_resends > 0 {
-            // A transmit error here is the link's, which the tick's own sensing reports.
-            let _ = robot.reset_robot(now);
-            self.reset_resends -= 1;
-            self.reset_reports = None;
-        }
     }
 
     /// One tick at `now`: `policy` gets the sensor frame and the β in force when it runs.
@@ -172,21 +179,23 @@ impl Session {
         if reset {
             // A transmit error here is the link's, which the tick's own sensing reports.
             let _ = robot.reset_robot(now);
-            self.reset_until = Some(now + RESET_WINDOW);
-            self.reset_resends = RESYNC_AFTER;
-            self.reset_reports = None;
+            self.reset = Some(ResetAttempt {
+                until: now + RESET_WINDOW,
+                resends: RESYNC_AFTER,
+                reports: None,
+            });
         }
         let mut cleared = false;
-        if let Some(until) = self.reset_until {
+        if let Some(attempt) = self.reset.as_mut() {
             // The robot's e-stop as last reported (an unknown state counts as engaged).
             let engaged = crate::device::EStop::engaged(robot).unwrap_or(true);
             let was = self.cycle.safety().latched().is_some();
             let still = self.cycle.safety_mut().reset(engaged);
             cleared = was && !still;
-            if !still || now >= until {
-                self.reset_until = None;
+            if !still || now >= attempt.until {
+                self.reset = None;
             } else if !reset {
-                self.resend_reset(now, robot, engaged);
+                attempt.resend(now, robot, engaged);
             }
         }
         if started {
